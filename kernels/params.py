@@ -1,0 +1,263 @@
+"""The model's single source of truth: parameters, structural switches and model readings.
+
+`Params` holds every numeric constant of the seed's Appendix B (plus the few constants that
+the walking readings add), each with its unit. `Variant` holds the structural switches: the
+choices the seed leaves open. A `Reading` bundles both with the neural wiring and the start
+state; readings are stored as TOML under ``configs/model/``.
+
+Both the Taichi kernel and the NumPy reference read a `Reading`. Every `Params` field is a
+per-walker value (one row per walker in the kernel); `Variant` and the wiring are compiled in.
+"""
+
+from __future__ import annotations
+
+import math
+import tomllib
+from dataclasses import asdict, dataclass, field, fields, replace
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+PI = math.pi
+
+
+def _p(default: float, unit: str, doc: str) -> Any:
+    return field(default=default, metadata={"unit": unit, "doc": doc})
+
+
+@dataclass(frozen=True)
+class Params:
+    """Numeric model constants. Defaults are the seed's printed Appendix B values."""
+
+    # Body (Appendix B.1)
+    m1: float = _p(48.0, "kg", "hip point mass")
+    m2: float = _p(7.0, "kg", "thigh A mass")
+    m3: float = _p(4.0, "kg", "shank A mass")
+    m4: float = _p(7.0, "kg", "thigh B mass")
+    m5: float = _p(4.0, "kg", "shank B mass")
+    l1: float = _p(0.4, "m", "thigh A length")
+    l2: float = _p(0.5, "m", "shank A length")
+    l3: float = _p(0.4, "m", "thigh B length")
+    l4: float = _p(0.5, "m", "shank B length")
+    grav: float = _p(9.8, "m/s^2", "gravitational acceleration")
+    # Ground contact
+    kg: float = _p(30000.0, "N/m", "ground spring")
+    bg: float = _p(3000.0, "N s/m", "ground damper")
+    # Passive joints
+    kr: float = _p(2000.0, "N m/rad", "knee hyperextension stop spring")
+    br: float = _p(200.0, "N m s/rad", "knee hyperextension stop damper")
+    b: float = _p(1.0, "N m s/rad", "joint viscosity (hip, knee, ankle)")
+    # Knee flexion stop (not in the seed; 0 disables it)
+    k_kf: float = _p(0.0, "N m/rad", "knee flexion stop spring (departure D3)")
+    b_kf: float = _p(0.0, "N m s/rad", "knee flexion stop damper (departure D3)")
+    phi_kf: float = _p(0.35, "rad", "knee flexion stop angle (departure D3)")
+    # Active torques
+    p1: float = _p(21.0, "N m", "hip gain per unit neuron output")
+    p2: float = _p(21.0, "N m", "knee gain")
+    p3: float = _p(21.0, "N m", "ankle gain (y5)")
+    p4: float = _p(5.0, "N m", "ankle gain (y6)")
+    pe: float = _p(500.0, "N m/rad^2", "hip limit elastic gain")
+    pv: float = _p(50.0, "N m s/rad", "hip limit viscous gain")
+    x0: float = _p(0.1 * PI, "rad", "hip limit threshold")
+    alpha_l: float = _p(1.0, "1", "ankle torque level, leg A")
+    alpha_r: float = _p(1.0, "1", "ankle torque level, leg B")
+    # Posture controller (Eq. 2)
+    pb1: float = _p(400.0, "N m/rad", "posture spring toward phi_c")
+    pb2: float = _p(40.0, "N m s/rad", "posture damper (N m s^2/rad^2 in the literal square)")
+    phi_normal: float = _p(0.05 * PI, "rad", "normal knee equilibrium angle phi_c")
+    gate_on_delay: float = _p(0.0, "s", "latched gates: delay before the gate opens")
+    gate_off_delay: float = _p(0.08, "s", "latched gates: gate closes this long after touchdown")
+    # Neurons (Eq. 1, Appendix B.2)
+    tau: float = _p(1.0 / 30.0, "s", "tau_i, CPG neurons 1-12 and 13, 15")
+    tau_p: float = _p(10.0 / 3.0, "s", "tau'_i, CPG neurons 1-12 and 13, 15")
+    tau_14: float = _p(1.0 / 100.0, "s", "tau_14 = tau_16")
+    tau_p_14: float = _p(10.0, "s", "tau'_14 = tau'_16")
+    posture_time_scale: float = _p(1.0, "1", "multiplies tau and tau' of neurons 13-16")
+    u0: float = _p(0.3, "1", "tonic input")
+    a: float = _p(0.7, "1", "BVP constant a")
+    b_bvp: float = _p(0.8, "1", "BVP constant b")
+    fb_gain: float = _p(1.0, "1", "gain on the sensory feedback F_i of (A1)")
+    # Contact event detection (not dynamics): debounce of the chattering ground model
+    td_min_air: float = _p(0.03, "s", "a touchdown counts after this long airborne")
+    td_min_interval: float = _p(0.2, "s", "a leg's touchdowns are at least this far apart")
+
+    def vector(self) -> np.ndarray:
+        """The per-walker parameter row, in `PARAM_NAMES` order."""
+        return np.array([getattr(self, n) for n in PARAM_NAMES], dtype=np.float64)
+
+    @staticmethod
+    def units() -> dict[str, str]:
+        return {f.name: f.metadata["unit"] for f in fields(Params)}
+
+
+PARAM_NAMES: tuple[str, ...] = tuple(f.name for f in fields(Params))
+PARAM_INDEX: dict[str, int] = {n: k for k, n in enumerate(PARAM_NAMES)}
+
+GATES = ("literal", "swap", "contact", "swing_extreme", "flexor_offset", "liftoff", "always")
+
+
+@dataclass(frozen=True)
+class Variant:
+    """Structural switches: every reading of the seed that is open to choice.
+
+    Defaults are the corrected literal reading; docs/MODEL.md explains each.
+    """
+
+    inertia: str = "seed"  # "seed": I = m l^2/3 about the COM; "rod": m l^2/12
+    gate: str = "literal"  # which signal opens the posture spring, see GATES
+    posture_damping: str = "damper"  # "damper": +pb2*dphi; "literal_square": -pb2*dphi^2
+    weight_direction: str = "from_i_to_j"  # or "into_i" (Eq. 1's sum read literally)
+    ankle_neurons: str = "5_6"  # T_r3 uses y5, y6; "literal_3_4" uses y3, y4
+
+    def __post_init__(self) -> None:
+        allowed = {
+            "inertia": ("seed", "rod"),
+            "gate": GATES,
+            "posture_damping": ("damper", "literal_square"),
+            "weight_direction": ("from_i_to_j", "into_i"),
+            "ankle_neurons": ("5_6", "literal_3_4"),
+        }
+        for name, opts in allowed.items():
+            if getattr(self, name) not in opts:
+                raise ValueError(f"variant.{name}: must be one of {opts}, got {getattr(self, name)!r}")
+
+    @property
+    def inertia_factor(self) -> float:
+        return 1.0 / 3.0 if self.inertia == "seed" else 1.0 / 12.0
+
+
+# Appendix B.2 wiring as (from, to, weight), 1-based, the right leg read as the mirror image.
+SEED_WEIGHTS: tuple[tuple[int, int, float], ...] = (
+    *((i, j, -1.0) for i, j in [(1, 5), (2, 6), (2, 4), (4, 3), (5, 6), (6, 5), (1, 7), (7, 1)]),
+    *((i, j, -1.0) for i, j in [(7, 11), (8, 12), (8, 10), (10, 9), (11, 12), (12, 11)]),
+    *((i, j, -1.0) for i, j in [(2, 8), (8, 2)]),
+    *((i, j, -1.0) for i, j in [(1, 15), (7, 13), (13, 14), (15, 16)]),
+    *((i, j, -2.0) for i, j in [(1, 2), (2, 1), (7, 8), (8, 7)]),
+    *((i, j, 1.0) for i, j in [(1, 3), (2, 3), (7, 9), (8, 9)]),
+)
+
+N_BODY = 6
+N_NEURON = 16
+N_STATE = 2 * N_BODY + 2 * N_NEURON  # q, qdot, u, v
+
+
+@dataclass(frozen=True)
+class Start:
+    """Initial state (Appendix B.3 by default: standing, neurons at rest, u1 nudged)."""
+
+    x3: float = 0.0  # rad
+    x4: float = 0.0  # rad
+    x5: float = 0.0  # rad
+    x6: float = 0.0  # rad
+    vx: float = 0.0  # m/s, hip forward speed
+    u: tuple[float, ...] = (0.1,) + (0.0,) * 15  # neuron potentials u1..u16
+    v: tuple[float, ...] = (0.0,) * 16
+
+    def state(self, p: Params) -> np.ndarray:
+        """Full state vector; the hip height puts the lower ankle on the ground (m)."""
+        ya = p.l1 * math.cos(self.x3) + p.l2 * math.cos(self.x4)
+        yb = p.l3 * math.cos(self.x5) + p.l4 * math.cos(self.x6)
+        s = np.zeros(N_STATE)
+        s[:6] = (0.0, max(ya, yb), self.x3, self.x4, self.x5, self.x6)
+        s[6] = self.vx
+        s[12:28] = self.u
+        s[28:44] = self.v
+        return s
+
+
+@dataclass(frozen=True)
+class Reading:
+    """A complete model reading: switches, numbers, wiring and start."""
+
+    name: str = "literal"
+    description: str = ""
+    variant: Variant = Variant()
+    params: Params = Params()
+    weights: tuple[tuple[int, int, float], ...] = SEED_WEIGHTS
+    start: Start = Start()
+
+    def to_dict(self) -> dict[str, Any]:
+        d = asdict(self)
+        d["weights"] = [list(w) for w in self.weights]
+        return d
+
+
+MODEL_DIR = Path(__file__).resolve().parent.parent / "configs" / "model"
+
+
+class ReadingError(ValueError):
+    """A model reading file is malformed; the message names file and field."""
+
+
+def _check_table(src: str, table: str, data: dict, allowed: set[str]) -> None:
+    for k in data:
+        if k not in allowed:
+            raise ReadingError(f"{src}: {table}.{k}: unknown key")
+
+
+def _num(src: str, where: str, v: Any) -> float:
+    if isinstance(v, bool) or not isinstance(v, int | float):
+        raise ReadingError(f"{src}: {where}: must be a number, got {v!r}")
+    if not math.isfinite(v):
+        raise ReadingError(f"{src}: {where}: must be finite, got {v!r}")
+    return float(v)
+
+
+def reading_from_dict(data: dict[str, Any], src: str = "<dict>") -> Reading:
+    """Build a `Reading` from parsed TOML; numbers may be given as ``{pi = 0.05}``."""
+    _check_table(src, "model", data, {"name", "description", "variant", "params", "start"})
+    var = data.get("variant", {})
+    _check_table(src, "variant", var, {f.name for f in fields(Variant)})
+    try:
+        variant = Variant(**var)
+    except ValueError as e:
+        raise ReadingError(f"{src}: {e}") from None
+    prm = data.get("params", {})
+    _check_table(src, "params", prm, set(PARAM_NAMES))
+    vals = {}
+    for k, v in prm.items():
+        if isinstance(v, dict) and set(v) == {"pi"}:
+            v = _num(src, f"params.{k}.pi", v["pi"]) * PI
+        vals[k] = _num(src, f"params.{k}", v)
+    st = data.get("start", {})
+    _check_table(src, "start", st, {f.name for f in fields(Start)} | {"u_nudge"})
+    sv: dict[str, Any] = {}
+    for k, v in st.items():
+        if k in ("u", "v"):
+            if not isinstance(v, list) or len(v) != 16:
+                raise ReadingError(f"{src}: start.{k}: must be a list of 16 numbers")
+            sv[k] = tuple(_num(src, f"start.{k}", x) for x in v)
+        elif k == "u_nudge":
+            sv["u"] = (_num(src, "start.u_nudge", v),) + (0.0,) * 15
+        else:
+            sv[k] = _num(src, f"start.{k}", v)
+    return Reading(
+        name=str(data.get("name", Path(src).stem)),
+        description=str(data.get("description", "")),
+        variant=variant,
+        params=Params(**vals),
+        start=Start(**sv),
+    )
+
+
+def load_reading(name_or_path: str | Path) -> Reading:
+    """Load ``configs/model/NAME.toml`` (or a path to a TOML file)."""
+    path = Path(name_or_path)
+    if not path.suffix:
+        path = MODEL_DIR / f"{name_or_path}.toml"
+    if not path.is_file():
+        raise ReadingError(f"{path}: model reading not found")
+    try:
+        data = tomllib.loads(path.read_text())
+    except tomllib.TOMLDecodeError as e:
+        raise ReadingError(f"{path}: invalid TOML: {e}") from None
+    return reading_from_dict(data, str(path))
+
+
+def with_params(r: Reading, **kw: float) -> Reading:
+    """A copy of `r` with some parameters replaced."""
+    return replace(r, params=replace(r.params, **kw))
+
+
+DEFAULT_READING = "walking"

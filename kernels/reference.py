@@ -1,0 +1,92 @@
+"""NumPy float64 reference: the Taichi kernel's oracle.
+
+It executes the very same `equations` on arrays (one entry per walker), but solves the
+mass-matrix system densely with ``numpy.linalg.solve`` instead of the block elimination,
+so agreement with the kernel also checks the elimination.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from . import equations as eq
+from .params import N_STATE, Reading
+
+
+def _dense_solve(pm: list[list], qv: list) -> list:
+    n = np.broadcast(*[np.asarray(x) for row in pm for x in row], *qv).shape
+    a = np.empty(n + (6, 6))
+    for r in range(6):
+        for c in range(6):
+            a[..., r, c] = pm[r][c]
+    b = np.stack([np.broadcast_to(x, n) for x in qv], axis=-1)
+    x = np.linalg.solve(a, b[..., None])[..., 0]
+    return [x[..., r] for r in range(6)]
+
+
+def _cols(a: np.ndarray) -> list[np.ndarray]:
+    return [a[:, k] for k in range(a.shape[1])]
+
+
+def derivative(
+    reading: Reading,
+    states: np.ndarray,
+    t: float | np.ndarray,
+    params: np.ndarray,
+    exp: np.ndarray,
+    disc: np.ndarray,
+) -> np.ndarray:
+    """ds/dt, shape (N, 44), for states (N, 44) at time t (s)."""
+    out = eq.rhs(
+        _cols(states),
+        t,
+        eq.ParamView(_cols(params)),
+        _cols(exp),
+        _cols(disc),
+        reading.variant,
+        reading.weights,
+        solve=_dense_solve,
+    )
+    n = states.shape[0]
+    return np.stack([np.broadcast_to(np.asarray(x, dtype=float), (n,)) for x in out], axis=1)
+
+
+def simulate(
+    reading: Reading,
+    states: np.ndarray,
+    params: np.ndarray,
+    exp: np.ndarray,
+    disc: np.ndarray,
+    n_steps: int,
+    dt: float,
+    h_fall: float = 0.5,
+    trace_every: int = 0,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
+    """Integrate a batch for `n_steps` steps of `dt` (s); fallen walkers freeze.
+
+    Returns (states, discrete states, trace) with trace of shape (N, samples, 44 + N_DISC)
+    when `trace_every` > 0.
+    """
+    s = _cols(np.array(states, dtype=float))
+    d = _cols(np.array(disc, dtype=float))
+    p = eq.ParamView(_cols(params))
+    e = _cols(exp)
+    n = states.shape[0]
+    trace = []
+    with np.errstate(all="ignore"):
+        for it in range(n_steps):
+            if trace_every and it % trace_every == 0:
+                trace.append(np.stack(s + d, axis=1))
+            active = (d[eq.D["fallen"]] + d[eq.D["diverged"]]) < 0.5
+            if not active.any():
+                break
+            s1, d1 = eq.full_step(
+                s, d, dt, p, e, reading.variant, reading.weights, h_fall, solve=_dense_solve
+            )
+            s = [np.where(active, np.broadcast_to(a, (n,)), b) for a, b in zip(s1, s, strict=True)]
+            d = [np.where(active, np.broadcast_to(a, (n,)), b) for a, b in zip(d1, d, strict=True)]
+    tr = np.stack(trace, axis=1) if trace else None
+    return np.stack(s, axis=1), np.stack(d, axis=1), tr
+
+
+__all__ = ["derivative", "simulate", "N_STATE"]
