@@ -1,0 +1,209 @@
+"""Run walkers: per-walker inputs from the config, one kernel call per chunk, metrics out."""
+
+from __future__ import annotations
+
+import numpy as np
+import pandas as pd
+
+from kernels import batch
+from kernels.params import PI
+
+from .classify import OUTCOMES, Thresholds, outcome, recovered, summarize
+from .warmup import Warmup
+
+
+def run_chunk(
+    warm: Warmup,
+    walkers: dict[str, np.ndarray],
+    ids: np.ndarray,
+    horizon_s: float,
+    thresholds: Thresholds,
+    backend,
+) -> pd.DataFrame:
+    """Simulate walkers `ids` (indices into `walkers`) from their warm-start snapshots.
+
+    Returns one row per walker with the inputs, the outcome and the metrics (SI units).
+    """
+    r = warm.reading
+    n = len(ids)
+    phase = walkers["onset_phase"][ids].astype(float)
+    s, d, onset = warm.snapshot(phase)
+    dur = walkers["push_duration_s"][ids].astype(float)
+    e = batch.exp_rows(
+        n,
+        force=walkers["force_N"][ids].astype(float),
+        onset=onset,
+        duration=dur,
+        phi_m=walkers["phi_m"][ids].astype(float),
+        window=walkers["window_s"][ids].astype(float),
+        t_stat=onset + dur,
+        step_ref=warm.step_s,
+        recover_tol=thresholds.recover_tol,
+    )
+    p = batch.param_rows(r, n)
+    n_steps = int(round(horizon_s / warm.dt))
+    s, d, _ = backend.simulate(r, s, p, e, d, n_steps, warm.dt, h_fall=thresholds.h_fall_m)
+    m = summarize(s, d, r.params)
+    rec, t_rec = recovered(m, onset, warm.step_s, thresholds)
+    out = outcome(m, thresholds)
+    phi_m = walkers["phi_m"][ids].astype(float)
+    return pd.DataFrame(
+        {
+            "walker_id": ids.astype(np.int64),
+            "force_N": walkers["force_N"][ids].astype(float),
+            "onset_phase": phase,
+            "push_duration_s": dur,
+            "phi_m_rad": phi_m,
+            "phi_m_over_pi": phi_m / PI,
+            "window_s": walkers["window_s"][ids].astype(float),
+            "model": np.asarray(walkers["model"][ids], dtype=object).astype(str),
+            "onset_s": onset,
+            "outcome": pd.Categorical(out, categories=list(OUTCOMES)),
+            "t_fall_s": m["t_fall_s"],
+            "recovered": rec,
+            "recovery_time_s": t_rec,
+            "distance_m": m["distance_m"],
+            "mean_speed_mps": m["mean_speed_mps"],
+            "n_steps": m["n_steps"].astype(np.int64),
+            "step_period_s": m["step_period_s"],
+            "knee_at_bsp_mean_rad": m["knee_at_bsp_mean_rad"],
+            "knee_at_bsp_last_rad": m["knee_at_bsp_last_rad"],
+            "min_hip_height_m": m["min_hip_height_m"],
+            "t_end_s": m["t_end_s"],
+        }
+    )
+
+
+# ---------------------------------------------------------------------------------------------
+# Whole sweeps
+
+
+def _provenance(cfg, warm: dict[str, Warmup], dt: float) -> dict:
+    import platform
+
+    import numpy
+    import taichi
+
+    from . import __version__
+
+    return {
+        "flexwalk_version": __version__,
+        "config_path": cfg.path,
+        "config_text": cfg.text,
+        "config_sha256": cfg.sha256,
+        "models": {name: w.reading.to_dict() for name, w in warm.items()},
+        "warmup": {
+            name: {"t_touchdown_s": w.t_touchdown, "stride_s": w.stride_s, "step_s": w.step_s}
+            for name, w in warm.items()
+        },
+        "dt_s": dt,
+        "horizon_s": cfg.settings.horizon_s,
+        "thresholds": cfg.thresholds.__dict__,
+        "taichi_version": ".".join(map(str, taichi.__version__)),
+        "numpy_version": numpy.__version__,
+        "python_version": platform.python_version(),
+    }
+
+
+_WORKER: dict = {}
+
+
+def _worker_init(threads: int) -> None:
+    from kernels import taichi_backend
+
+    taichi_backend.init("cpu", threads=threads)
+    _WORKER["backend"] = taichi_backend
+
+
+def _worker_chunk(args) -> int:
+    from pathlib import Path
+
+    from . import store
+
+    chunk, warm, walkers, ids, horizon, thresholds, out, prov = args
+    df = run_chunk(warm, walkers, ids, horizon, thresholds, _WORKER["backend"])
+    store.write_part(Path(out), chunk, df, prov)
+    return chunk
+
+
+def run_sweep(cfg, out, backend, *, workers: int = 1, threads: int = 2, overwrite: bool = False,
+              quiet: bool = False, chunk_size: int | None = None) -> dict:
+    """Run every missing chunk of `cfg` into directory `out`. Returns timing figures."""
+    import sys
+    import time
+    from pathlib import Path
+
+    from kernels.params import load_reading
+
+    from . import store
+    from .warmup import run_warmup
+
+    out = Path(out)
+    t0 = time.perf_counter()
+    chunk = chunk_size or cfg.settings.chunk_size
+    n = cfg.n_walkers
+    chunks = [np.arange(a, min(a + chunk, n)) for a in range(0, n, chunk)]
+    # the config hash covers the chunking too, so a resume never mixes chunkings
+    done = store.prepare(out, cfg.sha256 + f":{chunk}", len(chunks), overwrite)
+    warm = {
+        m: run_warmup(load_reading(m), backend, cfg.settings.dt_s, cfg.settings.warmup_s,
+                      cfg.thresholds.h_fall_m)
+        for m in cfg.models
+    }
+    prov = _provenance(cfg, warm, cfg.settings.dt_s)
+    todo = []
+    for c, ids in enumerate(chunks):
+        if c in done:
+            continue
+        models = cfg.walkers["model"][ids]
+        for m in sorted(set(models)):  # a chunk holds one model's walkers per kernel call
+            todo.append((c, m, ids[models == m]))
+    # chunks with several models are split into one task per model, joined before writing
+    by_chunk: dict[int, list] = {}
+    for c, m, ids in todo:
+        by_chunk.setdefault(c, []).append((m, ids))
+    show = not quiet and sys.stderr.isatty()
+    bar = None
+    if show:
+        from tqdm import tqdm
+
+        bar = tqdm(total=n, initial=sum(len(chunks[c]) for c in done), unit="walker",
+                   desc=cfg.name, smoothing=0.1)
+    n_run = 0
+    if workers <= 1:
+        for c, parts in by_chunk.items():
+            dfs = [run_chunk(warm[m], cfg.walkers, ids, cfg.settings.horizon_s, cfg.thresholds,
+                             backend) for m, ids in parts]
+            df = pd.concat(dfs).sort_values("walker_id", kind="stable").reset_index(drop=True)
+            store.write_part(out, c, df, prov)
+            store.mark_done(out, c)
+            n_run += len(df)
+            if bar:
+                bar.update(len(df))
+    else:
+        import multiprocessing as mp
+        from concurrent.futures import ProcessPoolExecutor, as_completed
+
+        single = {c: parts for c, parts in by_chunk.items() if len(parts) == 1}
+        if len(single) != len(by_chunk):
+            raise ValueError("--workers > 1 needs chunks of a single model reading")
+        per = max(1, threads // workers)
+        ctx = mp.get_context("spawn")
+        with ProcessPoolExecutor(workers, mp_context=ctx, initializer=_worker_init,
+                                 initargs=(per,)) as ex:
+            futs = {
+                ex.submit(_worker_chunk, (c, warm[parts[0][0]], cfg.walkers, parts[0][1],
+                                          cfg.settings.horizon_s, cfg.thresholds, str(out), prov)): c
+                for c, parts in single.items()
+            }
+            for f in as_completed(futs):
+                c = f.result()
+                store.mark_done(out, c)
+                n_run += len(chunks[c])
+                if bar:
+                    bar.update(len(chunks[c]))
+    if bar:
+        bar.close()
+    wall = time.perf_counter() - t0
+    return {"walkers": n, "walkers_run": n_run, "wall_s": wall, "chunks": len(chunks),
+            "chunks_skipped": len(done)}
