@@ -81,7 +81,9 @@ def numeric() -> dict:
     """Lambdified functions f(q, w, consts) for P, Q, ankle Jacobians and energy."""
     d = derive()
     args = (d["q"], d["w"], d["consts"])
-    return {k: sp.lambdify(args, d[k], "numpy") for k in ("P", "Q", "J_ankle_a", "J_ankle_b", "energy")}
+    return {
+        k: sp.lambdify(args, d[k], "numpy") for k in ("P", "Q", "J_ankle_a", "J_ankle_b", "energy")
+    }
 
 
 if __name__ == "__main__":

@@ -244,14 +244,16 @@ def gravity_coriolis(k: Kin, qd: list, p: ParamView) -> list[Num]:
     ka = 0.5 * p.m3 * p.l1 * p.l2
     kb = 0.5 * p.m5 * p.l3 * p.l4
     g = p.grav
-    return lets([
-        ha * k.s3 * w3 + sa * k.s4 * w4 + hb * k.s5 * w5 + sb * k.s6 * w6,
-        -ha * k.c3 * w3 - sa * k.c4 * w4 - hb * k.c5 * w5 - sb * k.c6 * w6 - mt * g,
-        -ka * k.s34 * w4 - ha * g * k.s3,
-        ka * k.s34 * w3 - sa * g * k.s4,
-        -kb * k.s56 * w6 - hb * g * k.s5,
-        kb * k.s56 * w5 - sb * g * k.s6,
-    ])
+    return lets(
+        [
+            ha * k.s3 * w3 + sa * k.s4 * w4 + hb * k.s5 * w5 + sb * k.s6 * w6,
+            -ha * k.c3 * w3 - sa * k.c4 * w4 - hb * k.c5 * w5 - sb * k.c6 * w6 - mt * g,
+            -ka * k.s34 * w4 - ha * g * k.s3,
+            ka * k.s34 * w3 - sa * g * k.s4,
+            -kb * k.s56 * w6 - hb * g * k.s5,
+            kb * k.s56 * w5 - sb * g * k.s6,
+        ]
+    )
 
 
 def ground_reaction(k: Kin, d: list, p: ParamView) -> tuple[Num, Num, Num, Num]:
@@ -482,14 +484,16 @@ def rhs(s: list, t: Num, p: ParamView, e: list, d: list, v: Variant, weights, so
 
 
 def rk4_step(s: list, t: Num, dt: Num, p, e, d, v, weights, solve=None) -> list:
-    """One classical RK4 step of `rhs`, with the discrete state held fixed."""
+    """One classical RK4 step of `rhs`. The discrete state and the time-dependent inputs
+    (push, phi_c, latched gates) are held at their values at the step's start `t`, so an
+    onset on a step boundary acts from exactly that step (the body itself is autonomous)."""
     k1 = rhs(s, t, p, e, d, v, weights, solve)
     s2 = lets([s[n] + 0.5 * dt * k1[n] for n in range(len(s))])
-    k2 = rhs(s2, t + 0.5 * dt, p, e, d, v, weights, solve)
+    k2 = rhs(s2, t, p, e, d, v, weights, solve)
     s3 = lets([s[n] + 0.5 * dt * k2[n] for n in range(len(s))])
-    k3 = rhs(s3, t + 0.5 * dt, p, e, d, v, weights, solve)
+    k3 = rhs(s3, t, p, e, d, v, weights, solve)
     s4 = lets([s[n] + dt * k3[n] for n in range(len(s))])
-    k4 = rhs(s4, t + dt, p, e, d, v, weights, solve)
+    k4 = rhs(s4, t, p, e, d, v, weights, solve)
     h = dt / 6.0
     return lets([s[n] + h * (k1[n] + 2.0 * k2[n] + 2.0 * k3[n] + k4[n]) for n in range(len(s))])
 
@@ -606,8 +610,10 @@ def full_step(s: list, d: list, dt: Num, p, e, v: Variant, weights, h_fall: Num,
     t1 = t + dt
     d[D["t"]] = t1
     fallen, diverged = lets(fall_check(s, p, h_fall))
-    newly = let(fallen + diverged - (fallen * diverged)) * (1.0 - d[D["fallen"]]) * (
-        1.0 - d[D["diverged"]]
+    newly = (
+        let(fallen + diverged - (fallen * diverged))
+        * (1.0 - d[D["fallen"]])
+        * (1.0 - d[D["diverged"]])
     )
     d[D["t_fall"]] = select(newly * (1.0 - diverged), t1, d[D["t_fall"]])
     d[D["fallen"]] = select(newly * (1.0 - diverged), 1.0, d[D["fallen"]])

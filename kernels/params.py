@@ -120,7 +120,9 @@ class Variant:
         }
         for name, opts in allowed.items():
             if getattr(self, name) not in opts:
-                raise ValueError(f"variant.{name}: must be one of {opts}, got {getattr(self, name)!r}")
+                raise ValueError(
+                    f"variant.{name}: must be one of {opts}, got {getattr(self, name)!r}"
+                )
 
     @property
     def inertia_factor(self) -> float:

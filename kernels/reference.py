@@ -90,3 +90,39 @@ def simulate(
 
 
 __all__ = ["derivative", "simulate", "N_STATE"]
+
+
+def cpg_alone(reading: Reading, t_end: float, dt: float, every: int = 10) -> tuple:
+    """The 16 neurons alone with the body clamped standing (angles 0, so F_i = 0).
+
+    Returns (times in s, u of shape (samples, 16)) sampled every `every` RK4 steps.
+    """
+    p = eq.ParamView(reading.params.vector())
+    q = [0.0, reading.params.l1 + reading.params.l2, 0.0, 0.0, 0.0, 0.0]
+    fb = eq.sensory_feedback(q, p)
+    u = np.array(reading.start.u, dtype=float)
+    v = np.array(reading.start.v, dtype=float)
+
+    def f(u, v):
+        y = list(np.maximum(u, 0.0))
+        du, dv = eq.neurons(list(u), list(v), y, fb, p, reading.variant, reading.weights)
+        return np.array(du, dtype=float), np.array(dv, dtype=float)
+
+    ts, us = [], []
+    for k in range(int(round(t_end / dt))):
+        if k % every == 0:
+            ts.append(k * dt)
+            us.append(u.copy())
+        a1, b1 = f(u, v)
+        a2, b2 = f(u + 0.5 * dt * a1, v + 0.5 * dt * b1)
+        a3, b3 = f(u + 0.5 * dt * a2, v + 0.5 * dt * b2)
+        a4, b4 = f(u + dt * a3, v + dt * b3)
+        u = u + dt / 6 * (a1 + 2 * a2 + 2 * a3 + a4)
+        v = v + dt / 6 * (b1 + 2 * b2 + 2 * b3 + b4)
+    return np.array(ts), np.array(us)
+
+
+def burst_onsets(ts: np.ndarray, u: np.ndarray, t_min: float = 0.0) -> np.ndarray:
+    """Times (s) at which a neuron's output f(u) becomes positive, after `t_min`."""
+    on = (u[1:] > 0) & (u[:-1] <= 0) & (ts[1:] > t_min)
+    return ts[1:][on]

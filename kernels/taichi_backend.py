@@ -7,8 +7,6 @@ compiled kernel serves every batch size. Precision is float64 with ``fast_math``
 `init` is the only place ``ti.init`` is called; call it once per process.
 """
 
-
-
 import warnings
 from typing import Any
 

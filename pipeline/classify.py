@@ -30,7 +30,9 @@ class Thresholds:
 
     @classmethod
     def from_dict(cls, d: dict) -> Thresholds:
-        return cls(**{f.name: type(getattr(cls(), f.name))(d[f.name]) for f in fields(cls) if f.name in d})
+        return cls(
+            **{f.name: type(getattr(cls(), f.name))(d[f.name]) for f in fields(cls) if f.name in d}
+        )
 
 
 def summarize(states: np.ndarray, disc: np.ndarray, params: Params) -> dict[str, np.ndarray]:

@@ -132,7 +132,9 @@ def cmd_calibrate(args) -> int:
 
     cal = load_calibration(args.config)
     backend = _backend(args)
-    res = run_calibration(cal, backend, out=args.out, quiet=args.quiet, generations=args.generations)
+    res = run_calibration(
+        cal, backend, out=args.out, quiet=args.quiet, generations=args.generations
+    )
     print(json.dumps(res["best"], indent=1))
     return 0
 
@@ -226,5 +228,3 @@ def main(argv: list[str] | None = None) -> int:
 
 if __name__ == "__main__":
     sys.exit(main())
-
-

@@ -25,7 +25,7 @@ from typing import Any
 
 import numpy as np
 
-from kernels.params import PI, MODEL_DIR, ReadingError, load_reading
+from kernels.params import MODEL_DIR, PI, ReadingError, load_reading
 
 from .classify import Thresholds
 
@@ -54,7 +54,8 @@ def parse_angle(v: Any) -> float:
             try:
                 return float(v)
             except ValueError:
-                raise ValueError(f"not an angle: {v!r} (use a number in rad or e.g. '0.05pi')")
+                msg = f"not an angle: {v!r} (use a number in rad or e.g. '0.05pi')"
+                raise ValueError(msg) from None
         return float(m.group(1)) * PI
     if isinstance(v, bool) or not isinstance(v, int | float):
         raise ValueError(f"not an angle: {v!r}")
@@ -253,7 +254,9 @@ def config_from_dict(data: dict, src: str = "<config>", text: str = "") -> Sweep
     for a in AXES:
         if a == "phi_m" and "phi_m_over_pi" in ax:
             vals = _axis_values(src, "phi_m_over_pi", ax["phi_m_over_pi"], sampling)
-            vals = [("uniform", v[1] * PI, v[2] * PI) if isinstance(v, tuple) else v * PI for v in vals]
+            vals = [
+                ("uniform", v[1] * PI, v[2] * PI) if isinstance(v, tuple) else v * PI for v in vals
+            ]
         elif a in ax:
             vals = _axis_values(src, a, ax[a], sampling)
         elif a == "model":
@@ -321,7 +324,10 @@ def _sample(src: str, data: dict, sampling: str, sw: dict, axes: dict) -> dict[s
             _unknown(src, f"walkers[{k}]", row, set(names) | {"phi_m_over_pi"})
             for a in names:
                 if a == "phi_m" and "phi_m_over_pi" in row:
-                    v = [x * PI for x in _axis_values(src, "phi_m_over_pi", [row[a + "_over_pi"]], "list")]
+                    v = [
+                        x * PI
+                        for x in _axis_values(src, "phi_m_over_pi", [row[a + "_over_pi"]], "list")
+                    ]
                 elif a in row:
                     v = _axis_values(src, a, [row[a]], "list")
                 else:
@@ -332,7 +338,10 @@ def _sample(src: str, data: dict, sampling: str, sw: dict, axes: dict) -> dict[s
                     raise ConfigError(str(e).replace(f"axes.{a}", f"walkers[{k}].{a}")) from None
                 cols_d[a].append(v[0])
         cols = [cols_d[a] for a in names]
-    out = {a: np.asarray(c, dtype=object if a == "model" else np.float64) for a, c in zip(names, cols, strict=True)}
+    out = {
+        a: np.asarray(c, dtype=object if a == "model" else np.float64)
+        for a, c in zip(names, cols, strict=True)
+    }
     if len(out["force_N"]) == 0:
         raise _err(src, "axes", "the sweep has no walkers")
     return out

@@ -126,8 +126,17 @@ def _worker_chunk(args) -> int:
     return chunk
 
 
-def run_sweep(cfg, out, backend, *, workers: int = 1, threads: int = 2, overwrite: bool = False,
-              quiet: bool = False, chunk_size: int | None = None) -> dict:
+def run_sweep(
+    cfg,
+    out,
+    backend,
+    *,
+    workers: int = 1,
+    threads: int = 2,
+    overwrite: bool = False,
+    quiet: bool = False,
+    chunk_size: int | None = None,
+) -> dict:
     """Run every missing chunk of `cfg` into directory `out`. Returns timing figures."""
     import sys
     import time
@@ -146,8 +155,13 @@ def run_sweep(cfg, out, backend, *, workers: int = 1, threads: int = 2, overwrit
     # the config hash covers the chunking too, so a resume never mixes chunkings
     done = store.prepare(out, cfg.sha256 + f":{chunk}", len(chunks), overwrite)
     warm = {
-        m: run_warmup(load_reading(m), backend, cfg.settings.dt_s, cfg.settings.warmup_s,
-                      cfg.thresholds.h_fall_m)
+        m: run_warmup(
+            load_reading(m),
+            backend,
+            cfg.settings.dt_s,
+            cfg.settings.warmup_s,
+            cfg.thresholds.h_fall_m,
+        )
         for m in cfg.models
     }
     prov = _provenance(cfg, warm, cfg.settings.dt_s)
@@ -167,13 +181,22 @@ def run_sweep(cfg, out, backend, *, workers: int = 1, threads: int = 2, overwrit
     if show:
         from tqdm import tqdm
 
-        bar = tqdm(total=n, initial=sum(len(chunks[c]) for c in done), unit="walker",
-                   desc=cfg.name, smoothing=0.1)
+        bar = tqdm(
+            total=n,
+            initial=sum(len(chunks[c]) for c in done),
+            unit="walker",
+            desc=cfg.name,
+            smoothing=0.1,
+        )
     n_run = 0
     if workers <= 1:
         for c, parts in by_chunk.items():
-            dfs = [run_chunk(warm[m], cfg.walkers, ids, cfg.settings.horizon_s, cfg.thresholds,
-                             backend) for m, ids in parts]
+            dfs = [
+                run_chunk(
+                    warm[m], cfg.walkers, ids, cfg.settings.horizon_s, cfg.thresholds, backend
+                )
+                for m, ids in parts
+            ]
             df = pd.concat(dfs).sort_values("walker_id", kind="stable").reset_index(drop=True)
             store.write_part(out, c, df, prov)
             store.mark_done(out, c)
@@ -189,11 +212,23 @@ def run_sweep(cfg, out, backend, *, workers: int = 1, threads: int = 2, overwrit
             raise ValueError("--workers > 1 needs chunks of a single model reading")
         per = max(1, threads // workers)
         ctx = mp.get_context("spawn")
-        with ProcessPoolExecutor(workers, mp_context=ctx, initializer=_worker_init,
-                                 initargs=(per,)) as ex:
+        with ProcessPoolExecutor(
+            workers, mp_context=ctx, initializer=_worker_init, initargs=(per,)
+        ) as ex:
             futs = {
-                ex.submit(_worker_chunk, (c, warm[parts[0][0]], cfg.walkers, parts[0][1],
-                                          cfg.settings.horizon_s, cfg.thresholds, str(out), prov)): c
+                ex.submit(
+                    _worker_chunk,
+                    (
+                        c,
+                        warm[parts[0][0]],
+                        cfg.walkers,
+                        parts[0][1],
+                        cfg.settings.horizon_s,
+                        cfg.thresholds,
+                        str(out),
+                        prov,
+                    ),
+                ): c
                 for c, parts in single.items()
             }
             for f in as_completed(futs):
@@ -205,5 +240,10 @@ def run_sweep(cfg, out, backend, *, workers: int = 1, threads: int = 2, overwrit
     if bar:
         bar.close()
     wall = time.perf_counter() - t0
-    return {"walkers": n, "walkers_run": n_run, "wall_s": wall, "chunks": len(chunks),
-            "chunks_skipped": len(done)}
+    return {
+        "walkers": n,
+        "walkers_run": n_run,
+        "wall_s": wall,
+        "chunks": len(chunks),
+        "chunks_skipped": len(done),
+    }

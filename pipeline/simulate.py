@@ -24,7 +24,9 @@ class Push:
     window_s: float = 2.0
 
 
-def resolve_onset(reading: Reading, push: Push, backend, dt: float, warmup_s: float = 10.0) -> float:
+def resolve_onset(
+    reading: Reading, push: Push, backend, dt: float, warmup_s: float = 10.0
+) -> float:
     """Onset time (s): given directly, or from a phase of the cycle after `warmup_s`."""
     if push.onset_s is not None:
         return float(push.onset_s)
@@ -45,10 +47,11 @@ def simulate_one(
     push: Push = Push(),
     transient_s: float = 5.0,
     trace_dt: float = 0.005,
-    thresholds: Thresholds = Thresholds(),
+    thresholds: Thresholds | None = None,
     warmup_s: float = 10.0,
 ) -> tuple[dict, pd.DataFrame]:
     """Run one walker from the reading's start; returns (summary dict, trace DataFrame)."""
+    thresholds = thresholds or Thresholds()
     onset = resolve_onset(reading, push, backend, dt, warmup_s)
     pushed = push.force_N != 0.0 or push.phi_m_rad != reading.params.phi_normal
     t_stat = (onset + push.duration_s if pushed and onset < t_end else 0.0) + transient_s
@@ -175,7 +178,9 @@ def draw_knee(ax, trace: pd.DataFrame, summary: dict) -> None:
     tds = touchdowns(trace, "a")
     tds = tds[tds >= t[0]]
     if len(tds):
-        ax.plot(tds, np.interp(tds, t, trace.knee_a_rad) / PI, "o", color="k", ms=3.5, label="φ at BSP")
+        ax.plot(
+            tds, np.interp(tds, t, trace.knee_a_rad) / PI, "o", color="k", ms=3.5, label="φ at BSP"
+        )
     push = summary.get("push") or {}
     on = push.get("onset_s")
     phi_n = summary.get("phi_normal_rad", 0.05 * PI)
@@ -183,7 +188,9 @@ def draw_knee(ax, trace: pd.DataFrame, summary: dict) -> None:
         ax.axvspan(on, on + push["duration_s"], color="tab:red", alpha=0.15, label="push")
         tt = np.array([t[0], on, on, on + push["window_s"], on + push["window_s"], t[-1]])
         pm = push["phi_m_rad"]
-        ax.plot(tt, np.array([phi_n, phi_n, pm, pm, phi_n, phi_n]) / PI, ":", color="k", label="φ_c")
+        ax.plot(
+            tt, np.array([phi_n, phi_n, pm, pm, phi_n, phi_n]) / PI, ":", color="k", label="φ_c"
+        )
     else:
         ax.axhline(phi_n / PI, ls=":", color="k", label="φ_c")
     ax.set_xlabel("t (s)")

@@ -31,7 +31,10 @@ class Warmup:
 
     def snapshot(self, phase: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(states, discrete states, onset times in s) for onset phases in [0, 1)."""
-        k = np.minimum(np.round(np.asarray(phase) * self.stride_s / self.dt).astype(int), len(self.snapshots) - 1)
+        k = np.minimum(
+            np.round(np.asarray(phase) * self.stride_s / self.dt).astype(int),
+            len(self.snapshots) - 1,
+        )
         x = self.snapshots[k]
         return x[:, :N_STATE].copy(), x[:, N_STATE:].copy(), x[:, N_STATE + eq.D["t"]].copy()
 
@@ -52,7 +55,9 @@ def run_warmup(reading: Reading, backend, dt: float, warmup_s: float, h_fall: fl
         )
     step = d[0, D["step_sum"]] / d[0, D["n_alt"]]
     n2 = int(np.ceil(2.6 * 2 * step / dt))
-    _, _, tr = backend.simulate(reading, s, p, e, d, n2, dt, h_fall=h_fall, trace_every=1, n_trace=1)
+    _, _, tr = backend.simulate(
+        reading, s, p, e, d, n2, dt, h_fall=h_fall, trace_every=1, n_trace=1
+    )
     tr = tr[0]
     t_td = tr[:, N_STATE + D["t_td_a"]]
     changes = np.flatnonzero(np.diff(t_td) != 0) + 1  # sample where a new touchdown shows

@@ -1,0 +1,104 @@
+"""The Taichi kernel against the NumPy reference, and basic dynamics of the model."""
+
+import numpy as np
+import pytest
+
+from kernels import batch, reference
+from kernels import equations as eq
+from kernels.params import Reading, Variant, load_reading
+
+
+def _random_batch(r, rng, n=64):
+    s, d = batch.initial(r, n)
+    s = s + rng.normal(0, 0.4, s.shape)
+    s[:, 1] = rng.uniform(0.7, 0.95, n)
+    s[:, 6:12] *= 5
+    d[:, eq.D["contact_a"]] = rng.integers(0, 2, n)
+    d[:, eq.D["contact_b"]] = rng.integers(0, 2, n)
+    d[:, eq.D["latch_a"]] = rng.integers(0, 2, n)
+    d[:, eq.D["ax_a"]] = rng.normal(0, 0.3, n)
+    d[:, eq.D["ax_b"]] = rng.normal(0, 0.3, n)
+    e = batch.exp_rows(n, force=rng.normal(0, 100, n), onset=0.0, duration=1.0, window=1.0)
+    return s, d, batch.param_rows(r, n), e
+
+
+@pytest.mark.parametrize("model", ["literal", "walking"])
+def test_taichi_derivative_equals_reference(ti_backend, rng, model):
+    r = load_reading(model)
+    s, d, p, e = _random_batch(r, rng)
+    a = reference.derivative(r, s, 0.25, p, e, d)
+    b = ti_backend.derivative(r, s, 0.25, p, e, d)
+    scale = np.maximum(1.0, np.abs(a))
+    assert np.max(np.abs(a - b) / scale) < 1e-12
+
+
+def test_taichi_trajectory_matches_reference_over_5s(ti_backend):
+    """Same trajectory for 5 s. Last-bit differences (sin/cos, block vs dense solve) grow
+    with the gait's finite-time Lyapunov exponent (about 6/s, docs/MODEL.md), so the state
+    agrees to 1e-7 for 3 s, and the gait (touchdowns, hip travel) for the whole 5 s."""
+    r = load_reading("walking")
+    n, dt = 2, 5e-4
+    s, d = batch.initial(r, n)
+    p = batch.param_rows(r, n)
+    e = batch.exp_rows(n, force=[0.0, 60.0], onset=2.0, duration=0.5, phi_m=0.0, window=2.0)
+    every = 100
+    s1, d1, t1 = ti_backend.simulate(r, s, p, e, d, int(5 / dt), dt, trace_every=every, n_trace=n)
+    s2, d2, t2 = reference.simulate(r, s, p, e, d, int(5 / dt), dt, trace_every=every)
+    assert d1[0, eq.D["n_td_a"]] >= 6  # it walked, so contact events were exercised
+    err = np.abs(t1[:, :, :44] - t2[:, :, :44]).max(axis=(0, 2))
+    t = np.arange(len(err)) * every * dt
+    assert err[t <= 1.0].max() < 1e-9, err
+    assert err[t <= 3.0].max() < 1e-7, err
+    for k in ("n_td_a", "n_td_b", "fallen"):
+        np.testing.assert_array_equal(d1[:, eq.D[k]], d2[:, eq.D[k]])
+    np.testing.assert_allclose(s1[:, 0], s2[:, 0], atol=1e-2)
+    np.testing.assert_allclose(d1[:, eq.D["t_last_td"]], d2[:, eq.D["t_last_td"]], atol=2 * dt)
+
+
+@pytest.mark.parametrize("name, lo, hi", [("literal", 4.0, 9.0), ("walking", 0.5, 1.5)])
+def test_cpg_alone_alternates_with_clamped_body(name, lo, hi):
+    """Neurons only (body fixed standing): the hip flexors of the two legs alternate."""
+    r = load_reading(name)
+    t_end = 40.0 if name == "literal" else 6.0
+    ts, u = reference.cpg_alone(r, t_end, 5e-4 if name == "literal" else 1e-4)
+    on1 = reference.burst_onsets(ts, u[:, 0], t_end / 3)
+    on7 = reference.burst_onsets(ts, u[:, 6], t_end / 3)
+    assert len(on1) >= 2 and len(on7) >= 2
+    period = np.median(np.diff(on1))
+    assert lo < period < hi, f"{name}: CPG period {period:.3f} s"
+    # leg B's flexor bursts fall between leg A's: anti-phase
+    lag = np.array([np.min((on7 - t)[on7 > t]) for t in on1[:-1] if (on7 > t).any()])
+    assert np.all(np.abs(lag / period - 0.5) < 0.2), f"{name}: lag/period {lag / period}"
+
+
+@pytest.mark.parametrize("force", [400.0, -400.0])
+def test_strong_push_topples_in_its_direction(ti_backend, force):
+    from pipeline.classify import Thresholds, outcome, summarize
+
+    r = load_reading("walking")
+    s, d = batch.initial(r, 1)
+    e = batch.exp_rows(1, force=force, onset=3.0, duration=0.5, phi_m=r.params.phi_normal)
+    s, d, _ = ti_backend.simulate(r, s, batch.param_rows(r, 1), e, d, int(8 / 5e-4), 5e-4)
+    want = "fell_forward" if force > 0 else "fell_backward"
+    assert outcome(summarize(s, d, r.params), Thresholds())[0] == want
+
+
+def test_fallen_walkers_stop_integrating(ti_backend):
+    r = load_reading("literal")
+    s, d = batch.initial(r, 1)
+    s, d, _ = ti_backend.simulate(r, s, batch.param_rows(r, 1), batch.exp_rows(1), d, 40000, 5e-4)
+    assert d[0, eq.D["fallen"]] == 1
+    assert d[0, eq.D["t"]] == pytest.approx(d[0, eq.D["t_fall"]])
+    assert d[0, eq.D["t"]] < 19.0
+
+
+def test_diverging_walker_is_flagged_not_walking(ti_backend):
+    from pipeline.classify import Thresholds, outcome, summarize
+
+    r = Reading(variant=Variant(posture_damping="literal_square", gate="always"))
+    s, d = batch.initial(r, 1)
+    s[0, 8] = 30.0
+    s, d, _ = ti_backend.simulate(r, s, batch.param_rows(r, 1), batch.exp_rows(1), d, 4000, 1e-3)
+    out = outcome(summarize(s, d, r.params), Thresholds())[0]
+    assert out in ("diverged", "fell_forward", "fell_backward")
+    assert out != "walking"
