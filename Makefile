@@ -26,7 +26,10 @@ format: setup
 	$(PY) -m ruff check --fix .
 
 sweep: setup
-	.venv/bin/flexwalk sweep configs/default.toml --out results/default
+	.venv/bin/flexwalk sweep configs/default.toml --out results/default --report reports/default
+
+report: setup
+	.venv/bin/flexwalk report results/default --out reports/default
 
 bench: setup
 	.venv/bin/flexwalk bench --out reports/bench

@@ -53,6 +53,7 @@ class Calibration:
     dt_s: float = 5e-4
     t_stat_s: float = 6.0
     push_onset_s: float = 10.0
+    push_onsets_s: tuple[float, ...] = ()  # several onsets per push case (overrides the above)
     closeness_weight: float = 0.01
     knee_weight: float = 1.0
     speed_range: tuple[float, float] = (0.5, 2.0)
@@ -109,8 +110,9 @@ def load_calibration(path: str | Path) -> Calibration:
         if pushes[-1].expect not in ("survive", "fall"):
             raise ConfigError(f"{src}: push[{k}].expect: must be 'survive' or 'fall'")
     kw = dict(c)
-    if "speed_range" in kw:
-        kw["speed_range"] = tuple(kw["speed_range"])
+    for key in ("speed_range", "push_onsets_s"):
+        if key in kw:
+            kw[key] = tuple(float(x) for x in kw[key])
     return Calibration(
         path=src, names=tuple(names), lower=np.array(lo), upper=np.array(hi),
         pushes=tuple(pushes), **kw,
@@ -133,14 +135,15 @@ def closeness(values: np.ndarray, names: tuple[str, ...]) -> np.ndarray:
 def evaluate(cal: Calibration, base: Reading, values: np.ndarray, backend) -> pd.DataFrame:
     """Score candidates (rows of parameter values for `cal.names`); lower fitness is better."""
     n_c = values.shape[0]
-    cases = [None, *cal.pushes]
+    onsets = cal.push_onsets_s or (cal.push_onset_s,)
+    cases = [(None, 1e9)] + [(c, t) for c in cal.pushes for t in onsets]
     k = len(cases)
     prm = batch.param_rows(base, n_c * k)
     for j, name in enumerate(cal.names):
         prm[:, PARAM_INDEX[name]] = np.repeat(values[:, j], k)
-    force = np.tile([0.0] + [c.force_N for c in cal.pushes], n_c)
-    phim = np.tile([base.params.phi_normal] + [c.phi_m_rad for c in cal.pushes], n_c)
-    onset = np.where(np.tile(np.arange(k), n_c) == 0, 1e9, cal.push_onset_s)
+    force = np.tile([0.0 if c is None else c.force_N for c, _ in cases], n_c)
+    phim = np.tile([base.params.phi_normal if c is None else c.phi_m_rad for c, _ in cases], n_c)
+    onset = np.tile([t for _, t in cases], n_c)
     e = batch.exp_rows(
         n_c * k, force=force, onset=onset, duration=0.5, phi_m=phim, window=2.0, t_stat=cal.t_stat_s
     )
@@ -166,9 +169,9 @@ def evaluate(cal: Calibration, base: Reading, values: np.ndarray, backend) -> pd
         10 * fell + speed_pen + alt + 5 * np.minimum(cv, 1) + cal.knee_weight * np.minimum(knee, 5)
     )
     push_score = np.zeros(n_c)
-    for j, c in enumerate(cal.pushes):
+    for j, (c, _) in enumerate(cases[1:]):
         ok = survive[:, j + 1] if c.expect == "survive" else 1.0 - survive[:, j + 1]
-        push_score += c.weight * (1.0 - ok)
+        push_score += c.weight * (1.0 - ok) / len(onsets)
     close = closeness(values, cal.names)
     fitness = walking_score + push_score + cal.closeness_weight * close
     df = pd.DataFrame({n: values[:, j] for j, n in enumerate(cal.names)})
