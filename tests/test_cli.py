@@ -1,0 +1,66 @@
+"""The command line: simulate's JSON, clear errors with exit code 2."""
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pandas as pd
+import pytest
+
+from pipeline.cli import main
+
+ROOT = Path(__file__).resolve().parent.parent
+
+
+def test_simulate_json_trace_and_plot(ti_backend, tmp_path, capsys):
+    tr, png = tmp_path / "t.parquet", tmp_path / "f.png"
+    argv = ["simulate", "--t-end", "12", "--json", "--trace", str(tr), "--plot", str(png)]
+    assert main(argv) == 0
+    s = json.loads(capsys.readouterr().out)
+    for k in ("outcome", "t_fall_s", "mean_speed_mps", "step_period_s", "stride_length_m",
+              "n_steps", "knee_angle_at_bsp_rad"):  # fmt: skip
+        assert k in s
+    assert s["outcome"] == "walking" and s["t_fall_s"] is None
+    df = pd.read_parquet(tr)
+    assert {"t_s", "x1", "x2", "knee_a_rad"} <= set(df.columns) and len(df) > 1000
+    assert png.stat().st_size > 10_000
+
+
+def test_simulate_push_by_phase_and_pi_angle(ti_backend, capsys):
+    argv = ["simulate", "--t-end", "18", "--force", "150", "--onset-phase", "0.25",
+            "--phi-m", "0.05pi", "--json"]  # fmt: skip
+    assert main(argv) == 0
+    s = json.loads(capsys.readouterr().out)
+    assert s["outcome"] == "fell_forward" and s["t_fall_s"] > s["push"]["onset_s"]
+
+
+@pytest.mark.parametrize(
+    "argv, msg",
+    [
+        (["simulate", "--model", "nope"], "model reading not found"),
+        (["simulate", "--onset", "3", "--onset-phase", "0.2"], "give one, not both"),
+    ],
+)
+def test_bad_input_exits_2_with_a_message(ti_backend, argv, msg, capsys):
+    assert main(argv) == 2
+    assert msg in capsys.readouterr().err
+
+
+def test_argument_errors_exit_2():
+    for argv in (["simulate", "--dt", "-1"], ["simulate", "--onset-phase", "1.5"],
+                 ["simulate", "--phi-m", "fastpi"]):  # fmt: skip
+        p = subprocess.run([sys.executable, "-m", "pipeline.cli", *argv], cwd=ROOT,
+                           capture_output=True, text=True)  # fmt: skip
+        assert p.returncode == 2, p.stderr
+        assert "error" in p.stderr
+
+
+def test_unavailable_arch_is_a_clear_error():
+    code = "from pipeline.cli import main; import sys; sys.exit(main(['simulate', '--arch', 'cuda', '--t-end', '1']))"
+    p = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True)
+    assert p.returncode == 2
+    assert "--arch cuda" in p.stderr
+    p = subprocess.run([sys.executable, "-m", "pipeline.cli", "simulate", "--arch", "tpu"],
+                       cwd=ROOT, capture_output=True, text=True)  # fmt: skip
+    assert p.returncode == 2 and "must be one of" in p.stderr

@@ -1,0 +1,106 @@
+"""The report: thresholds on synthetic data, figure files, references, a browser load."""
+
+import re
+import shutil
+import subprocess
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from kernels.params import PI
+from pipeline import store
+from pipeline.report import largest_survived, write_report
+
+
+def _synthetic(forces, phims, phases=(0.0, 0.5), durs=(0.5,), limit=lambda pm, ph, sgn: 50.0):
+    rows = []
+    wid = 0
+    for f in forces:
+        for pm in phims:
+            for ph in phases:
+                for d in durs:
+                    sgn = 1 if f >= 0 else -1
+                    ok = abs(f) <= limit(pm, ph, sgn)
+                    out = "walking" if ok else ("fell_forward" if f > 0 else "fell_backward")
+                    rows.append({"walker_id": wid, "force_N": float(f), "onset_phase": ph,
+                                 "push_duration_s": d, "phi_m_rad": pm * PI, "phi_m_over_pi": pm,
+                                 "window_s": 2.0, "model": "walking", "onset_s": 10.0 + ph,
+                                 "outcome": out, "t_fall_s": np.nan if ok else 12.0})  # fmt: skip
+                    wid += 1
+    return pd.DataFrame(rows)
+
+
+def test_threshold_of_known_dataset():
+    lim = {(0.0, 1): 150.0, (0.0, -1): 40.0, (0.05, 1): 20.0, (0.05, -1): 90.0}
+    df = _synthetic(np.arange(-200, 201, 10), [0.0, 0.05], limit=lambda pm, ph, s: lim[(pm, s)])
+    th = largest_survived(df, ["phi_m_rad", "onset_phase"])
+    for (pm, s), want in lim.items():
+        got = th[np.isclose(th.phi_m_rad, pm * PI) & (th.direction == s)].largest_survived_N
+        assert (got == want).all(), (pm, s, got.tolist())
+
+
+def test_threshold_needs_every_weaker_push_survived():
+    df = _synthetic([0, 10, 20, 30, 40], [0.05], phases=(0.0,))
+    df.loc[df.force_N == 20, "outcome"] = "fell_forward"  # a hole below the edge
+    th = largest_survived(df, ["phi_m_rad"])
+    assert th[th.direction == 1].largest_survived_N.iloc[0] == 10.0
+    df2 = _synthetic([0, 10, 20], [0.05], phases=(0.0,), limit=lambda *a: 1e9)
+    t2 = largest_survived(df2, ["phi_m_rad"])
+    assert t2.censored.all() and t2.largest_survived_N.iloc[0] == 20.0
+
+
+def _write(tmp_path, df):
+    res = tmp_path / "res"
+    res.mkdir()
+    store.write_part(res, 0, df, {"config_text": "# synthetic", "dt_s": 5e-4})
+    return res
+
+
+def test_report_files_exist_and_are_referenced(tmp_path):
+    df = _synthetic(np.arange(-200, 201, 20), [0.0, 0.02, 0.05, 0.08], phases=(0.0, 0.25, 0.5),
+                    durs=(0.4, 0.5), limit=lambda pm, ph, s: 100 - 500 * pm * s)  # fmt: skip
+    page = write_report(_write(tmp_path, df), tmp_path / "rep")
+    html = page.read_text()
+    refs = re.findall(r"src='([^']+)'", html)
+    assert len(refs) >= 5
+    for r in refs:
+        f = page.parent / r
+        assert f.is_file() and f.stat().st_size > 2000, r
+    assert "Ohgane et al. 2005" not in html or "paper" in html
+    assert "http://" not in html and "https://" not in html  # offline
+    assert "fell_forward" in html and "forward, φ_m = 0" in html
+
+
+def test_single_valued_axes_give_no_degenerate_plot(tmp_path):
+    df = _synthetic(np.arange(0, 101, 10), [0.05], phases=(0.0,))
+    page = write_report(_write(tmp_path, df), tmp_path / "rep")
+    names = {p.name for p in page.parent.iterdir()}
+    assert not any(
+        n.startswith(("outcome_force_phim", "margin", "force_phase", "force_duration"))
+        for n in names
+    )
+    assert "fall_time.png" in names  # the one view this dataset supports
+
+
+def test_report_loads_in_headless_chromium(tmp_path):
+    browser = shutil.which("chromium") or shutil.which("chromium-browser")
+    if not browser:
+        pytest.skip("chromium is not installed (Debian package 'chromium'); .ci/run installs it")
+    df = _synthetic(np.arange(-100, 101, 20), [0.0, 0.05], phases=(0.0, 0.5))
+    page = write_report(_write(tmp_path, df), tmp_path / "rep")
+    # every <img> must have loaded with a non-zero natural size
+    probe = page.parent / "probe.html"
+    probe.write_text(page.read_text().replace(
+        "</body>",
+        "<script>window.onload=()=>{const bad=[...document.images].filter(i=>!i.complete||i.naturalWidth==0);"
+        "document.title=bad.length?'BROKEN:'+bad.map(i=>i.src).join(','):'IMAGES-OK:'+document.images.length;}</script></body>",
+    ))  # fmt: skip
+    shot = tmp_path / "shot.png"
+    args = ["--headless", "--no-sandbox", "--disable-gpu", "--allow-file-access-from-files"]
+    p = subprocess.run([browser, *args, "--dump-dom", probe.as_uri()], capture_output=True,
+                       text=True, timeout=120)  # fmt: skip
+    assert "IMAGES-OK" in p.stdout, p.stdout[-2000:] + p.stderr[-2000:]
+    subprocess.run([browser, *args, f"--screenshot={shot}", "--window-size=1200,2000", page.as_uri()],
+                   capture_output=True, timeout=120)  # fmt: skip
+    assert shot.is_file() and shot.stat().st_size > 10_000

@@ -1,0 +1,75 @@
+"""The default reading walks, and its push responses have the paper's signs."""
+
+import numpy as np
+import pytest
+
+from kernels.params import PI, load_reading
+from pipeline.classify import Thresholds
+from pipeline.run import run_chunk
+from pipeline.simulate import simulate_one
+from pipeline.warmup import run_warmup
+
+
+def _gait(backend, t_end):
+    s, _ = simulate_one(load_reading("walking"), backend, t_end=t_end, transient_s=5.0)
+    assert s["outcome"] == "walking"
+    assert 0.5 <= s["mean_speed_mps"] <= 2.0
+    assert 0.3 <= s["step_period_s"] <= 1.0
+    assert s["n_same_leg_steps"] == 0  # strict alternation
+    assert s["step_period_cv"] < 0.02
+    # the paper's mechanism: the knee reaches BSP at phi_c
+    assert abs(s["knee_angle_at_bsp_rad"] - 0.05 * PI) < 0.02 * PI
+    return s
+
+
+def test_default_reading_walks_30s(ti_backend):
+    _gait(ti_backend, 30.0)
+
+
+@pytest.mark.slow
+def test_default_reading_walks_60s_at_both_dt(ti_backend):
+    a = _gait(ti_backend, 60.0)
+    b, _ = simulate_one(load_reading("walking"), ti_backend, t_end=60.0, dt=2.5e-4)
+    assert b["outcome"] == "walking"
+    assert b["step_period_s"] == pytest.approx(a["step_period_s"], rel=0.01)
+    assert b["mean_speed_mps"] == pytest.approx(a["mean_speed_mps"], rel=0.01)
+
+
+def test_literal_reading_falls(ti_backend):
+    s, _ = simulate_one(load_reading("literal"), ti_backend, t_end=10.0)
+    assert s["outcome"].startswith("fell") and s["t_fall_s"] < 5.0
+
+
+@pytest.fixture(scope="module")
+def pushed(ti_backend):
+    r = load_reading("walking")
+    warm = run_warmup(r, ti_backend, 5e-4, 10.0, 0.5)
+    cases = [
+        (150.0, 0.05), (70.0, 0.05), (70.0, 0.0),  # forward: unmodulated vs phi_m = 0
+        (-120.0, 0.05), (-120.0, 0.08),  # backward: unmodulated vs phi_m = 0.08 pi
+    ]  # fmt: skip
+    n = len(cases)
+    walkers = {
+        "force_N": np.array([f for f, _ in cases]),
+        "onset_phase": np.zeros(n),
+        "push_duration_s": np.full(n, 0.5),
+        "phi_m": np.array([p * PI for _, p in cases]),
+        "window_s": np.full(n, 2.0),
+        "model": np.array(["walking"] * n, dtype=object),
+    }
+    df = run_chunk(warm, walkers, np.arange(n), 10.0, Thresholds(), ti_backend)
+    return dict(zip(cases, df.outcome.astype(str), strict=True))
+
+
+def test_unmodulated_150N_forward_push_falls_forward(pushed):
+    assert pushed[(150.0, 0.05)] == "fell_forward"
+
+
+def test_phi_m_zero_rescues_a_forward_push(pushed):
+    assert pushed[(70.0, 0.05)] == "fell_forward"
+    assert pushed[(70.0, 0.0)] == "walking"
+
+
+def test_phi_m_008pi_rescues_a_backward_push(pushed):
+    assert pushed[(-120.0, 0.05)] == "fell_backward"
+    assert pushed[(-120.0, 0.08)] == "walking"
