@@ -6,6 +6,9 @@ import argparse
 import json
 import math
 import sys
+from dataclasses import replace
+
+import numpy as np
 
 from kernels.params import DEFAULT_READING, ReadingError, load_reading
 
@@ -102,6 +105,16 @@ def cmd_sweep(args) -> int:
     from .warmup import WarmupError
 
     cfg = load_config(args.config)
+    if args.model:
+        try:
+            load_reading(args.model)
+        except ReadingError as e:
+            raise UsageError(f"--model: {e}") from None
+        n = cfg.n_walkers
+        walkers = {**cfg.walkers, "model": np.array([args.model] * n, dtype=object)}
+        # the override is part of the config text, so its hash and provenance record it
+        cfg = replace(cfg, walkers=walkers, models=(args.model,),
+                      text=cfg.text + f"\n# flexwalk sweep --model {args.model}\n")  # fmt: skip
     out = args.out or cfg.settings.output
     if not out:
         raise UsageError(f"{args.config}: settings.output: not set; pass --out")
@@ -187,6 +200,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--chunk-size", type=int, default=None, help="walkers per kernel call")
     p.add_argument("--overwrite", action="store_true", help="replace another config's results")
     p.add_argument("--report", default=None, help="also write the HTML report here")
+    p.add_argument("--model", default=None, help="run every walker on this model reading")
     p.set_defaults(func=cmd_sweep)
 
     p = sub.add_parser("calibrate", help="search model readings with CMA-ES on the batched kernel")

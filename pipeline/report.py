@@ -238,11 +238,16 @@ def fig_fall_time(df: pd.DataFrame, out: Path) -> list[tuple[str, str]]:
 
 def rescue_forces(th: pd.DataFrame) -> tuple[float, float]:
     """Forces (N) for Fig. 3: the paper's 150 N, or where this dataset's modulated walkers
-    survive (the median largest survived force at phi_m = 0 forward, 0.08 pi backward)."""
+    survive: the largest survived force at phi_m = 0 forward, 0.08 pi backward, for the
+    first onset phase (Fig. 3 pushes at phase 0) and the 0.5 s push."""
     out = []
     for sign, phim in ((+1, 0.0), (-1, 0.08 * PI)):
         t = th[(th.direction == sign) & np.isclose(th.phi_m_rad, phim)]
-        f = float(t.largest_survived_N.median()) if len(t) else 150.0
+        if "push_duration_s" in t and (t.push_duration_s == 0.5).any():
+            t = t[t.push_duration_s == 0.5]
+        if "onset_phase" in t and len(t):
+            t = t[t.onset_phase == t.onset_phase.min()]
+        f = float(t.largest_survived_N.min()) if len(t) else 150.0
         out.append(sign * (min(150.0, f) if f > 0 else 150.0))
     return out[0], out[1]
 
