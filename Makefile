@@ -32,6 +32,7 @@ report: setup
 	.venv/bin/flexwalk report results/default --out reports/default
 
 bench: setup
+	$(PY) -c "import numba" 2>/dev/null || $(PY) -m pip install --quiet -e '.[dev,bench]'
 	.venv/bin/flexwalk bench --out reports/bench
 
 clean:

@@ -38,6 +38,8 @@ def sin(x: Num) -> Num:
         import taichi as ti
 
         return ti.sin(x)
+    if hasattr(x, "_fw_sin"):  # a traced value (kernels.codegen)
+        return x._fw_sin()
     return np.sin(x)
 
 
@@ -46,6 +48,8 @@ def cos(x: Num) -> Num:
         import taichi as ti
 
         return ti.cos(x)
+    if hasattr(x, "_fw_cos"):
+        return x._fw_cos()
     return np.cos(x)
 
 
