@@ -401,17 +401,21 @@ def neurons(u: list, w: list, y: list, fb: list, p: ParamView, v: Variant, weigh
     for i, j, wij in weights:
         src, dst = (i, j) if v.weight_direction == "from_i_to_j" else (j, i)
         inputs[dst - 1] = inputs[dst - 1] + wij * y[src - 1]
+    # reciprocals of the time constants once, then multiplications only
+    inv = lets([1.0 / p.tau, 1.0 / p.tau_p, 1.0 / (p.tau * p.posture_time_scale),
+                1.0 / (p.tau_p * p.posture_time_scale), 1.0 / (p.tau_14 * p.posture_time_scale),
+                1.0 / (p.tau_p_14 * p.posture_time_scale)])  # fmt: skip
     du, dv = [], []
     for n in range(N_NEURON):
         if n in (13, 15):
-            tau, taup = p.tau_14 * p.posture_time_scale, p.tau_p_14 * p.posture_time_scale
+            r_tau, r_taup = inv[4], inv[5]
         elif n in (12, 14):
-            tau, taup = p.tau * p.posture_time_scale, p.tau_p * p.posture_time_scale
+            r_tau, r_taup = inv[2], inv[3]
         else:
-            tau, taup = p.tau, p.tau_p
+            r_tau, r_taup = inv[0], inv[1]
         un = u[n]
-        du.append((un - w[n] - un * un * un / 3.0 + inputs[n] + p.u0 + fb[n]) / tau)
-        dv.append((un + p.a - p.b_bvp * w[n]) / taup)
+        du.append((un - w[n] - un * un * un * (1.0 / 3.0) + inputs[n] + p.u0 + fb[n]) * r_tau)
+        dv.append((un + p.a - p.b_bvp * w[n]) * r_taup)
     return lets(du), lets(dv)
 
 

@@ -96,6 +96,7 @@ def _worker(tool: str, threads: int, sizes: list[int], reps: int, snaps: np.ndar
 def _scaling_checks(sim, snaps) -> dict:
     """Cost against simulated time, and what early falls save (N = 2048)."""
     from kernels import batch
+    from kernels import equations as eq
 
     n = 2048
     r, s, p, e, d = _inputs(n, snaps)
@@ -110,7 +111,6 @@ def _scaling_checks(sim, snaps) -> dict:
     t0 = time.perf_counter()
     _, d2, _ = sim(r, s, p, e2, d, int(2.0 / DT), DT)
     res["time_2s_half_fall_early"] = time.perf_counter() - t0
-    from kernels import equations as eq
 
     res["half_fall_early_fallen"] = int(d2[:, eq.D["fallen"]].sum())
     res["half_fall_early_mean_t_fall_s"] = float(

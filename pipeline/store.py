@@ -63,7 +63,8 @@ def write_manifest(out: Path, manifest: dict) -> None:
 
 
 def prepare(out: Path, config_sha: str, n_chunks: int, overwrite: bool) -> set[int]:
-    """Create or reopen `out`; return the chunks already done. Refuse a different config."""
+    """Create or reopen `out`; return the chunks already done. Refuse a different config;
+    with `overwrite`, start afresh whatever the directory holds."""
     man = read_manifest(out) if out.exists() else None
     if out.exists() and any(out.iterdir()) and man is None and not overwrite:
         raise StoreError(f"{out}: exists and is not a flexwalk dataset; use --overwrite")
@@ -73,6 +74,8 @@ def prepare(out: Path, config_sha: str, n_chunks: int, overwrite: bool) -> set[i
                 f"{out}: holds results of a different config (sha256 {man['config_sha256'][:12]}); "
                 "use --overwrite to replace them"
             )
+        man = None
+    if overwrite:
         man = None
     if man is None:
         out.mkdir(parents=True, exist_ok=True)
