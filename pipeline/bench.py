@@ -105,13 +105,12 @@ def _scaling_checks(sim, snaps) -> dict:
         t0 = time.perf_counter()
         sim(r, s, p, e, d, int(secs / DT), DT)
         res[f"time_{secs:g}s_sim"] = time.perf_counter() - t0
-    e2 = batch.exp_rows(
-        n, force=np.where(np.arange(n) % 2 == 0, 600.0, 0.0), onset=0.0, duration=0.5
-    )
+    now = d[:, eq.D["t"]]  # the snapshots' own times: push at once
+    force = np.where(np.arange(n) % 2 == 0, 600.0, 0.0)
+    e2 = batch.exp_rows(n, force=force, onset=now, duration=0.5)
     t0 = time.perf_counter()
     _, d2, _ = sim(r, s, p, e2, d, int(2.0 / DT), DT)
     res["time_2s_half_fall_early"] = time.perf_counter() - t0
-
     res["half_fall_early_fallen"] = int(d2[:, eq.D["fallen"]].sum())
     res["half_fall_early_mean_t_fall_s"] = float(
         d2[d2[:, eq.D["fallen"]] > 0, eq.D["t_fall"]].mean()

@@ -1,0 +1,46 @@
+"""The traced step (used by the numba peer and the roofline count) equals the reference."""
+
+import math
+
+import numpy as np
+import pytest
+
+from kernels import batch, reference
+from kernels.codegen import trace_step
+from kernels.params import N_STATE, load_reading
+
+
+def test_traced_step_equals_reference_step():
+    r = load_reading("walking")
+    tr = trace_step(r)
+    ns: dict = {"math": math}
+    exec(compile(tr.source, "<traced>", "exec"), ns)  # noqa: S102
+    s, d = batch.initial(r, 1)
+    p, e = batch.param_rows(r, 1), batch.exp_rows(1, force=50.0, onset=0.0, duration=1.0)
+    x = np.concatenate([s[0], d[0]])
+    out = np.empty_like(x)
+    for _ in range(300):
+        ns["step"](x, p[0], e[0], 5e-4, 0.5, out)
+        x = out.copy()
+    s2, d2, _ = reference.simulate(r, s, p, e, d, 300, 5e-4)
+    np.testing.assert_allclose(x[:N_STATE], s2[0], rtol=0, atol=1e-12)
+    np.testing.assert_allclose(x[N_STATE:], d2[0], rtol=0, atol=1e-12)
+    # the roofline's work count: thousands of flops and a few dozen sin/cos per step
+    assert 2000 < tr.flops < 10000
+    assert 40 <= tr.ops["sin"] + tr.ops["cos"] <= 80
+
+
+def test_numba_peer_matches_reference():
+    pytest.importorskip("numba")
+    import sys
+    from pathlib import Path
+
+    sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
+    from tests.bench import numba_port
+
+    r = load_reading("walking")
+    s, d = batch.initial(r, 2)
+    p, e = batch.param_rows(r, 2), batch.exp_rows(2)
+    a, _, _ = numba_port.simulate(r, s, p, e, d, 2000, 5e-4)
+    b, _, _ = reference.simulate(r, s, p, e, d, 2000, 5e-4)
+    assert np.max(np.abs(a - b)) < 1e-8
