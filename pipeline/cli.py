@@ -100,11 +100,16 @@ def _fmt(x) -> str:
 
 def cmd_sweep(args) -> int:
     from .config import load_config
+    from .dask_exec import DaskUnavailable
     from .run import run_sweep
     from .store import StoreError
     from .warmup import WarmupError
 
     cfg = load_config(args.config)
+    if args.scheduler and args.executor != "dask":
+        raise UsageError("--scheduler: needs --executor dask")
+    if args.workers < 1:
+        raise UsageError(f"--workers: must be >= 1, got {args.workers}")
     if args.model:
         try:
             load_reading(args.model)
@@ -123,8 +128,9 @@ def cmd_sweep(args) -> int:
         stats = run_sweep(
             cfg, out, backend, workers=args.workers, threads=args.threads or 2,
             overwrite=args.overwrite, quiet=args.quiet, chunk_size=args.chunk_size,
+            executor=args.executor, scheduler=args.scheduler,
         )  # fmt: skip
-    except (StoreError, WarmupError) as e:
+    except (StoreError, WarmupError, DaskUnavailable) as e:
         raise UsageError(str(e)) from None
     if not args.quiet:
         rate = stats["walkers_run"] / stats["wall_s"] if stats["wall_s"] else float("nan")
@@ -196,7 +202,14 @@ def build_parser() -> argparse.ArgumentParser:
     common(p)
     p.add_argument("config")
     p.add_argument("--out", default=None, help="output directory")
-    p.add_argument("--workers", type=int, default=1, help="local worker processes (spawn)")
+    p.add_argument("--workers", type=int, default=1, help="worker processes (spawned)")
+    p.add_argument(
+        "--executor",
+        choices=("local", "dask"),
+        default="local",
+        help="local processes, or dask.distributed tasks (pip install 'flexwalk[dask]')",
+    )
+    p.add_argument("--scheduler", default=None, help="dask scheduler address, e.g. tcp://HOST:8786")
     p.add_argument("--chunk-size", type=int, default=None, help="walkers per kernel call")
     p.add_argument("--overwrite", action="store_true", help="replace another config's results")
     p.add_argument("--report", default=None, help="also write the HTML report here")

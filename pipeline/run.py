@@ -109,19 +109,29 @@ _WORKER: dict = {}
 
 
 def _worker_init(threads: int) -> None:
-    from kernels import taichi_backend
+    """Start Taichi once in this worker process (spawned, never forked)."""
+    if "backend" not in _WORKER:
+        from kernels import taichi_backend
 
-    taichi_backend.init("cpu", threads=threads)
-    _WORKER["backend"] = taichi_backend
+        taichi_backend.init("cpu", threads=threads)
+        _WORKER["backend"] = taichi_backend
+
+
+def _chunk_frame(parts, walkers, horizon, thresholds, backend) -> pd.DataFrame:
+    """One chunk's rows: `parts` is a list of (warmup, walker ids), one per model reading."""
+    dfs = [run_chunk(w, walkers, ids, horizon, thresholds, backend) for w, ids in parts]
+    return pd.concat(dfs).sort_values("walker_id", kind="stable").reset_index(drop=True)
 
 
 def _worker_chunk(args) -> int:
+    """Run one chunk in a worker process and write its part file atomically."""
     from pathlib import Path
 
     from . import store
 
-    chunk, warm, walkers, ids, horizon, thresholds, out, prov = args
-    df = run_chunk(warm, walkers, ids, horizon, thresholds, _WORKER["backend"])
+    chunk, parts, walkers, horizon, thresholds, out, prov, threads = args
+    _worker_init(threads)
+    df = _chunk_frame(parts, walkers, horizon, thresholds, _WORKER["backend"])
     store.write_part(Path(out), chunk, df, prov)
     return chunk
 
@@ -136,8 +146,14 @@ def run_sweep(
     overwrite: bool = False,
     quiet: bool = False,
     chunk_size: int | None = None,
+    executor: str = "local",
+    scheduler: str | None = None,
 ) -> dict:
-    """Run every missing chunk of `cfg` into directory `out`. Returns timing figures."""
+    """Run every missing chunk of `cfg` into directory `out`. Returns timing figures.
+
+    executor "local": in this process (`workers` = 1) or `workers` spawned processes;
+    "dask": one task per chunk on a dask.distributed cluster (`scheduler` address, or a
+    LocalCluster of `workers` processes). Every path writes the same part files."""
     import sys
     import time
     from pathlib import Path
@@ -189,54 +205,37 @@ def run_sweep(
             smoothing=0.1,
         )
     n_run = 0
-    if workers <= 1:
-        for c, parts in by_chunk.items():
-            dfs = [
-                run_chunk(
-                    warm[m], cfg.walkers, ids, cfg.settings.horizon_s, cfg.thresholds, backend
-                )
-                for m, ids in parts
-            ]
-            df = pd.concat(dfs).sort_values("walker_id", kind="stable").reset_index(drop=True)
+    tasks = {
+        c: (c, [(warm[m], ids) for m, ids in parts], cfg.walkers, cfg.settings.horizon_s,
+            cfg.thresholds, str(out), prov, max(1, threads // max(1, workers)))
+        for c, parts in by_chunk.items()
+    }  # fmt: skip
+
+    def finished(c: int) -> None:
+        nonlocal n_run
+        store.mark_done(out, c)
+        n_run += len(chunks[c])
+        if bar:
+            bar.update(len(chunks[c]))
+
+    if executor == "dask":
+        from .dask_exec import run_tasks
+
+        run_tasks(tasks, _worker_chunk, finished, scheduler=scheduler, workers=workers)
+    elif workers <= 1:
+        for c, t in tasks.items():
+            df = _chunk_frame(t[1], cfg.walkers, cfg.settings.horizon_s, cfg.thresholds, backend)
             store.write_part(out, c, df, prov)
-            store.mark_done(out, c)
-            n_run += len(df)
-            if bar:
-                bar.update(len(df))
+            finished(c)
     else:
         import multiprocessing as mp
         from concurrent.futures import ProcessPoolExecutor, as_completed
 
-        single = {c: parts for c, parts in by_chunk.items() if len(parts) == 1}
-        if len(single) != len(by_chunk):
-            raise ValueError("--workers > 1 needs chunks of a single model reading")
-        per = max(1, threads // workers)
         ctx = mp.get_context("spawn")
-        with ProcessPoolExecutor(
-            workers, mp_context=ctx, initializer=_worker_init, initargs=(per,)
-        ) as ex:
-            futs = {
-                ex.submit(
-                    _worker_chunk,
-                    (
-                        c,
-                        warm[parts[0][0]],
-                        cfg.walkers,
-                        parts[0][1],
-                        cfg.settings.horizon_s,
-                        cfg.thresholds,
-                        str(out),
-                        prov,
-                    ),
-                ): c
-                for c, parts in single.items()
-            }
+        with ProcessPoolExecutor(workers, mp_context=ctx) as ex:
+            futs = [ex.submit(_worker_chunk, t) for t in tasks.values()]
             for f in as_completed(futs):
-                c = f.result()
-                store.mark_done(out, c)
-                n_run += len(chunks[c])
-                if bar:
-                    bar.update(len(chunks[c]))
+                finished(f.result())
     if bar:
         bar.close()
     wall = time.perf_counter() - t0

@@ -64,3 +64,16 @@ def test_unavailable_arch_is_a_clear_error():
     p = subprocess.run([sys.executable, "-m", "pipeline.cli", "simulate", "--arch", "tpu"],
                        cwd=ROOT, capture_output=True, text=True)  # fmt: skip
     assert p.returncode == 2 and "must be one of" in p.stderr
+
+
+@pytest.mark.parametrize("arch", ["cpu", "cuda", "vulkan", "metal"])
+def test_kernel_compiles_on_every_backend_taichi_offers(arch):
+    """Where a backend is available the kernel compiles and runs; elsewhere a clear error."""
+    p = subprocess.run([sys.executable, "-m", "pipeline.cli", "simulate", "--arch", arch,
+                        "--t-end", "0.5", "--json"], cwd=ROOT, capture_output=True, text=True,
+                       timeout=300)  # fmt: skip
+    if p.returncode == 0:
+        assert json.loads(p.stdout.strip().splitlines()[-1])["t_end_s"] == pytest.approx(0.5)
+    else:
+        assert p.returncode == 2 and f"--arch {arch}: backend not available" in p.stderr
+        assert arch != "cpu"

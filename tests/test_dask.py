@@ -1,0 +1,72 @@
+"""Sweeps on dask.distributed: the same dataset as the local executor, and worker faults."""
+
+import os
+import signal
+import threading
+import time
+from pathlib import Path
+
+import pandas as pd
+import pytest
+
+from pipeline import store
+from pipeline.cli import main
+
+distributed = pytest.importorskip("distributed", reason="the dask extra is not installed")
+
+ROOT = Path(__file__).resolve().parent.parent
+SMOKE = ROOT / "configs" / "smoke.toml"
+
+
+def test_local_cluster_sweep_equals_local_sweep(ti_backend, tmp_path):
+    assert main(["sweep", str(SMOKE), "--out", str(tmp_path / "local"), "--quiet"]) == 0
+    argv = ["sweep", str(SMOKE), "--out", str(tmp_path / "dask"), "--quiet", "--executor",
+            "dask", "--workers", "2", "--threads", "2"]  # fmt: skip
+    assert main(argv) == 0
+    pd.testing.assert_frame_equal(
+        store.read_dataset(tmp_path / "local"),
+        store.read_dataset(tmp_path / "dask"),
+        check_exact=True,
+    )
+
+
+def test_killed_worker_chunk_is_retried(ti_backend, tmp_path):
+    import dask
+    from distributed import Client, LocalCluster
+
+    from pipeline.config import load_config
+    from pipeline.run import run_sweep
+
+    cfg_path = tmp_path / "kill.toml"
+    cfg_path.write_text(SMOKE.read_text().replace("chunk_size = 5", "chunk_size = 1"))
+    cfg = load_config(cfg_path)
+    out = tmp_path / "killed"
+    dask.config.set({"distributed.worker.multiprocessing-method": "spawn"})
+    with LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
+                      dashboard_address=None) as cluster, Client(cluster) as client:  # fmt: skip
+        pids = list(client.run(os.getpid).values())
+        killed: list[int] = []  # chunks done when the worker was killed
+
+        def killer():
+            # once the first parts exist, kill -9 one worker process mid-sweep
+            deadline = time.time() + 180
+            while time.time() < deadline:
+                if out.exists() and len(list(out.glob("part-*.parquet"))) >= 2:
+                    os.kill(pids[0], signal.SIGKILL)
+                    killed.append(len(store.read_manifest(out)["done"]))
+                    return
+                time.sleep(0.01)
+
+        th = threading.Thread(target=killer, daemon=True)
+        th.start()
+        run_sweep(cfg, out, ti_backend, quiet=True, executor="dask",
+                  scheduler=client)  # fmt: skip
+        th.join(timeout=1)
+    assert killed and killed[0] < cfg.n_walkers, f"the kill did not land mid-sweep: {killed}"
+    man = store.read_manifest(out)
+    assert man["done"] == list(range(cfg.n_walkers))
+    df = store.read_dataset(out)
+    assert len(df) == cfg.n_walkers and df.walker_id.is_unique
+    ref = tmp_path / "ref"
+    run_sweep(cfg, ref, ti_backend, quiet=True)
+    pd.testing.assert_frame_equal(df, store.read_dataset(ref), check_exact=True)
