@@ -73,3 +73,24 @@ def test_phi_m_zero_rescues_a_forward_push(pushed):
 def test_phi_m_008pi_rescues_a_backward_push(pushed):
     assert pushed[(-120.0, 0.05)] == "fell_backward"
     assert pushed[(-120.0, 0.08)] == "walking"
+
+
+@pytest.mark.parametrize("phi_m_over_pi", [0.0, 0.08])
+def test_knee_at_bsp_follows_a_change_of_phi_c(ti_backend, phi_m_over_pi):
+    """Switch phi_c without a push: from the second BSP in the window on, the knee at BSP
+    sits within 0.02 pi of the new phi_c, and it returns to 0.05 pi afterwards."""
+    from pipeline.simulate import Push, touchdowns
+
+    r = load_reading("walking")
+    push = Push(
+        force_N=0.0, onset_s=10.0, duration_s=0.5, phi_m_rad=phi_m_over_pi * PI, window_s=4.0
+    )
+    s, tr = simulate_one(r, ti_backend, t_end=20.0, push=push, transient_s=2.0)
+    assert s["outcome"] == "walking"
+    tds = touchdowns(tr, "a")
+    knee = np.interp(tds, tr.t_s, tr.knee_a_rad) / PI
+    inside = knee[(tds > 10.0) & (tds < 14.0)][1:]
+    after = knee[tds > 16.0]
+    assert len(inside) >= 3 and len(after) >= 3
+    assert np.all(np.abs(inside - phi_m_over_pi) < 0.02), inside
+    assert np.all(np.abs(after - 0.05) < 0.02), after
