@@ -159,3 +159,24 @@ def test_resume_after_kill_equals_uninterrupted(tmp_path, ti_backend):
     full = _run(cfg, tmp_path / "full")
     pd.testing.assert_frame_equal(resumed, full, check_exact=True)
     assert resumed.walker_id.is_unique and not list(out.glob(".*tmp*"))
+
+
+def test_dataset_reads_with_pyarrow_dataset_polars_and_duckdb(smoke_run):
+    import pyarrow.dataset as ds
+
+    assert ds.dataset(smoke_run, format="parquet").count_rows() == 12
+    try:
+        import polars as pl
+    except ImportError:
+        pl = None
+    if pl is not None:
+        assert pl.read_parquet(str(smoke_run / "*.parquet")).height == 12
+    try:
+        import duckdb
+    except ImportError:
+        duckdb = None
+    if duckdb is not None:
+        n = duckdb.sql(f"select count(*) from read_parquet('{smoke_run}/*.parquet')").fetchall()[0][0]
+        assert n == 12
+    if pl is None and duckdb is None:
+        pytest.skip("polars and duckdb are not installed; pyarrow.dataset read it")
