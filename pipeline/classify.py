@@ -57,7 +57,8 @@ def summarize(states: np.ndarray, disc: np.ndarray, params: Params) -> dict[str,
         "lean_m": x1 - 0.5 * (ankle_a + ankle_b),  # hip ahead of the feet: positive
         "hip_vx_mps": states[:, 6],
         "distance_m": x1 - d["x_start"],
-        "mean_speed_mps": (x1 - d["x_stat"]) / dur,
+        # NaN when the walker stopped (fell) before the steady part began
+        "mean_speed_mps": np.where(d["stat_time"] > 0, (x1 - d["x_stat"]) / dur, np.nan),
         "n_steps": n_alt,
         "n_same_leg": d["n_same"],
         "step_period_s": mean_step,

@@ -67,3 +67,16 @@ def test_recovery_needs_steps_on_rhythm_before_the_end():
     ok, t_rec = c.recovered(m, np.array([6.0, 6.0]), 0.32, TH)
     assert ok.tolist() == [True, False]
     assert t_rec[0] == pytest.approx(2.0) and np.isnan(t_rec[1])
+
+
+def test_speed_is_nan_when_the_walker_fell_before_the_steady_part(ti_backend):
+    from kernels import batch
+    from kernels.params import load_reading
+
+    r = load_reading("walking")
+    s, d = batch.initial(r, 1)
+    e = batch.exp_rows(1, force=600.0, onset=0.5, duration=1.0, t_stat=5.0)
+    s, d, _ = ti_backend.simulate(r, s, batch.param_rows(r, 1), e, d, 8000, 5e-4)
+    m = c.summarize(s, d, r.params)
+    assert m["fallen"][0] and np.isnan(m["mean_speed_mps"][0])
+    assert c.outcome(m, TH)[0] == "fell_forward"

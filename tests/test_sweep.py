@@ -176,7 +176,9 @@ def test_dataset_reads_with_pyarrow_dataset_polars_and_duckdb(smoke_run):
     except ImportError:
         duckdb = None
     if duckdb is not None:
-        n = duckdb.sql(f"select count(*) from read_parquet('{smoke_run}/*.parquet')").fetchall()[0][0]
+        n = duckdb.sql(f"select count(*) from read_parquet('{smoke_run}/*.parquet')").fetchall()[0][
+            0
+        ]
         assert n == 12
     if pl is None and duckdb is None:
         pytest.skip("polars and duckdb are not installed; pyarrow.dataset read it")
