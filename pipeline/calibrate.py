@@ -5,6 +5,13 @@ parameters with bounds, and the fitness. Each generation, pycma's ask/tell propo
 `population` candidates; each candidate becomes several walkers (one unperturbed, plus one
 per declared push condition) evaluated together in one kernel call.
 
+Walking fitness (lower is better): 10 x (fraction of the run not survived) + distance of the
+speed from `speed_range` (m/s) + 5 x distance of the step period from `step_range` (s)
++ 5 x fraction of same-leg touchdowns + 5 x step-period CV + |knee at BSP - phi_c| / 0.02 pi;
+then each push case adds its weight when it fails, and the closeness penalty is added.
+(The shipped calibrated readings were found before the step-range term existed and with a
+weight of 1 on same-leg touchdowns; their steps are 0.28-0.32 s and strictly alternating.)
+
 Search space: x_k = log(value_k / base_k), bounded by log(min/base)..log(max/base); the
 closeness penalty is the summed |log(value / printed seed value)|, so staying near the seed
 is rewarded explicitly. Fitness is minimized; its components are written per candidate to
@@ -57,6 +64,7 @@ class Calibration:
     closeness_weight: float = 0.01
     knee_weight: float = 1.0
     speed_range: tuple[float, float] = (0.5, 2.0)
+    step_range: tuple[float, float] = (0.3, 1.0)  # s, step period (half a stride)
     pushes: tuple[PushCase, ...] = field(default=())
     out: str = "results/calibrate"
 
@@ -110,7 +118,7 @@ def load_calibration(path: str | Path) -> Calibration:
         if pushes[-1].expect not in ("survive", "fall"):
             raise ConfigError(f"{src}: push[{k}].expect: must be 'survive' or 'fall'")
     kw = dict(c)
-    for key in ("speed_range", "push_onsets_s"):
+    for key in ("speed_range", "step_range", "push_onsets_s"):
         if key in kw:
             kw[key] = tuple(float(x) for x in kw[key])
     return Calibration(
@@ -160,13 +168,22 @@ def evaluate(cal: Calibration, base: Reading, values: np.ndarray, backend) -> pd
     speed = np.nan_to_num(walk["mean_speed_mps"], nan=0.0)
     speed_pen = np.maximum(lo - speed, 0) + np.maximum(speed - hi, 0)
     alt = walk["n_same_leg"] / np.maximum(walk["n_steps"], 1)
+    step_s = np.nan_to_num(walk["step_period_s"], nan=0.0)
+    step_pen = 5 * (
+        np.maximum(cal.step_range[0] - step_s, 0) + np.maximum(step_s - cal.step_range[1], 0)
+    )
     cv = np.nan_to_num(walk["step_period_cv"], nan=1.0)
     knee = np.abs(np.nan_to_num(walk["knee_at_bsp_mean_rad"], nan=1.0) - base.params.phi_normal) / (
         0.02 * PI
     )
     fell = 1.0 - survive[:, 0]
     walking_score = (
-        10 * fell + speed_pen + alt + 5 * np.minimum(cv, 1) + cal.knee_weight * np.minimum(knee, 5)
+        10 * fell
+        + speed_pen
+        + step_pen
+        + alt
+        + 5 * np.minimum(cv, 1)
+        + cal.knee_weight * np.minimum(knee, 5)
     )
     push_score = np.zeros(n_c)
     for j, (c, _) in enumerate(cases[1:]):
@@ -180,6 +197,7 @@ def evaluate(cal: Calibration, base: Reading, values: np.ndarray, backend) -> pd
     df["speed_mps"] = speed
     df["step_period_s"] = walk["step_period_s"]
     df["step_cv"] = cv
+    df["same_leg_frac"] = alt
     df["knee_bsp_over_pi"] = walk["knee_at_bsp_mean_rad"] / PI
     df["push_score"] = push_score
     df["closeness"] = close
