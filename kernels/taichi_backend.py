@@ -83,29 +83,34 @@ def _build(variant: Variant, weights):
         h_fall: ti.f64,
         tr: nd3,
         tr_every: ti.i32,
+        stride: ti.i32,
     ):
-        ti.loop_config(block_dim=4)
-        for i in range(xs.shape[0]):
-            x = ti.Vector([xs[i, k] for k in ti.static(range(NX))])
-            pv = ti.Vector([prm[i, k] for k in ti.static(range(NP))])
-            ev = ti.Vector([ex[i, k] for k in ti.static(range(NE))])
-            for it in range(n_steps):
-                if i < tr.shape[0] and it % tr_every == 0:
-                    for k in ti.static(range(NX)):
-                        tr[i, it // tr_every, k] = x[k]
-                if x[_FALLEN] + x[_DIVERGED] > 0.5:
-                    break
-                x = ti.Vector(
-                    step(
-                        [x[k] for k in ti.static(range(NX))],
-                        [pv[k] for k in ti.static(range(NP))],
-                        [ev[k] for k in ti.static(range(NE))],
-                        dt,
-                        h_fall,
+        # Taichi's CPU backend runs a range-for of fewer than ~1024 items on one thread;
+        # spreading the walkers over a longer range (every `stride`-th item) keeps small
+        # batches parallel.
+        for j in range(xs.shape[0] * stride):
+            if j % stride == 0:
+                i = j // stride
+                x = ti.Vector([xs[i, k] for k in ti.static(range(NX))])
+                pv = ti.Vector([prm[i, k] for k in ti.static(range(NP))])
+                ev = ti.Vector([ex[i, k] for k in ti.static(range(NE))])
+                for it in range(n_steps):
+                    if i < tr.shape[0] and it % tr_every == 0:
+                        for k in ti.static(range(NX)):
+                            tr[i, it // tr_every, k] = x[k]
+                    if x[_FALLEN] + x[_DIVERGED] > 0.5:
+                        break
+                    x = ti.Vector(
+                        step(
+                            [x[k] for k in ti.static(range(NX))],
+                            [pv[k] for k in ti.static(range(NP))],
+                            [ev[k] for k in ti.static(range(NE))],
+                            dt,
+                            h_fall,
+                        )
                     )
-                )
-            for k in ti.static(range(NX)):
-                xs[i, k] = x[k]
+                for k in ti.static(range(NX)):
+                    xs[i, k] = x[k]
 
     return run
 
@@ -149,7 +154,8 @@ def simulate(
     tr = np.full((n_tr, n_samp, NX), np.nan)
     with warnings.catch_warnings():
         warnings.filterwarnings("ignore", message=".*non-taichi function.*")
-        kernel(reading)(xs, prm, ex, int(n_steps), float(dt), float(h_fall), tr, every)
+        stride = max(1, -(-1024 // max(n, 1))) if _state["arch"] == "cpu" else 1
+        kernel(reading)(xs, prm, ex, int(n_steps), float(dt), float(h_fall), tr, every, stride)
     return xs[:, :N_STATE].copy(), xs[:, N_STATE:].copy(), (tr if n_tr else None)
 
 
