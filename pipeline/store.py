@@ -85,6 +85,8 @@ def prepare(out: Path, config_sha: str, n_chunks: int, overwrite: bool) -> set[i
             f.unlink()
         man = {"config_sha256": config_sha, "n_chunks": n_chunks, "done": []}
         write_manifest(out, man)
+    for f in out.glob(".*.tmp-*"):  # left by a writer killed mid-write
+        f.unlink()
     done = {c for c in man["done"] if (out / part_name(c)).is_file()}
     return done
 

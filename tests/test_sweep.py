@@ -138,7 +138,9 @@ def test_rerun_skips_done_chunks(smoke_run, ti_backend):
 
 def test_resume_after_kill_equals_uninterrupted(tmp_path, ti_backend):
     cfg = tmp_path / "resume.toml"
-    cfg.write_text(SMOKE.read_text().replace("chunk_size = 5", "chunk_size = 1"))
+    # 12 one-walker chunks of 8 s each: slow enough to be killed mid-sweep
+    text = SMOKE.read_text().replace("chunk_size = 5", "chunk_size = 1")
+    cfg.write_text(text.replace("horizon_s = 3.0", "horizon_s = 8.0"))
     out = tmp_path / "killed"
     env = {**os.environ, "PYTHONUNBUFFERED": "1"}
     cmd = [sys.executable, "-m", "pipeline.cli", "sweep", str(cfg), "--out", str(out), "--quiet",
@@ -149,7 +151,7 @@ def test_resume_after_kill_equals_uninterrupted(tmp_path, ti_backend):
         man = store.read_manifest(out) if out.exists() else None
         if man and len(man["done"]) >= 3:
             break
-        time.sleep(0.05)
+        time.sleep(0.005)
     proc.send_signal(signal.SIGKILL)
     proc.wait()
     man = store.read_manifest(out)
