@@ -38,7 +38,8 @@ def test_killed_worker_chunk_is_retried(ti_backend, tmp_path):
     from pipeline.run import run_sweep
 
     cfg_path = tmp_path / "kill.toml"
-    cfg_path.write_text(SMOKE.read_text().replace("chunk_size = 5", "chunk_size = 1"))
+    text = SMOKE.read_text().replace("chunk_size = 5", "chunk_size = 1")
+    cfg_path.write_text(text.replace("horizon_s = 3.0", "horizon_s = 8.0"))
     cfg = load_config(cfg_path)
     out = tmp_path / "killed"
     dask.config.set({"distributed.worker.multiprocessing-method": "spawn"})
