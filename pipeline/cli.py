@@ -77,6 +77,12 @@ def cmd_simulate(args) -> int:
         push = Push(**{**push.__dict__, "onset_phase": 0.0})
     backend = _backend(args)
     summary, trace = simulate_one(reading, backend, t_end=args.t_end, dt=args.dt, push=push)
+    onset = summary["push"]["onset_s"]
+    if onset is not None and onset >= args.t_end:
+        raise UsageError(
+            f"--t-end: the push begins at {onset:.3f} s (after the warm-up), after the end of "
+            f"the run at {args.t_end} s; use a longer --t-end"
+        )
     if args.trace:
         trace.to_parquet(args.trace, index=False)
     if args.plot:

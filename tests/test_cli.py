@@ -40,6 +40,7 @@ def test_simulate_push_by_phase_and_pi_angle(ti_backend, capsys):
     [
         (["simulate", "--model", "nope"], "model reading not found"),
         (["simulate", "--onset", "3", "--onset-phase", "0.2"], "give one, not both"),
+        (["simulate", "--t-end", "5", "--force", "50", "--onset-phase", "0.5"], "after the end"),
     ],
 )
 def test_bad_input_exits_2_with_a_message(ti_backend, argv, msg, capsys):
