@@ -181,17 +181,12 @@ def run_sweep(
         for m in cfg.models
     }
     prov = _provenance(cfg, warm, cfg.settings.dt_s)
-    todo = []
-    for c, ids in enumerate(chunks):
-        if c in done:
-            continue
-        models = cfg.walkers["model"][ids]
-        for m in sorted(set(models)):  # a chunk holds one model's walkers per kernel call
-            todo.append((c, m, ids[models == m]))
-    # chunks with several models are split into one task per model, joined before writing
     by_chunk: dict[int, list] = {}
-    for c, m, ids in todo:
-        by_chunk.setdefault(c, []).append((m, ids))
+    for c, ids in enumerate(chunks):
+        if c not in done:
+            models = cfg.walkers["model"][ids]
+            # one kernel call per model reading in the chunk, joined before writing
+            by_chunk[c] = [(m, ids[models == m]) for m in sorted(set(models))]
     show = not quiet and sys.stderr.isatty()
     bar = None
     if show:

@@ -184,3 +184,17 @@ def test_dataset_reads_with_pyarrow_dataset_polars_and_duckdb(smoke_run):
         assert n == 12
     if pl is None and duckdb is None:
         pytest.skip("polars and duckdb are not installed; pyarrow.dataset read it")
+
+
+def test_model_axis_mixes_readings_in_one_chunk(ti_backend, tmp_path):
+    cfg = tmp_path / "models.toml"
+    cfg.write_text(
+        '[axes]\nforce_N = [0.0, 150.0]\nmodel = ["walking", "walking-near-seed"]\n'
+        "[settings]\nhorizon_s = 4.0\nwarmup_s = 6.0\nchunk_size = 8\n"
+    )
+    df = _run(cfg, tmp_path / "out")
+    assert len(df) == 4 and sorted(set(df.model)) == ["walking", "walking-near-seed"]
+    assert (df[df.force_N == 0].outcome == "walking").all()
+    assert (df[df.force_N == 150].outcome == "fell_forward").all()
+    prov = store.provenance(tmp_path / "out")
+    assert set(prov["models"]) == {"walking", "walking-near-seed"}
