@@ -258,16 +258,17 @@ def fig_paper3(
     """Fig. 3a-d: unmodulated and modulated walkers under the same push."""
     from kernels.params import load_reading
 
-    from .simulate import Push, draw_knee, draw_sticks, simulate_one
+    from .simulate import Push, draw_knee, draw_sticks, resolve_onset, simulate_one
 
     plt = _plt()
     r = load_reading(model)
+    onset = resolve_onset(r, Push(onset_phase=0.0), backend, dt)  # one warm-up for all four
     figs = []
     for tag, force, phim in (("a_b", forces[0], 0.0), ("c_d", forces[1], 0.08 * PI)):
         fig, axes = plt.subplots(3, 1, figsize=(11, 8.5), gridspec_kw={"height_ratios": [1, 1, 1]})
         for ax, pm, lab in ((axes[0], r.params.phi_normal, "φ_c = 0.05π throughout"),
                             (axes[1], phim, f"φ_m = {_pi(phim)} for 2 s")):  # fmt: skip
-            push = Push(force_N=force, onset_phase=0.0, duration_s=0.5, phi_m_rad=pm, window_s=2.0)
+            push = Push(force_N=force, onset_s=onset, duration_s=0.5, phi_m_rad=pm, window_s=2.0)
             summ, tr = simulate_one(r, backend, t_end=16.0, dt=dt, push=push, transient_s=2.0)
             on = summ["push"]["onset_s"]
             seg = tr[(tr.t_s >= on - 1.0) & (tr.t_s <= on + 4.0)]
