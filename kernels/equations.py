@@ -53,6 +53,53 @@ def cos(x: Num) -> Num:
     return np.cos(x)
 
 
+# musl/fdlibm kernels on [-pi/4, pi/4] (error < 1 ulp) and a Cody-Waite reduction.
+_S1, _S2, _S3 = -1.66666666666666324348e-01, 8.33333333332248946124e-03, -1.98412698298579493134e-04
+_S4, _S5, _S6 = 2.75573137070700676789e-06, -2.50507602534068634195e-08, 1.58969099521155010221e-10
+_C1, _C2, _C3 = 4.16666666666666019037e-02, -1.38888888888741095749e-03, 2.48015872894767294178e-05
+_C4, _C5, _C6 = -2.75573143513906633035e-07, 2.08757232129817482790e-09, -1.13596475577881948265e-11
+_INVPIO2 = 6.36619772367581382433e-01
+_PIO2_1, _PIO2_1T = 1.57079632673412561417e00, 6.07710050650619224932e-11
+
+
+def sincos_poly(x: Num) -> tuple[Num, Num]:
+    """sin(x), cos(x) from polynomials only (no libm call), for |x| up to ~1e6 rad.
+
+    Backend-neutral (NumPy or Taichi). Branch-free, so a compiler can keep it inline and
+    vectorize it; agrees with libm to ~1 ulp on the angles of a walking body.
+    """
+    if _is_taichi(x):
+        import taichi as ti
+
+        rnd, flo, sel = ti.round, ti.floor, ti.select
+    else:
+        rnd, flo, sel = np.rint, np.floor, np.where
+    n = let(rnd(x * _INVPIO2))
+    r = let((x - n * _PIO2_1) - n * _PIO2_1T)
+    z = let(r * r)
+    w = let(z * z)
+    sr = r + z * r * (_S1 + z * ((_S2 + z * (_S3 + z * _S4)) + z * w * (_S5 + z * _S6)))
+    cr_ = z * (_C1 + z * (_C2 + z * _C3)) + w * w * (_C4 + z * (_C5 + z * _C6))
+    hz = let(0.5 * z)
+    one_h = let(1.0 - hz)
+    cr = one_h + (((1.0 - one_h) - hz) + z * cr_)
+    sr, cr = let(sr), let(cr)
+    q = let(n - 4.0 * flo(n * 0.25))  # quadrant 0..3
+    odd = (q == 1.0) | (q == 3.0)
+    s = sel(odd, cr, sr)
+    c = sel(odd, sr, cr)
+    s = sel(q >= 2.0, -s, s)
+    c = sel((q == 1.0) | (q == 2.0), -c, c)
+    return let(s), let(c)
+
+
+def sincos(x: Num) -> tuple[Num, Num]:
+    """(sin x, cos x): libm on NumPy and in traced code, `sincos_poly` in Taichi."""
+    if _is_taichi(x):
+        return sincos_poly(x)
+    return sin(x), cos(x)
+
+
 def let(x: Num) -> Num:
     """Bind a value to a variable: in Taichi this materializes the expression once, so
     shared sub-expressions are not re-expanded at every use (NumPy: identity)."""
@@ -180,10 +227,16 @@ class Kin:
     def __init__(self, q: list, qd: list, p: ParamView):
         x1, x2, x3, x4, x5, x6 = q
         v1, v2, v3, v4, v5, v6 = qd
-        self.s3, self.c3, self.s4, self.c4 = lets([sin(x3), cos(x3), sin(x4), cos(x4)])
-        self.s5, self.c5, self.s6, self.c6 = lets([sin(x5), cos(x5), sin(x6), cos(x6)])
-        self.s34, self.c34, self.s56, self.c56 = lets(
-            [sin(x3 - x4), cos(x3 - x4), sin(x5 - x6), cos(x5 - x6)]
+        self.s3, self.c3 = sincos(x3)
+        self.s4, self.c4 = sincos(x4)
+        self.s5, self.c5 = sincos(x5)
+        self.s6, self.c6 = sincos(x6)
+        # knee angles by the difference formulas: two fewer sin/cos pairs per evaluation
+        self.s34, self.c34 = lets(
+            [self.s3 * self.c4 - self.c3 * self.s4, self.c3 * self.c4 + self.s3 * self.s4]
+        )
+        self.s56, self.c56 = lets(
+            [self.s5 * self.c6 - self.c5 * self.s6, self.c5 * self.c6 + self.s5 * self.s6]
         )
         self.knee_ay = x2 - p.l1 * self.c3
         self.knee_by = x2 - p.l3 * self.c5

@@ -102,3 +102,24 @@ def test_diverging_walker_is_flagged_not_walking(ti_backend):
     out = outcome(summarize(s, d, r.params), Thresholds())[0]
     assert out in ("diverged", "fell_forward", "fell_backward")
     assert out != "walking"
+
+
+def test_polynomial_sincos_matches_libm_to_one_ulp():
+    # the kernel's branch-free sin/cos (no libm call) on every quadrant and far outside
+    x = np.concatenate(
+        [
+            np.linspace(-8 * np.pi, 8 * np.pi, 400_001),
+            np.arange(-40, 41) * (np.pi / 4),  # quadrant borders
+            np.random.default_rng(3).uniform(-1e5, 1e5, 100_000),
+            [0.0, -0.0, 1e-300, -1e-12],
+        ]
+    )
+    s, c = eq.sincos_poly(x)
+    for got, want in ((s, np.sin(x)), (c, np.cos(x))):
+        err = np.abs(got - want)
+        assert err.max() <= 2.0**-53  # absolute, everywhere
+        big = np.abs(want) > 1e-6  # relative, away from the zeros (two-part reduction)
+        assert np.max(err[big] / np.spacing(np.abs(want[big]))) <= 1.0
+    with np.errstate(invalid="ignore"):
+        s, c = eq.sincos_poly(np.array([np.nan, np.inf, -np.inf]))
+    assert np.isnan(s).all() and np.isnan(c).all()  # a blown-up angle stays visible
