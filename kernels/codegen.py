@@ -16,7 +16,8 @@ from .params import N_STATE, PARAM_NAMES, Reading
 
 
 class Tape:
-    def __init__(self):
+    def __init__(self, poly_trig: bool = False):
+        self.poly_trig = poly_trig  # sin/cos as `equations.sincos_poly` instead of libm
         self.lines: list[str] = []
         self.ops: Counter = Counter()
         self.n = 0
@@ -81,6 +82,33 @@ class Sym:
     def __lt__(self, o):
         return self.tape.emit(f"1.0 if {self.name} < {_s(o)} else 0.0", "cmp")
 
+    def __ge__(self, o):
+        return self.tape.emit(f"1.0 if {self.name} >= {_s(o)} else 0.0", "cmp")
+
+    def __eq__(self, o):  # type: ignore[override]
+        return self.tape.emit(f"1.0 if {self.name} == {_s(o)} else 0.0", "cmp")
+
+    def __or__(self, o):
+        return self.tape.emit(f"1.0 if {self.name} + {_s(o)} > 0.5 else 0.0", "cmp")
+
+    __hash__ = None  # type: ignore[assignment]
+
+    @property
+    def _fw_poly(self) -> bool:
+        return self.tape.poly_trig
+
+    def _fw_rint(self):
+        return self.tape.emit(f"np.rint({self.name})", "round")
+
+    def _fw_floor(self):
+        return self.tape.emit(f"math.floor({self.name})", "round")
+
+    def _fw_max0(self):
+        return self.tape.emit(f"max({self.name}, 0.0)", "cmp")
+
+    def _fw_sel(self, c, a, b):
+        return self.tape.emit(f"{_s(a)} if {_s(c)} > 0.5 else {_s(b)}", "cmp")
+
     def _fw_sin(self):
         return self.tape.emit(f"math.sin({self.name})", "sin")
 
@@ -99,9 +127,13 @@ class Traced:
         return sum(self.ops.get(k, 0) for k in ("add", "mul", "div", "neg"))
 
 
-def trace_step(reading: Reading) -> Traced:
-    """Source of one full step of `reading` for one walker, and its operation counts."""
-    tape = Tape()
+def trace_step(reading: Reading, poly_trig: bool = False) -> Traced:
+    """Source of one full step of `reading` for one walker, and its operation counts.
+
+    `poly_trig`: the kernel sines and cosines as the Taichi kernel computes them
+    (`equations.sincos_poly`), not as libm calls.
+    """
+    tape = Tape(poly_trig)
     nx = N_STATE + eq.N_DISC
     x = [Sym(tape, f"x[{k}]") for k in range(nx)]
     p = eq.ParamView([Sym(tape, f"p[{k}]") for k in range(len(PARAM_NAMES))])
@@ -111,6 +143,14 @@ def trace_step(reading: Reading) -> Traced:
         x[:N_STATE], x[N_STATE:], dt, p, e, reading.variant, reading.weights, h_fall
     )
     out = list(s) + list(d)
-    body = ["import math", "", "", "def step(x, p, e, dt, h_fall, out):", *tape.lines]
+    body = [
+        "import math",
+        "",
+        "import numpy as np",
+        "",
+        "",
+        "def step(x, p, e, dt, h_fall, out):",
+        *tape.lines,
+    ]
     body += [f"    out[{k}] = {_s(v)}" for k, v in enumerate(out)]
     return Traced(source="\n".join(body) + "\n", ops=dict(tape.ops))

@@ -72,6 +72,8 @@ def sincos_poly(x: Num) -> tuple[Num, Num]:
         import taichi as ti
 
         rnd, flo, sel = ti.round, ti.floor, ti.select
+    elif hasattr(x, "_fw_sel"):  # a traced value (kernels.codegen)
+        rnd, flo, sel = (lambda a: a._fw_rint()), (lambda a: a._fw_floor()), x._fw_sel
     else:
         rnd, flo, sel = np.rint, np.floor, np.where
     n = let(rnd(x * _INVPIO2))
@@ -94,8 +96,8 @@ def sincos_poly(x: Num) -> tuple[Num, Num]:
 
 
 def sincos(x: Num) -> tuple[Num, Num]:
-    """(sin x, cos x): libm on NumPy and in traced code, `sincos_poly` in Taichi."""
-    if _is_taichi(x):
+    """(sin x, cos x): libm on NumPy, `sincos_poly` in Taichi; traced code chooses."""
+    if _is_taichi(x) or getattr(x, "_fw_poly", False):
         return sincos_poly(x)
     return sin(x), cos(x)
 
@@ -115,8 +117,14 @@ def lets(xs) -> list:
 
 
 def relu(x: Num) -> Num:
-    """The seed's f(z) = max(0, z), exact on every backend."""
-    return (x + abs(x)) * 0.5
+    """The seed's f(z) = max(0, z)."""
+    if _is_taichi(x):
+        import taichi as ti
+
+        return ti.max(x, 0.0)
+    if hasattr(x, "_fw_max0"):
+        return x._fw_max0()
+    return np.maximum(x, 0.0)
 
 
 def step(z: Num) -> Num:
@@ -126,7 +134,15 @@ def step(z: Num) -> Num:
 
 def select(c: Num, a: Num, b: Num) -> Num:
     """a where c == 1, b where c == 0 (c is a 0/1 float)."""
-    return c * a + (1.0 - c) * b
+    if _is_taichi(c):
+        import taichi as ti
+
+        return ti.select(c > 0.5, a, b)
+    if hasattr(c, "_fw_sel"):
+        return c._fw_sel(c, a, b)
+    if isinstance(c, float | int):
+        return a if c > 0.5 else b
+    return np.where(c > 0.5, a, b)
 
 
 def terrain(x: Num) -> Num:
@@ -662,12 +678,17 @@ def fall_check(s: list, p: ParamView, h_fall: Num) -> tuple[Num, Num]:
     return fallen, diverged
 
 
-def full_step(s: list, d: list, dt: Num, p, e, v: Variant, weights, h_fall: Num, solve=None):
-    """Events, one RK4 step, then the fall check. Returns (state, discrete state)."""
+def full_step(
+    s: list, d: list, dt: Num, p, e, v: Variant, weights, h_fall: Num, solve=None, integrate=None
+):
+    """Events, one RK4 step, then the fall check. Returns (state, discrete state).
+
+    `integrate` replaces `rk4_step` (same signature); the benchmark's scipy peer uses it.
+    """
     t = d[D["t"]]
     d = events(s, t, p, e, d, v)
     d = time_summaries(d, dt, e, t)
-    s = rk4_step(s, t, dt, p, e, d, v, weights, solve)
+    s = (integrate or rk4_step)(s, t, dt, p, e, d, v, weights, solve)
     t1 = t + dt
     d[D["t"]] = t1
     fallen, diverged = lets(fall_check(s, p, h_fall))

@@ -21,7 +21,7 @@ NE = len(eq.EXP_NAMES)
 _FALLEN = N_STATE + eq.D["fallen"]
 _DIVERGED = N_STATE + eq.D["diverged"]
 
-_state: dict[str, Any] = {"arch": None}
+_state: dict[str, Any] = {"arch": None, "fp": "f64"}
 _kernels: dict[Any, Any] = {}
 
 ARCHES = ("cpu", "cuda", "vulkan", "metal")
@@ -31,18 +31,31 @@ class BackendError(RuntimeError):
     """The requested Taichi backend cannot be used."""
 
 
-def init(arch: str = "cpu", threads: int | None = None, offline_cache: bool = True) -> None:
-    """Start Taichi once per process: float64, fast_math off, `threads` CPU threads."""
+def init(
+    arch: str = "cpu",
+    threads: int | None = None,
+    offline_cache: bool = True,
+    precision: str = "f64",
+) -> None:
+    """Start Taichi once per process: float64, fast_math off, `threads` CPU threads.
+
+    `precision="f32"` builds every kernel in float32 instead; it exists for the benchmark's
+    float32 lever (it did not pay, see docs/PERFORMANCE.md) and is not offered by the CLI.
+    """
     if _state["arch"] is not None:
-        if _state["arch"] != arch:
-            raise BackendError(f"taichi already started on {_state['arch']}, not {arch}")
+        if (_state["arch"], _state["fp"]) != (arch, precision):
+            raise BackendError(
+                f"taichi already started on {_state['arch']}/{_state['fp']}, not {arch}/{precision}"
+            )
         return
     if arch not in ARCHES:
         raise BackendError(f"--arch: must be one of {ARCHES}, got {arch!r}")
+    if precision not in ("f64", "f32"):
+        raise BackendError(f"precision: must be 'f64' or 'f32', got {precision!r}")
     import taichi as ti
 
     kw: dict[str, Any] = {
-        "default_fp": ti.f64,
+        "default_fp": getattr(ti, precision),
         "fast_math": False,
         "offline_cache": offline_cache,
         "log_level": ti.WARN,
@@ -55,6 +68,7 @@ def init(arch: str = "cpu", threads: int | None = None, offline_cache: bool = Tr
     if arch != "cpu" and got == ti.cpu:
         raise BackendError(f"--arch {arch}: backend not available on this machine")
     _state["arch"] = arch
+    _state["fp"] = precision
 
 
 def _step_fn(variant: Variant, weights):
@@ -70,8 +84,9 @@ def _build(variant: Variant, weights):
     import taichi as ti
 
     step = _step_fn(variant, weights)
-    nd2 = ti.types.ndarray(dtype=ti.f64, ndim=2)
-    nd3 = ti.types.ndarray(dtype=ti.f64, ndim=3)
+    fp = getattr(ti, _state["fp"])
+    nd2 = ti.types.ndarray(dtype=fp, ndim=2)
+    nd3 = ti.types.ndarray(dtype=fp, ndim=3)
 
     @ti.kernel
     def run(
@@ -79,8 +94,8 @@ def _build(variant: Variant, weights):
         prm: nd2,
         ex: nd2,
         n_steps: ti.i32,
-        dt: ti.f64,
-        h_fall: ti.f64,
+        dt: fp,
+        h_fall: fp,
         tr: nd3,
         tr_every: ti.i32,
         stride: ti.i32,
@@ -145,17 +160,20 @@ def simulate(
     The trace (first `n_trace` walkers, every `trace_every` steps) holds NaN after a fall.
     """
     n = states.shape[0]
-    xs = np.ascontiguousarray(np.concatenate([states, disc], axis=1), dtype=np.float64)
-    prm = np.ascontiguousarray(np.broadcast_to(params, (n, NP)), dtype=np.float64)
-    ex = np.ascontiguousarray(np.broadcast_to(exp, (n, NE)), dtype=np.float64)
+    fp = np.float32 if _state["fp"] == "f32" else np.float64
+    xs = np.ascontiguousarray(np.concatenate([states, disc], axis=1), dtype=fp)
+    prm = np.ascontiguousarray(np.broadcast_to(params, (n, NP)), dtype=fp)
+    ex = np.ascontiguousarray(np.broadcast_to(exp, (n, NE)), dtype=fp)
     every = max(1, int(trace_every))
     n_tr = min(n, int(n_trace)) if trace_every else 0
     n_samp = (n_steps + every - 1) // every if n_tr else 1
-    tr = np.full((n_tr, n_samp, NX), np.nan)
+    tr = np.full((n_tr, n_samp, NX), np.nan, dtype=fp)
     with warnings.catch_warnings():
         warnings.filterwarnings("ignore", message=".*non-taichi function.*")
         stride = max(1, -(-1024 // max(n, 1))) if _state["arch"] == "cpu" else 1
         kernel(reading)(xs, prm, ex, int(n_steps), float(dt), float(h_fall), tr, every, stride)
+    xs = xs.astype(np.float64, copy=False)
+    tr = tr.astype(np.float64, copy=False)
     return xs[:, :N_STATE].copy(), xs[:, N_STATE:].copy(), (tr if n_tr else None)
 
 

@@ -40,30 +40,56 @@ def _inputs(n: int, snaps: np.ndarray):
     )
 
 
+def _peers_on_path() -> None:
+    import sys
+
+    root = str(Path(__file__).resolve().parent.parent)
+    if root not in sys.path:
+        sys.path.insert(0, root)
+
+
 def _backend(tool: str, threads: int):
-    if tool == "taichi":
+    if tool in ("taichi", "taichi-f32"):
         from kernels import taichi_backend
 
-        taichi_backend.init("cpu", threads=threads)
+        taichi_backend.init("cpu", threads=threads, precision=tool[7:] or "f64")
         return taichi_backend.simulate
-    if tool == "numba":
-        import sys
+    if tool in ("numba", "numba-poly"):
+        import functools
 
         import numba
 
-        root = str(Path(__file__).resolve().parent.parent)
-        if root not in sys.path:
-            sys.path.insert(0, root)
+        _peers_on_path()
         from tests.bench import numba_port
 
         numba.set_num_threads(threads)
-        return numba_port.simulate
+        return functools.partial(numba_port.simulate, poly_trig=tool == "numba-poly")
+    if tool == "scipy":
+        _peers_on_path()
+        from tests.bench import scipy_port
+
+        return scipy_port.simulate
     from kernels import reference
 
     return reference.simulate
 
 
-def _worker(tool: str, threads: int, sizes: list[int], reps: int, snaps: np.ndarray, q) -> None:
+# tool -> (sizes, simulated seconds per timing, thread counts)
+SIZES = [1, 64, 512, 2048, 8192]
+PLAN = {
+    "taichi": (SIZES, 1.0, (1, 2)),
+    "numba": (SIZES, 1.0, (1, 2)),
+    "numba-poly": ([2048, 8192], 1.0, (1, 2)),  # ablation: numba with the kernel's sin/cos
+    "taichi-f32": ([2048, 8192], 1.0, (1, 2)),  # lever: float32
+    "numpy": ([1, 64, 512, 2048], 0.1, (1,)),
+    "scipy": ([1], 0.05, (1,)),
+}
+SAME_STEP = ("taichi", "numba", "numba-poly")  # must equal the reference to 1e-8 after 1 s
+TOL = 1e-8
+
+
+def _worker(tool: str, threads: int, sizes: list[int], secs: float, reps: int,
+            snaps: np.ndarray, ref: tuple, q) -> None:  # fmt: skip
     try:
         if tool == "numpy":
             os.environ["OMP_NUM_THREADS"] = str(threads)
@@ -72,10 +98,16 @@ def _worker(tool: str, threads: int, sizes: list[int], reps: int, snaps: np.ndar
         t0 = time.perf_counter()
         sim(r, s, p, e, d, 1, DT)
         compile_s = time.perf_counter() - t0
+        n_chk = 1 if tool == "scipy" else len(ref[0])
+        r, s, p, e, d = _inputs(n_chk, snaps)
+        got, _, _ = sim(r, s, p, e, d, int(round(1.0 / DT)), DT)
+        err = float(np.max(np.abs(got - ref[0][:n_chk])))
+        if tool in SAME_STEP and not err < TOL:
+            raise RuntimeError(f"state differs from the reference by {err:.2e} after 1 s")
         out = []
         for n in sizes:
             r, s, p, e, d = _inputs(n, snaps)
-            steps = int(round((0.1 if tool == "numpy" else 1.0) / DT))
+            steps = int(round(secs / DT))
             times = []
             for _ in range(reps):
                 t0 = time.perf_counter()
@@ -88,7 +120,7 @@ def _worker(tool: str, threads: int, sizes: list[int], reps: int, snaps: np.ndar
         extra = {}
         if tool == "taichi":
             extra = _scaling_checks(sim, snaps)
-        q.put({"results": out, "extra": extra})
+        q.put({"results": out, "extra": extra, "agreement": err})
     except Exception as exc:  # reported, not raised, so one peer cannot stop the others
         q.put({"error": f"{tool}/{threads}: {type(exc).__name__}: {exc}"})
 
@@ -112,26 +144,11 @@ def _scaling_checks(sim, snaps) -> dict:
     _, d2, _ = sim(r, s, p, e2, d, int(2.0 / DT), DT)
     res["time_2s_half_fall_early"] = time.perf_counter() - t0
     res["half_fall_early_fallen"] = int(d2[:, eq.D["fallen"]].sum())
-    res["half_fall_early_mean_t_fall_s"] = float(
-        d2[d2[:, eq.D["fallen"]] > 0, eq.D["t_fall"]].mean()
+    fell = d2[:, eq.D["fallen"]] > 0
+    res["half_fall_early_mean_fall_after_push_s"] = float(
+        (d2[fell, eq.D["t_fall"]] - now[fell]).mean()
     )
     return res
-
-
-def _check(tools: list[str], snaps: np.ndarray) -> dict:
-    """Max state difference to the NumPy reference after 1 s, per tool (4 walkers)."""
-    from kernels import reference
-
-    r, s, p, e, d = _inputs(4, snaps)
-    ref, _, _ = reference.simulate(r, s, p, e, d, int(1.0 / DT), DT)
-    out = {}
-    for tool in tools:
-        if tool == "numpy":
-            continue
-        sim = _backend(tool, 2)
-        got, _, _ = sim(r, s, p, e, d, int(1.0 / DT), DT)
-        out[tool] = float(np.max(np.abs(got - ref)))
-    return out
 
 
 def _machine() -> dict:
@@ -147,7 +164,55 @@ def _machine() -> dict:
     return info
 
 
-def run_bench(out: str | Path, quick: bool = False, reps: int = 3) -> dict:
+_MEMORY_TOML = """# written by flexwalk bench: {n} random walkers, {horizon} s after each onset
+[sweep]
+name = "bench-memory"
+model = "walking"
+sampling = "random"
+n = {n}
+seed = 7
+
+[axes]
+force_N = {{ min = -200.0, max = 200.0 }}
+onset_phase = {{ min = 0.0, max = 1.0 }}
+push_duration_s = {{ min = 0.3, max = 0.6 }}
+phi_m_over_pi = {{ min = 0.0, max = 0.1 }}
+
+[settings]
+horizon_s = {horizon}
+warmup_s = 6.0
+chunk_size = 4096
+output = "{out}"
+"""
+
+
+def sweep_memory(n: int = 100_000, horizon: float = 1.0) -> dict:
+    """Peak resident memory (MiB) and wall time (s) of a `flexwalk sweep` of `n` walkers,
+    run as a child process: results stream to Parquet chunk by chunk."""
+    import resource
+    import subprocess
+    import sys
+    import tempfile
+
+    with tempfile.TemporaryDirectory() as tmp:
+        cfg = Path(tmp) / "memory.toml"
+        res = Path(tmp) / "results"
+        cfg.write_text(_MEMORY_TOML.format(n=n, horizon=horizon, out=res.as_posix()))
+        cmd = [sys.executable, "-m", "pipeline.cli", "sweep", str(cfg), "--quiet"]
+        before = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss
+        t0 = time.perf_counter()
+        subprocess.run(cmd, check=True, cwd=Path(__file__).resolve().parent.parent)
+        wall = time.perf_counter() - t0
+        peak_kib = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss
+        import pyarrow.dataset as ds
+
+        rows = ds.dataset(res, format="parquet").count_rows()
+    return {"walkers": n, "rows": rows, "horizon_s": horizon, "wall_s": wall,
+            "peak_rss_mib": peak_kib / 1024, "rss_before_mib": before / 1024}  # fmt: skip
+
+
+def run_bench(out: str | Path, quick: bool = False, reps: int = 3, memory: bool = True) -> dict:
+    from kernels import reference
     from kernels.codegen import trace_step
     from kernels.params import load_reading
 
@@ -155,31 +220,29 @@ def run_bench(out: str | Path, quick: bool = False, reps: int = 3) -> dict:
 
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
-    tools = ["taichi", "numpy"]
-    try:
-        import numba  # noqa: F401
-
-        tools.insert(1, "numba")
-    except ImportError:
-        print("bench: numba not installed (pip install -e '.[bench]'); skipping the numba peer")
+    tools = list(PLAN)
+    for mod, needs in (("numba", ("numba", "numba-poly")), ("scipy", ("scipy",))):
+        try:
+            __import__(mod)
+        except ImportError:
+            print(f"bench: {mod} not installed (pip install -e '.[bench]'); skipping {needs}")
+            tools = [t for t in tools if t not in needs]
     from kernels import taichi_backend
 
     taichi_backend.init("cpu", threads=2)
     warm = run_warmup(load_reading("walking"), taichi_backend, DT, 6.0, 0.5)
     snaps = warm.snapshots
-    checks = _check(tools, snaps)
-    sizes = [1, 64, 512] if quick else [1, 64, 512, 2048, 8192]
-    results, extra, errors = [], {}, []
+    ref = reference.simulate(*_inputs(4, snaps), int(round(1.0 / DT)), DT)
+    results, extra, errors, agree = [], {}, [], {}
     ctx = mp.get_context("spawn")
     for tool in tools:
-        for threads in (1, 2):
-            if tool == "numpy" and threads == 2:
-                continue
-            sz = [n for n in sizes if n <= 2048] if tool == "numpy" else sizes
+        sizes, secs, thread_counts = PLAN[tool]
+        if quick:
+            sizes = [n for n in sizes if n <= 512] or sizes[:1]
+        for threads in thread_counts:
             q = ctx.Queue()
-            proc = ctx.Process(
-                target=_worker, args=(tool, threads, sz, 1 if quick else reps, snaps, q)
-            )
+            proc = ctx.Process(target=_worker, args=(tool, threads, sizes, secs,
+                               1 if quick else reps, snaps, ref, q))  # fmt: skip
             proc.start()
             msg = q.get()
             proc.join()
@@ -187,9 +250,11 @@ def run_bench(out: str | Path, quick: bool = False, reps: int = 3) -> dict:
                 errors.append(msg["error"])
                 continue
             results += msg["results"]
+            agree[tool] = msg["agreement"]
             if msg["extra"]:
                 extra[f"{tool}_{threads}threads"] = msg["extra"]
     tr = trace_step(load_reading("walking"))
+    trp = trace_step(load_reading("walking"), poly_trig=True)
     for row in results:
         row["gflops"] = row["walker_steps_per_s"] * tr.flops / 1e9
         row["peak_fraction"] = row["gflops"] / PEAK_GFLOPS
@@ -199,8 +264,10 @@ def run_bench(out: str | Path, quick: bool = False, reps: int = 3) -> dict:
         "flops_per_walker_step": tr.flops,
         "sincos_per_walker_step": tr.ops.get("sin", 0) + tr.ops.get("cos", 0),
         "ops_per_walker_step": tr.ops,
-        "agreement_with_numpy_after_1s": checks,
+        "flops_per_walker_step_poly_trig": trp.flops,
+        "agreement_with_numpy_after_1s": agree,
         "scaling": extra,
+        "memory": sweep_memory() if memory and not quick else None,
         "errors": errors,
         "dt_s": DT,
     }
@@ -239,8 +306,29 @@ def _markdown(doc: dict) -> str:
             f"| {r['tool']} | {r['threads']} | {r['N']} | {r['walker_steps_per_s']:.3g} | {x_np} | "
             f"{x_nb} | {100 * r['peak_fraction']:.2f} | {r['compile_s']:.2f} |"
         )
-    lines += ["", "Agreement with the NumPy reference after 1 s (max |Δstate|): "
+    lines += ["", "Agreement with the NumPy reference after 1 s of gait (max |Δstate|; "
+              f"{', '.join(SAME_STEP)} must be < {TOL:g}; scipy integrates with another "
+              "Runge-Kutta scheme, taichi-f32 in float32): "
               + ", ".join(f"{k} {v:.1e}" for k, v in doc["agreement_with_numpy_after_1s"].items())]  # fmt: skip
+    lines += ["", "Targets (same run):"]
+    for thr in (1, 2):
+        for n in (2048, 8192):
+            a, b = _rate(res, "taichi", n, thr), _rate(res, "numba", n, thr)
+            c = _rate(res, "numba-poly", n, thr)
+            if a and b:
+                lines.append(f"- N = {n}, {thr} thread(s): taichi / numba = {a / b:.2f}"
+                             + (f", taichi / numba-poly = {a / c:.2f}" if c else ""))  # fmt: skip
+    a, b = _rate(res, "taichi", 2048, 2), _rate(res, "numpy", 2048, 1)
+    if a and b:
+        lines.append(f"- N = 2048: taichi (2 threads) / NumPy batched = {a / b:.0f}×")
+    a, b = _rate(res, "taichi", 2048, 1), _rate(res, "taichi-f32", 2048, 1)
+    if a and b:
+        lines.append(f"- float32 lever, N = 2048, 1 thread: f32 / f64 = {b / a:.2f}")
+    mem = doc.get("memory")
+    if mem:
+        lines.append(f"- {mem['walkers']:,} walkers ({mem['horizon_s']:g} s after onset): peak "
+                     f"RSS {mem['peak_rss_mib']:.0f} MiB, {mem['rows']:,} rows, "
+                     f"{mem['wall_s']:.0f} s wall")  # fmt: skip
     for k, v in doc["scaling"].items():
         lines.append("")
         lines.append(f"Scaling ({k}, N = 2048): " + ", ".join(
@@ -279,5 +367,5 @@ def _plot(doc: dict, path: Path) -> None:
 
 
 def main(args) -> int:
-    run_bench(args.out, quick=args.quick)
+    run_bench(args.out, quick=args.quick, memory=not getattr(args, "no_memory", False))
     return 0

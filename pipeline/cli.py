@@ -240,6 +240,8 @@ def build_parser() -> argparse.ArgumentParser:
     common(p)
     p.add_argument("--out", default="reports/bench")
     p.add_argument("--quick", action="store_true", help="small sizes only")
+    p.add_argument("--no-memory", action="store_true",
+                   help="skip the 1e5-walker peak-memory sweep (about a minute)")  # fmt: skip
     p.set_defaults(func=cmd_bench)
     return ap
 

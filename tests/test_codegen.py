@@ -10,9 +10,10 @@ from kernels.codegen import trace_step
 from kernels.params import N_STATE, load_reading
 
 
-def test_traced_step_equals_reference_step():
+@pytest.mark.parametrize("poly_trig", [False, True])
+def test_traced_step_equals_reference_step(poly_trig):
     r = load_reading("walking")
-    tr = trace_step(r)
+    tr = trace_step(r, poly_trig)
     ns: dict = {"math": math}
     exec(compile(tr.source, "<traced>", "exec"), ns)  # noqa: S102
     s, d = batch.initial(r, 1)
@@ -27,7 +28,25 @@ def test_traced_step_equals_reference_step():
     np.testing.assert_allclose(x[N_STATE:], d2[0], rtol=0, atol=1e-12)
     # the roofline's work count: thousands of flops and a few dozen sin/cos per step
     assert 2000 < tr.flops < 10000
-    assert 40 <= tr.ops["sin"] + tr.ops["cos"] <= 80
+    n_trig = tr.ops.get("sin", 0) + tr.ops.get("cos", 0)
+    assert (n_trig <= 2) if poly_trig else (40 <= n_trig <= 80)
+
+
+def test_traced_polynomial_step_is_the_taichi_step(ti_backend):
+    # the numba ablation with polynomial sin/cos runs bit for bit what the kernel runs
+    r = load_reading("walking")
+    tr = trace_step(r, poly_trig=True)
+    ns: dict = {}
+    exec(compile(tr.source, "<traced>", "exec"), ns)  # noqa: S102
+    s, d = batch.initial(r, 1)
+    p, e = batch.param_rows(r, 1), batch.exp_rows(1, force=50.0, onset=0.0, duration=1.0)
+    x = np.concatenate([s[0], d[0]])
+    out = np.empty_like(x)
+    for _ in range(2000):
+        ns["step"](x, p[0], e[0], 5e-4, 0.5, out)
+        x = out.copy()
+    s2, d2, _ = ti_backend.simulate(r, s, p, e, d, 2000, 5e-4)
+    assert np.array_equal(x[:N_STATE], s2[0]) and np.array_equal(x[N_STATE:], d2[0])
 
 
 def test_numba_peer_matches_reference():

@@ -15,14 +15,17 @@ from kernels.params import N_STATE, Reading
 _cache: dict = {}
 
 
-def build(reading: Reading):
-    """(run, traced) where run(xs, prm, ex, n_steps, dt, h_fall) integrates in place."""
-    key = (reading.variant, reading.weights)
+def build(reading: Reading, poly_trig: bool = False):
+    """(run, traced) where run(xs, prm, ex, n_steps, dt, h_fall) integrates in place.
+
+    `poly_trig`: sin/cos by flexwalk's polynomial (as in the Taichi kernel), not libm.
+    """
+    key = (reading.variant, reading.weights, poly_trig)
     if key in _cache:
         return _cache[key]
     import numba
 
-    tr = trace_step(reading)
+    tr = trace_step(reading, poly_trig)
     ns: dict = {}
     exec(compile(tr.source, "<flexwalk-traced-step>", "exec"), ns)  # noqa: S102
     step = numba.njit(fastmath=False, cache=False)(ns["step"])
@@ -44,9 +47,9 @@ def build(reading: Reading):
     return run, tr
 
 
-def simulate(reading, states, params, exp, disc, n_steps, dt, h_fall=0.5):
+def simulate(reading, states, params, exp, disc, n_steps, dt, h_fall=0.5, poly_trig=False):
     """Same contract as `kernels.reference.simulate` (no trace)."""
-    run, _ = build(reading)
+    run, _ = build(reading, poly_trig)
     xs = np.ascontiguousarray(np.concatenate([states, disc], axis=1))
     run(
         xs,
