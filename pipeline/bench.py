@@ -174,7 +174,7 @@ seed = 7
 
 [axes]
 force_N = {{ min = -200.0, max = 200.0 }}
-onset_phase = {{ min = 0.0, max = 1.0 }}
+onset_phase = {{ min = 0.0, max = 0.999 }}
 push_duration_s = {{ min = 0.3, max = 0.6 }}
 phi_m_over_pi = {{ min = 0.0, max = 0.1 }}
 
@@ -189,7 +189,6 @@ output = "{out}"
 def sweep_memory(n: int = 100_000, horizon: float = 1.0) -> dict:
     """Peak resident memory (MiB) and wall time (s) of a `flexwalk sweep` of `n` walkers,
     run as a child process: results stream to Parquet chunk by chunk."""
-    import resource
     import subprocess
     import sys
     import tempfile
@@ -198,17 +197,23 @@ def sweep_memory(n: int = 100_000, horizon: float = 1.0) -> dict:
         cfg = Path(tmp) / "memory.toml"
         res = Path(tmp) / "results"
         cfg.write_text(_MEMORY_TOML.format(n=n, horizon=horizon, out=res.as_posix()))
-        cmd = [sys.executable, "-m", "pipeline.cli", "sweep", str(cfg), "--quiet"]
-        before = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss
-        t0 = time.perf_counter()
-        subprocess.run(cmd, check=True, cwd=Path(__file__).resolve().parent.parent)
-        wall = time.perf_counter() - t0
-        peak_kib = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss
+        sweep = [sys.executable, "-m", "pipeline.cli", "sweep", str(cfg), "--quiet"]
+        # a fresh parent whose only child is the sweep, so ru_maxrss is the sweep's own
+        probe = ("import resource, subprocess, sys, time; t = time.perf_counter(); "
+                 "subprocess.run(sys.argv[1:], check=True); "
+                 "print(time.perf_counter() - t, "
+                 "resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss)")  # fmt: skip
+        got = subprocess.run([sys.executable, "-c", probe, *sweep], check=False,
+                             capture_output=True, text=True,
+                             cwd=Path(__file__).resolve().parent.parent)  # fmt: skip
+        if got.returncode:
+            raise RuntimeError(got.stderr.strip().splitlines()[-1] if got.stderr else "failed")
+        wall, peak_kib = (float(v) for v in got.stdout.split()[-2:])
         import pyarrow.dataset as ds
 
         rows = ds.dataset(res, format="parquet").count_rows()
     return {"walkers": n, "rows": rows, "horizon_s": horizon, "wall_s": wall,
-            "peak_rss_mib": peak_kib / 1024, "rss_before_mib": before / 1024}  # fmt: skip
+            "peak_rss_mib": peak_kib / 1024}  # fmt: skip
 
 
 def run_bench(out: str | Path, quick: bool = False, reps: int = 3, memory: bool = True) -> dict:
@@ -267,10 +272,15 @@ def run_bench(out: str | Path, quick: bool = False, reps: int = 3, memory: bool 
         "flops_per_walker_step_poly_trig": trp.flops,
         "agreement_with_numpy_after_1s": agree,
         "scaling": extra,
-        "memory": sweep_memory() if memory and not quick else None,
+        "memory": None,
         "errors": errors,
         "dt_s": DT,
     }
+    if memory and not quick:
+        try:
+            doc["memory"] = sweep_memory()
+        except Exception as exc:  # reported with the timings, not raised
+            errors.append(f"memory sweep: {type(exc).__name__}: {exc}")
     (out / "bench.json").write_text(json.dumps(doc, indent=1))
     (out / "bench.md").write_text(_markdown(doc))
     _plot(doc, out / "bench.png")

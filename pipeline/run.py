@@ -136,6 +136,21 @@ def _worker_chunk(args) -> int:
     return chunk
 
 
+def _resume_key(cfg, chunk: int) -> str:
+    import hashlib
+    import json
+    from pathlib import Path
+
+    from kernels.params import load_reading
+
+    h = hashlib.sha256(f"{cfg.sha256}:{chunk}".encode())
+    for m in cfg.models:
+        h.update(json.dumps(load_reading(m).to_dict(), sort_keys=True, default=str).encode())
+    for f in sorted((Path(__file__).resolve().parent.parent / "kernels").glob("*.py")):
+        h.update(f.read_bytes())
+    return h.hexdigest()
+
+
 def run_sweep(
     cfg,
     out,
@@ -168,8 +183,9 @@ def run_sweep(
     chunk = chunk_size or cfg.settings.chunk_size
     n = cfg.n_walkers
     chunks = [np.arange(a, min(a + chunk, n)) for a in range(0, n, chunk)]
-    # the config hash covers the chunking too, so a resume never mixes chunkings
-    done = store.prepare(out, cfg.sha256 + f":{chunk}", len(chunks), overwrite)
+    # the hash covers the chunking, the model readings and the kernel code too, so a resume
+    # never mixes chunkings, readings or code versions
+    done = store.prepare(out, _resume_key(cfg, chunk), len(chunks), overwrite)
     warm = {
         m: run_warmup(
             load_reading(m),

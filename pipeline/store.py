@@ -71,7 +71,8 @@ def prepare(out: Path, config_sha: str, n_chunks: int, overwrite: bool) -> set[i
     if man is not None and (man["config_sha256"] != config_sha or man["n_chunks"] != n_chunks):
         if not overwrite:
             raise StoreError(
-                f"{out}: holds results of a different config (sha256 {man['config_sha256'][:12]}); "
+                f"{out}: holds results of a different config, model reading or kernel code "
+                f"(sha256 {man['config_sha256'][:12]}); "
                 "use --overwrite to replace them"
             )
         man = None

@@ -1,0 +1,72 @@
+"""The benchmark's plumbing (not its timings): output schema, ratios, memory probe."""
+
+import json
+
+import numpy as np
+import pytest
+
+from kernels import batch, reference
+from kernels import equations as eq
+from kernels.params import load_reading
+from pipeline import bench
+
+
+def _row(tool, n, threads, rate):
+    return {"tool": tool, "N": n, "threads": threads, "walker_steps_per_s": rate,
+            "compile_s": 0.1, "peak_fraction": rate * 4000 / 166e9}  # fmt: skip
+
+
+def test_markdown_reports_the_target_ratios():
+    doc = {
+        "results": [
+            _row("taichi", 2048, 2, 4.0e6),
+            _row("numba", 2048, 2, 2.0e6),
+            _row("numpy", 2048, 1, 4.0e4),
+            _row("taichi", 2048, 1, 2.0e6),
+            _row("taichi-f32", 2048, 1, 1.0e6),
+        ],  # fmt: skip
+        "machine": {"cpu": "test", "cpus": 2},
+        "flops_per_walker_step": 4000,
+        "sincos_per_walker_step": 40,
+        "agreement_with_numpy_after_1s": {"taichi": 1e-13},
+        "scaling": {},
+        "memory": {
+            "walkers": 100000,
+            "rows": 100000,
+            "horizon_s": 1.0,
+            "wall_s": 60.0,
+            "peak_rss_mib": 500.0,
+        },  # fmt: skip
+        "errors": [],
+    }
+    md = bench._markdown(doc)
+    assert "taichi / numba = 2.00" in md
+    assert "NumPy batched = 100×" in md
+    assert "f32 / f64 = 0.50" in md
+    assert "peak RSS 500 MiB" in md
+    json.dumps(doc)  # the JSON form is plain data
+
+
+def test_memory_probe_runs_a_real_sweep():
+    m = bench.sweep_memory(n=300, horizon=0.2)
+    assert m["rows"] == 300
+    assert 50 < m["peak_rss_mib"] < 4096
+
+
+def test_scipy_peer_runs_the_same_model():
+    pytest.importorskip("scipy")
+    import sys
+    from pathlib import Path
+
+    sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
+    from tests.bench import scipy_port
+
+    r = load_reading("walking")
+    s, d = batch.initial(r, 1)
+    p, e = batch.param_rows(r, 1), batch.exp_rows(1)
+    a, da, _ = scipy_port.simulate(r, s, p, e, d, 40, 5e-4)
+    b, db, _ = reference.simulate(r, s, p, e, d, 40, 5e-4)
+    # another Runge-Kutta scheme: close, not equal
+    assert 0 < np.max(np.abs(a - b)) < 1e-4
+    contact = [eq.D["contact_a"], eq.D["contact_b"]]
+    assert np.array_equal(da[:, contact], db[:, contact])  # the same contact events
