@@ -38,8 +38,10 @@ def largest_survived(df: pd.DataFrame, by: list[str]) -> pd.DataFrame:
     """Largest |force| (N) per group and push direction such that every weaker push of that
     direction in the group, from 0 N up, was survived (outcome 'walking').
 
-    Returns columns `by` + direction (+1 forward, -1 backward), largest_survived_N, and
-    censored (True when even the largest force tested was survived).
+    Returns columns `by` + direction (+1 forward, -1 backward), largest_survived_N,
+    censored (True when even the largest force tested was survived), upper_edge_N (the
+    largest |force| survived at all) and isolated_falls (forces below the upper edge that
+    fell: near-threshold falls that a last-bit change can add or remove).
     """
     rows = []
     for key, g in df.groupby(by, observed=True, sort=True):
@@ -58,8 +60,12 @@ def largest_survived(df: pd.DataFrame, by: list[str]) -> pd.DataFrame:
                 best, censored = 0.0, False
             else:
                 best, censored = fs[bad[0] - 1], False
+            okv = ok.to_numpy()
+            upper = float(fs[okv].max()) if okv.any() else 0.0
+            holes = int((~okv[fs < upper]).sum())
             rows.append({**dict(zip(by, key, strict=True)), "direction": sign,
-                         "largest_survived_N": float(best), "censored": bool(censored)})  # fmt: skip
+                         "largest_survived_N": float(best), "censored": bool(censored),
+                         "upper_edge_N": upper, "isolated_falls": holes})  # fmt: skip
     return pd.DataFrame(rows)
 
 
@@ -305,6 +311,9 @@ def summary_table(th: pd.DataFrame) -> pd.DataFrame:
             v = t.largest_survived_N
             cens = "≥" if t.censored.any() else ""
             ours = f"{cens}{v.median():g} N (onsets: {v.min():g}–{v.max():g} N)"
+            if t.isolated_falls.sum():
+                ours += (f"; upper edge {t.upper_edge_N.median():g} N, "
+                         f"{int(t.isolated_falls.sum())} isolated fall(s) below it")  # fmt: skip
         rows.append({"condition": label, "paper": f"{f:g} N ({note})", "flexwalk": ours})
     return pd.DataFrame(rows)
 

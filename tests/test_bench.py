@@ -66,7 +66,9 @@ def test_scipy_peer_runs_the_same_model():
     p, e = batch.param_rows(r, 1), batch.exp_rows(1)
     a, da, _ = scipy_port.simulate(r, s, p, e, d, 40, 5e-4)
     b, db, _ = reference.simulate(r, s, p, e, d, 40, 5e-4)
-    # another Runge-Kutta scheme: close, not equal
-    assert 0 < np.max(np.abs(a - b)) < 1e-4
+    c, _, _ = reference.simulate(r, s, p, e, d, 80, 2.5e-4)
+    # another Runge-Kutta scheme: not equal, but within the truncation error of RK4 itself
+    # (the reference against itself at dt / 2; the first touchdown's impact is stiff)
+    assert 0 < np.max(np.abs(a - b)) < 5 * np.max(np.abs(c - b))
     contact = [eq.D["contact_a"], eq.D["contact_b"]]
     assert np.array_equal(da[:, contact], db[:, contact])  # the same contact events

@@ -38,16 +38,21 @@ def test_threshold_of_known_dataset():
     for (pm, s), want in lim.items():
         got = th[np.isclose(th.phi_m_rad, pm * PI) & (th.direction == s)].largest_survived_N
         assert (got == want).all(), (pm, s, got.tolist())
+    assert (th.upper_edge_N == th.largest_survived_N).all() and (th.isolated_falls == 0).all()
 
 
 def test_threshold_needs_every_weaker_push_survived():
     df = _synthetic([0, 10, 20, 30, 40], [0.05], phases=(0.0,))
     df.loc[df.force_N == 20, "outcome"] = "fell_forward"  # a hole below the edge
     th = largest_survived(df, ["phi_m_rad"])
-    assert th[th.direction == 1].largest_survived_N.iloc[0] == 10.0
+    fw = th[th.direction == 1].iloc[0]
+    assert fw.largest_survived_N == 10.0
+    assert fw.upper_edge_N == 40.0 and fw.isolated_falls == 1  # the hole is counted
+    assert th[th.direction == -1].empty or (th[th.direction == -1].isolated_falls == 0).all()
     df2 = _synthetic([0, 10, 20], [0.05], phases=(0.0,), limit=lambda *a: 1e9)
     t2 = largest_survived(df2, ["phi_m_rad"])
     assert t2.censored.all() and t2.largest_survived_N.iloc[0] == 20.0
+    assert t2.upper_edge_N.iloc[0] == 20.0 and t2.isolated_falls.iloc[0] == 0
 
 
 def _write(tmp_path, df):
