@@ -312,8 +312,8 @@ def summary_table(th: pd.DataFrame) -> pd.DataFrame:
             cens = "≥" if t.censored.any() else ""
             ours = f"{cens}{v.median():g} N (onsets: {v.min():g}–{v.max():g} N)"
             if t.isolated_falls.sum():
-                ours += (f"; upper edge {t.upper_edge_N.median():g} N, "
-                         f"{int(t.isolated_falls.sum())} isolated fall(s) below it")  # fmt: skip
+                ours += (f"; largest survived at all {t.upper_edge_N.median():g} N, with "
+                         f"{int(t.isolated_falls.sum())} fall(s) at weaker pushes")  # fmt: skip
         rows.append({"condition": label, "paper": f"{f:g} N ({note})", "flexwalk": ours})
     return pd.DataFrame(rows)
 
