@@ -32,7 +32,7 @@ report: setup
 	.venv/bin/flexwalk report results/default --out reports/default
 
 bench: setup
-	$(PY) -c "import numba, scipy" 2>/dev/null || $(PY) -m pip install --quiet -e '.[dev,dask,bench]'
+	$(PY) -c "import numba, scipy, jax" 2>/dev/null || $(PY) -m pip install --quiet -e '.[dev,dask,bench]'
 	.venv/bin/flexwalk bench --out reports/bench
 
 clean:

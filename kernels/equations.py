@@ -33,6 +33,16 @@ def _is_taichi(x: Num) -> bool:
     return type(x).__module__.startswith("taichi")
 
 
+def _xp(x: Num):
+    """The array module for `x`: jax.numpy for JAX values (the benchmark's JAX peer), else
+    NumPy."""
+    if type(x).__module__.startswith(("jax", "jaxlib")):
+        import jax.numpy as jnp
+
+        return jnp
+    return np
+
+
 def sin(x: Num) -> Num:
     if _is_taichi(x):
         import taichi as ti
@@ -40,7 +50,7 @@ def sin(x: Num) -> Num:
         return ti.sin(x)
     if hasattr(x, "_fw_sin"):  # a traced value (kernels.codegen)
         return x._fw_sin()
-    return np.sin(x)
+    return _xp(x).sin(x)
 
 
 def cos(x: Num) -> Num:
@@ -50,7 +60,7 @@ def cos(x: Num) -> Num:
         return ti.cos(x)
     if hasattr(x, "_fw_cos"):
         return x._fw_cos()
-    return np.cos(x)
+    return _xp(x).cos(x)
 
 
 # musl/fdlibm kernels on [-pi/4, pi/4] (error < 1 ulp) and a Cody-Waite reduction.
@@ -75,7 +85,8 @@ def sincos_poly(x: Num) -> tuple[Num, Num]:
     elif hasattr(x, "_fw_sel"):  # a traced value (kernels.codegen)
         rnd, flo, sel = (lambda a: a._fw_rint()), (lambda a: a._fw_floor()), x._fw_sel
     else:
-        rnd, flo, sel = np.rint, np.floor, np.where
+        xp = _xp(x)
+        rnd, flo, sel = xp.rint, xp.floor, xp.where
     n = let(rnd(x * _INVPIO2))
     r = let((x - n * _PIO2_1) - n * _PIO2_1T)
     z = let(r * r)
@@ -124,7 +135,7 @@ def relu(x: Num) -> Num:
         return ti.max(x, 0.0)
     if hasattr(x, "_fw_max0"):
         return x._fw_max0()
-    return np.maximum(x, 0.0)
+    return _xp(x).maximum(x, 0.0)
 
 
 def step(z: Num) -> Num:
@@ -142,7 +153,7 @@ def select(c: Num, a: Num, b: Num) -> Num:
         return c._fw_sel(c, a, b)
     if isinstance(c, float | int):
         return a if c > 0.5 else b
-    return np.where(c > 0.5, a, b)
+    return _xp(c).where(c > 0.5, a, b)
 
 
 def terrain(x: Num) -> Num:

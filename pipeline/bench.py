@@ -64,6 +64,11 @@ def _backend(tool: str, threads: int):
 
         numba.set_num_threads(threads)
         return functools.partial(numba_port.simulate, poly_trig=tool == "numba-poly")
+    if tool == "jax":
+        _peers_on_path()
+        from tests.bench import jax_port
+
+        return jax_port.simulate
     if tool == "scipy":
         _peers_on_path()
         from tests.bench import scipy_port
@@ -81,10 +86,11 @@ PLAN = {
     "numba": (SIZES, 1.0, (1, 2)),
     "numba-poly": ([2048, 8192], 1.0, (1, 2)),  # ablation: numba with the kernel's sin/cos
     "taichi-f32": ([2048, 8192], 1.0, (1, 2)),  # lever: float32
+    "jax": ([64, 2048], 0.1, (1, 2)),  # optional peer (pip install jax); one compile per N
     "numpy": ([1, 64, 512, 2048], 0.1, (1,)),
     "scipy": ([1], 0.05, (1,)),
 }
-SAME_STEP = ("taichi", "numba", "numba-poly")  # must equal the reference to 1e-8 after 1 s
+SAME_STEP = ("taichi", "numba", "numba-poly", "jax")  # must equal the reference to 1e-8 after 1 s
 TOL = 1e-8
 
 
@@ -93,6 +99,10 @@ def _worker(tool: str, threads: int, sizes: list[int], secs: float, reps: int,
     try:
         if tool == "numpy":
             os.environ["OMP_NUM_THREADS"] = str(threads)
+        if tool == "jax" and threads == 1:  # before jax is imported in this process
+            os.environ["XLA_FLAGS"] = (
+                "--xla_cpu_multi_thread_eigen=false intra_op_parallelism_threads=1"
+            )
         sim = _backend(tool, threads)
         r, s, p, e, d = _inputs(1, snaps)
         t0 = time.perf_counter()
@@ -108,6 +118,7 @@ def _worker(tool: str, threads: int, sizes: list[int], secs: float, reps: int,
         for n in sizes:
             r, s, p, e, d = _inputs(n, snaps)
             steps = int(round(secs / DT))
+            sim(r, s, p, e, d, 1, DT)  # untimed: JAX compiles once per batch size
             times = []
             for _ in range(reps):
                 t0 = time.perf_counter()
@@ -226,7 +237,11 @@ def run_bench(out: str | Path, quick: bool = False, reps: int = 3, memory: bool 
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     tools = list(PLAN)
-    for mod, needs in (("numba", ("numba", "numba-poly")), ("scipy", ("scipy",))):
+    for mod, needs in (
+        ("numba", ("numba", "numba-poly")),
+        ("scipy", ("scipy",)),
+        ("jax", ("jax",)),
+    ):
         try:
             __import__(mod)
         except ImportError:

@@ -63,3 +63,20 @@ def test_numba_peer_matches_reference():
     a, _, _ = numba_port.simulate(r, s, p, e, d, 2000, 5e-4)
     b, _, _ = reference.simulate(r, s, p, e, d, 2000, 5e-4)
     assert np.max(np.abs(a - b)) < 1e-8
+
+
+def test_jax_peer_matches_reference():
+    pytest.importorskip("jax")
+    import sys
+    from pathlib import Path
+
+    sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
+    from tests.bench import jax_port
+
+    r = load_reading("walking")
+    s, d = batch.initial(r, 2)
+    p, e = batch.param_rows(r, 2), batch.exp_rows(2, force=60.0, onset=0.2, duration=0.3)
+    a, da, _ = jax_port.simulate(r, s, p, e, d, 1000, 5e-4)
+    b, db, _ = reference.simulate(r, s, p, e, d, 1000, 5e-4)
+    assert np.max(np.abs(a - b)) < 1e-8
+    assert np.array_equal(da[:, 0], db[:, 0])  # the same contact state
