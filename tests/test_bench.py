@@ -3,12 +3,12 @@
 import json
 
 import numpy as np
-import pytest
 
 from kernels import batch, reference
 from kernels import equations as eq
 from kernels.params import load_reading
 from pipeline import bench
+from tests.conftest import bench_peer
 
 
 def _row(tool, n, threads, rate):
@@ -54,12 +54,7 @@ def test_memory_probe_runs_a_real_sweep():
 
 
 def test_scipy_peer_runs_the_same_model():
-    pytest.importorskip("scipy")
-    import sys
-    from pathlib import Path
-
-    sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
-    from tests.bench import scipy_port
+    scipy_port = bench_peer("scipy_port", "scipy")
 
     r = load_reading("walking")
     s, d = batch.initial(r, 1)

@@ -8,22 +8,29 @@ import pytest
 from kernels import batch, reference
 from kernels.codegen import trace_step
 from kernels.params import N_STATE, load_reading
+from tests.conftest import bench_peer
 
 
-@pytest.mark.parametrize("poly_trig", [False, True])
-def test_traced_step_equals_reference_step(poly_trig):
+def _run_traced(tr, n_steps: int):
+    """Run the traced source for one walker, pushed 50 N from t = 0 for 1 s."""
     r = load_reading("walking")
-    tr = trace_step(r, poly_trig)
     ns: dict = {"math": math}
     exec(compile(tr.source, "<traced>", "exec"), ns)  # noqa: S102
     s, d = batch.initial(r, 1)
     p, e = batch.param_rows(r, 1), batch.exp_rows(1, force=50.0, onset=0.0, duration=1.0)
     x = np.concatenate([s[0], d[0]])
     out = np.empty_like(x)
-    for _ in range(300):
+    for _ in range(n_steps):
         ns["step"](x, p[0], e[0], 5e-4, 0.5, out)
         x = out.copy()
-    s2, d2, _ = reference.simulate(r, s, p, e, d, 300, 5e-4)
+    return x, (r, s, p, e, d)
+
+
+@pytest.mark.parametrize("poly_trig", [False, True])
+def test_traced_step_equals_reference_step(poly_trig):
+    tr = trace_step(load_reading("walking"), poly_trig)
+    x, args = _run_traced(tr, 300)
+    s2, d2, _ = reference.simulate(*args, 300, 5e-4)
     np.testing.assert_allclose(x[:N_STATE], s2[0], rtol=0, atol=1e-12)
     np.testing.assert_allclose(x[N_STATE:], d2[0], rtol=0, atol=1e-12)
     # the roofline's work count: thousands of flops and a few dozen sin/cos per step
@@ -34,28 +41,13 @@ def test_traced_step_equals_reference_step(poly_trig):
 
 def test_traced_polynomial_step_is_the_taichi_step(ti_backend):
     # the numba ablation with polynomial sin/cos runs bit for bit what the kernel runs
-    r = load_reading("walking")
-    tr = trace_step(r, poly_trig=True)
-    ns: dict = {}
-    exec(compile(tr.source, "<traced>", "exec"), ns)  # noqa: S102
-    s, d = batch.initial(r, 1)
-    p, e = batch.param_rows(r, 1), batch.exp_rows(1, force=50.0, onset=0.0, duration=1.0)
-    x = np.concatenate([s[0], d[0]])
-    out = np.empty_like(x)
-    for _ in range(2000):
-        ns["step"](x, p[0], e[0], 5e-4, 0.5, out)
-        x = out.copy()
-    s2, d2, _ = ti_backend.simulate(r, s, p, e, d, 2000, 5e-4)
+    x, args = _run_traced(trace_step(load_reading("walking"), poly_trig=True), 2000)
+    s2, d2, _ = ti_backend.simulate(*args, 2000, 5e-4)
     assert np.array_equal(x[:N_STATE], s2[0]) and np.array_equal(x[N_STATE:], d2[0])
 
 
 def test_numba_peer_matches_reference():
-    pytest.importorskip("numba")
-    import sys
-    from pathlib import Path
-
-    sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
-    from tests.bench import numba_port
+    numba_port = bench_peer("numba_port", "numba")
 
     r = load_reading("walking")
     s, d = batch.initial(r, 2)
@@ -66,12 +58,7 @@ def test_numba_peer_matches_reference():
 
 
 def test_jax_peer_matches_reference():
-    pytest.importorskip("jax")
-    import sys
-    from pathlib import Path
-
-    sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
-    from tests.bench import jax_port
+    jax_port = bench_peer("jax_port", "jax")
 
     r = load_reading("walking")
     s, d = batch.initial(r, 2)
