@@ -373,19 +373,20 @@ def _plot(doc: dict, path: Path) -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig, ax = plt.subplots(figsize=(7, 4.5))
-    for tool in sorted({r["tool"] for r in doc["results"]}):
+    fig, ax = plt.subplots(figsize=(8.5, 4.8))
+    for c, tool in enumerate(sorted({r["tool"] for r in doc["results"]})):
         for threads, ls in ((1, "--"), (2, "-")):
             rows = sorted((r for r in doc["results"] if r["tool"] == tool and r["threads"] == threads),
                           key=lambda r: r["N"])  # fmt: skip
             if rows:
                 ax.loglog([r["N"] for r in rows], [r["walker_steps_per_s"] for r in rows], ls,
-                          marker="o", label=f"{tool}, {threads} thread(s)")  # fmt: skip
+                          color=f"C{c}", marker="o" if threads == 2 else "s",
+                          label=f"{tool}, {threads} thread(s)")  # fmt: skip
     ax.set_xlabel("walkers N")
     ax.set_ylabel("walker-steps per second")
     ax.set_title("Throughput (RK4, dt = 5e-4 s)")
     ax.grid(True, which="both", alpha=0.3)
-    ax.legend(fontsize=8)
+    ax.legend(fontsize=8, loc="center left", bbox_to_anchor=(1.01, 0.5))
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
