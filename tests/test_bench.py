@@ -3,6 +3,7 @@
 import json
 
 import numpy as np
+import pytest
 
 from kernels import batch, reference
 from kernels import equations as eq
@@ -67,3 +68,16 @@ def test_scipy_peer_runs_the_same_model():
     assert 0 < np.max(np.abs(a - b)) < 5 * np.max(np.abs(c - b))
     contact = [eq.D["contact_a"], eq.D["contact_b"]]
     assert np.array_equal(da[:, contact], db[:, contact])  # the same contact events
+
+
+@pytest.mark.slow
+def test_quick_bench_writes_its_outputs(tmp_path):
+    doc = bench.run_bench(tmp_path, quick=True, memory=False)
+    assert not doc["errors"], doc["errors"]
+    for f in ("bench.json", "bench.md", "bench.png"):
+        assert (tmp_path / f).stat().st_size > 0
+    rows = json.loads((tmp_path / "bench.json").read_text())["results"]
+    keys = {"tool", "N", "threads", "walker_steps_per_s", "compile_s"}
+    assert rows and all(keys <= set(r) for r in rows)
+    assert {"taichi", "numpy"} <= {r["tool"] for r in rows}
+    assert all(r["walker_steps_per_s"] > 0 for r in rows)
