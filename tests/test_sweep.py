@@ -198,3 +198,22 @@ def test_model_axis_mixes_readings_in_one_chunk(ti_backend, tmp_path):
     assert (df[df.force_N == 150].outcome == "fell_forward").all()
     prov = store.provenance(tmp_path / "out")
     assert set(prov["models"]) == {"walking", "walking-near-seed"}
+
+
+def test_resume_key_covers_model_readings_and_kernel_code(monkeypatch):
+    # an edited configs/model/*.toml or kernels/*.py must not resume into old results
+    import kernels.params as kp
+    from pipeline.run import _resume_key
+
+    cfg = load_config(SMOKE)
+    key = _resume_key(cfg, 5)
+    assert key == _resume_key(cfg, 5) and key != _resume_key(cfg, 4)
+    orig = kp.load_reading
+    monkeypatch.setattr(kp, "load_reading", lambda m: kp.with_params(orig(m), tau=0.5))
+    assert _resume_key(cfg, 5) != key
+    monkeypatch.setattr(kp, "load_reading", orig)
+    real = Path.read_bytes
+    monkeypatch.setattr(
+        Path, "read_bytes", lambda p: real(p) + (b"#" if p.name == "equations.py" else b"")
+    )
+    assert _resume_key(cfg, 5) != key
