@@ -52,7 +52,8 @@ def _backend(tool: str, threads: int):
     if tool in ("taichi", "taichi-f32"):
         from kernels import taichi_backend
 
-        taichi_backend.init("cpu", threads=threads, precision=tool[7:] or "f64")
+        precision = "f32" if tool == "taichi-f32" else "f64"
+        taichi_backend.init("cpu", threads=threads, precision=precision)
         return taichi_backend.simulate
     if tool in ("numba", "numba-poly"):
         import functools
