@@ -113,6 +113,14 @@ def sincos(x: Num) -> tuple[Num, Num]:
     return sin(x), cos(x)
 
 
+def cosine(x: Num) -> Num:
+    """cos x alone: libm on NumPy, `sincos_poly` in Taichi and in poly-traced code (a libm
+    call in the kernel would stop LLVM from vectorizing the loop over walker lanes)."""
+    if _is_taichi(x) or getattr(x, "_fw_poly", False):
+        return sincos_poly(x)[1]
+    return cos(x)
+
+
 def let(x: Num) -> Num:
     """Bind a value to a variable: in Taichi this materializes the expression once, so
     shared sub-expressions are not re-expanded at every use (NumPy: identity)."""
@@ -683,8 +691,8 @@ def fall_check(s: list, p: ParamView, h_fall: Num) -> tuple[Num, Num]:
         total = total + abs(x)
     diverged = 1.0 - step(1e8 - total)  # NaN fails the comparison too
     low_hip = step(h_fall - s[1])
-    knee_a = step(-(s[1] - p.l1 * cos(s[2])))
-    knee_b = step(-(s[1] - p.l3 * cos(s[4])))
+    knee_a = step(-(s[1] - p.l1 * cosine(s[2])))
+    knee_b = step(-(s[1] - p.l3 * cosine(s[4])))
     fallen = step(low_hip + knee_a + knee_b)
     return fallen, diverged
 

@@ -21,7 +21,9 @@ NE = len(eq.EXP_NAMES)
 _FALLEN = N_STATE + eq.D["fallen"]
 _DIVERGED = N_STATE + eq.D["diverged"]
 
-_state: dict[str, Any] = {"arch": None, "fp": "f64"}
+LANES = 4  # walkers per SIMD group: 4 f64 lanes = one 256-bit vector (docs/PERFORMANCE.md)
+
+_state: dict[str, Any] = {"arch": None, "fp": "f64", "lanes": LANES}
 _kernels: dict[Any, Any] = {}
 
 ARCHES = ("cpu", "cuda", "vulkan", "metal")
@@ -36,18 +38,27 @@ def init(
     threads: int | None = None,
     offline_cache: bool = True,
     precision: str = "f64",
+    lanes: int | None = None,
 ) -> None:
     """Start Taichi once per process: float64, fast_math off, `threads` CPU threads.
 
+    `lanes`: walkers per SIMD group (default `LANES` on the CPU, 1 on a GPU, where every
+    thread already is a lane); `lanes=1` is the one-walker-at-a-time kernel the benchmark
+    keeps as an ablation. Results do not depend on it, bit for bit.
     `precision="f32"` builds every kernel in float32 instead; it exists for the benchmark's
     float32 lever (it did not pay, see docs/PERFORMANCE.md) and is not offered by the CLI.
     """
+    want_lanes = int(lanes) if lanes else (LANES if arch == "cpu" else 1)
     if _state["arch"] is not None:
         if (_state["arch"], _state["fp"]) != (arch, precision):
             raise BackendError(
                 f"taichi already started on {_state['arch']}/{_state['fp']}, not {arch}/{precision}"
             )
+        if lanes:
+            _state["lanes"] = want_lanes
         return
+    if want_lanes < 1:
+        raise BackendError(f"lanes: must be >= 1, got {lanes!r}")
     if arch not in ARCHES:
         raise BackendError(f"--arch: must be one of {ARCHES}, got {arch!r}")
     if precision not in ("f64", "f32"):
@@ -69,6 +80,7 @@ def init(
         raise BackendError(f"--arch {arch}: backend not available on this machine")
     _state["arch"] = arch
     _state["fp"] = precision
+    _state["lanes"] = want_lanes
 
 
 def _step_fn(variant: Variant, weights):
@@ -80,13 +92,14 @@ def _step_fn(variant: Variant, weights):
     return fn
 
 
-def _build(variant: Variant, weights):
+def _build(variant: Variant, weights, lanes: int):
     import taichi as ti
 
     step = _step_fn(variant, weights)
     fp = getattr(ti, _state["fp"])
     nd2 = ti.types.ndarray(dtype=fp, ndim=2)
     nd3 = ti.types.ndarray(dtype=fp, ndim=3)
+    W = lanes
 
     @ti.kernel
     def run(
@@ -98,48 +111,97 @@ def _build(variant: Variant, weights):
         h_fall: fp,
         tr: nd3,
         tr_every: ti.i32,
+        per_item: ti.i32,
         stride: ti.i32,
     ):
+        # One parallel item owns `per_item` consecutive walkers and advances W of them at a
+        # time, as SIMD lanes: their states live in local arrays (index k * W + lane), and the
+        # inner loop over lanes has no call and no branch, so LLVM's loop vectorizer turns it
+        # into vector code. A lane whose walker has fallen or finished is refilled with the
+        # item's next walker, so fallen walkers cost nothing. Lane arithmetic is IEEE-exact:
+        # results equal one walker at a time, bit for bit.
         # Taichi's CPU backend runs a range-for of fewer than ~1024 items on one thread;
-        # spreading the walkers over a longer range (every `stride`-th item) keeps small
-        # batches parallel.
-        for j in range(xs.shape[0] * stride):
+        # spreading the items over a longer range (every `stride`-th one) keeps them parallel.
+        n = xs.shape[0]
+        for j in range((n + per_item - 1) // per_item * stride):
             if j % stride == 0:
-                i = j // stride
-                x = ti.Vector([xs[i, k] for k in ti.static(range(NX))])
-                pv = ti.Vector([prm[i, k] for k in ti.static(range(NP))])
-                ev = ti.Vector([ex[i, k] for k in ti.static(range(NE))])
-                for it in range(n_steps):
-                    if i < tr.shape[0] and it % tr_every == 0:
+                first = j // stride * per_item
+                end = ti.min(first + per_item, n)
+                st = ti.Vector.zero(fp, NX * W)
+                pa = ti.Vector.zero(fp, NP * W)
+                ea = ti.Vector.zero(fp, NE * W)
+                walker = ti.Vector.zero(ti.i32, W)  # lane -> walker index, -1: idle
+                count = ti.Vector.zero(ti.i32, W)  # steps taken by the lane's walker
+                done = ti.Vector.zero(ti.i32, W)  # it was dead or finished at its last step
+                nxt = first
+                active = 0
+                for w in range(W):
+                    walker[w] = -1
+                    if nxt < end:
                         for k in ti.static(range(NX)):
-                            tr[i, it // tr_every, k] = x[k]
-                    if x[_FALLEN] + x[_DIVERGED] > 0.5:
-                        break
-                    x = ti.Vector(
-                        step(
-                            [x[k] for k in ti.static(range(NX))],
-                            [pv[k] for k in ti.static(range(NP))],
-                            [ev[k] for k in ti.static(range(NE))],
+                            st[k * W + w] = xs[nxt, k]
+                        for k in ti.static(range(NP)):
+                            pa[k * W + w] = prm[nxt, k]
+                        for k in ti.static(range(NE)):
+                            ea[k * W + w] = ex[nxt, k]
+                        walker[w] = nxt
+                        nxt += 1
+                        active += 1
+                while active > 0:
+                    if first < tr.shape[0]:  # a walker's trace ends with its first dead state
+                        for w in range(W):
+                            i, c = walker[w], count[w]
+                            if 0 <= i < tr.shape[0] and c < n_steps and c % tr_every == 0:
+                                for k in ti.static(range(NX)):
+                                    tr[i, c // tr_every, k] = st[k * W + w]
+                    for w in range(W):  # the SIMD loop
+                        x = [st[k * W + w] for k in ti.static(range(NX))]
+                        dead = (x[_FALLEN] + x[_DIVERGED] > 0.5) | (walker[w] < 0)
+                        dead = dead | (count[w] >= n_steps)
+                        y = step(
+                            x,
+                            [pa[k * W + w] for k in ti.static(range(NP))],
+                            [ea[k * W + w] for k in ti.static(range(NE))],
                             dt,
                             h_fall,
                         )
-                    )
-                for k in ti.static(range(NX)):
-                    xs[i, k] = x[k]
+                        for k in ti.static(range(NX)):
+                            st[k * W + w] = ti.select(dead, x[k], y[k])
+                        count[w] += ti.select(dead, 0, 1)
+                        done[w] = ti.select(dead | (count[w] >= n_steps), 1, 0)
+                    for w in range(W):  # retire finished walkers, refill their lanes
+                        i = walker[w]
+                        if i >= 0 and done[w] == 1:
+                            for k in ti.static(range(NX)):
+                                xs[i, k] = st[k * W + w]
+                            walker[w] = -1
+                            active -= 1
+                            if nxt < end:
+                                for k in ti.static(range(NX)):
+                                    st[k * W + w] = xs[nxt, k]
+                                for k in ti.static(range(NP)):
+                                    pa[k * W + w] = prm[nxt, k]
+                                for k in ti.static(range(NE)):
+                                    ea[k * W + w] = ex[nxt, k]
+                                walker[w] = nxt
+                                count[w] = 0
+                                done[w] = 0
+                                nxt += 1
+                                active += 1
 
     return run
 
 
 def kernel(reading: Reading):
     """The compiled batch kernel for `reading`'s variant and wiring (cached)."""
-    key = (reading.variant, reading.weights)
+    if _state["arch"] is None:
+        init()
+    key = (reading.variant, reading.weights, _state["lanes"])
     if key not in _kernels:
-        if _state["arch"] is None:
-            init()
         with warnings.catch_warnings():
             warnings.filterwarnings("ignore", message=".*non-taichi function.*")
             warnings.filterwarnings("ignore", message=".*are not suggested.*")
-            _kernels[key] = _build(reading.variant, reading.weights)
+            _kernels[key] = _build(reading.variant, reading.weights, _state["lanes"])
     return _kernels[key]
 
 
@@ -154,10 +216,13 @@ def simulate(
     h_fall: float = 0.5,
     trace_every: int = 0,
     n_trace: int = 0,
+    per_item: int | None = None,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
     """Integrate a batch in Taichi; same contract as `reference.simulate`.
 
     The trace (first `n_trace` walkers, every `trace_every` steps) holds NaN after a fall.
+    `per_item` (walkers per parallel work item) only schedules the work; the results do not
+    depend on it.
     """
     n = states.shape[0]
     fp = np.float32 if _state["fp"] == "f32" else np.float64
@@ -170,8 +235,15 @@ def simulate(
     tr = np.full((n_tr, n_samp, NX), np.nan, dtype=fp)
     with warnings.catch_warnings():
         warnings.filterwarnings("ignore", message=".*non-taichi function.*")
-        stride = max(1, -(-1024 // max(n, 1))) if _state["arch"] == "cpu" else 1
-        kernel(reading)(xs, prm, ex, int(n_steps), float(dt), float(h_fall), tr, every, stride)
+        lanes = _state["lanes"]
+        if per_item is None:  # CPU: up to 8 walkers per lane and item, >= 64 items
+            per_item = (
+                lanes * min(8, max(1, n // (64 * lanes))) if _state["arch"] == "cpu" else lanes
+            )
+        stride = max(1, -(-1024 // -(-n // per_item))) if _state["arch"] == "cpu" else 1
+        kernel(reading)(
+            xs, prm, ex, int(n_steps), float(dt), float(h_fall), tr, every, per_item, stride
+        )
     xs = xs.astype(np.float64, copy=False)
     tr = tr.astype(np.float64, copy=False)
     return xs[:, :N_STATE].copy(), xs[:, N_STATE:].copy(), (tr if n_tr else None)

@@ -49,11 +49,13 @@ def _peers_on_path() -> None:
 
 
 def _backend(tool: str, threads: int):
-    if tool in ("taichi", "taichi-f32"):
+    if tool in ("taichi", "taichi-f32", "taichi-1lane"):
         from kernels import taichi_backend
 
         precision = "f32" if tool == "taichi-f32" else "f64"
-        taichi_backend.init("cpu", threads=threads, precision=precision)
+        # float32: 8 lanes fill the same 256-bit vectors as 4 float64 lanes
+        lanes = {"taichi-1lane": 1, "taichi-f32": 8}.get(tool)
+        taichi_backend.init("cpu", threads=threads, precision=precision, lanes=lanes)
         return taichi_backend.simulate
     if tool in ("numba", "numba-poly"):
         import functools
@@ -86,12 +88,14 @@ PLAN = {
     "taichi": (SIZES, 1.0, (1, 2)),
     "numba": (SIZES, 1.0, (1, 2)),
     "numba-poly": ([2048, 8192], 1.0, (1, 2)),  # ablation: numba with the kernel's sin/cos
+    "taichi-1lane": ([2048, 8192], 1.0, (1, 2)),  # ablation: one walker at a time, no SIMD
     "taichi-f32": ([2048, 8192], 1.0, (1, 2)),  # lever: float32
     "jax": ([64, 2048], 0.1, (1, 2)),  # optional peer (pip install jax); one compile per N
     "numpy": ([1, 64, 512, 2048], 0.1, (1,)),
     "scipy": ([1], 0.05, (1,)),
 }
-SAME_STEP = ("taichi", "numba", "numba-poly", "jax")  # must equal the reference to 1e-8 after 1 s
+# must equal the reference to 1e-8 after 1 s
+SAME_STEP = ("taichi", "taichi-1lane", "numba", "numba-poly", "jax")
 TOL = 1e-8
 
 
@@ -347,6 +351,12 @@ def _markdown(doc: dict) -> str:
     a, b = _rate(res, "taichi", 2048, 2), _rate(res, "numpy", 2048, 1)
     if a and b:
         lines.append(f"- N = 2048: taichi (2 threads) / NumPy batched = {a / b:.0f}×")
+    for thr in (1, 2):
+        a, b = _rate(res, "taichi", 8192, thr), _rate(res, "taichi-1lane", 8192, thr)
+        if a and b:
+            lines.append(
+                f"- SIMD lanes, N = 8192, {thr} thread(s): taichi / taichi-1lane = {a / b:.2f}"
+            )
     a, b = _rate(res, "taichi", 2048, 1), _rate(res, "taichi-f32", 2048, 1)
     if a and b:
         lines.append(f"- float32 lever, N = 2048, 1 thread: f32 / f64 = {b / a:.2f}")

@@ -25,6 +25,8 @@ def test_markdown_reports_the_target_ratios():
             _row("numpy", 2048, 1, 4.0e4),
             _row("taichi", 2048, 1, 2.0e6),
             _row("taichi-f32", 2048, 1, 1.0e6),
+            _row("taichi", 8192, 1, 6.0e6),
+            _row("taichi-1lane", 8192, 1, 2.0e6),
         ],  # fmt: skip
         "machine": {"cpu": "test", "cpus": 2},
         "flops_per_walker_step": 4000,
@@ -44,6 +46,7 @@ def test_markdown_reports_the_target_ratios():
     assert "taichi / numba = 2.00" in md
     assert "NumPy batched = 100×" in md
     assert "f32 / f64 = 0.50" in md
+    assert "taichi / taichi-1lane = 3.00" in md
     assert "peak RSS 500 MiB" in md
     json.dumps(doc)  # the JSON form is plain data
 

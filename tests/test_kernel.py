@@ -83,6 +83,38 @@ def test_strong_push_topples_in_its_direction(ti_backend, force):
     assert outcome(summarize(s, d, r.params), Thresholds())[0] == want
 
 
+def test_lane_groups_equal_one_walker_at_a_time(ti_backend):
+    """The SIMD kernel (LANES walkers at a time, a fallen walker's lane refilled) gives the
+    one-walker kernel's bits: states, discrete states and traces, with fallen, diverged and
+    idle lanes, and however the walkers are split into work items."""
+    r = load_reading("walking")
+    n = 13  # not a multiple of the lane count: lanes go idle
+    s, d = batch.initial(r, n)
+    s = s + np.random.default_rng(5).normal(0, 0.02, s.shape)
+    s[5, 8] = np.nan  # diverges at once, beside live lanes
+    force = np.array([0, 400, -400, 60, 0, 0, 250, -120, 0, 500, 30, -500, 0.0])
+    e = batch.exp_rows(n, force=force, onset=0.3 + 0.04 * np.arange(n), duration=0.4,
+                       phi_m=0.0, window=0.8)  # fmt: skip
+    p = batch.param_rows(r, n)
+    out = {}
+    try:
+        for lanes, per_item in ((1, 1), (ti_backend.LANES, None), (ti_backend.LANES, n)):
+            ti_backend.init("cpu", threads=2, lanes=lanes)
+            out[lanes, per_item] = ti_backend.simulate(
+                r, s, p, e, d, 5000, 5e-4, trace_every=40, n_trace=9, per_item=per_item
+            )
+    finally:
+        ti_backend.init("cpu", threads=2, lanes=ti_backend.LANES)
+    base = out[1, 1]
+    for key, got in out.items():
+        for a, b in zip(base, got, strict=True):
+            np.testing.assert_array_equal(a, b, err_msg=f"lanes, per_item = {key}")
+    _, d1, tr = base
+    fallen, diverged = d1[:, eq.D["fallen"]], d1[:, eq.D["diverged"]]
+    assert diverged[5] == 1 and 0 < fallen.sum() < n - 1  # the groups mix live and dead lanes
+    assert np.isnan(tr[5, 2:]).all() and not np.isnan(tr[0]).any()  # traces end at the fall
+
+
 def test_fallen_walkers_stop_integrating(ti_backend):
     r = load_reading("literal")
     s, d = batch.initial(r, 1)
