@@ -148,27 +148,31 @@ def _build(variant: Variant, weights, lanes: int):
                         nxt += 1
                         active += 1
                 while active > 0:
-                    if first < tr.shape[0]:  # a walker's trace ends with its first dead state
-                        for w in range(W):
-                            i, c = walker[w], count[w]
-                            if 0 <= i < tr.shape[0] and c < n_steps and c % tr_every == 0:
-                                for k in ti.static(range(NX)):
-                                    tr[i, c // tr_every, k] = st[k * W + w]
-                    for w in range(W):  # the SIMD loop
-                        x = [st[k * W + w] for k in ti.static(range(NX))]
-                        dead = (x[_FALLEN] + x[_DIVERGED] > 0.5) | (walker[w] < 0)
-                        dead = dead | (count[w] >= n_steps)
-                        y = step(
-                            x,
-                            [pa[k * W + w] for k in ti.static(range(NP))],
-                            [ea[k * W + w] for k in ti.static(range(NE))],
-                            dt,
-                            h_fall,
-                        )
-                        for k in ti.static(range(NX)):
-                            st[k * W + w] = ti.select(dead, x[k], y[k])
-                        count[w] += ti.select(dead, 0, 1)
-                        done[w] = ti.select(dead | (count[w] >= n_steps), 1, 0)
+                    retired = 0
+                    while retired == 0:  # no stores to pa/ea in here: LLVM hoists their use
+                        if first < tr.shape[0]:  # a trace ends with the walker's first dead state
+                            for w in range(W):
+                                i, c = walker[w], count[w]
+                                if 0 <= i < tr.shape[0] and c < n_steps and c % tr_every == 0:
+                                    for k in ti.static(range(NX)):
+                                        tr[i, c // tr_every, k] = st[k * W + w]
+                        for w in range(W):  # the SIMD loop
+                            x = [st[k * W + w] for k in ti.static(range(NX))]
+                            dead = (x[_FALLEN] + x[_DIVERGED] > 0.5) | (walker[w] < 0)
+                            dead = dead | (count[w] >= n_steps)
+                            y = step(
+                                x,
+                                [pa[k * W + w] for k in ti.static(range(NP))],
+                                [ea[k * W + w] for k in ti.static(range(NE))],
+                                dt,
+                                h_fall,
+                            )
+                            for k in ti.static(range(NX)):
+                                st[k * W + w] = ti.select(dead, x[k], y[k])
+                            count[w] += ti.select(dead, 0, 1)
+                            fin = dead | (count[w] >= n_steps)
+                            done[w] = ti.select(fin, 1, 0)
+                            retired += ti.select(fin & (walker[w] >= 0), 1, 0)
                     for w in range(W):  # retire finished walkers, refill their lanes
                         i = walker[w]
                         if i >= 0 and done[w] == 1:
