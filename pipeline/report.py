@@ -77,6 +77,7 @@ def _plt():
     import matplotlib
 
     matplotlib.use("Agg")
+    matplotlib.rcParams["svg.hashsalt"] = "flexwalk"  # stable SVG ids: same data, same file
     import matplotlib.pyplot as plt
 
     return plt
@@ -121,7 +122,7 @@ def _save(fig, out: Path, name: str, svg: bool = False) -> list[str]:
     fig.savefig(out / files[0], dpi=110)
     if svg:
         files.append(f"{name}.svg")
-        fig.savefig(out / files[1])
+        fig.savefig(out / files[1], metadata={"Date": None})
     _plt().close(fig)
     return files
 

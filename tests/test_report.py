@@ -77,6 +77,17 @@ def test_report_files_exist_and_are_referenced(tmp_path):
     assert "fell_forward" in html and "forward, φ_m = 0" in html
 
 
+def test_report_svgs_are_byte_identical_across_runs(tmp_path):
+    df = _synthetic(np.arange(-100, 101, 20), [0.0, 0.05], phases=(0.0, 0.5))
+    res = _write(tmp_path, df)
+    a = write_report(res, tmp_path / "a").parent
+    b = write_report(res, tmp_path / "b").parent
+    svgs = sorted(p.name for p in a.glob("*.svg"))
+    assert svgs  # the vector figures exist
+    for name in svgs:
+        assert (a / name).read_bytes() == (b / name).read_bytes(), name
+
+
 def test_single_valued_axes_give_no_degenerate_plot(tmp_path):
     df = _synthetic(np.arange(0, 101, 10), [0.05], phases=(0.0,))
     page = write_report(_write(tmp_path, df), tmp_path / "rep")
