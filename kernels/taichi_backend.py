@@ -1,8 +1,10 @@
-"""The batched Taichi kernel: one parallel loop over walkers, each with its own RK4 loop.
+"""The batched Taichi kernel: a parallel loop over work items, each advancing its walkers
+`LANES` at a time as SIMD lanes (RK4, events and fall check once per step).
 
 The kernel traces the backend-neutral `equations` (the same code the NumPy reference runs)
-into one compiled function per (variant, wiring). Arrays are passed as ndarrays, so one
-compiled kernel serves every batch size. Precision is float64 with ``fast_math`` off.
+into one compiled function per (variant, wiring, lanes). Arrays are passed as ndarrays, so
+one compiled kernel serves every batch size. Precision is float64 with ``fast_math`` off;
+the lanes do not change a bit of the results (docs/PERFORMANCE.md, "The SIMD kernel").
 
 `init` is the only place ``ti.init`` is called; call it once per process.
 """
