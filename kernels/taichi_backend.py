@@ -139,17 +139,29 @@ def _build(variant: Variant, weights, lanes: int):
                 active = 0
                 for w in range(W):
                     walker[w] = -1
-                    if nxt < end:
-                        for k in ti.static(range(NX)):
-                            st[k * W + w] = xs[nxt, k]
-                        for k in ti.static(range(NP)):
-                            pa[k * W + w] = prm[nxt, k]
-                        for k in ti.static(range(NE)):
-                            ea[k * W + w] = ex[nxt, k]
-                        walker[w] = nxt
-                        nxt += 1
-                        active += 1
-                while active > 0:
+                    done[w] = 1
+                while True:
+                    for w in range(W):  # retire finished walkers, (re)fill their lanes
+                        if done[w] == 1:
+                            if walker[w] >= 0:
+                                for k in ti.static(range(NX)):
+                                    xs[walker[w], k] = st[k * W + w]
+                                walker[w] = -1
+                                active -= 1
+                            if nxt < end:
+                                for k in ti.static(range(NX)):
+                                    st[k * W + w] = xs[nxt, k]
+                                for k in ti.static(range(NP)):
+                                    pa[k * W + w] = prm[nxt, k]
+                                for k in ti.static(range(NE)):
+                                    ea[k * W + w] = ex[nxt, k]
+                                walker[w] = nxt
+                                count[w] = 0
+                                done[w] = 0
+                                nxt += 1
+                                active += 1
+                    if active == 0:
+                        break
                     retired = 0
                     while retired == 0:  # no stores to pa/ea in here: LLVM hoists their use
                         if first < tr.shape[0]:  # a trace ends with the walker's first dead state
@@ -175,25 +187,6 @@ def _build(variant: Variant, weights, lanes: int):
                             fin = dead | (count[w] >= n_steps)
                             done[w] = ti.select(fin, 1, 0)
                             retired += ti.select(fin & (walker[w] >= 0), 1, 0)
-                    for w in range(W):  # retire finished walkers, refill their lanes
-                        i = walker[w]
-                        if i >= 0 and done[w] == 1:
-                            for k in ti.static(range(NX)):
-                                xs[i, k] = st[k * W + w]
-                            walker[w] = -1
-                            active -= 1
-                            if nxt < end:
-                                for k in ti.static(range(NX)):
-                                    st[k * W + w] = xs[nxt, k]
-                                for k in ti.static(range(NP)):
-                                    pa[k * W + w] = prm[nxt, k]
-                                for k in ti.static(range(NE)):
-                                    ea[k * W + w] = ex[nxt, k]
-                                walker[w] = nxt
-                                count[w] = 0
-                                done[w] = 0
-                                nxt += 1
-                                active += 1
 
     return run
 
