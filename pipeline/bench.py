@@ -132,6 +132,7 @@ def _worker(tool: str, threads: int, sizes: list[int], secs: float, reps: int,
             t = float(np.median(times))
             out.append({"tool": tool, "N": n, "threads": threads, "steps": steps,
                         "walker_steps_per_s": n * steps / t, "median_s": t,
+                        "spread": (max(times) - min(times)) / t,
                         "compile_s": compile_s})  # fmt: skip
         extra = {}
         if tool == "taichi":
@@ -315,6 +316,11 @@ def _rate(results, tool, n, threads):
     return None
 
 
+def _spread(row: dict) -> str:
+    """(slowest - fastest) / median of the repetitions, in %; '–' where not recorded."""
+    return f"{100 * row['spread']:.0f}" if "spread" in row else "–"
+
+
 def _markdown(doc: dict) -> str:
     res = doc["results"]
     lines = [
@@ -324,8 +330,9 @@ def _markdown(doc: dict) -> str:
         f"{PEAK_GFLOPS:.0f} GFLOP/s. One walker-step = {doc['flops_per_walker_step']} flops + "
         f"{doc['sincos_per_walker_step']} sin/cos (counted from the traced equations).",
         "",
-        "| tool | threads | N | walker-steps/s | × NumPy | × numba | % of f64 peak | compile s |",
-        "|---|---|---|---|---|---|---|---|",
+        "| tool | threads | N | walker-steps/s | spread % | × NumPy | × numba | % of f64 peak "
+        "| compile s |",
+        "|---|---|---|---|---|---|---|---|---|",
     ]
     for r in sorted(res, key=lambda r: (r["tool"], r["threads"], r["N"])):
         base_np = _rate(res, "numpy", r["N"], 1)
@@ -333,9 +340,12 @@ def _markdown(doc: dict) -> str:
         x_np = f"{r['walker_steps_per_s'] / base_np:.0f}" if base_np else "–"
         x_nb = f"{r['walker_steps_per_s'] / base_nb:.2f}" if base_nb else "–"
         lines.append(
-            f"| {r['tool']} | {r['threads']} | {r['N']} | {r['walker_steps_per_s']:.3g} | {x_np} | "
+            f"| {r['tool']} | {r['threads']} | {r['N']} | {r['walker_steps_per_s']:.3g} | "
+            f"{_spread(r)} | {x_np} | "
             f"{x_nb} | {100 * r['peak_fraction']:.2f} | {r['compile_s']:.2f} |"
         )
+    lines += ["", "spread: (slowest − fastest) / median of the repetitions; a large spread means the "
+              "machine was busy while that row was timed: rerun it before reading a ratio from it."]  # fmt: skip
     lines += ["", "Agreement with the NumPy reference after 1 s of gait (max |Δstate|; "
               f"{', '.join(SAME_STEP)} must be < {TOL:g}; scipy integrates with another "
               "Runge-Kutta scheme, taichi-f32 in float32): "

@@ -20,7 +20,7 @@ def _row(tool, n, threads, rate):
 def test_markdown_reports_the_target_ratios():
     doc = {
         "results": [
-            _row("taichi", 2048, 2, 4.0e6),
+            {**_row("taichi", 2048, 2, 4.0e6), "spread": 0.25},
             _row("numba", 2048, 2, 2.0e6),
             _row("numpy", 2048, 1, 4.0e4),
             _row("taichi", 2048, 1, 2.0e6),
@@ -44,6 +44,7 @@ def test_markdown_reports_the_target_ratios():
     }
     md = bench._markdown(doc)
     assert "taichi / numba = 2.00" in md
+    assert "| 2048 | 4e+06 | 25 |" in md and "| 2048 | 2e+06 | – |" in md  # spread %
     assert "NumPy batched = 100×" in md
     assert "f32 / f64 = 0.50" in md
     assert "taichi / taichi-1lane = 3.00" in md
