@@ -106,9 +106,14 @@ def sincos_poly(x: Num) -> tuple[Num, Num]:
     return let(s), let(c)
 
 
+def _poly_trig(x: Num) -> bool:
+    """Whether sin/cos of `x` come from `sincos_poly`: in Taichi, and in poly-traced code."""
+    return _is_taichi(x) or getattr(x, "_fw_poly", False)
+
+
 def sincos(x: Num) -> tuple[Num, Num]:
     """(sin x, cos x): libm on NumPy, `sincos_poly` in Taichi; traced code chooses."""
-    if _is_taichi(x) or getattr(x, "_fw_poly", False):
+    if _poly_trig(x):
         return sincos_poly(x)
     return sin(x), cos(x)
 
@@ -116,7 +121,7 @@ def sincos(x: Num) -> tuple[Num, Num]:
 def cosine(x: Num) -> Num:
     """cos x alone: libm on NumPy, `sincos_poly` in Taichi and in poly-traced code (a libm
     call in the kernel would stop LLVM from vectorizing the loop over walker lanes)."""
-    if _is_taichi(x) or getattr(x, "_fw_poly", False):
+    if _poly_trig(x):
         return sincos_poly(x)[1]
     return cos(x)
 

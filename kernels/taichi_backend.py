@@ -48,19 +48,20 @@ def init(
     thread already is a lane); `lanes=1` is the one-walker-at-a-time kernel the benchmark
     keeps as an ablation. Results do not depend on it, bit for bit.
     `precision="f32"` builds every kernel in float32 instead; it exists for the benchmark's
-    float32 lever (it did not pay, see docs/PERFORMANCE.md) and is not offered by the CLI.
+    float32 lever (faster, but its outcomes miss the agreement bar, see docs/PERFORMANCE.md)
+    and is not offered by the CLI.
     """
-    want_lanes = int(lanes) if lanes else (LANES if arch == "cpu" else 1)
+    want_lanes = int(lanes) if lanes is not None else (LANES if arch == "cpu" else 1)
+    if want_lanes < 1:
+        raise BackendError(f"lanes: must be >= 1, got {lanes!r}")
     if _state["arch"] is not None:
         if (_state["arch"], _state["fp"]) != (arch, precision):
             raise BackendError(
                 f"taichi already started on {_state['arch']}/{_state['fp']}, not {arch}/{precision}"
             )
-        if lanes:
+        if lanes is not None:  # lanes may change later: one kernel is cached per count
             _state["lanes"] = want_lanes
         return
-    if want_lanes < 1:
-        raise BackendError(f"lanes: must be >= 1, got {lanes!r}")
     if arch not in ARCHES:
         raise BackendError(f"--arch: must be one of {ARCHES}, got {arch!r}")
     if precision not in ("f64", "f32"):
@@ -239,7 +240,8 @@ def simulate(
             per_item = (
                 lanes * min(8, max(1, n // (64 * lanes))) if _state["arch"] == "cpu" else lanes
             )
-        stride = max(1, -(-1024 // -(-n // per_item))) if _state["arch"] == "cpu" else 1
+        items = max(1, -(-n // per_item))
+        stride = max(1, -(-1024 // items)) if _state["arch"] == "cpu" else 1
         kernel(reading)(
             xs, prm, ex, int(n_steps), float(dt), float(h_fall), tr, every, per_item, stride
         )

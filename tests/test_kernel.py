@@ -115,6 +115,13 @@ def test_lane_groups_equal_one_walker_at_a_time(ti_backend):
     assert np.isnan(tr[5, 2:]).all() and not np.isnan(tr[0]).any()  # traces end at the fall
 
 
+def test_empty_batch_is_a_no_op(ti_backend):
+    r = load_reading("walking")
+    s, d = batch.initial(r, 0)
+    s1, d1, tr = ti_backend.simulate(r, s, batch.param_rows(r, 0), batch.exp_rows(0), d, 10, 5e-4)
+    assert s1.shape == (0, s.shape[1]) and d1.shape == (0, d.shape[1]) and tr is None
+
+
 def test_fallen_walkers_stop_integrating(ti_backend):
     r = load_reading("literal")
     s, d = batch.initial(r, 1)
