@@ -4,28 +4,19 @@ from __future__ import annotations
 
 import numpy as np
 
-from . import equations as eq
+from . import layout
 from .params import Reading
 
 
 def exp_rows(n: int, **values: float | np.ndarray) -> np.ndarray:
     """Experiment inputs, shape (n, len(EXP_NAMES)); unnamed inputs mean 'no push'."""
-    defaults = {
-        "force": 0.0,
-        "onset": 1e9,
-        "duration": 0.0,
-        "phi_m": 0.0,
-        "window": 0.0,
-        "t_stat": 0.0,
-        "step_ref": 0.0,
-        "recover_tol": 0.05,
-    }
+    defaults = dict(layout.EXP_DEFAULTS)
     unknown = set(values) - set(defaults)
     if unknown:
         raise KeyError(f"unknown experiment inputs {sorted(unknown)}")
     defaults.update(values)
-    out = np.empty((n, len(eq.EXP_NAMES)))
-    for name, k in eq.EXP.items():
+    out = np.empty((n, len(layout.EXP_NAMES)))
+    for name, k in layout.EXP.items():
         out[:, k] = defaults[name]
     return out
 
@@ -33,7 +24,7 @@ def exp_rows(n: int, **values: float | np.ndarray) -> np.ndarray:
 def initial(reading: Reading, n: int, t0: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
     """(states, discrete states) of `n` walkers at the reading's start."""
     s0 = reading.start.state(reading.params)
-    d0 = eq.initial_discrete(s0[0], t0)
+    d0 = layout.initial_discrete(s0[0], t0)
     return np.tile(s0, (n, 1)), np.tile(d0, (n, 1))
 
 

@@ -3,7 +3,7 @@
 The backend-neutral equations run on any number-like type. Running them on `Sym` records
 every operation as one SSA assignment; the result is the plain source of one full step
 (events + RK4 + fall check) for one walker, which a third backend (the numba port in
-``tests/bench``) compiles, and whose operation counts give the roofline's flops per step.
+``kernels/peers``) compiles, and whose operation counts give the roofline's flops per step.
 """
 
 from __future__ import annotations

@@ -6,13 +6,9 @@ traced into the Taichi kernel and executed by the NumPy reference. There is no P
 ``if`` on a value: switches come from the compile-time `Variant`, and data-dependent
 choices use `select`.
 
-State layout (`N_STATE` = 44): q = x1..x6 (hip x, hip y in m; thigh A, shank A, thigh B,
-shank B angles in rad from the downward vertical, forward positive), their rates, then the
-neuron potentials u1..u16 and accommodations v1..v16.
-
-The discrete state `D` carries what changes only at events: ground contact and its anchor,
-touchdown times, posture-gate latches, and the per-walker summaries. It is updated once per
-step by `events`, before the RK4 step.
+The array layouts (state, discrete state `D`, experiment inputs `EXP`) are declared in
+`kernels.layout`; the discrete state carries what changes only at events and is updated once
+per step by `events`, before the RK4 step.
 """
 
 from __future__ import annotations
@@ -21,7 +17,18 @@ from typing import Any
 
 import numpy as np
 
-from .params import N_NEURON, PARAM_INDEX, Variant
+from .layout import (  # noqa: F401  (re-exported: the layout is part of this module's API)
+    D_NAMES,
+    EXP,
+    EXP_NAMES,
+    GLOBAL_SLOTS,
+    LEG_SLOTS,
+    N_DISC,
+    N_NEURON,
+    D,
+    initial_discrete,
+)
+from .params import PARAM_INDEX, Variant
 
 Num = Any  # float, np.ndarray or a Taichi expression
 
@@ -190,73 +197,6 @@ class ParamView:
         return self._values[PARAM_INDEX[name]]
 
 
-# Experiment inputs per walker
-EXP_NAMES = (
-    "force",  # N, horizontal push on the hip, forward positive
-    "onset",  # s, push onset (also the start of the phi_m window)
-    "duration",  # s, push duration
-    "phi_m",  # rad, knee equilibrium angle during the window
-    "window",  # s, length of the phi_m window
-    "t_stat",  # s, summaries of the steady part start here
-    "step_ref",  # s, reference step period for the recovery test (0: none)
-    "recover_tol",  # 1, relative step-period tolerance of the recovery test
-)
-EXP = {n: k for k, n in enumerate(EXP_NAMES)}
-
-# Discrete state slots. Per leg: contact flag, anchor x/y, last touchdown, last lift-off,
-# gate latch, its set time, and the previous value of the latch's trigger signal.
-_LEG_SLOTS = ("contact", "ax", "ay", "t_td", "t_lo", "latch", "t_set", "prev")
-_GLOBAL_SLOTS = (
-    "last_leg",  # 0 = A, 1 = B, -1 none
-    "t_last_td",  # s
-    "n_td_a",
-    "n_td_b",
-    "n_alt",  # alternating touchdowns after t_stat
-    "n_same",  # same-leg repeats after t_stat
-    "step_sum",  # s
-    "step_sumsq",  # s^2
-    "knee_n",
-    "knee_sum",  # rad
-    "knee_sumsq",  # rad^2
-    "knee_last",  # rad
-    "hip_min",  # m
-    "x_start",  # m
-    "x_stat",  # m, hip x at t_stat
-    "t_stat_reached",  # s
-    "ds_time",  # s, double support after t_stat
-    "air_time",  # s, flight after t_stat
-    "stat_time",  # s
-    "t_last_bad",  # s, last touchdown off the reference rhythm
-    "fallen",
-    "diverged",
-    "t_fall",  # s, NaN-free: -1 when no fall
-    "t",  # s, current time
-)
-D_NAMES = tuple(f"{s}_{leg}" for leg in "ab" for s in _LEG_SLOTS) + _GLOBAL_SLOTS
-D = {n: k for k, n in enumerate(D_NAMES)}
-N_DISC = len(D_NAMES)
-
-
-def initial_discrete(x_hip: float, t0: float = 0.0) -> np.ndarray:
-    """Discrete state of a walker that has never touched down."""
-    d = np.zeros(N_DISC)
-    for leg in "ab":
-        d[D[f"t_td_{leg}"]] = -1e3
-        d[D[f"t_lo_{leg}"]] = -1e3
-        d[D[f"t_set_{leg}"]] = -1e3
-    d[D["last_leg"]] = -1.0
-    d[D["t_last_td"]] = -1e3
-    d[D["knee_last"]] = 0.0
-    d[D["hip_min"]] = 1e3
-    d[D["x_start"]] = x_hip
-    d[D["x_stat"]] = x_hip
-    d[D["t_stat_reached"]] = t0
-    d[D["t_last_bad"]] = -1e3
-    d[D["t_fall"]] = -1.0
-    d[D["t"]] = t0
-    return d
-
-
 # ---------------------------------------------------------------------------------------------
 # Kinematics
 
@@ -290,6 +230,29 @@ class Kin:
         self.vyb = v2 + p.l3 * self.s5 * v5 + p.l4 * self.s6 * v6
         for name in ("knee_ay", "knee_by", "xa", "ya", "xb", "yb", "vxa", "vya", "vxb", "vyb"):
             setattr(self, name, let(getattr(self, name)))
+
+
+def centre_of_mass(q: list, p: ParamView, qd: list | None = None) -> tuple:
+    """Whole-body centre of mass (x, y) in m: the hip mass plus each link's midpoint; with
+    the rates `qd`, also its velocity (vx, vy) in m/s: (x, y, vx, vy)."""
+    x1, x2, x3, x4, x5, x6 = q
+    s3, c3 = sincos(x3)
+    s4, c4 = sincos(x4)
+    s5, c5 = sincos(x5)
+    s6, c6 = sincos(x6)
+    mt = p.m1 + p.m2 + p.m3 + p.m4 + p.m5
+    ha = (0.5 * p.m2 + p.m3) * p.l1
+    sa = 0.5 * p.m3 * p.l2
+    hb = (0.5 * p.m4 + p.m5) * p.l3
+    sb = 0.5 * p.m5 * p.l4
+    x = x1 + (ha * s3 + sa * s4 + hb * s5 + sb * s6) / mt
+    y = x2 - (ha * c3 + sa * c4 + hb * c5 + sb * c6) / mt
+    if qd is None:
+        return x, y
+    v1, v2, v3, v4, v5, v6 = qd
+    vx = v1 + (ha * c3 * v3 + sa * c4 * v4 + hb * c5 * v5 + sb * c6 * v6) / mt
+    vy = v2 + (ha * s3 * v3 + sa * s4 * v4 + hb * s5 * v5 + sb * s6 * v6) / mt
+    return x, y, vx, vy
 
 
 # ---------------------------------------------------------------------------------------------

@@ -3,7 +3,7 @@
 `Params` holds every numeric constant of the seed's Appendix B (plus the few constants that
 the walking readings add), each with its unit. `Variant` holds the structural switches: the
 choices the seed leaves open. A `Reading` bundles both with the neural wiring and the start
-state; readings are stored as TOML under ``configs/model/``.
+state; readings are stored as TOML under ``kernels/models/`` (package data).
 
 Both the Taichi kernel and the NumPy reference read a `Reading`. Every `Params` field is a
 per-walker value (one row per walker in the kernel); `Variant` and the wiring are compiled in.
@@ -12,18 +12,37 @@ per-walker value (one row per walker in the kernel); `Variant` and the wiring ar
 from __future__ import annotations
 
 import math
-import tomllib
+import re
 from dataclasses import asdict, dataclass, field, fields, replace
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from .layout import N_BODY, N_NEURON, N_STATE, U0, V0, S  # noqa: F401
+from .validate import InputError, bounded, err, known_keys, load_toml, number, string, table
+
 PI = math.pi
 
 
-def _p(default: float, unit: str, doc: str) -> Any:
-    return field(default=default, metadata={"unit": unit, "doc": doc})
+INF = math.inf
+
+
+def _p(
+    default: float, unit: str, doc: str, lo: float = -INF, hi: float = INF, lo_open: bool = False
+) -> Any:
+    """A parameter with its unit, description and physical bounds (lo, hi; lo exclusive when
+    `lo_open`), which readings, sweep axes and calibrations are validated against."""
+    meta = {"unit": unit, "doc": doc, "bounds": (lo, hi, lo_open, False)}
+    return field(default=default, metadata=meta)
+
+
+def _pos(default: float, unit: str, doc: str) -> Any:
+    return _p(default, unit, doc, 0.0, INF, True)  # > 0
+
+
+def _nonneg(default: float, unit: str, doc: str) -> Any:
+    return _p(default, unit, doc, 0.0, INF, False)  # >= 0
 
 
 @dataclass(frozen=True)
@@ -31,56 +50,58 @@ class Params:
     """Numeric model constants. Defaults are the seed's printed Appendix B values."""
 
     # Body (Appendix B.1)
-    m1: float = _p(48.0, "kg", "hip point mass")
-    m2: float = _p(7.0, "kg", "thigh A mass")
-    m3: float = _p(4.0, "kg", "shank A mass")
-    m4: float = _p(7.0, "kg", "thigh B mass")
-    m5: float = _p(4.0, "kg", "shank B mass")
-    l1: float = _p(0.4, "m", "thigh A length")
-    l2: float = _p(0.5, "m", "shank A length")
-    l3: float = _p(0.4, "m", "thigh B length")
-    l4: float = _p(0.5, "m", "shank B length")
-    grav: float = _p(9.8, "m/s^2", "gravitational acceleration")
+    m1: float = _pos(48.0, "kg", "hip point mass")
+    m2: float = _pos(7.0, "kg", "thigh A mass")
+    m3: float = _pos(4.0, "kg", "shank A mass")
+    m4: float = _pos(7.0, "kg", "thigh B mass")
+    m5: float = _pos(4.0, "kg", "shank B mass")
+    l1: float = _pos(0.4, "m", "thigh A length")
+    l2: float = _pos(0.5, "m", "shank A length")
+    l3: float = _pos(0.4, "m", "thigh B length")
+    l4: float = _pos(0.5, "m", "shank B length")
+    grav: float = _pos(9.8, "m/s^2", "gravitational acceleration")
     # Ground contact
-    kg: float = _p(30000.0, "N/m", "ground spring")
-    bg: float = _p(3000.0, "N s/m", "ground damper")
+    kg: float = _nonneg(30000.0, "N/m", "ground spring")
+    bg: float = _nonneg(3000.0, "N s/m", "ground damper")
     # Passive joints
-    kr: float = _p(2000.0, "N m/rad", "knee hyperextension stop spring")
-    br: float = _p(200.0, "N m s/rad", "knee hyperextension stop damper")
-    b: float = _p(1.0, "N m s/rad", "joint viscosity (hip, knee, ankle)")
+    kr: float = _nonneg(2000.0, "N m/rad", "knee hyperextension stop spring")
+    br: float = _nonneg(200.0, "N m s/rad", "knee hyperextension stop damper")
+    b: float = _nonneg(1.0, "N m s/rad", "joint viscosity (hip, knee, ankle)")
     # Knee flexion stop (not in the seed; 0 disables it)
-    k_kf: float = _p(0.0, "N m/rad", "knee flexion stop spring (departure D3)")
-    b_kf: float = _p(0.0, "N m s/rad", "knee flexion stop damper (departure D3)")
+    k_kf: float = _nonneg(0.0, "N m/rad", "knee flexion stop spring (departure D3)")
+    b_kf: float = _nonneg(0.0, "N m s/rad", "knee flexion stop damper (departure D3)")
     phi_kf: float = _p(0.35, "rad", "knee flexion stop angle (departure D3)")
     # Active torques
-    p1: float = _p(21.0, "N m", "hip gain per unit neuron output")
-    p2: float = _p(21.0, "N m", "knee gain")
-    p3: float = _p(21.0, "N m", "ankle gain (y5)")
-    p4: float = _p(5.0, "N m", "ankle gain (y6)")
-    pe: float = _p(500.0, "N m/rad^2", "hip limit elastic gain")
-    pv: float = _p(50.0, "N m s/rad", "hip limit viscous gain")
-    x0: float = _p(0.1 * PI, "rad", "hip limit threshold")
-    alpha_l: float = _p(1.0, "1", "ankle torque level, leg A")
-    alpha_r: float = _p(1.0, "1", "ankle torque level, leg B")
+    p1: float = _nonneg(21.0, "N m", "hip gain per unit neuron output")
+    p2: float = _nonneg(21.0, "N m", "knee gain")
+    p3: float = _nonneg(21.0, "N m", "ankle gain (y5)")
+    p4: float = _nonneg(5.0, "N m", "ankle gain (y6)")
+    pe: float = _nonneg(500.0, "N m/rad^2", "hip limit elastic gain")
+    pv: float = _nonneg(50.0, "N m s/rad", "hip limit viscous gain")
+    x0: float = _nonneg(0.1 * PI, "rad", "hip limit threshold")
+    alpha_l: float = _nonneg(1.0, "1", "ankle torque level, leg A")
+    alpha_r: float = _nonneg(1.0, "1", "ankle torque level, leg B")
     # Posture controller (Eq. 2)
-    pb1: float = _p(400.0, "N m/rad", "posture spring toward phi_c")
-    pb2: float = _p(40.0, "N m s/rad", "posture damper (N m s^2/rad^2 in the literal square)")
+    pb1: float = _nonneg(400.0, "N m/rad", "posture spring toward phi_c")
+    pb2: float = _nonneg(40.0, "N m s/rad", "posture damper (N m s^2/rad^2 in the literal square)")
     phi_normal: float = _p(0.05 * PI, "rad", "normal knee equilibrium angle phi_c")
-    gate_on_delay: float = _p(0.0, "s", "latched gates: delay before the gate opens")
-    gate_off_delay: float = _p(0.08, "s", "latched gates: gate closes this long after touchdown")
+    gate_on_delay: float = _nonneg(0.0, "s", "latched gates: delay before the gate opens")
+    gate_off_delay: float = _nonneg(
+        0.08, "s", "latched gates: gate closes this long after touchdown"
+    )
     # Neurons (Eq. 1, Appendix B.2)
-    tau: float = _p(1.0 / 30.0, "s", "tau_i, CPG neurons 1-12 and 13, 15")
-    tau_p: float = _p(10.0 / 3.0, "s", "tau'_i, CPG neurons 1-12 and 13, 15")
-    tau_14: float = _p(1.0 / 100.0, "s", "tau_14 = tau_16")
-    tau_p_14: float = _p(10.0, "s", "tau'_14 = tau'_16")
-    posture_time_scale: float = _p(1.0, "1", "multiplies tau and tau' of neurons 13-16")
+    tau: float = _pos(1.0 / 30.0, "s", "tau_i, CPG neurons 1-12 and 13, 15")
+    tau_p: float = _pos(10.0 / 3.0, "s", "tau'_i, CPG neurons 1-12 and 13, 15")
+    tau_14: float = _pos(1.0 / 100.0, "s", "tau_14 = tau_16")
+    tau_p_14: float = _pos(10.0, "s", "tau'_14 = tau'_16")
+    posture_time_scale: float = _pos(1.0, "1", "multiplies tau and tau' of neurons 13-16")
     u0: float = _p(0.3, "1", "tonic input")
-    a: float = _p(0.7, "1", "BVP constant a")
-    b_bvp: float = _p(0.8, "1", "BVP constant b")
-    fb_gain: float = _p(1.0, "1", "gain on the sensory feedback F_i of (A1)")
+    a: float = _pos(0.7, "1", "BVP constant a")
+    b_bvp: float = _pos(0.8, "1", "BVP constant b")
+    fb_gain: float = _nonneg(1.0, "1", "gain on the sensory feedback F_i of (A1)")
     # Contact event detection (not dynamics): debounce of the chattering ground model
-    td_min_air: float = _p(0.03, "s", "a touchdown counts after this long airborne")
-    td_min_interval: float = _p(0.2, "s", "a leg's touchdowns are at least this far apart")
+    td_min_air: float = _nonneg(0.03, "s", "a touchdown counts after this long airborne")
+    td_min_interval: float = _nonneg(0.2, "s", "a leg's touchdowns are at least this far apart")
 
     def vector(self) -> np.ndarray:
         """The per-walker parameter row, in `PARAM_NAMES` order."""
@@ -90,8 +111,14 @@ class Params:
     def units() -> dict[str, str]:
         return {f.name: f.metadata["unit"] for f in fields(Params)}
 
+    @staticmethod
+    def bounds(name: str) -> tuple[float, float, bool, bool]:
+        """(lo, hi, lo_open, hi_open) of parameter `name`."""
+        return PARAM_FIELDS[name].metadata["bounds"]
 
-PARAM_NAMES: tuple[str, ...] = tuple(f.name for f in fields(Params))
+
+PARAM_FIELDS = {f.name: f for f in fields(Params)}
+PARAM_NAMES: tuple[str, ...] = tuple(PARAM_FIELDS)
 PARAM_INDEX: dict[str, int] = {n: k for k, n in enumerate(PARAM_NAMES)}
 
 GATES = ("literal", "swap", "contact", "swing_extreme", "flexor_offset", "liftoff", "always")
@@ -139,10 +166,6 @@ SEED_WEIGHTS: tuple[tuple[int, int, float], ...] = (
     *((i, j, 1.0) for i, j in [(1, 3), (2, 3), (7, 9), (8, 9)]),
 )
 
-N_BODY = 6
-N_NEURON = 16
-N_STATE = 2 * N_BODY + 2 * N_NEURON  # q, qdot, u, v
-
 
 @dataclass(frozen=True)
 class Start:
@@ -161,10 +184,10 @@ class Start:
         ya = p.l1 * math.cos(self.x3) + p.l2 * math.cos(self.x4)
         yb = p.l3 * math.cos(self.x5) + p.l4 * math.cos(self.x6)
         s = np.zeros(N_STATE)
-        s[:6] = (0.0, max(ya, yb), self.x3, self.x4, self.x5, self.x6)
-        s[6] = self.vx
-        s[12:28] = self.u
-        s[28:44] = self.v
+        s[:N_BODY] = (0.0, max(ya, yb), self.x3, self.x4, self.x5, self.x6)
+        s[S["dx1"]] = self.vx
+        s[U0 : U0 + N_NEURON] = self.u
+        s[V0 : V0 + N_NEURON] = self.v
         return s
 
 
@@ -180,81 +203,122 @@ class Reading:
     start: Start = Start()
 
     def to_dict(self) -> dict[str, Any]:
+        """Plain data (JSON/TOML-able); `reading_from_dict(r.to_dict()) == r`."""
         d = asdict(self)
         d["weights"] = [list(w) for w in self.weights]
+        d["start"] = {k: list(v) if isinstance(v, tuple) else v for k, v in d["start"].items()}
         return d
 
 
-MODEL_DIR = Path(__file__).resolve().parent.parent / "configs" / "model"
+def _model_dir() -> Path:
+    """The shipped readings: package data of `kernels.models` (works from any directory and
+    from a non-editable install)."""
+    from importlib.resources import files
+
+    return Path(str(files("kernels.models")))
 
 
-class ReadingError(ValueError):
+MODEL_DIR = _model_dir()
+
+
+class ReadingError(InputError):
     """A model reading file is malformed; the message names file and field."""
 
 
-def _check_table(src: str, table: str, data: dict, allowed: set[str]) -> None:
-    for k in data:
-        if k not in allowed:
-            raise ReadingError(f"{src}: {table}.{k}: unknown key")
-
-
-def _num(src: str, where: str, v: Any) -> float:
-    if isinstance(v, bool) or not isinstance(v, int | float):
-        raise ReadingError(f"{src}: {where}: must be a number, got {v!r}")
-    if not math.isfinite(v):
-        raise ReadingError(f"{src}: {where}: must be finite, got {v!r}")
-    return float(v)
+def _weights(src: str, spec: Any, base: tuple) -> tuple[tuple[int, int, float], ...]:
+    """The wiring: a full list of [from, to, weight] (as `to_dict` writes it), or a table of
+    overrides ``"i->j" = w`` on the seed's weights (0 removes a connection)."""
+    if isinstance(spec, list):
+        out = []
+        for k, w in enumerate(spec):
+            if not isinstance(w, list) or len(w) != 3:
+                raise err(src, f"weights[{k}]", "must be [from, to, weight]", ReadingError)
+            i, j = (
+                int(number(src, f"weights[{k}]", x, integer=True, cls=ReadingError)) for x in w[:2]
+            )
+            out.append((i, j, number(src, f"weights[{k}]", w[2], cls=ReadingError)))
+    elif isinstance(spec, dict):
+        wmap = {(i, j): w for i, j, w in base}
+        for key, v in spec.items():
+            m = re.fullmatch(r"\s*(\d+)\s*->\s*(\d+)\s*", key)
+            if not m:
+                raise err(src, f"weights.{key}", "keys read 'i->j' (from i to j)", ReadingError)
+            wmap[int(m.group(1)), int(m.group(2))] = number(
+                src, f"weights.{key}", v, cls=ReadingError
+            )
+        out = [(i, j, w) for (i, j), w in wmap.items() if w != 0.0]
+    else:
+        raise err(src, "weights", "must be a list of [from, to, weight] or a table", ReadingError)
+    for i, j, _ in out:
+        if not (1 <= i <= N_NEURON and 1 <= j <= N_NEURON):
+            raise err(
+                src, "weights", f"neuron numbers are 1..{N_NEURON}, got {i}->{j}", ReadingError
+            )
+    return tuple(out)
 
 
 def reading_from_dict(data: dict[str, Any], src: str = "<dict>") -> Reading:
-    """Build a `Reading` from parsed TOML; numbers may be given as ``{pi = 0.05}``."""
-    _check_table(src, "model", data, {"name", "description", "variant", "params", "start"})
-    var = data.get("variant", {})
-    _check_table(src, "variant", var, {f.name for f in fields(Variant)})
+    """Build a `Reading` from parsed TOML (or `Reading.to_dict()`); numbers may be given as
+    ``{pi = 0.05}``. Every parameter is checked against its physical bounds."""
+    allowed = {"name", "description", "variant", "params", "start", "weights"}
+    known_keys(src, "model", data, allowed, ReadingError)
+    var = table(src, data, "variant", ReadingError)
+    known_keys(src, "variant", var, {f.name for f in fields(Variant)}, ReadingError)
     try:
         variant = Variant(**var)
     except ValueError as e:
         raise ReadingError(f"{src}: {e}") from None
-    prm = data.get("params", {})
-    _check_table(src, "params", prm, set(PARAM_NAMES))
+    prm = table(src, data, "params", ReadingError)
+    known_keys(src, "params", prm, set(PARAM_NAMES), ReadingError)
     vals = {}
     for k, v in prm.items():
         if isinstance(v, dict) and set(v) == {"pi"}:
-            v = _num(src, f"params.{k}.pi", v["pi"]) * PI
-        vals[k] = _num(src, f"params.{k}", v)
-    st = data.get("start", {})
-    _check_table(src, "start", st, {f.name for f in fields(Start)} | {"u_nudge"})
+            v = number(src, f"params.{k}.pi", v["pi"], cls=ReadingError) * PI
+        x = number(src, f"params.{k}", v, cls=ReadingError)
+        vals[k] = bounded(src, f"params.{k}", x, *Params.bounds(k), cls=ReadingError)
+    st = table(src, data, "start", ReadingError)
+    known_keys(src, "start", st, {f.name for f in fields(Start)} | {"u_nudge"}, ReadingError)
     sv: dict[str, Any] = {}
     for k, v in st.items():
         if k in ("u", "v"):
-            if not isinstance(v, list) or len(v) != 16:
-                raise ReadingError(f"{src}: start.{k}: must be a list of 16 numbers")
-            sv[k] = tuple(_num(src, f"start.{k}", x) for x in v)
+            if not isinstance(v, list | tuple) or len(v) != N_NEURON:
+                raise err(src, f"start.{k}", f"must be a list of {N_NEURON} numbers", ReadingError)
+            sv[k] = tuple(number(src, f"start.{k}", x, cls=ReadingError) for x in v)
         elif k == "u_nudge":
-            sv["u"] = (_num(src, "start.u_nudge", v),) + (0.0,) * 15
+            sv["u"] = (number(src, "start.u_nudge", v, cls=ReadingError),) + (0.0,) * 15
         else:
-            sv[k] = _num(src, f"start.{k}", v)
+            sv[k] = number(src, f"start.{k}", v, cls=ReadingError)
+    weights = _weights(src, data["weights"], SEED_WEIGHTS) if "weights" in data else SEED_WEIGHTS
+    name = data.get("name", Path(src).stem)
     return Reading(
-        name=str(data.get("name", Path(src).stem)),
-        description=str(data.get("description", "")),
+        name=string(src, "name", name, ReadingError),
+        description=string(src, "description", data.get("description", ""), ReadingError),
         variant=variant,
         params=Params(**vals),
+        weights=weights,
         start=Start(**sv),
     )
 
 
 def load_reading(name_or_path: str | Path) -> Reading:
-    """Load ``configs/model/NAME.toml`` (or a path to a TOML file)."""
+    """Load a shipped reading by name (``kernels/models/NAME.toml``) or a TOML file by path;
+    errors name the file the user passed."""
     path = Path(name_or_path)
     if not path.suffix:
         path = MODEL_DIR / f"{name_or_path}.toml"
+        if not path.is_file():
+            raise ReadingError(
+                f"{name_or_path}: model reading not found; shipped: {', '.join(reading_names())}"
+            )
     if not path.is_file():
         raise ReadingError(f"{path}: model reading not found")
-    try:
-        data = tomllib.loads(path.read_text())
-    except tomllib.TOMLDecodeError as e:
-        raise ReadingError(f"{path}: invalid TOML: {e}") from None
+    _, data = load_toml(path, ReadingError)
     return reading_from_dict(data, str(path))
+
+
+def reading_names() -> list[str]:
+    """Names of the shipped model readings."""
+    return sorted(p.stem for p in MODEL_DIR.glob("*.toml"))
 
 
 def with_params(r: Reading, **kw: float) -> Reading:

@@ -10,7 +10,9 @@ from __future__ import annotations
 import numpy as np
 
 from . import equations as eq
-from .params import N_STATE, Reading
+from .backend import BackendSpec
+from .layout import NX, D
+from .params import Reading
 
 
 def _dense_solve(pm: list[list], qv: list) -> list:
@@ -61,23 +63,34 @@ def simulate(
     dt: float,
     h_fall: float = 0.5,
     trace_every: int = 0,
+    n_trace: int | None = None,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
     """Integrate a batch for `n_steps` steps of `dt` (s); fallen walkers freeze.
 
-    Returns (states, discrete states, trace) with trace of shape (N, samples, 44 + N_DISC)
-    when `trace_every` > 0.
+    The `kernels.backend.Backend.simulate` contract, trace included: the first `n_trace`
+    walkers (all when None), sampled before every `trace_every`-th step, shape
+    (walkers, ceil(n_steps / trace_every), `layout.NX`), NaN after a walker's first dead
+    state, exactly as the Taichi kernel writes it.
     """
+    n = states.shape[0]
     s = _cols(np.array(states, dtype=float))
     d = _cols(np.array(disc, dtype=float))
-    p = eq.ParamView(_cols(params))
-    e = _cols(exp)
-    n = states.shape[0]
-    trace = []
+    p = eq.ParamView(_cols(np.broadcast_to(params, (n, np.shape(params)[-1]))))
+    e = _cols(np.broadcast_to(exp, (n, np.shape(exp)[-1])))
+    every = max(1, int(trace_every))
+    n_tr = (n if n_trace is None else min(n, int(n_trace))) if trace_every else 0
+    tr = np.full((n_tr, -(-n_steps // every), NX), np.nan) if n_tr else None
+    # a walker is sampled at step k if it was alive before step k - 1 (its first dead state
+    # is its last sample), as the kernel's lanes retire
+    alive_before = np.ones(n, dtype=bool)
     with np.errstate(all="ignore"):
         for it in range(n_steps):
-            if trace_every and it % trace_every == 0:
-                trace.append(np.stack(s + d, axis=1))
-            active = (d[eq.D["fallen"]] + d[eq.D["diverged"]]) < 0.5
+            active = (d[D["fallen"]] + d[D["diverged"]]) < 0.5
+            if tr is not None and it % every == 0:
+                rows = np.stack(s + d, axis=1)[:n_tr]
+                keep = alive_before[:n_tr]
+                tr[keep, it // every] = rows[keep]
+            alive_before = active
             if not active.any():
                 break
             s1, d1 = eq.full_step(
@@ -85,11 +98,47 @@ def simulate(
             )
             s = [np.where(active, np.broadcast_to(a, (n,)), b) for a, b in zip(s1, s, strict=True)]
             d = [np.where(active, np.broadcast_to(a, (n,)), b) for a, b in zip(d1, d, strict=True)]
-    tr = np.stack(trace, axis=1) if trace else None
     return np.stack(s, axis=1), np.stack(d, axis=1), tr
 
 
-__all__ = ["derivative", "simulate", "N_STATE"]
+class ReferenceBackend:
+    """The NumPy reference as a `kernels.backend.Backend` (slow; the oracle)."""
+
+    spec = BackendSpec("numpy")
+
+    def simulate(
+        self,
+        reading: Reading,
+        states: np.ndarray,
+        params: np.ndarray,
+        exp: np.ndarray,
+        disc: np.ndarray,
+        n_steps: int,
+        dt: float,
+        *,
+        h_fall: float = 0.5,
+        trace_every: int = 0,
+        n_trace: int = 0,
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
+        return simulate(reading, states, params, exp, disc, n_steps, dt, h_fall,
+                        trace_every, n_trace)  # fmt: skip
+
+    def derivative(
+        self,
+        reading: Reading,
+        states: np.ndarray,
+        t: float,
+        params: np.ndarray,
+        exp: np.ndarray,
+        disc: np.ndarray,
+    ) -> np.ndarray:
+        return derivative(reading, states, t, params, exp, disc)
+
+    def __repr__(self) -> str:
+        return "ReferenceBackend()"
+
+
+__all__ = ["ReferenceBackend", "derivative", "simulate"]
 
 
 def cpg_alone(reading: Reading, t_end: float, dt: float, every: int = 10) -> tuple:

@@ -6,7 +6,9 @@ into one compiled function per (variant, wiring, lanes). Arrays are passed as nd
 one compiled kernel serves every batch size. Precision is float64 with ``fast_math`` off;
 the lanes do not change a bit of the results (docs/PERFORMANCE.md, "The SIMD kernel").
 
-`init` is the only place ``ti.init`` is called; call it once per process.
+`init` is the only place ``ti.init`` is called; call it once per process. The architecture
+and precision are per process (a Taichi limit); the lane count is an argument of every call,
+and `TaichiBackend` carries it (the `kernels.backend.Backend` contract).
 """
 
 import warnings
@@ -15,17 +17,18 @@ from typing import Any
 import numpy as np
 
 from . import equations as eq
-from .params import N_STATE, PARAM_NAMES, Reading, Variant
+from .backend import BackendSpec
+from .layout import EXP_NAMES, N_DISC, N_STATE, NX, D
+from .params import PARAM_NAMES, Reading, Variant
 
-NX = N_STATE + eq.N_DISC
 NP = len(PARAM_NAMES)
-NE = len(eq.EXP_NAMES)
-_FALLEN = N_STATE + eq.D["fallen"]
-_DIVERGED = N_STATE + eq.D["diverged"]
+NE = len(EXP_NAMES)
+_FALLEN = N_STATE + D["fallen"]
+_DIVERGED = N_STATE + D["diverged"]
 
 LANES = 4  # walkers per SIMD group: 4 f64 lanes = one 256-bit vector (docs/PERFORMANCE.md)
 
-_state: dict[str, Any] = {"arch": None, "fp": "f64", "lanes": LANES}
+_state: dict[str, Any] = {"arch": None, "fp": "f64"}  # what ti.init fixed in this process
 _kernels: dict[Any, Any] = {}
 
 ARCHES = ("cpu", "cuda", "vulkan", "metal")
@@ -40,32 +43,27 @@ def init(
     threads: int | None = None,
     offline_cache: bool = True,
     precision: str = "f64",
-    lanes: int | None = None,
 ) -> None:
     """Start Taichi once per process: float64, fast_math off, `threads` CPU threads.
 
-    `lanes`: walkers per SIMD group (default `LANES` on the CPU, 1 on a GPU, where every
-    thread already is a lane); `lanes=1` is the one-walker-at-a-time kernel the benchmark
-    keeps as an ablation. Results do not depend on it, bit for bit.
+    A second call with the same arch and precision is a no-op; another arch or precision
+    is an error (Taichi cannot restart in one process).
     `precision="f32"` builds every kernel in float32 instead; it exists for the benchmark's
     float32 lever (faster, but its outcomes miss the agreement bar, see docs/PERFORMANCE.md)
     and is not offered by the CLI.
     """
-    want_lanes = int(lanes) if lanes is not None else (LANES if arch == "cpu" else 1)
-    if want_lanes < 1:
-        raise BackendError(f"lanes: must be >= 1, got {lanes!r}")
     if _state["arch"] is not None:
         if (_state["arch"], _state["fp"]) != (arch, precision):
             raise BackendError(
                 f"taichi already started on {_state['arch']}/{_state['fp']}, not {arch}/{precision}"
             )
-        if lanes is not None:  # lanes may change later: one kernel is cached per count
-            _state["lanes"] = want_lanes
         return
     if arch not in ARCHES:
         raise BackendError(f"--arch: must be one of {ARCHES}, got {arch!r}")
     if precision not in ("f64", "f32"):
         raise BackendError(f"precision: must be 'f64' or 'f32', got {precision!r}")
+    if threads is not None and int(threads) < 1:
+        raise BackendError(f"--threads: must be >= 1, got {threads}")
     import taichi as ti
 
     kw: dict[str, Any] = {
@@ -83,7 +81,18 @@ def init(
         raise BackendError(f"--arch {arch}: backend not available on this machine")
     _state["arch"] = arch
     _state["fp"] = precision
-    _state["lanes"] = want_lanes
+
+
+def default_lanes(arch: str) -> int:
+    """`LANES` on the CPU; 1 on a GPU, where every thread already is a lane."""
+    return LANES if arch == "cpu" else 1
+
+
+def _lanes(lanes: int | None) -> int:
+    w = default_lanes(_state["arch"] or "cpu") if lanes is None else int(lanes)
+    if w < 1:
+        raise BackendError(f"lanes: must be >= 1, got {lanes!r}")
+    return w
 
 
 def _step_fn(variant: Variant, weights):
@@ -192,16 +201,16 @@ def _build(variant: Variant, weights, lanes: int):
     return run
 
 
-def kernel(reading: Reading):
-    """The compiled batch kernel for `reading`'s variant and wiring (cached)."""
+def kernel(reading: Reading, lanes: int = LANES):
+    """The compiled batch kernel for `reading`'s variant and wiring and `lanes` (cached)."""
     if _state["arch"] is None:
         init()
-    key = (reading.variant, reading.weights, _state["lanes"])
+    key = (reading.variant, reading.weights, lanes)
     if key not in _kernels:
         with warnings.catch_warnings():
             warnings.filterwarnings("ignore", message=".*non-taichi function.*")
             warnings.filterwarnings("ignore", message=".*are not suggested.*")
-            _kernels[key] = _build(reading.variant, reading.weights, _state["lanes"])
+            _kernels[key] = _build(reading.variant, reading.weights, lanes)
     return _kernels[key]
 
 
@@ -217,13 +226,17 @@ def simulate(
     trace_every: int = 0,
     n_trace: int = 0,
     per_item: int | None = None,
+    lanes: int | None = None,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
-    """Integrate a batch in Taichi; same contract as `reference.simulate`.
+    """Integrate a batch in Taichi; the `kernels.backend.Backend.simulate` contract.
 
     The trace (first `n_trace` walkers, every `trace_every` steps) holds NaN after a fall.
-    `per_item` (walkers per parallel work item) only schedules the work; the results do not
-    depend on it.
+    `per_item` (walkers per parallel work item) and `lanes` (walkers per SIMD group, default
+    `default_lanes`) only schedule the work; the results do not depend on them, bit for bit.
     """
+    if _state["arch"] is None:
+        init()
+    lanes = _lanes(lanes)
     n = states.shape[0]
     fp = np.float32 if _state["fp"] == "f32" else np.float64
     xs = np.ascontiguousarray(np.concatenate([states, disc], axis=1), dtype=fp)
@@ -235,14 +248,13 @@ def simulate(
     tr = np.full((n_tr, n_samp, NX), np.nan, dtype=fp)
     with warnings.catch_warnings():
         warnings.filterwarnings("ignore", message=".*non-taichi function.*")
-        lanes = _state["lanes"]
         if per_item is None:  # CPU: up to 8 walkers per lane and item, >= 64 items
             per_item = (
                 lanes * min(8, max(1, n // (64 * lanes))) if _state["arch"] == "cpu" else lanes
             )
         items = max(1, -(-n // per_item))
         stride = max(1, -(-1024 // items)) if _state["arch"] == "cpu" else 1
-        kernel(reading)(
+        kernel(reading, lanes)(
             xs, prm, ex, int(n_steps), float(dt), float(h_fall), tr, every, per_item, stride
         )
     xs = xs.astype(np.float64, copy=False)
@@ -279,7 +291,7 @@ def derivative(
                         [xs[i, k] for k in ti.static(range(N_STATE))],
                         [prm[i, k] for k in ti.static(range(NP))],
                         [ex[i, k] for k in ti.static(range(NE))],
-                        [dd[i, k] for k in ti.static(range(eq.N_DISC))],
+                        [dd[i, k] for k in ti.static(range(N_DISC))],
                         t,
                     )
                 )
@@ -301,3 +313,47 @@ def derivative(
             float(t),
         )
     return out
+
+
+class TaichiBackend:
+    """The Taichi kernel as a `kernels.backend.Backend`: arch, threads and lanes explicit.
+
+    Constructing one starts Taichi in this process (once; see `init`)."""
+
+    def __init__(self, arch: str = "cpu", threads: int | None = None, lanes: int | None = None):
+        init(arch, threads=threads)
+        self.spec = BackendSpec("taichi", arch, threads, _lanes(lanes))
+
+    def simulate(
+        self,
+        reading: Reading,
+        states: np.ndarray,
+        params: np.ndarray,
+        exp: np.ndarray,
+        disc: np.ndarray,
+        n_steps: int,
+        dt: float,
+        *,
+        h_fall: float = 0.5,
+        trace_every: int = 0,
+        n_trace: int = 0,
+        per_item: int | None = None,
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
+        return simulate(
+            reading, states, params, exp, disc, n_steps, dt, h_fall=h_fall,
+            trace_every=trace_every, n_trace=n_trace, per_item=per_item, lanes=self.spec.lanes,
+        )  # fmt: skip
+
+    def derivative(
+        self,
+        reading: Reading,
+        states: np.ndarray,
+        t: float,
+        params: np.ndarray,
+        exp: np.ndarray,
+        disc: np.ndarray,
+    ) -> np.ndarray:
+        return derivative(reading, states, t, params, exp, disc)
+
+    def __repr__(self) -> str:
+        return f"TaichiBackend({self.spec})"

@@ -1,7 +1,7 @@
 """`flexwalk bench` / `make bench`: the kernel against its peers, on the same model and step.
 
 Tools: flexwalk's Taichi kernel, the NumPy batched reference, and a numba prange port
-(``tests/bench/numba_port.py``: the same equations traced to straight-line code; needs the
+(``kernels/peers/numba_port.py``: the same equations traced to straight-line code; needs the
 ``bench`` extra). Each peer is first checked against the NumPy reference (state within 1e-8
 after 1 s of gait), then timed: walkers start from distinct states of the steady gait cycle,
 RK4 at dt = 5e-4 s, 1 s simulated (NumPy: 0.1 s, it is slow), the median of `reps` runs.
@@ -26,55 +26,38 @@ PEAK_GFLOPS = 2 * 2.6 * 2 * 8 * 2  # 2 cores x 2.6 GHz x 2 FMA units x 8 f64 lan
 
 def _inputs(n: int, snaps: np.ndarray):
     from kernels import batch
-    from kernels.params import N_STATE, load_reading
+    from kernels.layout import PackedView
+    from kernels.params import load_reading
 
     r = load_reading("walking")
-    idx = np.arange(n) % len(snaps)
-    x = snaps[idx]
-    return (
-        r,
-        x[:, :N_STATE].copy(),
-        batch.param_rows(r, n),
-        batch.exp_rows(n),
-        x[:, N_STATE:].copy(),
-    )
-
-
-def _peers_on_path() -> None:
-    import sys
-
-    root = str(Path(__file__).resolve().parent.parent)
-    if root not in sys.path:
-        sys.path.insert(0, root)
+    x = PackedView(snaps[np.arange(n) % len(snaps)])
+    return r, x.state.copy(), batch.param_rows(r, n), batch.exp_rows(n), x.disc.copy()
 
 
 def _backend(tool: str, threads: int):
+    import functools
+
     if tool in ("taichi", "taichi-f32", "taichi-1lane"):
         from kernels import taichi_backend
 
         precision = "f32" if tool == "taichi-f32" else "f64"
         # float32: 8 lanes fill the same 256-bit vectors as 4 float64 lanes
         lanes = {"taichi-1lane": 1, "taichi-f32": 8}.get(tool)
-        taichi_backend.init("cpu", threads=threads, precision=precision, lanes=lanes)
-        return taichi_backend.simulate
+        taichi_backend.init("cpu", threads=threads, precision=precision)
+        return functools.partial(taichi_backend.simulate, lanes=lanes)
     if tool in ("numba", "numba-poly"):
-        import functools
-
         import numba
 
-        _peers_on_path()
-        from tests.bench import numba_port
+        from kernels.peers import numba_port
 
         numba.set_num_threads(threads)
         return functools.partial(numba_port.simulate, poly_trig=tool == "numba-poly")
     if tool == "jax":
-        _peers_on_path()
-        from tests.bench import jax_port
+        from kernels.peers import jax_port
 
         return jax_port.simulate
     if tool == "scipy":
-        _peers_on_path()
-        from tests.bench import scipy_port
+        from kernels.peers import scipy_port
 
         return scipy_port.simulate
     from kernels import reference
@@ -145,7 +128,7 @@ def _worker(tool: str, threads: int, sizes: list[int], secs: float, reps: int,
 def _scaling_checks(sim, snaps) -> dict:
     """Cost against simulated time, and what early falls save (N = 2048)."""
     from kernels import batch
-    from kernels import equations as eq
+    from kernels.layout import DiscView
 
     n = 2048
     r, s, p, e, d = _inputs(n, snaps)
@@ -154,17 +137,16 @@ def _scaling_checks(sim, snaps) -> dict:
         t0 = time.perf_counter()
         sim(r, s, p, e, d, int(secs / DT), DT)
         res[f"time_{secs:g}s_sim"] = time.perf_counter() - t0
-    now = d[:, eq.D["t"]]  # the snapshots' own times: push at once
+    now = DiscView(d).t  # the snapshots' own times: push at once
     force = np.where(np.arange(n) % 2 == 0, 600.0, 0.0)
     e2 = batch.exp_rows(n, force=force, onset=now, duration=0.5)
     t0 = time.perf_counter()
     _, d2, _ = sim(r, s, p, e2, d, int(2.0 / DT), DT)
     res["time_2s_half_fall_early"] = time.perf_counter() - t0
-    res["half_fall_early_fallen"] = int(d2[:, eq.D["fallen"]].sum())
-    fell = d2[:, eq.D["fallen"]] > 0
-    res["half_fall_early_mean_fall_after_push_s"] = float(
-        (d2[fell, eq.D["t_fall"]] - now[fell]).mean()
-    )
+    d2 = DiscView(d2)
+    res["half_fall_early_fallen"] = int(d2.fallen.sum())
+    fell = d2.fallen > 0
+    res["half_fall_early_mean_fall_after_push_s"] = float((d2.t_fall[fell] - now[fell]).mean())
     return res
 
 

@@ -7,10 +7,11 @@ per declared push condition) evaluated together in one kernel call.
 
 Walking fitness (lower is better): 10 x (fraction of the run not survived) + distance of the
 speed from `speed_range` (m/s) + 5 x distance of the step period from `step_range` (s)
-+ 5 x fraction of same-leg touchdowns + 5 x step-period CV + |knee at BSP - phi_c| / 0.02 pi;
-then each push case adds its weight when it fails, and the closeness penalty is added.
-(The shipped calibrated readings were found before the step-range term existed and with a
-weight of 1 on same-leg touchdowns; their steps are 0.28-0.32 s and strictly alternating.)
++ 1 x fraction of same-leg touchdowns + 5 x step-period CV (capped at 1)
++ `knee_weight` x |knee at BSP - phi_c| / 0.02 pi (capped at 5); then each push case adds
+its weight when it fails, and `closeness_weight` x the closeness penalty is added. (The
+shipped calibrated readings were found before the step-range term existed; their steps are
+0.28-0.32 s and strictly alternating.)
 
 Search space: x_k = log(value_k / base_k), bounded by log(min/base)..log(max/base); the
 closeness penalty is the summed |log(value / printed seed value)|, so staying near the seed
@@ -21,28 +22,30 @@ is rewarded explicitly. Fitness is minimized; its components are written per can
 from __future__ import annotations
 
 import time
-import tomllib
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field, fields
 from pathlib import Path
 
 import numpy as np
 import pandas as pd
 
 from kernels import batch
-from kernels.params import PARAM_INDEX, PI, Params, Reading, load_reading
+from kernels.backend import Backend
+from kernels.params import PARAM_INDEX, PI, Params, Reading, ReadingError, load_reading
+from kernels.validate import bounded, err, known_keys, load_toml, number, string, table
 
-from .classify import summarize
+from .axes import DEFAULTS
+from .classify import Thresholds, summarize
 from .config import ConfigError, parse_angle
 
 
 @dataclass(frozen=True)
 class PushCase:
-    force_N: float
-    phi_m_rad: float
+    """A push of the axis table's default duration and window (`pipeline.axes`)."""
+
+    force_N: float  # N
+    phi_m_rad: float  # rad
     weight: float = 1.0
     expect: str = "survive"  # or "fall": the case scores when the walker falls
-    duration_s: float = 0.5
-    window_s: float = 2.0
 
 
 @dataclass(frozen=True)
@@ -70,61 +73,88 @@ class Calibration:
 
 
 def load_calibration(path: str | Path) -> Calibration:
+    """Read and validate a calibration file; every problem is a `ConfigError` naming the
+    file and the field (the validation layer of `kernels.validate`)."""
     src = str(path)
+    _, data = load_toml(path, ConfigError)
+    known_keys(src, "", data, {"calibrate", "param", "push"}, ConfigError)
+    c = table(src, data, "calibrate", ConfigError)
+    scalars = {f.name: f for f in fields(Calibration)}
+    allowed = set(scalars) - {"path", "names", "lower", "upper", "pushes"}
+    known_keys(src, "calibrate", c, allowed, ConfigError)
+    kw: dict = {}
+    for k, v in c.items():
+        default = getattr(Calibration("", "", (), np.zeros(0), np.zeros(0)), k)
+        where = f"calibrate.{k}"
+        if isinstance(default, str):
+            kw[k] = string(src, where, v, ConfigError)
+        elif isinstance(default, tuple):
+            if not isinstance(v, list):
+                raise err(src, where, "must be a list of numbers", ConfigError)
+            kw[k] = tuple(number(src, f"{where}[{i}]", x, cls=ConfigError) for i, x in enumerate(v))
+            if k != "push_onsets_s" and (len(kw[k]) != 2 or kw[k][0] > kw[k][1]):
+                raise err(src, where, "must be [low, high] with low <= high", ConfigError)
+        else:
+            x = number(src, where, v, integer=isinstance(default, int), cls=ConfigError)
+            if x < 0 or (x == 0 and k in _POSITIVE):
+                raise err(src, where, f"must be {'> 0' if k in _POSITIVE else '>= 0'}, got {v!r}",
+                          ConfigError)  # fmt: skip
+            kw[k] = int(x) if isinstance(default, int) else x
     try:
-        data = tomllib.loads(Path(path).read_text())
-    except FileNotFoundError:
-        raise ConfigError(f"{src}: file not found") from None
-    except tomllib.TOMLDecodeError as e:
-        raise ConfigError(f"{src}: invalid TOML: {e}") from None
-    c = data.get("calibrate", {})
-    allowed = {f for f in Calibration.__dataclass_fields__} - {
-        "path",
-        "names",
-        "lower",
-        "upper",
-        "pushes",
-    }
-    for k in c:
-        if k not in allowed:
-            raise ConfigError(f"{src}: calibrate.{k}: unknown key")
+        load_reading(kw.get("model", "walking"))
+    except ReadingError as e:
+        raise ConfigError(str(e)) from None
     params = data.get("param", [])
-    if not params:
+    if not isinstance(params, list) or not params:
         raise ConfigError(f"{src}: param: at least one [[param]] with name, min, max is needed")
     names, lo, hi = [], [], []
     for k, p in enumerate(params):
-        if set(p) != {"name", "min", "max"}:
+        if not isinstance(p, dict) or set(p) != {"name", "min", "max"}:
             raise ConfigError(f"{src}: param[{k}]: needs exactly name, min, max")
         if p["name"] not in PARAM_INDEX:
             raise ConfigError(f"{src}: param[{k}].name: unknown parameter {p['name']!r}")
-        if not (0 < p["min"] < p["max"]):
-            raise ConfigError(f"{src}: param[{k}]: need 0 < min < max")
+        a, b = (number(src, f"param[{k}].{key}", p[key], cls=ConfigError) for key in ("min", "max"))
+        if not 0 < a < b:
+            raise ConfigError(f"{src}: param[{k}]: need 0 < min < max, got {a:g}, {b:g}")
+        for key, x in (("min", a), ("max", b)):
+            bounded(src, f"param[{k}].{key}", x, *Params.bounds(p["name"]), cls=ConfigError)
         names.append(p["name"])
-        lo.append(float(p["min"]))
-        hi.append(float(p["max"]))
+        lo.append(a)
+        hi.append(b)
     pushes = []
     for k, p in enumerate(data.get("push", [])):
+        if not isinstance(p, dict):
+            raise ConfigError(f"{src}: push[{k}]: must be a table")
+        known_keys(src, f"push[{k}]", p, {"force_N", "phi_m", "phi_m_over_pi", "weight", "expect"},
+                   ConfigError)  # fmt: skip
+        if "force_N" not in p:
+            raise ConfigError(f"{src}: push[{k}].force_N: missing")
         try:
-            pushes.append(
-                PushCase(
-                    force_N=float(p["force_N"]),
-                    phi_m_rad=parse_angle(p.get("phi_m", p.get("phi_m_over_pi", 0.05) * PI)),
-                    weight=float(p.get("weight", 1.0)),
-                    expect=str(p.get("expect", "survive")),
-                )
-            )
-        except (KeyError, ValueError) as e:
-            raise ConfigError(f"{src}: push[{k}]: {e}") from None
-        if pushes[-1].expect not in ("survive", "fall"):
+            phim = parse_angle(p["phi_m"]) if "phi_m" in p else None
+        except ValueError as e:
+            raise ConfigError(f"{src}: push[{k}].phi_m: {e}") from None
+        if phim is None:
+            over = number(src, f"push[{k}].phi_m_over_pi", p.get("phi_m_over_pi", 0.05),
+                          cls=ConfigError)  # fmt: skip
+            phim = over * PI
+        expect = string(src, f"push[{k}].expect", p.get("expect", "survive"), ConfigError)
+        if expect not in ("survive", "fall"):
             raise ConfigError(f"{src}: push[{k}].expect: must be 'survive' or 'fall'")
-    kw = dict(c)
-    for key in ("speed_range", "step_range", "push_onsets_s"):
-        if key in kw:
-            kw[key] = tuple(float(x) for x in kw[key])
+        pushes.append(
+            PushCase(
+                force_N=number(src, f"push[{k}].force_N", p["force_N"], cls=ConfigError),
+                phi_m_rad=phim,
+                weight=number(src, f"push[{k}].weight", p.get("weight", 1.0), cls=ConfigError),
+                expect=expect,
+            )
+        )
     return Calibration(
         path=src, names=tuple(names), lower=np.array(lo), upper=np.array(hi),
         pushes=tuple(pushes), **kw,
     )  # fmt: skip
+
+
+_POSITIVE = {"population", "generations", "t_end_s", "dt_s", "sigma0"}
 
 
 SEED = Params()
@@ -140,7 +170,7 @@ def closeness(values: np.ndarray, names: tuple[str, ...]) -> np.ndarray:
     return total
 
 
-def evaluate(cal: Calibration, base: Reading, values: np.ndarray, backend) -> pd.DataFrame:
+def evaluate(cal: Calibration, base: Reading, values: np.ndarray, backend: Backend) -> pd.DataFrame:
     """Score candidates (rows of parameter values for `cal.names`); lower fitness is better."""
     n_c = values.shape[0]
     onsets = cal.push_onsets_s or (cal.push_onset_s,)
@@ -153,11 +183,12 @@ def evaluate(cal: Calibration, base: Reading, values: np.ndarray, backend) -> pd
     phim = np.tile([base.params.phi_normal if c is None else c.phi_m_rad for c, _ in cases], n_c)
     onset = np.tile([t for _, t in cases], n_c)
     e = batch.exp_rows(
-        n_c * k, force=force, onset=onset, duration=0.5, phi_m=phim, window=2.0, t_stat=cal.t_stat_s
-    )
+        n_c * k, force=force, onset=onset, duration=DEFAULTS["push_duration_s"], phi_m=phim,
+        window=DEFAULTS["window_s"], t_stat=cal.t_stat_s,
+    )  # fmt: skip
     s, d = batch.initial(base, n_c * k)
     n_steps = int(round(cal.t_end_s / cal.dt_s))
-    s, d, _ = backend.simulate(base, s, prm, e, d, n_steps, cal.dt_s, h_fall=0.5)
+    s, d, _ = backend.simulate(base, s, prm, e, d, n_steps, cal.dt_s, h_fall=Thresholds().h_fall_m)
     m = summarize(s, d, base.params)
     survive = np.where(
         m["fallen"] | m["diverged"], np.nan_to_num(m["t_fall_s"], nan=0.0), cal.t_end_s
@@ -206,7 +237,7 @@ def evaluate(cal: Calibration, base: Reading, values: np.ndarray, backend) -> pd
 
 def run_calibration(
     cal: Calibration,
-    backend,
+    backend: Backend,
     out: str | None = None,
     quiet: bool = False,
     generations: int | None = None,
@@ -253,9 +284,3 @@ def run_calibration(
     lines += [f"{n} = {best[n]!r}" for n in cal.names]
     (out_dir / "best.toml").write_text("\n".join(lines) + "\n")
     return res
-
-
-def best_reading(base: Reading, best: dict) -> Reading:
-    """`base` with the parameters of a calibration result."""
-    kw = {k: v for k, v in best.items() if k in PARAM_INDEX}
-    return replace(base, params=replace(base.params, **kw))

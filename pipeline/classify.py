@@ -13,6 +13,7 @@ from dataclasses import dataclass, fields
 import numpy as np
 
 from kernels import equations as eq
+from kernels.layout import DiscView, StateView
 from kernels.params import Params
 
 OUTCOMES = ("walking", "fell_forward", "fell_backward", "stopped", "diverged")
@@ -37,10 +38,10 @@ class Thresholds:
 
 def summarize(states: np.ndarray, disc: np.ndarray, params: Params) -> dict[str, np.ndarray]:
     """Per-walker metrics (SI units) from final states (N, 44) and discrete states (N, ND)."""
-    d = {n: disc[:, k] for n, k in eq.D.items()}
-    x1, x2, x3, x4, x5, x6 = (states[:, k] for k in range(6))
-    ankle_a = x1 + params.l1 * np.sin(x3) + params.l2 * np.sin(x4)
-    ankle_b = x1 + params.l3 * np.sin(x5) + params.l4 * np.sin(x6)
+    d, sv = DiscView(disc), StateView(states)
+    x1 = sv.x1
+    kin = eq.Kin(list(sv.q.T), [0.0] * 6, eq.ParamView(params.vector()))  # ankle positions
+    ankle_a, ankle_b = kin.xa, kin.xb
     t = d["t"]
     dur = np.maximum(t - d["t_stat_reached"], 1e-12)
     n_alt = d["n_alt"]
@@ -55,7 +56,7 @@ def summarize(states: np.ndarray, disc: np.ndarray, params: Params) -> dict[str,
         "diverged": (d["diverged"] > 0.5) | ~np.isfinite(states).all(axis=1),
         "t_fall_s": np.where(d["fallen"] > 0.5, d["t_fall"], np.nan),
         "lean_m": x1 - 0.5 * (ankle_a + ankle_b),  # hip ahead of the feet: positive
-        "hip_vx_mps": states[:, 6],
+        "hip_vx_mps": sv.dx1,
         "distance_m": x1 - d["x_start"],
         # NaN when the walker stopped (fell) before the steady part began
         "mean_speed_mps": np.where(d["stat_time"] > 0, (x1 - d["x_stat"]) / dur, np.nan),

@@ -10,7 +10,9 @@ from dataclasses import replace
 
 import numpy as np
 
-from kernels.params import DEFAULT_READING, ReadingError, load_reading
+from kernels.backend import BACKENDS, Backend
+from kernels.params import DEFAULT_READING, load_reading
+from kernels.validate import InputError
 
 EXIT_USAGE = 2
 
@@ -49,18 +51,24 @@ def _phase(v: str) -> float:
     return x
 
 
-def _backend(args):
+def _backend(args) -> Backend:
+    """The backend the arguments ask for (`kernels.backend`): Taichi on --arch, or NumPy."""
     from kernels import taichi_backend
+    from kernels.backend import BackendSpec, make_backend
 
+    kind = getattr(args, "backend", "taichi")
+    if kind == "numpy" and getattr(args, "arch", "cpu") != "cpu":
+        raise UsageError("--arch: the numpy backend runs on the CPU only")
+    spec = BackendSpec(kind, getattr(args, "arch", "cpu"), getattr(args, "threads", None))
     try:
-        taichi_backend.init(getattr(args, "arch", "cpu"), threads=getattr(args, "threads", None))
+        return make_backend(spec)
     except taichi_backend.BackendError as e:
         raise UsageError(str(e)) from None
-    return taichi_backend
 
 
 def cmd_simulate(args) -> int:
-    from .simulate import Push, plot_walker, simulate_one
+    from .draw import plot_walker
+    from .simulate import Push, simulate_one
 
     reading = load_reading(args.model)
     if args.onset is not None and args.onset_phase is not None:
@@ -117,10 +125,7 @@ def cmd_sweep(args) -> int:
     if args.workers < 1:
         raise UsageError(f"--workers: must be >= 1, got {args.workers}")
     if args.model:
-        try:
-            load_reading(args.model)
-        except ReadingError as e:
-            raise UsageError(f"--model: {e}") from None
+        load_reading(args.model)
         n = cfg.n_walkers
         walkers = {**cfg.walkers, "model": np.array([args.model] * n, dtype=object)}
         # the override is part of the config text, so its hash and provenance record it
@@ -148,7 +153,7 @@ def cmd_sweep(args) -> int:
     if args.report:
         from .report import write_report
 
-        write_report(out, args.report, backend=backend)
+        write_report(out, args.report)
     return 0
 
 
@@ -167,8 +172,7 @@ def cmd_calibrate(args) -> int:
 def cmd_report(args) -> int:
     from .report import write_report
 
-    backend = _backend(args) if not args.no_fig3 else None
-    path = write_report(args.results, args.out, backend=backend)
+    path = write_report(args.results, args.out)
     print(f"report: {path}")
     return 0
 
@@ -180,6 +184,9 @@ def cmd_bench(args) -> int:
 
 
 def build_parser() -> argparse.ArgumentParser:
+    from .axes import DEFAULTS
+    from .config import Settings
+
     ap = argparse.ArgumentParser(prog="flexwalk", description=__doc__)
     sub = ap.add_subparsers(dest="cmd", required=True)
 
@@ -190,15 +197,17 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("simulate", help="run one walker and summarize its gait")
     common(p)
-    p.add_argument("--model", default=DEFAULT_READING, help="configs/model/NAME.toml or a path")
+    p.add_argument("--model", default=DEFAULT_READING, help="kernels/models/NAME.toml or a path")
     p.add_argument("--t-end", type=_pos, default=30.0, help="simulated time (s)")
     p.add_argument("--force", type=_finite, default=0.0, help="push force (N), forward positive")
     p.add_argument("--onset", type=_pos, default=None, help="push onset time (s)")
     p.add_argument("--onset-phase", type=_phase, default=None, help="push onset phase in [0, 1)")
-    p.add_argument("--push-duration", type=_pos, default=0.5, help="push duration (s)")
+    p.add_argument("--push-duration", type=_pos, default=DEFAULTS["push_duration_s"],
+                   help="push duration (s)")  # fmt: skip
     p.add_argument("--phi-m", type=_angle, default=None, help="phi_m (rad, or e.g. 0.05pi)")
-    p.add_argument("--window", type=_pos, default=2.0, help="phi_m window after onset (s)")
-    p.add_argument("--dt", type=_pos, default=5e-4, help="RK4 step (s)")
+    p.add_argument("--window", type=_pos, default=DEFAULTS["window_s"],
+                   help="phi_m window after onset (s)")  # fmt: skip
+    p.add_argument("--dt", type=_pos, default=Settings().dt_s, help="RK4 step (s)")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.add_argument("--trace", default=None, help="write the down-sampled trace (Parquet)")
     p.add_argument("--plot", default=None, help="write a stick figure and knee plot (PNG)")
@@ -220,6 +229,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--overwrite", action="store_true", help="replace another config's results")
     p.add_argument("--report", default=None, help="also write the HTML report here")
     p.add_argument("--model", default=None, help="run every walker on this model reading")
+    p.add_argument("--backend", choices=BACKENDS, default="taichi",
+                   help="taichi kernel, or the NumPy reference (slow; for checking)")  # fmt: skip
     p.set_defaults(func=cmd_sweep)
 
     p = sub.add_parser("calibrate", help="search model readings with CMA-ES on the batched kernel")
@@ -229,11 +240,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--generations", type=int, default=None)
     p.set_defaults(func=cmd_calibrate)
 
-    p = sub.add_parser("report", help="draw the HTML report of a results directory")
-    common(p)
-    p.add_argument("results")
+    p = sub.add_parser("report", help="draw the HTML report of a results directory (only reads)")
+    p.add_argument("results", help="a dataset directory written by `flexwalk sweep`")
     p.add_argument("--out", default=None, help="report directory (default reports/NAME)")
-    p.add_argument("--no-fig3", action="store_true", help="skip the single-walker figures")
     p.set_defaults(func=cmd_report)
 
     p = sub.add_parser("bench", help="benchmark the kernel against its peers")
@@ -247,13 +256,11 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
-    from .config import ConfigError
-
     ap = build_parser()
     args = ap.parse_args(argv)
     try:
         return int(args.func(args) or 0)
-    except (UsageError, ConfigError, ReadingError) as e:
+    except (UsageError, InputError) as e:
         print(f"flexwalk: error: {e}", file=sys.stderr)
         return EXIT_USAGE
     except FileNotFoundError as e:

@@ -2,14 +2,17 @@
 
 Layout of a sweep file::
 
-    [sweep]      name, model (a configs/model name), sampling = "grid" | "list" | "random",
-                 n and seed (random only)
-    [axes]       force_N, onset_phase, push_duration_s, phi_m (rad; or phi_m_over_pi),
-                 window_s, model -- each a list or {start, stop, step} (stop inclusive);
+    [sweep]      name, model (a kernels/models name or a path), sampling = "grid" | "list"
+                 | "random", n and seed (random only)
+    [axes]       the axes of `pipeline.axes.AXES` (force_N, onset_phase, push_duration_s,
+                 phi_m in rad or phi_m_over_pi, window_s, model) and any model parameter as
+                 ``params.<name>`` -- each a list or {start, stop, step} (stop inclusive);
                  for random sampling also {min, max}
     [[walkers]]  explicit list (sampling = "list"): one table per walker with the axis keys
-    [settings]   horizon_s, dt_s, warmup_s, chunk_size, output
+    [settings]   horizon_s, dt_s, warmup_s, chunk_size, output, fig3_traces
     [classify]   thresholds of `pipeline.classify.Thresholds`
+
+Every value is checked against its axis's bounds; every message names the file and field.
 """
 
 from __future__ import annotations
@@ -18,32 +21,30 @@ import hashlib
 import itertools
 import math
 import re
-import tomllib
 from dataclasses import dataclass, field, fields
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from kernels.params import MODEL_DIR, PI, ReadingError, load_reading
+from kernels.params import MODEL_DIR, PARAM_FIELDS, PI, ReadingError, load_reading
+from kernels.validate import InputError, err, known_keys, load_toml, number, string, table
 
+from .axes import AXES as AXIS_TABLE
+from .axes import AXIS, PARAM_PREFIX, Axis, get_axis
 from .classify import Thresholds
 
+MAX_WALKERS = 10**8  # walkers one sweep may hold; beyond it the table alone needs many GiB
 
-class ConfigError(ValueError):
+
+class ConfigError(InputError):
     """Bad sweep config. Its message reads ``file: field: problem``."""
 
 
-AXES = ("force_N", "onset_phase", "push_duration_s", "phi_m", "window_s", "model")
-AXIS_DEFAULTS: dict[str, Any] = {
-    "force_N": [0.0],
-    "onset_phase": [0.0],
-    "push_duration_s": [0.5],
-    "phi_m": [0.05 * PI],
-    "window_s": [2.0],
-    "model": ["walking"],
-}
+AXES = tuple(a.name for a in AXIS_TABLE)  # the fixed axes, in dataset order
+AXIS_DEFAULTS: dict[str, Any] = {a.name: [a.default] for a in AXIS_TABLE}
 _PI_RE = re.compile(r"^\s*([-+]?(\d+(\.\d*)?|\.\d+)([eE][-+]?\d+)?)\s*\*?\s*pi\s*$")
+DT_MAX_S = 2e-3  # s, the largest RK4 step configs and `simulate --dt` accept
 
 
 def parse_angle(v: Any) -> float:
@@ -52,10 +53,13 @@ def parse_angle(v: Any) -> float:
         m = _PI_RE.match(v)
         if not m:
             try:
-                return float(v)
+                x = float(v)
             except ValueError:
                 msg = f"not an angle: {v!r} (use a number in rad or e.g. '0.05pi')"
                 raise ValueError(msg) from None
+            if not math.isfinite(x):
+                raise ValueError(f"must be finite, got {v!r}")
+            return x
         return float(m.group(1)) * PI
     if isinstance(v, bool) or not isinstance(v, int | float):
         raise ValueError(f"not an angle: {v!r}")
@@ -69,6 +73,7 @@ class Settings:
     warmup_s: float = 10.0  # unperturbed gait before the snapshot cycle (s)
     chunk_size: int = 1024  # walkers per kernel call
     output: str = ""  # default output directory (the CLI's --out wins)
+    fig3_traces: bool = True  # record the report's four Fig. 3 walkers with the sweep
 
 
 @dataclass(frozen=True)
@@ -87,39 +92,40 @@ class SweepConfig:
         return len(self.walkers["force_N"])
 
     @property
+    def axis_names(self) -> tuple[str, ...]:
+        """Every axis of the walker table: the fixed ones, then any ``params.*``."""
+        return tuple(self.walkers)
+
+    @property
     def sha256(self) -> str:
         return hashlib.sha256(self.text.encode()).hexdigest()
 
 
 def _err(src: str, where: str, msg: str) -> ConfigError:
-    return ConfigError(f"{src}: {where}: {msg}")
+    return err(src, where, msg, ConfigError)
 
 
 def _number(src: str, where: str, v: Any, *, integer: bool = False) -> float:
-    if isinstance(v, bool) or not isinstance(v, int | float):
-        raise _err(src, where, f"must be a number, got {v!r}")
-    if not math.isfinite(v):
-        raise _err(src, where, f"must be finite, got {v!r}")
-    if integer and (not isinstance(v, int)):
-        raise _err(src, where, f"must be an integer, got {v!r}")
-    return float(v)
+    return number(src, where, v, integer=integer, cls=ConfigError)
 
 
-def _axis_values(src: str, name: str, spec: Any, sampling: str) -> list:
-    where = f"axes.{name}"
-    if name == "model":
+def _axis_values(src: str, ax: Axis, spec: Any, sampling: str, key: str | None = None) -> list:
+    """The values of one axis from its spec: a list, a scalar, {start, stop, step} or (random
+    sampling) {min, max}. `key` is the config key (an angle's ``*_over_pi`` alias)."""
+    where = f"axes.{key or ax.name}"
+    if ax.kind == "model":
         vals = spec if isinstance(spec, list) else [spec]
         out = []
         for k, v in enumerate(vals):
             if not isinstance(v, str) or not v:
                 raise _err(src, f"{where}[{k}]", f"must be a model name, got {v!r}")
             if not (MODEL_DIR / f"{v}.toml").is_file() and not Path(v).is_file():
-                raise _err(src, f"{where}[{k}]", f"no model reading {v!r} in configs/model/")
+                raise _err(src, f"{where}[{k}]", f"no model reading {v!r} in kernels/models/")
             out.append(v)
         if not out:
             raise _err(src, where, "must not be empty")
         return out
-    conv = parse_angle if name == "phi_m" else None
+    conv = parse_angle if ax.kind == "angle" and key is None else None
     if isinstance(spec, dict):
         keys = set(spec)
         if keys == {"start", "stop", "step"}:
@@ -149,124 +155,139 @@ def _axis_values(src: str, name: str, spec: Any, sampling: str) -> list:
             try:
                 x = conv(v) if conv else _number(src, f"{where}[{k}]", v)
             except ValueError as e:
+                if isinstance(e, ConfigError):
+                    raise
                 raise _err(src, f"{where}[{k}]", str(e)) from None
-            if not math.isfinite(x):
-                raise _err(src, f"{where}[{k}]", f"must be finite, got {v!r}")
             vals.append(x)
     else:
         try:
             vals = [conv(spec) if conv else _number(src, where, spec)]
         except ValueError as e:
+            if isinstance(e, ConfigError):
+                raise
             raise _err(src, where, str(e)) from None
     return vals
 
 
-def _check_axis(src: str, name: str, vals: list) -> None:
+def _check_axis(src: str, ax: Axis, vals: list, where: str | None = None) -> None:
+    """Every value (or random range end) of `vals` within the axis's bounds."""
     for k, v in enumerate(vals):
-        if isinstance(v, tuple):  # random range
-            lo, hi = v[1], v[2]
-            items = [lo, hi]
-        else:
-            items = [v]
+        items = [v[1], v[2]] if isinstance(v, tuple) else [v]
         for x in items:
-            where = f"axes.{name}" + (f"[{k}]" if len(vals) > 1 else "")
-            if name == "onset_phase" and not (0.0 <= x < 1.0):
-                raise _err(src, where, f"must be in [0, 1), got {x}")
-            if name == "push_duration_s" and x <= 0:
-                raise _err(src, where, f"must be > 0, got {x}")
-            if name == "window_s" and x < 0:
-                raise _err(src, where, f"must be >= 0, got {x}")
+            if ax.kind == "model":
+                continue
+            problem = ax.check(x)
+            if problem:
+                w = where or f"axes.{ax.name}" + (f"[{k}]" if len(vals) > 1 else "")
+                raise _err(src, w, problem)
 
 
-def _table(src: str, data: dict, key: str) -> dict:
-    t = data.get(key, {})
-    if not isinstance(t, dict):
-        raise _err(src, key, "must be a table")
-    return t
+def _scaled(vals: list, factor: float) -> list:
+    return [("uniform", v[1] * factor, v[2] * factor) if isinstance(v, tuple) else v * factor
+            for v in vals]  # fmt: skip
 
 
-def _unknown(src: str, prefix: str, table: dict, allowed) -> None:
-    for k in table:
-        if k not in allowed:
-            raise _err(src, f"{prefix}.{k}" if prefix else k, "unknown key")
+def _param_axes(src: str, table_: dict, where: str) -> dict[str, Any]:
+    """``params.<name>`` specs of a table, given as a nested table or dotted quoted keys."""
+    out: dict[str, Any] = {}
+    nested = table_.get("params", {})
+    if not isinstance(nested, dict):
+        raise _err(src, f"{where}.params", "must be a table of model parameters")
+    items = [(k, v) for k, v in nested.items()]
+    items += [(k[len(PARAM_PREFIX) :], v) for k, v in table_.items() if k.startswith(PARAM_PREFIX)]
+    for name, spec in items:
+        if name not in PARAM_FIELDS:
+            raise _err(src, f"{where}.params.{name}", f"unknown model parameter {name!r}")
+        out[f"{PARAM_PREFIX}{name}"] = spec
+    return out
+
+
+def _fixed_keys() -> set[str]:
+    keys = set(AXES)
+    keys |= {a.over_pi_column for a in AXIS_TABLE if a.over_pi_column}
+    return keys
 
 
 def load_config(path: str | Path) -> SweepConfig:
     """Read and validate a sweep config; raises `ConfigError` on any problem."""
-    src = str(path)
-    p = Path(path)
-    if not p.is_file():
-        raise ConfigError(f"{src}: file not found")
-    text = p.read_text()
-    try:
-        data = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as e:
-        raise ConfigError(f"{src}: invalid TOML: {e}") from None
-    return config_from_dict(data, src, text)
+    text, data = load_toml(path, ConfigError)
+    return config_from_dict(data, str(path), text)
 
 
-def config_from_dict(data: dict, src: str = "<config>", text: str = "") -> SweepConfig:
-    _unknown(src, "", data, {"sweep", "axes", "walkers", "settings", "classify"})
-    sw = _table(src, data, "sweep")
-    _unknown(src, "sweep", sw, {"name", "model", "sampling", "n", "seed"})
-    sampling = sw.get("sampling", "grid")
-    if sampling not in ("grid", "list", "random"):
-        raise _err(src, "sweep.sampling", f"must be 'grid', 'list' or 'random', got {sampling!r}")
-    name = sw.get("name", Path(src).stem)
-    if not isinstance(name, str):
-        raise _err(src, "sweep.name", f"must be a string, got {name!r}")
-    base_model = sw.get("model", "walking")
-    # settings
-    st = _table(src, data, "settings")
-    _unknown(src, "settings", st, {f.name for f in fields(Settings)})
+def _settings(src: str, st: dict) -> Settings:
+    known_keys(src, "settings", st, {f.name for f in fields(Settings)}, ConfigError)
     sv: dict[str, Any] = {}
     for f in fields(Settings):
         if f.name not in st:
             continue
         v = st[f.name]
         if f.name == "output":
-            if not isinstance(v, str):
-                raise _err(src, "settings.output", f"must be a string, got {v!r}")
-            sv["output"] = v
+            sv["output"] = string(src, "settings.output", v, ConfigError)
+            continue
+        if f.name == "fig3_traces":
+            if not isinstance(v, bool):
+                raise _err(src, "settings.fig3_traces", f"must be true or false, got {v!r}")
+            sv[f.name] = v
             continue
         x = _number(src, f"settings.{f.name}", v, integer=f.name == "chunk_size")
         if x <= 0:
             raise _err(src, f"settings.{f.name}", f"must be > 0, got {v!r}")
         sv[f.name] = int(x) if f.name == "chunk_size" else x
     settings = Settings(**sv)
-    if settings.dt_s > 2e-3:
-        raise _err(src, "settings.dt_s", f"must be <= 2e-3 s for a stable RK4, got {settings.dt_s}")
-    # classifier
-    cl = _table(src, data, "classify")
-    _unknown(src, "classify", cl, {f.name for f in fields(Thresholds)})
+    if settings.dt_s > DT_MAX_S:
+        raise _err(
+            src, "settings.dt_s", f"must be <= {DT_MAX_S:g} s for a stable RK4, got {settings.dt_s}"
+        )
+    return settings
+
+
+def _thresholds(src: str, cl: dict) -> Thresholds:
+    known_keys(src, "classify", cl, {f.name for f in fields(Thresholds)}, ConfigError)
     for k, v in cl.items():
         integer = isinstance(getattr(Thresholds(), k), int)
         x = _number(src, f"classify.{k}", v, integer=integer)
         if k != "h_fall_m" and x < 0:
             raise _err(src, f"classify.{k}", f"must be >= 0, got {v!r}")
-    thresholds = Thresholds.from_dict(cl)
-    # axes
-    ax = _table(src, data, "axes")
-    _unknown(src, "axes", ax, set(AXES) | {"phi_m_over_pi"})
-    if "phi_m" in ax and "phi_m_over_pi" in ax:
-        raise _err(src, "axes.phi_m_over_pi", "give phi_m or phi_m_over_pi, not both")
+    return Thresholds.from_dict(cl)
+
+
+def config_from_dict(data: dict, src: str = "<config>", text: str = "") -> SweepConfig:
+    """Validate parsed TOML into a `SweepConfig`; every axis is read through `pipeline.axes`."""
+    known_keys(src, "", data, {"sweep", "axes", "walkers", "settings", "classify"}, ConfigError)
+    sw = table(src, data, "sweep", ConfigError)
+    known_keys(src, "sweep", sw, {"name", "model", "sampling", "n", "seed"}, ConfigError)
+    sampling = sw.get("sampling", "grid")
+    if sampling not in ("grid", "list", "random"):
+        raise _err(src, "sweep.sampling", f"must be 'grid', 'list' or 'random', got {sampling!r}")
+    name = string(src, "sweep.name", sw.get("name", Path(src).stem), ConfigError)
+    base_model = sw.get("model", AXIS["model"].default)
+    settings = _settings(src, table(src, data, "settings", ConfigError))
+    thresholds = _thresholds(src, table(src, data, "classify", ConfigError))
+    # axes: the fixed table rows, then params.<name>
+    ax = table(src, data, "axes", ConfigError)
+    param_specs = _param_axes(src, ax, "axes")
+    plain = {k: v for k, v in ax.items() if k != "params" and not k.startswith(PARAM_PREFIX)}
+    known_keys(src, "axes", plain, _fixed_keys(), ConfigError)
     axes: dict[str, list] = {}
-    for a in AXES:
-        if a == "phi_m" and "phi_m_over_pi" in ax:
-            vals = _axis_values(src, "phi_m_over_pi", ax["phi_m_over_pi"], sampling)
-            vals = [
-                ("uniform", v[1] * PI, v[2] * PI) if isinstance(v, tuple) else v * PI for v in vals
-            ]
-        elif a in ax:
-            vals = _axis_values(src, a, ax[a], sampling)
-        elif a == "model":
-            vals = [base_model]
+    for a in AXIS_TABLE:
+        alias = a.over_pi_column
+        if alias and a.name in ax and alias in ax:
+            raise _err(src, f"axes.{alias}", f"give {a.name} or {alias}, not both")
+        if alias and alias in ax:
+            vals = _scaled(_axis_values(src, a, ax[alias], sampling, key=alias), PI)
+        elif a.name in ax:
+            vals = _axis_values(src, a, ax[a.name], sampling)
+        elif a.kind == "model":
+            vals = _axis_values(src, a, [base_model], sampling)
         else:
-            vals = list(AXIS_DEFAULTS[a])
+            vals = [a.default]
         _check_axis(src, a, vals)
-        axes[a] = vals
-    if "model" not in ax:
-        _axis_values(src, "model", [base_model], sampling)
+        axes[a.name] = vals
+    for n, spec in sorted(param_specs.items()):
+        a = get_axis(n)
+        vals = _axis_values(src, a, spec, sampling)
+        _check_axis(src, a, vals)
+        axes[n] = vals
     walkers = _sample(src, data, sampling, sw, axes)
     for m in sorted(set(walkers["model"])):
         try:
@@ -286,13 +307,16 @@ def config_from_dict(data: dict, src: str = "<config>", text: str = "") -> Sweep
 
 
 def _sample(src: str, data: dict, sampling: str, sw: dict, axes: dict) -> dict[str, np.ndarray]:
-    names = AXES
+    names = list(axes)
     if sampling == "grid":
         for a in names:
             if any(isinstance(v, tuple) for v in axes[a]):
                 raise _err(src, f"axes.{a}", "{min, max} ranges need sampling = 'random'")
         if "walkers" in data:
             raise _err(src, "walkers", "an explicit list needs sampling = 'list'")
+        n = math.prod(len(axes[a]) for a in names)
+        if n > MAX_WALKERS:
+            raise _err(src, "axes", f"the grid has {n:.3g} walkers; at most {MAX_WALKERS:.0e}")
         combos = list(itertools.product(*(axes[a] for a in names)))
         cols = list(zip(*combos, strict=True))
     elif sampling == "random":
@@ -302,7 +326,11 @@ def _sample(src: str, data: dict, sampling: str, sw: dict, axes: dict) -> dict[s
         n = int(_number(src, "sweep.n", n, integer=True))
         if n <= 0:
             raise _err(src, "sweep.n", f"must be > 0, got {n}")
+        if n > MAX_WALKERS:
+            raise _err(src, "sweep.n", f"must be <= {MAX_WALKERS:.0e}, got {n}")
         seed = int(_number(src, "sweep.seed", sw.get("seed", 0), integer=True))
+        if seed < 0:
+            raise _err(src, "sweep.seed", f"must be >= 0, got {seed}")
         rng = np.random.default_rng(seed)
         cols = []
         for a in names:
@@ -317,29 +345,41 @@ def _sample(src: str, data: dict, sampling: str, sw: dict, axes: dict) -> dict[s
         rows = data.get("walkers")
         if not isinstance(rows, list) or not rows:
             raise _err(src, "walkers", "sampling = 'list' needs a non-empty [[walkers]] list")
-        cols_d: dict[str, list] = {a: [] for a in names}
+        row_params: list[dict] = []
         for k, row in enumerate(rows):
             if not isinstance(row, dict):
                 raise _err(src, f"walkers[{k}]", "must be a table")
-            _unknown(src, f"walkers[{k}]", row, set(names) | {"phi_m_over_pi"})
+            row_params.append(_param_axes(src, row, f"walkers[{k}]"))
+            plain = {
+                c: v for c, v in row.items() if c != "params" and not c.startswith(PARAM_PREFIX)
+            }
+            known_keys(src, f"walkers[{k}]", plain, _fixed_keys(), ConfigError)
+        for n_ in sorted({n_ for rp in row_params for n_ in rp} - set(names)):
+            names.append(n_)  # a parameter set per walker: default to the reading's value
+            axes[n_] = [None]
+        cols_d: dict[str, list] = {a: [] for a in names}
+        for k, row in enumerate(rows):
             for a in names:
-                if a == "phi_m" and "phi_m_over_pi" in row:
-                    v = [
-                        x * PI
-                        for x in _axis_values(src, "phi_m_over_pi", [row[a + "_over_pi"]], "list")
-                    ]
+                ax = get_axis(a)
+                where = f"walkers[{k}].{a}"
+                alias = ax.over_pi_column
+                if alias and alias in row:
+                    v = _scaled(_axis_values(src, ax, [row[alias]], "list", key=alias), PI)
+                elif a in row_params[k]:
+                    v = _axis_values(src, ax, [row_params[k][a]], "list")
                 elif a in row:
-                    v = _axis_values(src, a, [row[a]], "list")
+                    v = _axis_values(src, ax, [row[a]], "list")
                 else:
                     v = [axes[a][0]]
-                try:
-                    _check_axis(src, a, v)
-                except ConfigError as e:
-                    raise ConfigError(str(e).replace(f"axes.{a}", f"walkers[{k}].{a}")) from None
+                if v[0] is not None:
+                    _check_axis(src, ax, v, where)
                 cols_d[a].append(v[0])
+        for a in names:  # unset parameters of a partly swept params axis: the reading's value
+            if a.startswith(PARAM_PREFIX) and any(v is None for v in cols_d[a]):
+                raise _err(src, f"walkers.{a}", "give it on every walker, or in [axes]")
         cols = [cols_d[a] for a in names]
     out = {
-        a: np.asarray(c, dtype=object if a == "model" else np.float64)
+        a: np.asarray(c, dtype=object if get_axis(a).kind == "model" else np.float64)
         for a, c in zip(names, cols, strict=True)
     }
     if len(out["force_N"]) == 0:

@@ -1,7 +1,7 @@
 """Run sweep chunks as dask.distributed tasks (the optional ``dask`` extra).
 
 Each task runs one chunk in a worker process: Taichi starts lazily there, once
-(`run._worker_init`), and the task writes its part file straight into the output directory
+(`run._worker_backend`, from the task's backend spec), and the task writes its part file straight into the output directory
 (a shared filesystem), atomically. The client keeps the manifest. A task whose worker dies
 is retried by Dask; a rerun only rewrites the same part file, so no walker is duplicated.
 """
@@ -9,6 +9,7 @@ is retried by Dask; a rerun only rewrites the same part file, so no walker is du
 from __future__ import annotations
 
 from collections.abc import Callable
+from typing import Any
 
 
 class DaskUnavailable(RuntimeError):
@@ -16,8 +17,8 @@ class DaskUnavailable(RuntimeError):
 
 
 def run_tasks(
-    tasks: dict[int, tuple],
-    fn: Callable[[tuple], int],
+    tasks: dict[int, Any],
+    fn: Callable[[Any], int],
     finished: Callable[[int], None],
     *,
     scheduler=None,

@@ -1,8 +1,11 @@
 """The report stage: robustness heatmaps, threshold tables and the paper's Fig. 3, as HTML.
 
-`write_report` reads only the Parquet dataset (and, for Fig. 3, runs single walkers of the
-dataset's model reading). Each figure is drawn only when the dataset's axes support it.
-The HTML references its PNG/SVG files by relative path and needs no network.
+`write_report` only reads: the Parquet dataset, its provenance, and the Fig. 3 walkers the
+sweep traced (``_fig3.parquet``). Thresholds are taken per condition (every swept axis but
+the force, `analysis.thresholds.condition_columns`), and the figures are drawn once per
+combination of the swept facet axes (model reading, window, ``params.*``): nothing is
+pooled. Each figure is drawn only when the dataset's axes support it. The HTML references
+its PNG/SVG files by relative path and needs no network.
 """
 
 from __future__ import annotations
@@ -17,6 +20,8 @@ import pandas as pd
 from kernels.params import PI
 
 from . import store
+from .analysis.thresholds import PAPER, condition_columns, largest_survived
+from .axes import DEFAULTS, PARAM_PREFIX, label, phi_normal_default
 from .classify import OUTCOMES
 
 # Okabe-Ito, colour-blind safe
@@ -27,46 +32,6 @@ COLORS = {
     "stopped": "#E69F00",
     "diverged": "#000000",
 }
-PAPER = [  # (label, direction, phi_m/pi, largest survived force N, note)
-    ("forward, unmodulated", +1, 0.05, 20.0, "falls above about 20 N"),
-    ("forward, φ_m = 0", +1, 0.00, 150.0, "survives up to about 150 N"),
-    ("backward, φ_m = 0.08π", -1, 0.08, 150.0, "'similar results' (Fig. 3c: 150 N)"),
-]
-
-
-def largest_survived(df: pd.DataFrame, by: list[str]) -> pd.DataFrame:
-    """Largest |force| (N) per group and push direction such that every weaker push of that
-    direction in the group, from 0 N up, was survived (outcome 'walking').
-
-    Returns columns `by` + direction (+1 forward, -1 backward), largest_survived_N,
-    censored (True when even the largest force tested was survived), upper_edge_N (the
-    largest |force| survived at all) and isolated_falls (forces below the upper edge that
-    fell: near-threshold falls that a last-bit change can add or remove).
-    """
-    rows = []
-    for key, g in df.groupby(by, observed=True, sort=True):
-        key = key if isinstance(key, tuple) else (key,)
-        for sign in (+1, -1):
-            h = g[(np.sign(g.force_N) == sign) | (g.force_N == 0)]
-            if (h.force_N != 0).sum() == 0:
-                continue
-            h = h.assign(f=h.force_N.abs()).sort_values("f")
-            ok = (h.groupby("f").outcome.agg(lambda s: (s == "walking").all())).sort_index()
-            fs = ok.index.to_numpy()
-            bad = np.flatnonzero(~ok.to_numpy())
-            if len(bad) == 0:
-                best, censored = fs[-1], True
-            elif bad[0] == 0:
-                best, censored = 0.0, False
-            else:
-                best, censored = fs[bad[0] - 1], False
-            okv = ok.to_numpy()
-            upper = float(fs[okv].max()) if okv.any() else 0.0
-            holes = int((~okv[fs < upper]).sum())
-            rows.append({**dict(zip(by, key, strict=True)), "direction": sign,
-                         "largest_survived_N": float(best), "censored": bool(censored),
-                         "upper_edge_N": upper, "isolated_falls": holes})  # fmt: skip
-    return pd.DataFrame(rows)
 
 
 def _pi(x: float) -> str:
@@ -127,7 +92,9 @@ def _save(fig, out: Path, name: str, svg: bool = False) -> list[str]:
     return files
 
 
-def fig_outcome_maps(df: pd.DataFrame, out: Path) -> list[tuple[str, str]]:
+def fig_outcome_maps(
+    df: pd.DataFrame, out: Path, tag: str = "", title: str = ""
+) -> list[tuple[str, str]]:
     """Force x phi_m, small multiples per onset phase, one figure per push duration."""
     if df.force_N.nunique() < 2 or df.phi_m_rad.nunique() < 2:
         return []
@@ -147,20 +114,23 @@ def fig_outcome_maps(df: pd.DataFrame, out: Path) -> list[tuple[str, str]]:
         fig.suptitle(f"Outcome, {dur:g} s push", fontsize=10)
         _legend(fig)
         fig.tight_layout(rect=(0, 0.08, 1, 1))
-        name = f"outcome_force_phim_dur{dur:g}"
+        name = f"outcome_force_phim_dur{dur:g}{tag}"
         figs.append(
-            (_save(fig, out, name, svg=True)[0], f"Outcome over force × φ_m, {dur:g} s push")
+            (_save(fig, out, name, svg=True)[0], f"Outcome over force × φ_m, {dur:g} s push{title}")
         )
     return figs
 
 
-def fig_margin(df: pd.DataFrame, out: Path, th: pd.DataFrame) -> list[tuple[str, str]]:
+def fig_margin(
+    df: pd.DataFrame, out: Path, th: pd.DataFrame, tag: str = "", title: str = ""
+) -> list[tuple[str, str]]:
     """Largest survived force against phi_m, band over onset phases, paper points."""
     if df.phi_m_rad.nunique() < 2 or th.empty:
         return []
     plt = _plt()
     fig, ax = plt.subplots(figsize=(7, 4.2))
-    dur = 0.5 if (df.push_duration_s == 0.5).any() else np.sort(df.push_duration_s.unique())[0]
+    d0 = DEFAULTS["push_duration_s"]
+    dur = d0 if (df.push_duration_s == d0).any() else np.sort(df.push_duration_s.unique())[0]
     t = th[th.push_duration_s == dur]
     for sign, col, lab in (
         (+1, COLORS["fell_forward"], "forward"),
@@ -174,25 +144,27 @@ def fig_margin(df: pd.DataFrame, out: Path, th: pd.DataFrame) -> list[tuple[str,
             x, g.median().to_numpy(), "-o", color=col, ms=3, label=f"{lab} (median over onsets)"
         )
         ax.fill_between(x, g.min().to_numpy(), g.max().to_numpy(), color=col, alpha=0.2)
-    for label, sign, phim, f, _ in PAPER:
+    for lab_, sign, phim, f, _ in PAPER:
         ax.plot([phim], [f], marker="*", ms=13, ls="none",
                 color=COLORS["fell_forward"] if sign > 0 else COLORS["fell_backward"],
                 markeredgecolor="k")  # fmt: skip
-        ax.annotate(f"Ohgane et al. 2005: {label}", (phim, f), fontsize=7, xytext=(4, 4),
+        ax.annotate(f"Ohgane et al. 2005: {lab_}", (phim, f), fontsize=7, xytext=(4, 4),
                     textcoords="offset points")  # fmt: skip
     ax.set_xlabel("φ_m (π rad)")
     ax.set_ylabel("largest survived force (N)")
     ax.set_title(f"Robustness margin, {dur:g} s push (band: spread over onset phases)", fontsize=10)
     ax.legend(fontsize=8)
     fig.tight_layout()
-    return [(_save(fig, out, "margin", svg=True)[0], "Robustness margin against φ_m")]
+    return [(_save(fig, out, f"margin{tag}", svg=True)[0], f"Robustness margin against φ_m{title}")]
 
 
-def fig_phase(df: pd.DataFrame, out: Path, best_phim: float | None) -> list[tuple[str, str]]:
+def fig_phase(
+    df: pd.DataFrame, out: Path, best_phim: float | None, tag: str = "", title: str = ""
+) -> list[tuple[str, str]]:
     if df.onset_phase.nunique() < 2 or df.force_N.nunique() < 2:
         return []
     plt = _plt()
-    normal = 0.05 * PI
+    normal = phi_normal_default()
     conds = [("normal φ_c", normal)] + ([("best φ_m", best_phim)] if best_phim is not None else [])
     conds = [(lab, v) for lab, v in conds if np.isclose(df.phi_m_rad, v).any()]
     if not conds:
@@ -206,14 +178,17 @@ def fig_phase(df: pd.DataFrame, out: Path, best_phim: float | None) -> list[tupl
         ax.set_ylabel("onset phase (cycle)")
     _legend(fig)
     fig.tight_layout(rect=(0, 0.08, 1, 1))
-    return [(_save(fig, out, "force_phase")[0], "Where in the gait cycle a push is most dangerous")]
+    return [(_save(fig, out, f"force_phase{tag}")[0],
+             f"Where in the gait cycle a push is most dangerous{title}")]  # fmt: skip
 
 
-def fig_duration(df: pd.DataFrame, out: Path) -> list[tuple[str, str]]:
+def fig_duration(
+    df: pd.DataFrame, out: Path, tag: str = "", title: str = ""
+) -> list[tuple[str, str]]:
     if df.push_duration_s.nunique() < 2 or df.force_N.nunique() < 2:
         return []
     plt = _plt()
-    normal = 0.05 * PI
+    normal = phi_normal_default()
     g = df[np.isclose(df.phi_m_rad, normal)] if np.isclose(df.phi_m_rad, normal).any() else df
     fig, ax = plt.subplots(figsize=(6, 3.6))
     _heat(ax, g, "force_N", "push_duration_s")
@@ -222,10 +197,12 @@ def fig_duration(df: pd.DataFrame, out: Path) -> list[tuple[str, str]]:
     ax.set_title("Force × duration (impulse view), unmodulated", fontsize=9)
     _legend(fig)
     fig.tight_layout(rect=(0, 0.1, 1, 1))
-    return [(_save(fig, out, "force_duration")[0], "Force × push duration")]
+    return [(_save(fig, out, f"force_duration{tag}")[0], f"Force × push duration{title}")]
 
 
-def fig_fall_time(df: pd.DataFrame, out: Path) -> list[tuple[str, str]]:
+def fig_fall_time(
+    df: pd.DataFrame, out: Path, tag: str = "", title: str = ""
+) -> list[tuple[str, str]]:
     fell = df[df.t_fall_s.notna()]
     if fell.empty:
         return []
@@ -240,111 +217,127 @@ def fig_fall_time(df: pd.DataFrame, out: Path) -> list[tuple[str, str]]:
     ax.set_ylabel("walkers")
     ax.legend(fontsize=8)
     fig.tight_layout()
-    return [(_save(fig, out, "fall_time")[0], "Fall time after push onset")]
+    return [(_save(fig, out, f"fall_time{tag}")[0], f"Fall time after push onset{title}")]
 
 
-def rescue_forces(th: pd.DataFrame) -> tuple[float, float]:
-    """Forces (N) for Fig. 3: the paper's 150 N, or where this dataset's modulated walkers
-    survive: the largest survived force at phi_m = 0 forward, 0.08 pi backward, for the
-    first onset phase (Fig. 3 pushes at phase 0) and the 0.5 s push."""
-    out = []
-    for sign, phim in ((+1, 0.0), (-1, 0.08 * PI)):
-        t = th[(th.direction == sign) & np.isclose(th.phi_m_rad, phim)]
-        if "push_duration_s" in t and (t.push_duration_s == 0.5).any():
-            t = t[t.push_duration_s == 0.5]
-        if "onset_phase" in t and len(t):
-            t = t[t.onset_phase == t.onset_phase.min()]
-        f = float(t.largest_survived_N.min()) if len(t) else 150.0
-        out.append(sign * (min(150.0, f) if f > 0 else 150.0))
-    return out[0], out[1]
-
-
-def fig_paper3(
-    out: Path, model: str, backend, dt: float, forces=(150.0, -150.0)
-) -> list[tuple[str, str]]:
-    """Fig. 3a-d: unmodulated and modulated walkers under the same push."""
-    from kernels.params import load_reading
-
-    from .simulate import Push, draw_knee, draw_sticks, resolve_onset, simulate_one
+def fig_paper3(out: Path, traces: pd.DataFrame, model: str, prov: dict) -> list[tuple[str, str]]:
+    """Fig. 3a-d from the walkers the sweep recorded (``_fig3.parquet``): unmodulated and
+    modulated walkers under the same push, for one model reading. Nothing is simulated."""
+    from .draw import draw_knee, draw_sticks
+    from .fig3 import PANELS, walker_summary
 
     plt = _plt()
-    r = load_reading(model)
-    onset = resolve_onset(r, Push(onset_phase=0.0), backend, dt)  # one warm-up for all four
+    p = prov.get("models", {}).get(model, {}).get("params", {})
+    lengths = tuple(p.get(k, d) for k, d in (("l1", 0.4), ("l2", 0.5), ("l3", 0.4), ("l4", 0.5)))
+    mine = traces[traces.model == model]
+    tag_model = "" if traces.model.nunique() == 1 else f"_{_slug(model)}"
     figs = []
-    for tag, force, phim in (("a_b", forces[0], 0.0), ("c_d", forces[1], 0.08 * PI)):
+    for tag, _, phim in PANELS:
+        panel = mine[mine.panel == tag]
+        if panel.empty:
+            continue
+        force = float(panel.force_N.iloc[0])
         fig, axes = plt.subplots(3, 1, figsize=(11, 8.5), gridspec_kw={"height_ratios": [1, 1, 1]})
-        for ax, pm, lab in ((axes[0], r.params.phi_normal, "φ_c = 0.05π throughout"),
-                            (axes[1], phim, f"φ_m = {_pi(phim)} for 2 s")):  # fmt: skip
-            push = Push(force_N=force, onset_s=onset, duration_s=0.5, phi_m_rad=pm, window_s=2.0)
-            summ, tr = simulate_one(r, backend, t_end=16.0, dt=dt, push=push, transient_s=2.0)
-            on = summ["push"]["onset_s"]
+        for ax, modulated in ((axes[0], False), (axes[1], True)):
+            tr = panel[panel.modulated == modulated]
+            summ = walker_summary(tr)
+            on, pm = summ["push"]["onset_s"], summ["push"]["phi_m_rad"]
+            lab = (f"φ_m = {_pi(pm)} for {summ['push']['window_s']:g} s" if modulated
+                   else f"φ_c = {_pi(summ['phi_normal_rad'])} throughout")  # fmt: skip
             seg = tr[(tr.t_s >= on - 1.0) & (tr.t_s <= on + 4.0)]
-            draw_sticks(ax, seg, summ, every_s=0.08)
-            ax.set_title(f"{force:+.0f} N for 0.5 s, {lab}: {summ['outcome']}", fontsize=9)
-            if pm != r.params.phi_normal:
+            draw_sticks(ax, seg, summ, every_s=0.08, lengths=lengths)
+            dur = summ["push"]["duration_s"]
+            ax.set_title(f"{force:+.0f} N for {dur:g} s, {lab}: {summ['outcome']}", fontsize=9)
+            if modulated:
                 draw_knee(axes[2], tr[(tr.t_s >= on - 2.0) & (tr.t_s <= on + 5.0)], summ)
         axes[2].set_title(
             "knee angle of leg A, modulated walker (● at BSP, dotted φ_c)", fontsize=9
         )
         fig.tight_layout()
-        figs.append((_save(fig, out, f"fig3{tag}")[0],
-                     f"Fig. 3{tag.replace('_', '–')}: {force:+.0f} N push, unmodulated vs φ_m = {_pi(phim)}"))  # fmt: skip
+        figs.append((_save(fig, out, f"fig3{tag}{tag_model}")[0],
+                     f"Fig. 3{tag.replace('_', '–')} ({model}): {force:+.0f} N push, unmodulated vs φ_m = {_pi(phim)}"))  # fmt: skip
     return figs
 
 
-def summary_table(th: pd.DataFrame) -> pd.DataFrame:
-    """Largest survived force, paper against flexwalk, for the paper's conditions."""
+def _slug(v) -> str:
+    return "".join(ch if ch.isalnum() or ch in "-." else "-" for ch in str(v))
+
+
+def facet_columns(df: pd.DataFrame) -> list[str]:
+    """Swept axes that the figures are drawn apart for (never pooled): the model reading,
+    the window and any ``params.*`` axis, where the dataset has more than one value."""
+    cols = ["model", "window_s"] + sorted(c for c in df.columns if c.startswith(PARAM_PREFIX))
+    return [c for c in cols if c in df.columns and df[c].nunique() > 1]
+
+
+def _facet_groups(df: pd.DataFrame, facets: list[str]) -> list[tuple[dict, pd.DataFrame]]:
+    if not facets:
+        return [({}, df)]
+    return [(dict(zip(facets, k if isinstance(k, tuple) else (k,), strict=True)), g)
+            for k, g in df.groupby(facets, observed=True, sort=True)]  # fmt: skip
+
+
+def summary_table(th: pd.DataFrame, facets: list[str] | None = None) -> pd.DataFrame:
+    """Largest survived force, paper against flexwalk, for the paper's conditions; one row
+    per condition and combination of the facet axes."""
     rows = []
+    d0 = DEFAULTS["push_duration_s"]
     dur = (
-        0.5
-        if (th.push_duration_s == 0.5).any()
-        else (th.push_duration_s.min() if len(th) else None)
+        d0 if (th.push_duration_s == d0).any() else (th.push_duration_s.min() if len(th) else None)
     )
-    for label, sign, phim, f, note in PAPER:
-        t = th[
-            (th.direction == sign)
-            & np.isclose(th.phi_m_rad, phim * PI)
-            & (th.push_duration_s == dur)
-        ]
-        if t.empty:
-            ours = "not in this sweep"
-        else:
-            v = t.largest_survived_N
-            cens = "≥" if t.censored.any() else ""
-            ours = f"{cens}{v.median():g} N (onsets: {v.min():g}–{v.max():g} N)"
-            if t.isolated_falls.sum():
-                ours += (f"; largest survived at all {t.upper_edge_N.median():g} N, with "
-                         f"{int(t.isolated_falls.sum())} fall(s) at weaker pushes")  # fmt: skip
-        rows.append({"condition": label, "paper": f"{f:g} N ({note})", "flexwalk": ours})
+    for key, tg in _facet_groups(th, facets or []):
+        for label_, sign, phim, f, note in PAPER:
+            t = tg[(tg.direction == sign) & np.isclose(tg.phi_m_rad, phim * PI)
+                   & (tg.push_duration_s == dur)]  # fmt: skip
+            if t.empty:
+                ours = "not in this sweep"
+            else:
+                v = t.largest_survived_N
+                cens = "≥" if t.censored.any() else ""
+                ours = f"{cens}{v.median():g} N (onsets: {v.min():g}–{v.max():g} N)"
+                if t.isolated_falls.sum():
+                    ours += (f"; largest survived at all {t.upper_edge_N.median():g} N, with "
+                             f"{int(t.isolated_falls.sum())} fall(s) at weaker pushes")  # fmt: skip
+            rows.append({**{label(c): v for c, v in key.items()}, "condition": label_,
+                         "paper": f"{f:g} N ({note})", "flexwalk": ours})  # fmt: skip
     return pd.DataFrame(rows)
 
 
-def write_report(
-    results: str | Path, out: str | Path | None = None, backend=None, dt: float | None = None
-) -> Path:
-    """Write index.html and its figures for the dataset in `results`. Returns the HTML path."""
+def write_report(results: str | Path, out: str | Path | None = None) -> Path:
+    """Write index.html and its figures for the dataset in `results`; only reads the dataset
+    (and the Fig. 3 walkers the sweep recorded). Returns the HTML path."""
     df = store.read_dataset(results)
     prov = store.provenance(results)
     name = Path(results).name
     out = Path(out or Path("reports") / name)
     out.mkdir(parents=True, exist_ok=True)
     df["outcome"] = df.outcome.astype(str)
-    th = largest_survived(df, ["phi_m_rad", "onset_phase", "push_duration_s"])
-    best_phim = None
-    if not th.empty and (th.direction == 1).any():
-        fw = th[th.direction == 1].groupby("phi_m_rad").largest_survived_N.median()
-        best_phim = float(fw.idxmax())
+    facets = facet_columns(df)
+    by = facets + [c for c in ("push_duration_s", "phi_m_rad", "onset_phase")
+                   if c in condition_columns(df)]  # fmt: skip
+    by += [c for c in condition_columns(df) if c not in by and df[c].nunique() > 1]
+    th = largest_survived(df, by)
     figs = []
-    figs += fig_outcome_maps(df, out)
-    figs += fig_margin(df, out, th)
-    figs += fig_phase(df, out, best_phim)
-    figs += fig_duration(df, out)
-    figs += fig_fall_time(df, out)
-    if backend is not None:
-        model = df.model.iloc[0]
-        dt = dt or float(prov.get("dt_s", 5e-4))
-        figs += fig_paper3(out, model, backend, dt, rescue_forces(th))
-    table = summary_table(th)
+    for key, g in _facet_groups(df, facets):
+        tag = "".join(f"_{_slug(c.replace(PARAM_PREFIX, ''))}{_slug(v)}" for c, v in key.items())
+        title = "".join(f", {label(c)} = {v}" for c, v in key.items())
+        tg = th
+        for c, v in key.items():
+            tg = tg[tg[c] == v]
+        best_phim = None
+        if not tg.empty and (tg.direction == 1).any():
+            fw = tg[tg.direction == 1].groupby("phi_m_rad").largest_survived_N.median()
+            best_phim = float(fw.idxmax())
+        figs += fig_outcome_maps(g, out, tag, title)
+        figs += fig_margin(g, out, tg, tag, title)
+        figs += fig_phase(g, out, best_phim, tag, title)
+        figs += fig_duration(g, out, tag, title)
+        figs += fig_fall_time(g, out, tag, title)
+    traces = store.read_fig3(results)
+    if traces is not None:
+        for model in sorted(traces.model.unique()):
+            figs += fig_paper3(out, traces, model, prov)
+    table = summary_table(th, facets)
     counts = df.outcome.value_counts().reindex(list(OUTCOMES), fill_value=0)
     th.to_csv(out / "thresholds.csv", index=False)
     page = _html(name, df, prov, table, counts, figs, th)

@@ -1,14 +1,21 @@
-"""Run walkers: per-walker inputs from the config, one kernel call per chunk, metrics out."""
+"""The run stage: per-walker kernel inputs from the axis table, one kernel call per chunk and
+model reading, one dataset row per walker out (`pipeline.axes` declares both)."""
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 import pandas as pd
+import pyarrow as pa
 
 from kernels import batch
-from kernels.params import PI
+from kernels.backend import Backend, BackendSpec, make_backend
+from kernels.params import PARAM_INDEX, PI
 
+from . import axes
 from .classify import OUTCOMES, Thresholds, outcome, recovered, summarize
+from .config import SweepConfig
 from .warmup import Warmup
 
 
@@ -18,67 +25,67 @@ def run_chunk(
     ids: np.ndarray,
     horizon_s: float,
     thresholds: Thresholds,
-    backend,
+    backend: Backend,
+    walker_ids: np.ndarray | None = None,
 ) -> pd.DataFrame:
-    """Simulate walkers `ids` (indices into `walkers`) from their warm-start snapshots.
+    """Simulate walkers `ids` (rows of the walker table `walkers`) from their warm-start
+    snapshots; `walker_ids` (default `ids`) label the rows.
 
-    Returns one row per walker with the inputs, the outcome and the metrics (SI units).
+    The kernel inputs and the dataset columns come from the axis table (`pipeline.axes`):
+    an axis feeds its experiment input or overrides its model parameter. Returns one row per
+    walker with the axes, the outcome and the metrics (SI units), in `axes.schema` order.
     """
     r = warm.reading
     n = len(ids)
-    phase = walkers["onset_phase"][ids].astype(float)
+    cols = {name: np.asarray(v)[ids] for name, v in walkers.items()}
+    table = axes.dataset_axes(list(cols))
+    phase = cols["onset_phase"].astype(float)
     s, d, onset = warm.snapshot(phase)
-    dur = walkers["push_duration_s"][ids].astype(float)
-    e = batch.exp_rows(
-        n,
-        force=walkers["force_N"][ids].astype(float),
-        onset=onset,
-        duration=dur,
-        phi_m=walkers["phi_m"][ids].astype(float),
-        window=walkers["window_s"][ids].astype(float),
-        t_stat=onset + dur,
-        step_ref=warm.step_s,
-        recover_tol=thresholds.recover_tol,
-    )
+    exp = {a.exp: cols[a.name].astype(float) for a in table if a.exp}
+    exp.update(onset=onset, t_stat=onset + exp["duration"], step_ref=warm.step_s,
+               recover_tol=thresholds.recover_tol)  # fmt: skip
+    e = batch.exp_rows(n, **exp)
     p = batch.param_rows(r, n)
+    for a in table:
+        if a.param:
+            p[:, PARAM_INDEX[a.param]] = cols[a.name].astype(float)
     n_steps = int(round(horizon_s / warm.dt))
     s, d, _ = backend.simulate(r, s, p, e, d, n_steps, warm.dt, h_fall=thresholds.h_fall_m)
     m = summarize(s, d, r.params)
     rec, t_rec = recovered(m, onset, warm.step_s, thresholds)
     out = outcome(m, thresholds)
-    phi_m = walkers["phi_m"][ids].astype(float)
-    return pd.DataFrame(
-        {
-            "walker_id": ids.astype(np.int64),
-            "force_N": walkers["force_N"][ids].astype(float),
-            "onset_phase": phase,
-            "push_duration_s": dur,
-            "phi_m_rad": phi_m,
-            "phi_m_over_pi": phi_m / PI,
-            "window_s": walkers["window_s"][ids].astype(float),
-            "model": np.asarray(walkers["model"][ids], dtype=object).astype(str),
-            "onset_s": onset,
-            "outcome": pd.Categorical(out, categories=list(OUTCOMES)),
-            "t_fall_s": m["t_fall_s"],
-            "recovered": rec,
-            "recovery_time_s": t_rec,
-            "distance_m": m["distance_m"],
-            "mean_speed_mps": m["mean_speed_mps"],
-            "n_steps": m["n_steps"].astype(np.int64),
-            "step_period_s": m["step_period_s"],
-            "knee_at_bsp_mean_rad": m["knee_at_bsp_mean_rad"],
-            "knee_at_bsp_last_rad": m["knee_at_bsp_last_rad"],
-            "min_hip_height_m": m["min_hip_height_m"],
-            "t_end_s": m["t_end_s"],
-        }
-    )
+    ids_out = ids if walker_ids is None else np.asarray(walker_ids)
+    data: dict[str, object] = {axes.WALKER_ID.name: ids_out.astype(np.int64)}
+    for a in table:
+        v = cols[a.name]
+        data[a.column] = v.astype(object).astype(str) if a.kind == "model" else v.astype(float)
+        if a.over_pi_column:
+            data[a.over_pi_column] = v.astype(float) / PI
+    metrics = {
+        "onset_s": onset,
+        "outcome": pd.Categorical(out, categories=list(OUTCOMES)),
+        "t_fall_s": m["t_fall_s"],
+        "recovered": rec,
+        "recovery_time_s": t_rec,
+        "distance_m": m["distance_m"],
+        "mean_speed_mps": m["mean_speed_mps"],
+        "n_steps": m["n_steps"].astype(np.int64),
+        "step_period_s": m["step_period_s"],
+        "knee_at_bsp_mean_rad": m["knee_at_bsp_mean_rad"],
+        "knee_at_bsp_last_rad": m["knee_at_bsp_last_rad"],
+        "min_hip_height_m": m["min_hip_height_m"],
+        "t_end_s": m["t_end_s"],
+    }
+    assert list(metrics) == [c.name for c in axes.OUTPUTS], "axes.OUTPUTS and run_chunk differ"
+    data.update(metrics)
+    return pd.DataFrame(data)
 
 
 # ---------------------------------------------------------------------------------------------
 # Whole sweeps
 
 
-def _provenance(cfg, warm: dict[str, Warmup], dt: float) -> dict:
+def _provenance(cfg: SweepConfig, warm: dict[str, Warmup], spec: BackendSpec) -> dict:
     import platform
 
     import numpy
@@ -91,52 +98,70 @@ def _provenance(cfg, warm: dict[str, Warmup], dt: float) -> dict:
         "config_path": cfg.path,
         "config_text": cfg.text,
         "config_sha256": cfg.sha256,
+        "sweep_name": cfg.name,
+        "axes": list(cfg.axis_names),
         "models": {name: w.reading.to_dict() for name, w in warm.items()},
         "warmup": {
             name: {"t_touchdown_s": w.t_touchdown, "stride_s": w.stride_s, "step_s": w.step_s}
             for name, w in warm.items()
         },
-        "dt_s": dt,
+        "dt_s": cfg.settings.dt_s,
+        "warmup_s": cfg.settings.warmup_s,
         "horizon_s": cfg.settings.horizon_s,
         "thresholds": cfg.thresholds.__dict__,
+        "backend": {"kind": spec.kind, "arch": spec.arch},
         "taichi_version": ".".join(map(str, taichi.__version__)),
         "numpy_version": numpy.__version__,
         "python_version": platform.python_version(),
     }
 
 
+@dataclass(frozen=True)
+class ChunkTask:
+    """One chunk's work, self-contained: its own rows of the walker table, never all of it."""
+
+    chunk: int
+    parts: list  # (Warmup, walker table slice, walker ids), one per model reading
+    horizon_s: float
+    thresholds: Thresholds
+    out: str
+    provenance: dict
+    schema: pa.Schema
+    spec: BackendSpec
+
+
 _WORKER: dict = {}
 
 
-def _worker_init(threads: int) -> None:
-    """Start Taichi once in this worker process (spawned, never forked)."""
-    if "backend" not in _WORKER:
-        from kernels import taichi_backend
+def _worker_backend(spec: BackendSpec) -> Backend:
+    """The backend of this worker process, built once from `spec` (spawned, never forked)."""
+    if _WORKER.get("spec") != spec:
+        _WORKER["backend"] = make_backend(spec)
+        _WORKER["spec"] = spec
+    return _WORKER["backend"]
 
-        taichi_backend.init("cpu", threads=threads)
-        _WORKER["backend"] = taichi_backend
 
-
-def _chunk_frame(parts, walkers, horizon, thresholds, backend) -> pd.DataFrame:
-    """One chunk's rows: `parts` is a list of (warmup, walker ids), one per model reading."""
-    dfs = [run_chunk(w, walkers, ids, horizon, thresholds, backend) for w, ids in parts]
+def chunk_frame(task: ChunkTask, backend: Backend) -> pd.DataFrame:
+    """One chunk's rows, sorted by walker id."""
+    dfs = [
+        run_chunk(w, table, np.arange(len(ids)), task.horizon_s, task.thresholds, backend, ids)
+        for w, table, ids in task.parts
+    ]
     return pd.concat(dfs).sort_values("walker_id", kind="stable").reset_index(drop=True)
 
 
-def _worker_chunk(args) -> int:
+def _worker_chunk(task: ChunkTask) -> int:
     """Run one chunk in a worker process and write its part file atomically."""
     from pathlib import Path
 
     from . import store
 
-    chunk, parts, walkers, horizon, thresholds, out, prov, threads = args
-    _worker_init(threads)
-    df = _chunk_frame(parts, walkers, horizon, thresholds, _WORKER["backend"])
-    store.write_part(Path(out), chunk, df, prov)
-    return chunk
+    df = chunk_frame(task, _worker_backend(task.spec))
+    store.write_part(Path(task.out), task.chunk, df, task.provenance, task.schema)
+    return task.chunk
 
 
-def _resume_key(cfg, chunk: int) -> str:
+def _resume_key(cfg: SweepConfig, chunk: int) -> str:
     import hashlib
     import json
     from pathlib import Path
@@ -152,9 +177,9 @@ def _resume_key(cfg, chunk: int) -> str:
 
 
 def run_sweep(
-    cfg,
+    cfg: SweepConfig,
     out,
-    backend,
+    backend: Backend,
     *,
     workers: int = 1,
     threads: int = 2,
@@ -166,11 +191,15 @@ def run_sweep(
 ) -> dict:
     """Run every missing chunk of `cfg` into directory `out`. Returns timing figures.
 
+    One pass down: warm-ups, then self-contained `ChunkTask`s (each with its slice of the
+    walker table, the dataset schema and the backend's spec), then the Fig. 3 traces.
     executor "local": in this process (`workers` = 1) or `workers` spawned processes;
     "dask": one task per chunk on a dask.distributed cluster (`scheduler` address, or a
-    LocalCluster of `workers` processes). Every path writes the same part files."""
+    LocalCluster of `workers` processes). Every path writes the same part files, and every
+    worker rebuilds the same backend (arch and lanes included) from its spec."""
     import sys
     import time
+    from dataclasses import replace
     from pathlib import Path
 
     from kernels.params import load_reading
@@ -186,23 +215,25 @@ def run_sweep(
     # the hash covers the chunking, the model readings and the kernel code too, so a resume
     # never mixes chunkings, readings or code versions
     done = store.prepare(out, _resume_key(cfg, chunk), len(chunks), overwrite)
+    st = cfg.settings
     warm = {
-        m: run_warmup(
-            load_reading(m),
-            backend,
-            cfg.settings.dt_s,
-            cfg.settings.warmup_s,
-            cfg.thresholds.h_fall_m,
-        )
+        m: run_warmup(load_reading(m), backend, st.dt_s, st.warmup_s, cfg.thresholds.h_fall_m)
         for m in cfg.models
     }
-    prov = _provenance(cfg, warm, cfg.settings.dt_s)
-    by_chunk: dict[int, list] = {}
+    worker_spec = replace(backend.spec, threads=max(1, threads // max(1, workers)))
+    prov = _provenance(cfg, warm, backend.spec)
+    schema = axes.schema(cfg.axis_names)
+    tasks: dict[int, ChunkTask] = {}
     for c, ids in enumerate(chunks):
-        if c not in done:
-            models = cfg.walkers["model"][ids]
-            # one kernel call per model reading in the chunk, joined before writing
-            by_chunk[c] = [(m, ids[models == m]) for m in sorted(set(models))]
+        if c in done:
+            continue
+        models = cfg.walkers["model"][ids]
+        parts = []
+        for m in sorted(set(models)):  # one kernel call per model reading in the chunk
+            sel = ids[models == m]
+            parts.append((warm[m], {k: v[sel] for k, v in cfg.walkers.items()}, sel))
+        tasks[c] = ChunkTask(c, parts, st.horizon_s, cfg.thresholds, str(out), prov, schema,
+                             worker_spec)  # fmt: skip
     show = not quiet and sys.stderr.isatty()
     bar = None
     if show:
@@ -216,11 +247,6 @@ def run_sweep(
             smoothing=0.1,
         )
     n_run = 0
-    tasks = {
-        c: (c, [(warm[m], ids) for m, ids in parts], cfg.walkers, cfg.settings.horizon_s,
-            cfg.thresholds, str(out), prov, max(1, threads // max(1, workers)))
-        for c, parts in by_chunk.items()
-    }  # fmt: skip
 
     def finished(c: int) -> None:
         nonlocal n_run
@@ -235,8 +261,7 @@ def run_sweep(
         run_tasks(tasks, _worker_chunk, finished, scheduler=scheduler, workers=workers)
     elif workers <= 1:
         for c, t in tasks.items():
-            df = _chunk_frame(t[1], cfg.walkers, cfg.settings.horizon_s, cfg.thresholds, backend)
-            store.write_part(out, c, df, prov)
+            store.write_part(out, c, chunk_frame(t, backend), prov, schema)
             finished(c)
     else:
         import multiprocessing as mp
@@ -249,11 +274,17 @@ def run_sweep(
                 finished(f.result())
     if bar:
         bar.close()
+    t_sweep = time.perf_counter() - t0
+    if st.fig3_traces and not store.has_fig3(out):
+        from .fig3 import record_fig3
+
+        record_fig3(out, warm, backend, st.horizon_s, cfg.thresholds, prov)
     wall = time.perf_counter() - t0
     return {
         "walkers": n,
         "walkers_run": n_run,
         "wall_s": wall,
+        "sweep_s": t_sweep,
         "chunks": len(chunks),
         "chunks_skipped": len(done),
     }

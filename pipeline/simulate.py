@@ -1,4 +1,4 @@
-"""Single walkers with a down-sampled trace: `flexwalk simulate` and the report's Fig. 3."""
+"""Single walkers with a down-sampled trace: `flexwalk simulate` and the sweep's Fig. 3 walkers."""
 
 from __future__ import annotations
 
@@ -8,24 +8,32 @@ import numpy as np
 import pandas as pd
 
 from kernels import batch
-from kernels import equations as eq
-from kernels.params import N_STATE, PI, Reading
+from kernels.backend import Backend
+from kernels.layout import N_NEURON, Q_NAMES, PackedView
+from kernels.params import PI, Reading
 
+from .axes import DEFAULTS
 from .classify import Thresholds, outcome, summarize
+from .config import Settings
+
+DT_S = Settings().dt_s  # s
+WARMUP_S = Settings().warmup_s  # s
 
 
 @dataclass(frozen=True)
 class Push:
-    force_N: float = 0.0
+    """One walker's push and modulation; defaults from the axis table (`pipeline.axes`)."""
+
+    force_N: float = DEFAULTS["force_N"]  # N, forward positive
     onset_s: float | None = None  # absolute onset time (s)
     onset_phase: float | None = None  # or a phase of the steady gait cycle in [0, 1)
-    duration_s: float = 0.5
-    phi_m_rad: float = 0.05 * PI
-    window_s: float = 2.0
+    duration_s: float = DEFAULTS["push_duration_s"]  # s
+    phi_m_rad: float = DEFAULTS["phi_m"]  # rad
+    window_s: float = DEFAULTS["window_s"]  # s
 
 
 def resolve_onset(
-    reading: Reading, push: Push, backend, dt: float, warmup_s: float = 10.0
+    reading: Reading, push: Push, backend: Backend, dt: float, warmup_s: float = WARMUP_S
 ) -> float:
     """Onset time (s): given directly, or from a phase of the cycle after `warmup_s`."""
     if push.onset_s is not None:
@@ -40,15 +48,15 @@ def resolve_onset(
 
 def simulate_one(
     reading: Reading,
-    backend,
+    backend: Backend,
     *,
     t_end: float = 30.0,
-    dt: float = 5e-4,
+    dt: float = DT_S,
     push: Push = Push(),
     transient_s: float = 5.0,
     trace_dt: float = 0.005,
     thresholds: Thresholds | None = None,
-    warmup_s: float = 10.0,
+    warmup_s: float = WARMUP_S,
 ) -> tuple[dict, pd.DataFrame]:
     """Run one walker from the reading's start; returns (summary dict, trace DataFrame)."""
     thresholds = thresholds or Thresholds()
@@ -110,89 +118,23 @@ def _f(x) -> float | None:
 
 
 def trace_frame(tr: np.ndarray, reading: Reading) -> pd.DataFrame:
-    """Trace samples (rows of state + discrete state) as a tidy DataFrame, SI units."""
-    tr = tr[np.isfinite(tr[:, N_STATE + eq.D["t"]])]
-    D = eq.D
-    cols = {"t_s": tr[:, N_STATE + D["t"]]}
-    for k, name in enumerate(["x1", "x2", "x3", "x4", "x5", "x6"]):
-        cols[name] = tr[:, k]
-        cols["d" + name] = tr[:, 6 + k]
-    cols["knee_a_rad"] = tr[:, 2] - tr[:, 3]
-    cols["knee_b_rad"] = tr[:, 4] - tr[:, 5]
-    cols["contact_a"] = tr[:, N_STATE + D["contact_a"]] > 0.5
-    cols["contact_b"] = tr[:, N_STATE + D["contact_b"]] > 0.5
-    cols["t_td_a"] = tr[:, N_STATE + D["t_td_a"]]
-    cols["t_td_b"] = tr[:, N_STATE + D["t_td_b"]]
-    cols["latch_a"] = tr[:, N_STATE + D["latch_a"]]
-    cols["latch_b"] = tr[:, N_STATE + D["latch_b"]]
-    for i in range(16):
-        cols[f"u{i + 1}"] = tr[:, 12 + i]
+    """Trace samples (packed rows of state + discrete state) as a tidy DataFrame, SI units.
+
+    Columns: t_s; x1..x6 and their rates dx1..dx6; knee_a_rad, knee_b_rad; contact_a/b;
+    t_td_a/b (last touchdown, s); latch_a/b; u1..u16 (docs/SCHEMA.md, "Traces")."""
+    v = PackedView(tr[np.isfinite(PackedView(tr).t)])
+    s = v.s
+    cols = {"t_s": v.t}
+    for name in Q_NAMES:
+        cols[name] = s[name]
+        cols["d" + name] = s["d" + name]
+    cols["knee_a_rad"] = s.knee_a
+    cols["knee_b_rad"] = s.knee_b
+    for leg in "ab":
+        cols[f"contact_{leg}"] = v[f"contact_{leg}"] > 0.5
+    for slot in ("t_td", "latch"):
+        for leg in "ab":
+            cols[f"{slot}_{leg}"] = v[f"{slot}_{leg}"]
+    for i in range(1, N_NEURON + 1):
+        cols[f"u{i}"] = s[f"u{i}"]
     return pd.DataFrame(cols)
-
-
-def touchdowns(trace: pd.DataFrame, leg: str = "a") -> np.ndarray:
-    """Debounced touchdown times (s) of one leg, read off the trace."""
-    t = trace[f"t_td_{leg}"].to_numpy()
-    return np.unique(t[t > 0])
-
-
-def plot_walker(trace: pd.DataFrame, summary: dict, path: str, title: str = "") -> None:
-    """Stick figure (like the seed's Fig. 3a) and knee angle with BSP marks (Fig. 3b)."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    fig, (ax1, ax2) = plt.subplots(2, 1, figsize=(11, 6.5), gridspec_kw={"height_ratios": [1.1, 1]})
-    draw_sticks(ax1, trace, summary)
-    ax1.set_title(title or f"{summary['model']}: {summary['outcome']}")
-    draw_knee(ax2, trace, summary)
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-
-
-def draw_sticks(ax, trace: pd.DataFrame, summary: dict, every_s: float = 0.1, l=(0.4, 0.5)) -> None:
-    t = trace.t_s.to_numpy()
-    idx = np.searchsorted(t, np.arange(t[0], t[-1], every_s))
-    for i in idx:
-        r = trace.iloc[i]
-        hip = np.array([r.x1, r.x2])
-        for th, sh, col in ((r.x3, r.x4, "tab:blue"), (r.x5, r.x6, "tab:orange")):
-            knee = hip + l[0] * np.array([np.sin(th), -np.cos(th)])
-            ank = knee + l[1] * np.array([np.sin(sh), -np.cos(sh)])
-            ax.plot(*np.c_[hip, knee, ank], color=col, lw=0.6, alpha=0.8)
-    on = (summary.get("push") or {}).get("onset_s")
-    if on is not None and on <= t[-1]:
-        x_on = float(np.interp(on, t, trace.x1))
-        ax.axvline(x_on, color="k", lw=1.2)
-    ax.axhline(0, color="0.3", lw=0.8)
-    ax.set_aspect("equal")
-    ax.set_xlabel("x (m)")
-    ax.set_ylabel("y (m)")
-
-
-def draw_knee(ax, trace: pd.DataFrame, summary: dict) -> None:
-    t = trace.t_s.to_numpy()
-    ax.plot(t, trace.knee_a_rad / PI, color="tab:blue", lw=1, label="knee A φ")
-    tds = touchdowns(trace, "a")
-    tds = tds[tds >= t[0]]
-    if len(tds):
-        ax.plot(
-            tds, np.interp(tds, t, trace.knee_a_rad) / PI, "o", color="k", ms=3.5, label="φ at BSP"
-        )
-    push = summary.get("push") or {}
-    on = push.get("onset_s")
-    phi_n = summary.get("phi_normal_rad", 0.05 * PI)
-    if on is not None:
-        ax.axvspan(on, on + push["duration_s"], color="tab:red", alpha=0.15, label="push")
-        tt = np.array([t[0], on, on, on + push["window_s"], on + push["window_s"], t[-1]])
-        pm = push["phi_m_rad"]
-        ax.plot(
-            tt, np.array([phi_n, phi_n, pm, pm, phi_n, phi_n]) / PI, ":", color="k", label="φ_c"
-        )
-    else:
-        ax.axhline(phi_n / PI, ls=":", color="k", label="φ_c")
-    ax.set_xlabel("t (s)")
-    ax.set_ylabel("knee angle φ (π rad)")
-    ax.legend(loc="upper right", fontsize=8, ncol=4)

@@ -4,8 +4,10 @@ Layout of an output directory::
 
     part-00000.parquet ...   one per chunk; pd.read_parquet(dir) reads them all
     _manifest.json           config hash and the chunks done (hidden from readers by its '_')
+    _fig3.parquet            the report's Fig. 3 walkers, traced (hidden likewise)
 
-Every part carries the sweep's provenance in its schema metadata under b"flexwalk".
+Every part is written with the explicit schema of `pipeline.axes.schema` (units in the field
+metadata) and carries the sweep's provenance in its schema metadata under b"flexwalk".
 """
 
 from __future__ import annotations
@@ -38,17 +40,46 @@ def _atomic_write_bytes(path: Path, data: bytes) -> None:
     os.replace(tmp, path)
 
 
-def write_part(out: Path, chunk: int, df: pd.DataFrame, provenance: dict) -> Path:
-    """Write one chunk's rows to a temporary name, then rename it into place."""
-    table = pa.Table.from_pandas(df, preserve_index=False)
+def _write_table(path: Path, table: pa.Table, provenance: dict) -> Path:
+    """Write `table` with `provenance` in its metadata to a temporary name, fsync, rename."""
     meta = dict(table.schema.metadata or {})
     meta[b"flexwalk"] = json.dumps(provenance, sort_keys=True).encode()
     table = table.replace_schema_metadata(meta)
-    path = out / part_name(chunk)
     tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
     pq.write_table(table, tmp)
+    with open(tmp, "rb") as f:
+        os.fsync(f.fileno())
     os.replace(tmp, path)
     return path
+
+
+def write_part(
+    out: Path, chunk: int, df: pd.DataFrame, provenance: dict, schema: pa.Schema | None = None
+) -> Path:
+    """Write one chunk's rows (with the explicit `schema`, if given) atomically."""
+    if schema is not None and list(df.columns) != schema.names:
+        raise StoreError(f"chunk {chunk}: columns {list(df.columns)} != schema {schema.names}")
+    table = pa.Table.from_pandas(df, schema=schema, preserve_index=False)
+    return _write_table(out / part_name(chunk), table, provenance)
+
+
+FIG3 = "_fig3.parquet"
+
+
+def has_fig3(out: str | Path) -> bool:
+    return (Path(out) / FIG3).is_file()
+
+
+def write_fig3(out: str | Path, df: pd.DataFrame, provenance: dict) -> Path:
+    """The Fig. 3 walkers' traces (one row per sample), beside the parts, hidden by '_'."""
+    return _write_table(
+        Path(out) / FIG3, pa.Table.from_pandas(df, preserve_index=False), provenance
+    )
+
+
+def read_fig3(out: str | Path) -> pd.DataFrame | None:
+    p = Path(out) / FIG3
+    return pd.read_parquet(p) if p.is_file() else None
 
 
 def read_manifest(out: Path) -> dict | None:
@@ -80,8 +111,9 @@ def prepare(out: Path, config_sha: str, n_chunks: int, overwrite: bool) -> set[i
         man = None
     if man is None:
         out.mkdir(parents=True, exist_ok=True)
-        for f in out.glob("*.parquet"):
-            f.unlink()
+        for f in [*out.glob("*.parquet"), out / FIG3]:
+            if f.is_file():
+                f.unlink()
         for f in out.glob(".*.tmp-*"):
             f.unlink()
         man = {"config_sha256": config_sha, "n_chunks": n_chunks, "done": []}

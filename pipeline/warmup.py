@@ -12,8 +12,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from kernels import batch
-from kernels import equations as eq
-from kernels.params import N_STATE, Reading
+from kernels.layout import DiscView, PackedView
+from kernels.params import Reading
 
 
 class WarmupError(RuntimeError):
@@ -27,7 +27,7 @@ class Warmup:
     t_touchdown: float  # s, leg A touchdown at phase 0
     stride_s: float  # s, A touchdown to A touchdown
     step_s: float  # s, mean step period (between alternate touchdowns)
-    snapshots: np.ndarray  # (K, 44 + N_DISC), one per step over one stride
+    snapshots: np.ndarray  # (K, layout.NX) packed rows, one per step over one stride
 
     def snapshot(self, phase: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(states, discrete states, onset times in s) for onset phases in [0, 1)."""
@@ -35,8 +35,8 @@ class Warmup:
             np.round(np.asarray(phase) * self.stride_s / self.dt).astype(int),
             len(self.snapshots) - 1,
         )
-        x = self.snapshots[k]
-        return x[:, :N_STATE].copy(), x[:, N_STATE:].copy(), x[:, N_STATE + eq.D["t"]].copy()
+        x = PackedView(self.snapshots[k])
+        return x.state.copy(), x.disc.copy(), x.t.copy()
 
 
 def run_warmup(reading: Reading, backend, dt: float, warmup_s: float, h_fall: float) -> Warmup:
@@ -46,25 +46,26 @@ def run_warmup(reading: Reading, backend, dt: float, warmup_s: float, h_fall: fl
     e = batch.exp_rows(1, t_stat=warmup_s / 2)
     n1 = int(round(warmup_s / dt))
     s, d, _ = backend.simulate(reading, s, p, e, d, n1, dt, h_fall=h_fall)
-    D = eq.D
-    if d[0, D["fallen"]] or d[0, D["diverged"]] or d[0, D["n_alt"]] < 4 or d[0, D["n_same"]] > 0:
+    dv = DiscView(d[0])
+    if dv.fallen or dv.diverged or dv.n_alt < 4 or dv.n_same > 0:
         raise WarmupError(
             f"model reading {reading.name!r} does not walk steadily: after {warmup_s} s "
-            f"fallen={bool(d[0, D['fallen']])} alternating steps={int(d[0, D['n_alt']])} "
-            f"same-leg steps={int(d[0, D['n_same']])}"
+            f"fallen={bool(dv.fallen)} alternating steps={int(dv.n_alt)} "
+            f"same-leg steps={int(dv.n_same)}"
         )
-    step = d[0, D["step_sum"]] / d[0, D["n_alt"]]
+    step = dv.step_sum / dv.n_alt
     n2 = int(np.ceil(2.6 * 2 * step / dt))
     _, _, tr = backend.simulate(
         reading, s, p, e, d, n2, dt, h_fall=h_fall, trace_every=1, n_trace=1
     )
     tr = tr[0]
-    t_td = tr[:, N_STATE + D["t_td_a"]]
+    trv = PackedView(tr)
+    t_td = trv.t_td_a
     changes = np.flatnonzero(np.diff(t_td) != 0) + 1  # sample where a new touchdown shows
     if len(changes) < 2:
         raise WarmupError(f"model reading {reading.name!r}: leg A did not touch down twice")
     i0, i1 = changes[0] - 1, changes[1] - 1  # the samples taken at the touchdown times
-    t0, t1 = tr[i0, N_STATE + D["t"]], tr[i1, N_STATE + D["t"]]
+    t0, t1 = trv.t[i0], trv.t[i1]
     return Warmup(
         reading=reading,
         dt=dt,

@@ -1,8 +1,6 @@
 """Shared fixtures: Taichi starts once per test process, on 2 CPU threads."""
 
 import importlib
-import sys
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -12,8 +10,8 @@ from kernels import taichi_backend
 
 @pytest.fixture(scope="session")
 def ti_backend():
-    taichi_backend.init(arch="cpu", threads=2)
-    return taichi_backend
+    """The Taichi kernel as a `kernels.backend.Backend`, on 2 CPU threads."""
+    return taichi_backend.TaichiBackend(arch="cpu", threads=2)
 
 
 @pytest.fixture
@@ -22,9 +20,6 @@ def rng():
 
 
 def bench_peer(name: str, needs: str):
-    """The benchmark peer module tests/bench/<name>.py, or skip without its package."""
+    """The benchmark peer module kernels/peers/<name>.py, or skip without its package."""
     pytest.importorskip(needs)
-    root = str(Path(__file__).resolve().parent.parent)
-    if root not in sys.path:
-        sys.path.insert(0, root)
-    return importlib.import_module(f"tests.bench.{name}")
+    return importlib.import_module(f"kernels.peers.{name}")

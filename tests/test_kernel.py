@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from kernels import batch, reference
+from kernels import batch, reference, taichi_backend
 from kernels import equations as eq
 from kernels.params import Reading, Variant, load_reading
 
@@ -97,14 +97,11 @@ def test_lane_groups_equal_one_walker_at_a_time(ti_backend):
                        phi_m=0.0, window=0.8)  # fmt: skip
     p = batch.param_rows(r, n)
     out = {}
-    try:
-        for lanes, per_item in ((1, 1), (ti_backend.LANES, None), (ti_backend.LANES, n)):
-            ti_backend.init("cpu", threads=2, lanes=lanes)
-            out[lanes, per_item] = ti_backend.simulate(
-                r, s, p, e, d, 5000, 5e-4, trace_every=40, n_trace=9, per_item=per_item
-            )
-    finally:
-        ti_backend.init("cpu", threads=2, lanes=ti_backend.LANES)
+    for lanes, per_item in ((1, 1), (taichi_backend.LANES, None), (taichi_backend.LANES, n)):
+        be = taichi_backend.TaichiBackend("cpu", threads=2, lanes=lanes)
+        out[lanes, per_item] = be.simulate(
+            r, s, p, e, d, 5000, 5e-4, trace_every=40, n_trace=9, per_item=per_item
+        )
     base = out[1, 1]
     for key, got in out.items():
         for a, b in zip(base, got, strict=True):

@@ -5,7 +5,8 @@ import pytest
 
 from kernels import batch, derive, reference
 from kernels import equations as eq
-from kernels.params import N_STATE, Params, Reading, Start, Variant, with_params
+from kernels.layout import LEG_SLOTS
+from kernels.params import Params, Reading, Start, Variant, load_reading, with_params
 
 CONSTS = Params()
 
@@ -105,18 +106,31 @@ def test_passive_body_conserves_energy(sym, ti_backend, inertia):
     assert drift / kin < 1e-6, f"energy drift {drift:.3e} J"
 
 
-def test_rk4_is_fourth_order():
-    r, s, d = _passive_state()
+def test_rk4_is_fourth_order_against_the_analytic_free_fall(ti_backend):
+    """diffrax-style order test against an exact solution: with no contact and no push the
+    centre of mass falls on a parabola under g whatever the internal torques, so RK4's error
+    in it must shrink as dt^4. The active `walking` reading: neurons and joints all on."""
+    w = load_reading("walking")
+    r = Reading(variant=w.variant, params=w.params, weights=w.weights, start=w.start)
+    _, s, d = _passive_state(1)
+    s[:, 12:44] = np.random.default_rng(3).normal(0, 0.5, 32)  # neurons mid-burst
     p, e = batch.param_rows(r, 1), batch.exp_rows(1)
-    t_end = 0.4
-    ref, _, _ = reference.simulate(r, s, p, e, d, int(t_end / 2.5e-4), 2.5e-4, h_fall=-1e9)
-    dts = np.array([0.02, 0.01, 0.005, 0.0025])
+    pv = eq.ParamView(r.params.vector())
+    x0, y0, vx0, vy0 = eq.centre_of_mass(list(s[0, :6]), pv, list(s[0, 6:12]))
+    com0, v0 = np.array([x0, y0]), np.array([vx0, vy0])
+    t_end = 0.2
+    exact = com0 + v0 * t_end + np.array([0.0, -0.5 * r.params.grav * t_end**2])
+    dts = np.array([0.001, 0.0005, 0.00025, 0.000125])  # the stiff knee stops bound dt
     errs = []
     for dt in dts:
-        out, _, _ = reference.simulate(r, s, p, e, d, round(t_end / dt), dt, h_fall=-1e9)
-        errs.append(np.max(np.abs(out[0, :12] - ref[0, :12])))
+        out, dd, _ = ti_backend.simulate(r, s, p, e, d, round(t_end / dt), dt, h_fall=-1e9)
+        assert dd[0, eq.D["t"]] == pytest.approx(t_end)  # never frozen by a fall or divergence
+        assert dd[0, eq.D["contact_a"]] == 0 and dd[0, eq.D["contact_b"]] == 0
+        com = np.array(eq.centre_of_mass(list(out[0, :6]), pv))
+        errs.append(np.max(np.abs(com - exact)))
     slope = np.polyfit(np.log(dts), np.log(errs), 1)[0]
-    assert 3.7 < slope < 4.4, f"observed order {slope:.2f}, errors {errs}"
+    assert errs[-1] < 1e-6, errs
+    assert 3.6 < slope < 4.4, f"observed order {slope:.2f}, errors {errs}"
 
 
 def _mirror(s: np.ndarray) -> np.ndarray:
@@ -131,7 +145,7 @@ def _mirror(s: np.ndarray) -> np.ndarray:
 
 def _mirror_disc(d: np.ndarray) -> np.ndarray:
     m = d.copy()
-    for name in eq._LEG_SLOTS:
+    for name in LEG_SLOTS:
         m[..., eq.D[f"{name}_a"]] = d[..., eq.D[f"{name}_b"]]
         m[..., eq.D[f"{name}_b"]] = d[..., eq.D[f"{name}_a"]]
     return m
@@ -152,4 +166,3 @@ def test_mirrored_state_gives_mirrored_derivative(rng, gate):
     a = reference.derivative(r, s, 0.0, p, e, d)
     b = reference.derivative(r, _mirror(s), 0.0, p, e, _mirror_disc(d))
     np.testing.assert_allclose(_mirror(a), b, rtol=1e-12, atol=1e-9)
-    assert N_STATE == 44

@@ -201,7 +201,7 @@ def test_model_axis_mixes_readings_in_one_chunk(ti_backend, tmp_path):
 
 
 def test_resume_key_covers_model_readings_and_kernel_code(monkeypatch):
-    # an edited configs/model/*.toml or kernels/*.py must not resume into old results
+    # an edited kernels/models/*.toml or kernels/*.py must not resume into old results
     import kernels.params as kp
     from pipeline.run import _resume_key
 

@@ -91,7 +91,8 @@ def test_phi_m_008pi_rescues_a_backward_push(pushed):
 def test_knee_at_bsp_follows_a_change_of_phi_c(ti_backend, phi_m_over_pi):
     """Switch phi_c without a push: from the second BSP in the window on, the knee at BSP
     sits within 0.02 pi of the new phi_c, and it returns to 0.05 pi afterwards."""
-    from pipeline.simulate import Push, touchdowns
+    from pipeline.draw import touchdowns
+    from pipeline.simulate import Push
 
     r = load_reading("walking")
     push = Push(

@@ -13,7 +13,8 @@ from __future__ import annotations
 import numpy as np
 
 from kernels import equations as eq
-from kernels.params import N_STATE, Reading
+from kernels.layout import N_DISC, N_STATE, D
+from kernels.params import Reading
 
 _cache: dict = {}
 
@@ -28,12 +29,12 @@ def build(reading: Reading):
 
     jax.config.update("jax_enable_x64", True)
     v, w = reading.variant, reading.weights
-    fallen, diverged = N_STATE + eq.D["fallen"], N_STATE + eq.D["diverged"]
+    fallen, diverged = N_STATE + D["fallen"], N_STATE + D["diverged"]
 
     def step(xs, prm, ex, dt, h_fall):
         n = xs.shape[0]
         s = [xs[:, k] for k in range(N_STATE)]
-        d = [xs[:, N_STATE + k] for k in range(eq.N_DISC)]
+        d = [xs[:, N_STATE + k] for k in range(N_DISC)]
         p = eq.ParamView([prm[:, k] for k in range(prm.shape[1])])
         e = [ex[:, k] for k in range(ex.shape[1])]
         s, d = eq.full_step(s, d, dt, p, e, v, w, h_fall)

@@ -8,9 +8,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from kernels import equations as eq
 from kernels.codegen import trace_step
-from kernels.params import N_STATE, Reading
+from kernels.layout import N_STATE, D
+from kernels.params import Reading
 
 _cache: dict = {}
 
@@ -29,7 +29,7 @@ def build(reading: Reading, poly_trig: bool = False):
     ns: dict = {}
     exec(compile(tr.source, "<flexwalk-traced-step>", "exec"), ns)  # noqa: S102
     step = numba.njit(fastmath=False, cache=False)(ns["step"])
-    fallen, diverged = N_STATE + eq.D["fallen"], N_STATE + eq.D["diverged"]
+    fallen, diverged = N_STATE + D["fallen"], N_STATE + D["diverged"]
 
     @numba.njit(parallel=True, fastmath=False)
     def run(xs, prm, ex, n_steps, dt, h_fall):

@@ -12,7 +12,8 @@ from __future__ import annotations
 import numpy as np
 
 from kernels import equations as eq
-from kernels.params import N_STATE, Reading
+from kernels.layout import N_STATE, D
+from kernels.params import Reading
 
 
 def _integrate_solve_ivp(s, t, dt, p, e, d, v, weights, solve):
@@ -36,7 +37,7 @@ def simulate(reading: Reading, states, params, exp, disc, n_steps, dt, h_fall=0.
         p, e = eq.ParamView(list(params[i])), list(exp[i])
         with np.errstate(all="ignore"):
             for _ in range(n_steps):
-                if d[eq.D["fallen"]] + d[eq.D["diverged"]] > 0.5:
+                if d[D["fallen"]] + d[D["diverged"]] > 0.5:
                     break
                 s, d = eq.full_step(s, d, dt, p, e, reading.variant, reading.weights, h_fall,
                                     integrate=_integrate_solve_ivp)  # fmt: skip

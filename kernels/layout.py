@@ -1,0 +1,199 @@
+"""The kernel's array layouts, named once, and thin named views over them.
+
+The kernel works on flat float64 rows for speed (SIMD lanes, ndarrays). Everything outside
+`kernels/` reads them through the names declared here, never through column numbers:
+
+- a *state* row (`N_STATE` = 44): q = x1..x6 (hip x, hip y in m; thigh A, shank A, thigh B,
+  shank B angles in rad from the downward vertical, forward positive), their rates
+  dx1..dx6, the neuron potentials u1..u16 and the accommodations v1..v16;
+- a *discrete* row (`N_DISC`): what changes only at events (contact, anchors, touchdown
+  times, gate latches) and the per-walker summaries, see `D_NAMES`;
+- an *experiment* row (`EXP_NAMES`): the per-walker push and modulation inputs;
+- a *packed* row (`NX` = state + discrete): what the kernel keeps per walker, and what a
+  trace sample or a warm-start snapshot holds.
+
+`StateView`, `DiscView` and `PackedView` give attribute access (``view.t_td_a``,
+``view.knee_a``) over a (N, columns) array without copying it.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+N_BODY = 6
+N_NEURON = 16
+N_STATE = 2 * N_BODY + 2 * N_NEURON  # q, qdot, u, v
+
+Q_NAMES = ("x1", "x2", "x3", "x4", "x5", "x6")
+STATE_NAMES: tuple[str, ...] = (
+    Q_NAMES
+    + tuple(f"d{n}" for n in Q_NAMES)
+    + tuple(f"u{i}" for i in range(1, N_NEURON + 1))
+    + tuple(f"v{i}" for i in range(1, N_NEURON + 1))
+)
+S = {n: k for k, n in enumerate(STATE_NAMES)}
+U0 = S["u1"]  # first neuron potential
+V0 = S["v1"]  # first accommodation
+
+# Experiment inputs per walker
+EXP_NAMES = (
+    "force",  # N, horizontal push on the hip, forward positive
+    "onset",  # s, push onset (also the start of the phi_m window)
+    "duration",  # s, push duration
+    "phi_m",  # rad, knee equilibrium angle during the window
+    "window",  # s, length of the phi_m window
+    "t_stat",  # s, summaries of the steady part start here
+    "step_ref",  # s, reference step period for the recovery test (0: none)
+    "recover_tol",  # 1, relative step-period tolerance of the recovery test
+)
+EXP = {n: k for k, n in enumerate(EXP_NAMES)}
+EXP_DEFAULTS = {  # 'no push': what an unnamed input means
+    "force": 0.0,
+    "onset": 1e9,
+    "duration": 0.0,
+    "phi_m": 0.0,
+    "window": 0.0,
+    "t_stat": 0.0,
+    "step_ref": 0.0,
+    "recover_tol": 0.05,
+}
+
+# Discrete state slots. Per leg: contact flag, anchor x/y, last touchdown, last lift-off,
+# gate latch, its set time, and the previous value of the latch's trigger signal.
+LEG_SLOTS = ("contact", "ax", "ay", "t_td", "t_lo", "latch", "t_set", "prev")
+GLOBAL_SLOTS = (
+    "last_leg",  # 0 = A, 1 = B, -1 none
+    "t_last_td",  # s
+    "n_td_a",
+    "n_td_b",
+    "n_alt",  # alternating touchdowns after t_stat
+    "n_same",  # same-leg repeats after t_stat
+    "step_sum",  # s
+    "step_sumsq",  # s^2
+    "knee_n",
+    "knee_sum",  # rad
+    "knee_sumsq",  # rad^2
+    "knee_last",  # rad
+    "hip_min",  # m
+    "x_start",  # m
+    "x_stat",  # m, hip x at t_stat
+    "t_stat_reached",  # s
+    "ds_time",  # s, double support after t_stat
+    "air_time",  # s, flight after t_stat
+    "stat_time",  # s
+    "t_last_bad",  # s, last touchdown off the reference rhythm
+    "fallen",
+    "diverged",
+    "t_fall",  # s, NaN-free: -1 when no fall
+    "t",  # s, current time
+)
+D_NAMES = tuple(f"{s}_{leg}" for leg in "ab" for s in LEG_SLOTS) + GLOBAL_SLOTS
+D = {n: k for k, n in enumerate(D_NAMES)}
+N_DISC = len(D_NAMES)
+
+NX = N_STATE + N_DISC
+PACKED_NAMES = STATE_NAMES + D_NAMES
+
+
+def initial_discrete(x_hip: float, t0: float = 0.0) -> np.ndarray:
+    """Discrete state of a walker that has never touched down (hip at `x_hip` m, time t0 s)."""
+    d = np.zeros(N_DISC)
+    for leg in "ab":
+        d[D[f"t_td_{leg}"]] = -1e3
+        d[D[f"t_lo_{leg}"]] = -1e3
+        d[D[f"t_set_{leg}"]] = -1e3
+    d[D["last_leg"]] = -1.0
+    d[D["t_last_td"]] = -1e3
+    d[D["knee_last"]] = 0.0
+    d[D["hip_min"]] = 1e3
+    d[D["x_start"]] = x_hip
+    d[D["x_stat"]] = x_hip
+    d[D["t_stat_reached"]] = t0
+    d[D["t_last_bad"]] = -1e3
+    d[D["t_fall"]] = -1.0
+    d[D["t"]] = t0
+    return d
+
+
+class _Columns:
+    """Named columns of a (N, k) array (or a single row of k values); no copy."""
+
+    _index: dict[str, int] = {}
+
+    def __init__(self, values: Any):
+        self._a = np.asarray(values)
+        if self._a.shape[-1] != len(self._index):
+            raise ValueError(
+                f"{type(self).__name__}: expected {len(self._index)} columns, "
+                f"got shape {self._a.shape}"
+            )
+
+    def __getattr__(self, name: str) -> np.ndarray:
+        if name.startswith("_") or name not in self._index:
+            raise AttributeError(name)
+        return self._a[..., self._index[name]]
+
+    def __getitem__(self, name: str) -> np.ndarray:
+        return self._a[..., self._index[name]]
+
+    @property
+    def array(self) -> np.ndarray:
+        return self._a
+
+
+class StateView(_Columns):
+    """Named view of states (N, 44): ``x1``..``x6``, ``dx1``.., ``u1``.., ``v1``.."""
+
+    _index = S
+
+    @property
+    def q(self) -> np.ndarray:
+        return self._a[..., :N_BODY]
+
+    @property
+    def u(self) -> np.ndarray:
+        return self._a[..., U0 : U0 + N_NEURON]
+
+    @property
+    def knee_a(self) -> np.ndarray:
+        """Knee angle of leg A (rad, flexion positive): x3 - x4."""
+        return self.x3 - self.x4
+
+    @property
+    def knee_b(self) -> np.ndarray:
+        return self.x5 - self.x6
+
+
+class DiscView(_Columns):
+    """Named view of discrete states (N, N_DISC), by `D_NAMES`."""
+
+    _index = D
+
+
+class PackedView(_Columns):
+    """Named view of packed rows (state then discrete), as in traces and snapshots."""
+
+    _index = {n: k for k, n in enumerate(PACKED_NAMES)}
+
+    @property
+    def state(self) -> np.ndarray:
+        return self._a[..., :N_STATE]
+
+    @property
+    def disc(self) -> np.ndarray:
+        return self._a[..., N_STATE:]
+
+    @property
+    def s(self) -> StateView:
+        return StateView(self.state)
+
+    @property
+    def d(self) -> DiscView:
+        return DiscView(self.disc)
+
+
+def pack(states: np.ndarray, disc: np.ndarray) -> np.ndarray:
+    """Packed rows (N, NX) from states (N, 44) and discrete states (N, N_DISC)."""
+    return np.concatenate([states, disc], axis=-1)

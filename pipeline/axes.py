@@ -1,0 +1,177 @@
+"""The one table of experiment axes and dataset columns.
+
+Each `Axis` says once: its name in a sweep config, unit, dtype, bounds, default, the kernel
+input it feeds, its dataset column and its report label. Config validation, the kernel
+inputs (`run.py`), the dataset columns, the explicit Parquet schema (`store.py`) and the
+report's grouping all read this table. Any model parameter is an axis too: ``params.<name>``
+for every field of `kernels.params.Params`, with that field's unit and bounds.
+
+A new perturbation kind is one `Axis` row here plus its physics in `kernels/`; a new output
+column is one `Column` row plus the metric that fills it (`run.run_chunk`).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any
+
+import pyarrow as pa
+
+from kernels.params import PARAM_FIELDS, PI, Params
+from kernels.validate import bounds_text, within
+
+INF = math.inf
+PARAM_PREFIX = "params."
+
+
+@dataclass(frozen=True)
+class Axis:
+    """One experiment axis: what a walker may differ in."""
+
+    name: str  # key in [axes] and [[walkers]]
+    unit: str
+    label: str  # report label, with unit
+    default: Any  # value when the axis is not swept (None: the model reading's own)
+    column: str  # dataset column
+    kind: str = "float"  # "float" | "angle" (rad; '0.05pi' strings, *_over_pi alias) | "model"
+    exp: str | None = None  # kernel experiment input it feeds (kernels.layout.EXP_NAMES)
+    param: str | None = None  # or the model parameter it overrides (kernels.params.Params)
+    lo: float = -INF
+    hi: float = INF
+    lo_open: bool = False
+    hi_open: bool = False
+    doc: str = ""
+
+    @property
+    def dtype(self) -> pa.DataType:
+        return pa.string() if self.kind == "model" else pa.float64()
+
+    def check(self, x: float) -> str | None:
+        """None if `x` is a valid value, else the problem."""
+        if not within(x, self.lo, self.hi, self.lo_open, self.hi_open):
+            return f"must be {bounds_text(self.lo, self.hi, self.lo_open, self.hi_open)}, got {x:g}"
+        return None
+
+    @property
+    def over_pi_column(self) -> str | None:
+        """Angles also get a column in multiples of pi."""
+        return f"{self.name}_over_pi" if self.kind == "angle" else None
+
+    @property
+    def columns(self) -> tuple[str, ...]:
+        return (self.column,) + ((self.over_pi_column,) if self.over_pi_column else ())
+
+
+# The push experiment of the paper (Section 3), plus the model reading.
+AXES: tuple[Axis, ...] = (
+    Axis("force_N", "N", "push force (N)", 0.0, "force_N", exp="force",
+         doc="horizontal hip push, forward positive"),
+    Axis("onset_phase", "1", "onset phase (gait cycle)", 0.0, "onset_phase", lo=0.0, hi=1.0,
+         hi_open=True, doc="push onset as a fraction of the stride after leg A's touchdown"),
+    Axis("push_duration_s", "s", "push duration (s)", 0.5, "push_duration_s", exp="duration",
+         lo=0.0, lo_open=True, doc="how long the push lasts"),
+    Axis("phi_m", "rad", "φ_m (π rad)", Params().phi_normal, "phi_m_rad", kind="angle",
+         exp="phi_m", doc="knee equilibrium angle phi_c during the window after onset"),
+    Axis("window_s", "s", "φ_m window (s)", 2.0, "window_s", exp="window", lo=0.0,
+         doc="how long phi_c = phi_m after onset"),
+    Axis("model", "", "model reading", "walking", "model", kind="model",
+         doc="model reading (kernels/models/NAME.toml or a path)"),
+)  # fmt: skip
+AXIS = {a.name: a for a in AXES}
+DEFAULTS = {a.name: a.default for a in AXES}
+
+
+def param_axis(name: str) -> Axis:
+    """The axis ``params.<name>`` over a model parameter; KeyError if there is none."""
+    f = PARAM_FIELDS[name]
+    lo, hi, lo_open, hi_open = f.metadata["bounds"]
+    unit = f.metadata["unit"]
+    return Axis(
+        f"{PARAM_PREFIX}{name}", unit, f"{name} ({unit})", None, f"{PARAM_PREFIX}{name}",
+        param=name, lo=lo, hi=hi, lo_open=lo_open, hi_open=hi_open, doc=f.metadata["doc"],
+    )  # fmt: skip
+
+
+def get_axis(name: str) -> Axis:
+    """Any axis by name: a row of `AXES` or ``params.<field>``."""
+    if name.startswith(PARAM_PREFIX):
+        return param_axis(name[len(PARAM_PREFIX) :])
+    return AXIS[name]
+
+
+def phi_normal_default() -> float:
+    """The normal knee angle phi_c (rad): the default of phi_m."""
+    return AXIS["phi_m"].default
+
+
+@dataclass(frozen=True)
+class Column:
+    """One output column of the dataset."""
+
+    name: str
+    dtype: pa.DataType
+    unit: str
+    doc: str
+
+
+OUTCOME_TYPE = pa.dictionary(pa.int8(), pa.string())
+
+# Written after the axis columns, in this order.
+OUTPUTS: tuple[Column, ...] = (
+    Column("onset_s", pa.float64(), "s", "absolute push onset time"),
+    Column("outcome", OUTCOME_TYPE, "", "walking, fell_forward, fell_backward, stopped, diverged"),
+    Column("t_fall_s", pa.float64(), "s", "fall time (NaN if none)"),
+    Column("recovered", pa.bool_(), "", "walking and back on the steady step rhythm"),
+    Column("recovery_time_s", pa.float64(), "s", "last off-rhythm step after onset"),
+    Column("distance_m", pa.float64(), "m", "hip x travelled over the run"),
+    Column("mean_speed_mps", pa.float64(), "m/s", "mean hip speed after the push ends"),
+    Column("n_steps", pa.int64(), "", "alternating steps after the push ends"),
+    Column("step_period_s", pa.float64(), "s", "mean step period after the push ends"),
+    Column("knee_at_bsp_mean_rad", pa.float64(), "rad", "mean knee angle at touchdowns"),
+    Column("knee_at_bsp_last_rad", pa.float64(), "rad", "knee angle at the last touchdown"),
+    Column("min_hip_height_m", pa.float64(), "m", "lowest hip height of the run"),
+    Column("t_end_s", pa.float64(), "s", "time at the end of the run (or of the fall)"),
+)
+WALKER_ID = Column("walker_id", pa.int64(), "", "row of the sweep's walker table")
+
+
+def dataset_axes(axis_names: list[str] | tuple[str, ...]) -> list[Axis]:
+    """The axes of a sweep in column order: the fixed rows, then its ``params.*`` axes."""
+    fixed = [a for a in AXES]
+    params = sorted(n for n in axis_names if n.startswith(PARAM_PREFIX))
+    return fixed + [param_axis(n[len(PARAM_PREFIX) :]) for n in params]
+
+
+def schema(axis_names: list[str] | tuple[str, ...]) -> pa.Schema:
+    """The explicit Parquet schema of a sweep's dataset, units in the field metadata."""
+    fields = [_field(WALKER_ID.name, WALKER_ID.dtype, WALKER_ID.unit, WALKER_ID.doc)]
+    for a in dataset_axes(axis_names):
+        fields.append(_field(a.column, a.dtype, a.unit, a.doc))
+        if a.over_pi_column:
+            fields.append(_field(a.over_pi_column, pa.float64(), "pi rad", f"{a.column} / pi"))
+    fields += [_field(c.name, c.dtype, c.unit, c.doc) for c in OUTPUTS]
+    return pa.schema(fields)
+
+
+def _field(name: str, dtype: pa.DataType, unit: str, doc: str) -> pa.Field:
+    return pa.field(name, dtype, metadata={"unit": unit, "doc": doc})
+
+
+def axis_columns(df_columns) -> list[str]:
+    """The dataset columns that are experiment axes (over-pi duplicates left out)."""
+    cols = [a.column for a in AXES] + [c for c in df_columns if c.startswith(PARAM_PREFIX)]
+    return [c for c in cols if c in df_columns]
+
+
+def label(column: str) -> str:
+    """Report label of a dataset column."""
+    for a in AXES:
+        if a.column == column:
+            return a.label
+    if column.startswith(PARAM_PREFIX):
+        return param_axis(column[len(PARAM_PREFIX) :]).label
+    return column
+
+
+__all__ = ["AXES", "AXIS", "Axis", "Column", "OUTPUTS", "PI", "get_axis", "schema"]

@@ -1,0 +1,87 @@
+"""Drawing single walkers from their traces (matplotlib): stick figures and knee angles.
+
+Pure drawing: `flexwalk simulate --plot` and the report's Fig. 3 both use it, and neither
+simulates anything here.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pandas as pd
+
+from kernels.params import PI
+
+from .axes import phi_normal_default
+
+
+def touchdowns(trace: pd.DataFrame, leg: str = "a") -> np.ndarray:
+    """Debounced touchdown times (s) of one leg, read off the trace."""
+    t = trace[f"t_td_{leg}"].to_numpy()
+    return np.unique(t[t > 0])
+
+
+def plot_walker(trace: pd.DataFrame, summary: dict, path: str, title: str = "") -> None:
+    """Stick figure (like the seed's Fig. 3a) and knee angle with BSP marks (Fig. 3b)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, (ax1, ax2) = plt.subplots(2, 1, figsize=(11, 6.5), gridspec_kw={"height_ratios": [1.1, 1]})
+    draw_sticks(ax1, trace, summary)
+    ax1.set_title(title or f"{summary['model']}: {summary['outcome']}")
+    draw_knee(ax2, trace, summary)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def draw_sticks(
+    ax, trace: pd.DataFrame, summary: dict, every_s: float = 0.1, lengths=(0.4, 0.5, 0.4, 0.5)
+) -> None:
+    """Stick figures every `every_s` (s); `lengths` (m): thigh A, shank A, thigh B, shank B."""
+    t = trace.t_s.to_numpy()
+    idx = np.searchsorted(t, np.arange(t[0], t[-1], every_s))
+    for i in idx:
+        r = trace.iloc[i]
+        hip = np.array([r.x1, r.x2])
+        legs = ((r.x3, r.x4, lengths[0], lengths[1], "tab:blue"),
+                (r.x5, r.x6, lengths[2], lengths[3], "tab:orange"))  # fmt: skip
+        for th, sh, lt, ls, col in legs:
+            knee = hip + lt * np.array([np.sin(th), -np.cos(th)])
+            ank = knee + ls * np.array([np.sin(sh), -np.cos(sh)])
+            ax.plot(*np.c_[hip, knee, ank], color=col, lw=0.6, alpha=0.8)
+    on = (summary.get("push") or {}).get("onset_s")
+    if on is not None and on <= t[-1]:
+        x_on = float(np.interp(on, t, trace.x1))
+        ax.axvline(x_on, color="k", lw=1.2)
+    ax.axhline(0, color="0.3", lw=0.8)
+    ax.set_aspect("equal")
+    ax.set_xlabel("x (m)")
+    ax.set_ylabel("y (m)")
+
+
+def draw_knee(ax, trace: pd.DataFrame, summary: dict) -> None:
+    t = trace.t_s.to_numpy()
+    ax.plot(t, trace.knee_a_rad / PI, color="tab:blue", lw=1, label="knee A φ")
+    tds = touchdowns(trace, "a")
+    tds = tds[tds >= t[0]]
+    if len(tds):
+        ax.plot(
+            tds, np.interp(tds, t, trace.knee_a_rad) / PI, "o", color="k", ms=3.5, label="φ at BSP"
+        )
+    push = summary.get("push") or {}
+    on = push.get("onset_s")
+    phi_n = summary.get("phi_normal_rad", phi_normal_default())
+    if on is not None:
+        ax.axvspan(on, on + push["duration_s"], color="tab:red", alpha=0.15, label="push")
+        tt = np.array([t[0], on, on, on + push["window_s"], on + push["window_s"], t[-1]])
+        pm = push["phi_m_rad"]
+        ax.plot(
+            tt, np.array([phi_n, phi_n, pm, pm, phi_n, phi_n]) / PI, ":", color="k", label="φ_c"
+        )
+    else:
+        ax.axhline(phi_n / PI, ls=":", color="k", label="φ_c")
+    ax.set_xlabel("t (s)")
+    ax.set_ylabel("knee angle φ (π rad)")
+    ax.legend(loc="upper right", fontsize=8, ncol=4)

@@ -1,0 +1,79 @@
+"""The paper's Fig. 3 walkers, recorded with the sweep so that the report only reads.
+
+For each model reading of a sweep, four single walkers are traced from the sweep's own
+warm-up (push onset at phase 0, leg A's touchdown, as in the paper's figure) over the sweep's
+own horizon: a forward and a backward push, each unmodulated and modulated (phi_m = 0 and
+0.08 pi for the paper's 2 s window). The forces are the paper's 150 N, or, where this dataset's
+modulated walkers survive less, the largest force they survive (`analysis.thresholds.
+rescue_forces`), so that the figure shows a rescue where the dataset has one.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pandas as pd
+
+from kernels.backend import Backend
+from kernels.params import PI
+
+from . import store
+from .analysis.thresholds import largest_survived, rescue_forces
+from .axes import DEFAULTS
+from .classify import Thresholds
+from .simulate import Push, simulate_one
+from .warmup import Warmup
+
+PANELS = (("a_b", +1, 0.0), ("c_d", -1, 0.08 * PI))  # (panel, push direction, phi_m rad)
+
+
+def fig3_forces(df: pd.DataFrame) -> tuple[float, float]:
+    """(forward, backward) forces (N) of Fig. 3 for one model's rows of a dataset."""
+    th = largest_survived(df, ["phi_m_rad", "onset_phase", "push_duration_s"])
+    return rescue_forces(th) if not th.empty else (150.0, -150.0)
+
+
+def record_fig3(
+    out: str | Path,
+    warm: dict[str, Warmup],
+    backend: Backend,
+    horizon_s: float,
+    thresholds: Thresholds,
+    provenance: dict,
+) -> Path:
+    """Trace the Fig. 3 walkers of every model reading into ``out/_fig3.parquet``."""
+    df = store.read_dataset(out)
+    rows = []
+    for model, w in warm.items():
+        forces = fig3_forces(df[df.model == model])
+        onset = w.t_touchdown  # phase 0 of the dataset's own warm-up
+        for (panel, _, phim), force in zip(PANELS, forces, strict=True):
+            for modulated, pm in ((False, w.reading.params.phi_normal), (True, phim)):
+                push = Push(force_N=force, onset_s=onset, duration_s=DEFAULTS["push_duration_s"],
+                            phi_m_rad=pm, window_s=DEFAULTS["window_s"])  # fmt: skip
+                summ, tr = simulate_one(
+                    w.reading, backend, t_end=onset + horizon_s, dt=w.dt, push=push,
+                    transient_s=2.0, thresholds=thresholds,
+                )  # fmt: skip
+                tr = tr.assign(model=model, panel=panel, modulated=modulated, force_N=force,
+                               phi_m_rad=pm, onset_s=onset, push_duration_s=push.duration_s,
+                               window_s=push.window_s, outcome=summ["outcome"],
+                               phi_normal_rad=w.reading.params.phi_normal)  # fmt: skip
+                rows.append(tr)
+    traces = pd.concat(rows, ignore_index=True)
+    traces["outcome"] = traces.outcome.astype(str)
+    return store.write_fig3(out, traces, provenance)
+
+
+def walker_summary(g: pd.DataFrame) -> dict:
+    """The drawing helpers' summary of one recorded Fig. 3 walker."""
+    r = g.iloc[0]
+    return {
+        "outcome": r.outcome,
+        "phi_normal_rad": float(r.phi_normal_rad),
+        "push": {"onset_s": float(r.onset_s), "duration_s": float(r.push_duration_s),
+                 "window_s": float(r.window_s), "phi_m_rad": float(r.phi_m_rad)},
+    }  # fmt: skip
+
+
+__all__ = ["PANELS", "fig3_forces", "record_fig3", "walker_summary"]
