@@ -2,8 +2,8 @@
 
 Two backends implement it: `kernels.taichi_backend.TaichiBackend` (the compiled, SIMD,
 parallel kernel) and `kernels.reference.ReferenceBackend` (NumPy float64, the oracle). The
-pipeline only ever talks to a `Backend`; `make_backend` rebuilds one from its `BackendSpec`
-in a worker process, so the architecture and lane count travel with the work.
+pipeline only ever talks to a `Backend`; `kernels.registry.make_backend` rebuilds one from its
+`BackendSpec` in a worker process, so the architecture and lane count travel with the work.
 
 Shapes (N walkers): states (N, `layout.N_STATE`), discrete states (N, `layout.N_DISC`),
 parameters (N, len(`params.PARAM_NAMES`)) or one row broadcast, experiment inputs
@@ -19,8 +19,6 @@ import numpy as np
 
 from .params import Reading
 
-BACKENDS = ("taichi", "numpy")
-
 
 @dataclass(frozen=True)
 class BackendSpec:
@@ -30,6 +28,7 @@ class BackendSpec:
     arch: str = "cpu"  # taichi: cpu | cuda | vulkan | metal
     threads: int | None = None  # CPU threads (taichi), None: all
     lanes: int | None = None  # taichi: walkers per SIMD group, None: the arch's default
+    precision: str = "f64"  # taichi: "f64" (always, but for the benchmark's float32 lever)
 
 
 @runtime_checkable
@@ -73,16 +72,3 @@ class Backend(Protocol):
     ) -> np.ndarray:
         """ds/dt (N, N_STATE) at time `t` (s), discrete state held fixed."""
         ...
-
-
-def make_backend(spec: BackendSpec) -> Backend:
-    """The backend `spec` describes (starts Taichi in this process if needed)."""
-    if spec.kind == "numpy":
-        from .reference import ReferenceBackend
-
-        return ReferenceBackend()
-    if spec.kind == "taichi":
-        from .taichi_backend import TaichiBackend
-
-        return TaichiBackend(arch=spec.arch, threads=spec.threads, lanes=spec.lanes)
-    raise ValueError(f"backend: must be one of {BACKENDS}, got {spec.kind!r}")

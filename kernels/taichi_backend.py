@@ -320,9 +320,15 @@ class TaichiBackend:
 
     Constructing one starts Taichi in this process (once; see `init`)."""
 
-    def __init__(self, arch: str = "cpu", threads: int | None = None, lanes: int | None = None):
-        init(arch, threads=threads)
-        self.spec = BackendSpec("taichi", arch, threads, _lanes(lanes))
+    def __init__(
+        self,
+        arch: str = "cpu",
+        threads: int | None = None,
+        lanes: int | None = None,
+        precision: str = "f64",
+    ):
+        init(arch, threads=threads, precision=precision)
+        self.spec = BackendSpec("taichi", arch, threads, _lanes(lanes), precision)
 
     def simulate(
         self,

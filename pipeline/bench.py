@@ -237,8 +237,8 @@ def run_bench(out: str | Path, quick: bool = False, reps: int = 3, memory: bool 
             tools = [t for t in tools if t not in needs]
     from kernels import taichi_backend
 
-    taichi_backend.init("cpu", threads=2)
-    warm = run_warmup(load_reading("walking"), taichi_backend, DT, 6.0, 0.5)
+    warm = run_warmup(load_reading("walking"), taichi_backend.TaichiBackend("cpu", threads=2),
+                      DT, 6.0, 0.5)  # fmt: skip
     snaps = warm.snapshots
     ref = reference.simulate(*_inputs(4, snaps), int(round(1.0 / DT)), DT)
     results, extra, errors, agree = [], {}, [], {}

@@ -10,8 +10,9 @@ from dataclasses import replace
 
 import numpy as np
 
-from kernels.backend import BACKENDS, Backend
+from kernels.backend import Backend
 from kernels.params import DEFAULT_READING, load_reading
+from kernels.registry import BACKENDS
 from kernels.validate import InputError
 
 EXIT_USAGE = 2
@@ -54,7 +55,8 @@ def _phase(v: str) -> float:
 def _backend(args) -> Backend:
     """The backend the arguments ask for (`kernels.backend`): Taichi on --arch, or NumPy."""
     from kernels import taichi_backend
-    from kernels.backend import BackendSpec, make_backend
+    from kernels.backend import BackendSpec
+    from kernels.registry import make_backend
 
     kind = getattr(args, "backend", "taichi")
     if kind == "numpy" and getattr(args, "arch", "cpu") != "cpu":

@@ -85,3 +85,14 @@ def draw_knee(ax, trace: pd.DataFrame, summary: dict) -> None:
     ax.set_xlabel("t (s)")
     ax.set_ylabel("knee angle φ (π rad)")
     ax.legend(loc="upper right", fontsize=8, ncol=4)
+
+
+def walker_summary(g: pd.DataFrame) -> dict:
+    """The drawing helpers' summary of one recorded Fig. 3 walker (rows of ``_fig3.parquet``)."""
+    r = g.iloc[0]
+    return {
+        "outcome": r.outcome,
+        "phi_normal_rad": float(r.phi_normal_rad),
+        "push": {"onset_s": float(r.onset_s), "duration_s": float(r.push_duration_s),
+                 "window_s": float(r.window_s), "phi_m_rad": float(r.phi_m_rad)},
+    }  # fmt: skip

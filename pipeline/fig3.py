@@ -15,16 +15,14 @@ from pathlib import Path
 import pandas as pd
 
 from kernels.backend import Backend
-from kernels.params import PI
 
 from . import store
+from .analysis.thresholds import FIG3_PANELS as PANELS
 from .analysis.thresholds import largest_survived, rescue_forces
 from .axes import DEFAULTS
 from .classify import Thresholds
 from .simulate import Push, simulate_one
 from .warmup import Warmup
-
-PANELS = (("a_b", +1, 0.0), ("c_d", -1, 0.08 * PI))  # (panel, push direction, phi_m rad)
 
 
 def fig3_forces(df: pd.DataFrame) -> tuple[float, float]:
@@ -65,15 +63,4 @@ def record_fig3(
     return store.write_fig3(out, traces, provenance)
 
 
-def walker_summary(g: pd.DataFrame) -> dict:
-    """The drawing helpers' summary of one recorded Fig. 3 walker."""
-    r = g.iloc[0]
-    return {
-        "outcome": r.outcome,
-        "phi_normal_rad": float(r.phi_normal_rad),
-        "push": {"onset_s": float(r.onset_s), "duration_s": float(r.push_duration_s),
-                 "window_s": float(r.window_s), "phi_m_rad": float(r.phi_m_rad)},
-    }  # fmt: skip
-
-
-__all__ = ["PANELS", "fig3_forces", "record_fig3", "walker_summary"]
+__all__ = ["PANELS", "fig3_forces", "record_fig3"]

@@ -223,8 +223,8 @@ def fig_fall_time(
 def fig_paper3(out: Path, traces: pd.DataFrame, model: str, prov: dict) -> list[tuple[str, str]]:
     """Fig. 3a-d from the walkers the sweep recorded (``_fig3.parquet``): unmodulated and
     modulated walkers under the same push, for one model reading. Nothing is simulated."""
-    from .draw import draw_knee, draw_sticks
-    from .fig3 import PANELS, walker_summary
+    from .analysis.thresholds import FIG3_PANELS as PANELS
+    from .draw import draw_knee, draw_sticks, walker_summary
 
     plt = _plt()
     p = prov.get("models", {}).get(model, {}).get("params", {})
@@ -259,8 +259,12 @@ def fig_paper3(out: Path, traces: pd.DataFrame, model: str, prov: dict) -> list[
     return figs
 
 
+def _val(v) -> str:
+    return f"{v:g}" if isinstance(v, float | np.floating) else str(v)
+
+
 def _slug(v) -> str:
-    return "".join(ch if ch.isalnum() or ch in "-." else "-" for ch in str(v))
+    return "".join(ch if ch.isalnum() or ch in "-._" else "-" for ch in str(v))
 
 
 def facet_columns(df: pd.DataFrame) -> list[str]:
@@ -319,8 +323,10 @@ def write_report(results: str | Path, out: str | Path | None = None) -> Path:
     th = largest_survived(df, by)
     figs = []
     for key, g in _facet_groups(df, facets):
-        tag = "".join(f"_{_slug(c.replace(PARAM_PREFIX, ''))}{_slug(v)}" for c, v in key.items())
-        title = "".join(f", {label(c)} = {v}" for c, v in key.items())
+        tag = "".join(
+            f"_{_slug(c.replace(PARAM_PREFIX, ''))}-{_slug(_val(v))}" for c, v in key.items()
+        )
+        title = "".join(f", {label(c)} = {_val(v)}" for c, v in key.items())
         tg = th
         for c, v in key.items():
             tg = tg[tg[c] == v]

@@ -10,8 +10,9 @@ import pandas as pd
 import pyarrow as pa
 
 from kernels import batch
-from kernels.backend import Backend, BackendSpec, make_backend
+from kernels.backend import Backend, BackendSpec
 from kernels.params import PARAM_INDEX, PI
+from kernels.registry import make_backend
 
 from . import axes
 from .classify import OUTCOMES, Thresholds, outcome, recovered, summarize

@@ -28,13 +28,14 @@ def main() -> int:
 
     mode = sys.argv[1] if len(sys.argv) > 1 else "f32"
     ref_dir = Path(sys.argv[2] if len(sys.argv) > 2 else ROOT / "results" / "default")
-    taichi_backend.init("cpu", threads=2, precision="f32" if mode == "f32" else "f64")
+    precision = "f32" if mode == "f32" else "f64"
+    backend = taichi_backend.TaichiBackend("cpu", threads=2, precision=precision)
     if mode == "libm":
         eq.sincos = lambda x: (eq.sin(x), eq.cos(x))
     cfg = load_config(ROOT / "configs" / "default.toml")
     with tempfile.TemporaryDirectory() as tmp:
         t0 = time.perf_counter()
-        run_sweep(cfg, Path(tmp) / mode, taichi_backend, quiet=True)
+        run_sweep(cfg, Path(tmp) / mode, backend, quiet=True)
         wall = time.perf_counter() - t0
         f32 = store.read_dataset(Path(tmp) / mode).set_index("walker_id").sort_index()
     f64 = store.read_dataset(ref_dir).set_index("walker_id").sort_index()

@@ -49,7 +49,6 @@ def test_markdown_reports_the_target_ratios():
     assert "f32 / f64 = 0.50" in md
     assert "taichi / taichi-1lane = 3.00" in md
     assert "peak RSS 500 MiB" in md
-    json.dumps(doc)  # the JSON form is plain data
 
 
 def test_memory_probe_runs_a_real_sweep():

@@ -68,8 +68,12 @@ def test_unavailable_arch_is_a_clear_error():
 
 
 @pytest.mark.parametrize("arch", ["cpu", "cuda", "vulkan", "metal"])
-def test_kernel_compiles_on_every_backend_taichi_offers(arch):
-    """Where a backend is available the kernel compiles and runs; elsewhere a clear error."""
+def test_kernel_compiles_or_the_arch_is_refused_cleanly(arch):
+    """Where a backend is available the kernel compiles and runs; elsewhere a clear error.
+
+    What it tests on a CPU-only machine (CI): the CPU kernel compiles and runs, and each GPU
+    arch is refused with exit 2 and a one-line message. It cannot catch a GPU compile failure
+    there; that needs a machine with the GPU (docs/PERFORMANCE.md)."""
     p = subprocess.run([sys.executable, "-m", "pipeline.cli", "simulate", "--arch", arch,
                         "--t-end", "0.5", "--json"], cwd=ROOT, capture_output=True, text=True,
                        timeout=300)  # fmt: skip

@@ -135,9 +135,10 @@ def test_diverging_walker_is_flagged_not_walking(ti_backend):
     s, d = batch.initial(r, 1)
     s[0, 8] = 30.0
     s, d, _ = ti_backend.simulate(r, s, batch.param_rows(r, 1), batch.exp_rows(1), d, 4000, 1e-3)
-    out = outcome(summarize(s, d, r.params), Thresholds())[0]
-    assert out in ("diverged", "fell_forward", "fell_backward")
-    assert out != "walking"
+    m = summarize(s, d, r.params)
+    assert outcome(m, Thresholds())[0] == "diverged"  # the literal squared damper blows up
+    assert m["t_end_s"][0] < 0.01  # at once, and the walker is frozen from then on
+    assert not m["fallen"][0]  # a divergence is not reported as a fall either
 
 
 def test_polynomial_sincos_matches_libm_to_one_ulp():

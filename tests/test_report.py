@@ -10,7 +10,7 @@ import pytest
 
 from kernels.params import PI
 from pipeline import store
-from pipeline.report import largest_survived, write_report
+from pipeline.report import largest_survived, summary_table, write_report
 
 
 def _synthetic(forces, phims, phases=(0.0, 0.5), durs=(0.5,), limit=lambda pm, ph, sgn: 50.0):
@@ -72,7 +72,11 @@ def test_report_files_exist_and_are_referenced(tmp_path):
     for r in refs:
         f = page.parent / r
         assert f.is_file() and f.stat().st_size > 2000, r
-    assert "Ohgane et al. 2005" not in html or "paper" in html
+    # the paper table carries this dataset's thresholds: limits 100 - 500 phi_m dir (N)
+    for cond, want in (("forward, unmodulated", "60 N"), ("forward, φ_m = 0", "100 N"),
+                       ("backward, φ_m = 0.08π", "140 N")):  # fmt: skip
+        row = re.search(rf"<td>{re.escape(cond)}</td>\s*<td>[^<]*</td>\s*<td>([^<]*)</td>", html)
+        assert row and row.group(1).startswith(want), (cond, row and row.group(1))
     assert "http://" not in html and "https://" not in html  # offline
     assert "fell_forward" in html and "forward, φ_m = 0" in html
 
@@ -120,3 +124,27 @@ def test_report_loads_in_headless_chromium(tmp_path):
     subprocess.run([browser, *args, f"--screenshot={shot}", "--window-size=1200,2000", page.as_uri()],
                    capture_output=True, timeout=120)  # fmt: skip
     assert shot.is_file() and shot.stat().st_size > 10_000
+
+
+def test_report_never_pools_models_or_windows(tmp_path):
+    """Two model readings and two windows with different limits: one threshold per
+    (model, window), one paper-table row per combination, figures drawn apart."""
+    lims = {("walking", 2.0): 40.0, ("walking", 1.0): 60.0, ("other", 2.0): 80.0,
+            ("other", 1.0): 100.0}  # fmt: skip
+    parts = []
+    for (model, win), lim in lims.items():
+        d = _synthetic(np.arange(-120, 121, 20), [0.0, 0.05], phases=(0.0, 0.5),
+                       limit=lambda *a, lim=lim: lim)  # fmt: skip
+        parts.append(d.assign(model=model, window_s=win))
+    df = pd.concat(parts, ignore_index=True).assign(walker_id=lambda x: np.arange(len(x)))
+    page = write_report(_write(tmp_path, df), tmp_path / "rep")
+    th = pd.read_csv(page.parent / "thresholds.csv")
+    for (model, win), lim in lims.items():
+        got = th[(th.model == model) & (th.window_s == win)].largest_survived_N
+        assert len(got) and (got == lim).all(), (model, win, got.tolist())
+    table = summary_table(largest_survived(df, ["model", "window_s", "push_duration_s",
+                                                "phi_m_rad", "onset_phase"]),
+                          ["model", "window_s"])  # fmt: skip
+    assert len(table) == 3 * len(lims)
+    names = {p.name for p in page.parent.iterdir()}
+    assert {"margin_model-other_window_s-1.png", "margin_model-walking_window_s-2.png"} <= names

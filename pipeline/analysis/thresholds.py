@@ -19,6 +19,8 @@ PAPER = [  # (label, direction, phi_m/pi, largest survived force N, note)
     ("backward, φ_m = 0.08π", -1, 0.08, 150.0, "'similar results' (Fig. 3c: 150 N)"),
 ]
 
+FIG3_PANELS = (("a_b", +1, 0.0), ("c_d", -1, 0.08 * PI))  # Fig. 3: (panel, direction, phi_m)
+
 
 def largest_survived(df: pd.DataFrame, by: list[str]) -> pd.DataFrame:
     """Largest |force| (N) per group and push direction such that every weaker push of that
