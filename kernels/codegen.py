@@ -139,9 +139,8 @@ def trace_step(reading: Reading, poly_trig: bool = False) -> Traced:
     p = eq.ParamView([Sym(tape, f"p[{k}]") for k in range(len(PARAM_NAMES))])
     e = [Sym(tape, f"e[{k}]") for k in range(len(eq.EXP_NAMES))]
     dt, h_fall = Sym(tape, "dt"), Sym(tape, "h_fall")
-    s, d = eq.full_step(
-        x[:N_STATE], x[N_STATE:], dt, p, e, reading.variant, reading.weights, h_fall
-    )
+    c = eq.Ctx(p, e, reading.variant, reading.weights)
+    s, d = eq.full_step(x[:N_STATE], x[N_STATE:], dt, c, h_fall)
     out = list(s) + list(d)
     body = [
         "import math",

@@ -121,6 +121,19 @@ PARAM_FIELDS = {f.name: f for f in fields(Params)}
 PARAM_NAMES: tuple[str, ...] = tuple(PARAM_FIELDS)
 PARAM_INDEX: dict[str, int] = {n: k for k, n in enumerate(PARAM_NAMES)}
 
+
+class ParamView:
+    """Attribute access to one walker's (or a batch's) parameter row by name (`p.m1`)."""
+
+    def __init__(self, values: Any):
+        self._values = values
+
+    def __getattr__(self, name: str) -> Any:
+        if name.startswith("_") or name not in PARAM_INDEX:
+            raise AttributeError(name)
+        return self._values[PARAM_INDEX[name]]
+
+
 GATES = ("literal", "swap", "contact", "swing_extreme", "flexor_offset", "liftoff", "always")
 
 

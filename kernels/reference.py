@@ -39,16 +39,9 @@ def derivative(
     disc: np.ndarray,
 ) -> np.ndarray:
     """ds/dt, shape (N, 44), for states (N, 44) at time t (s)."""
-    out = eq.rhs(
-        _cols(states),
-        t,
-        eq.ParamView(_cols(params)),
-        _cols(exp),
-        _cols(disc),
-        reading.variant,
-        reading.weights,
-        solve=_dense_solve,
-    )
+    c = eq.Ctx(eq.ParamView(_cols(params)), _cols(exp), reading.variant, reading.weights,
+               solve=_dense_solve)  # fmt: skip
+    out = eq.rhs(_cols(states), t, _cols(disc), c)
     n = states.shape[0]
     return np.stack([np.broadcast_to(np.asarray(x, dtype=float), (n,)) for x in out], axis=1)
 
@@ -77,6 +70,7 @@ def simulate(
     d = _cols(np.array(disc, dtype=float))
     p = eq.ParamView(_cols(np.broadcast_to(params, (n, np.shape(params)[-1]))))
     e = _cols(np.broadcast_to(exp, (n, np.shape(exp)[-1])))
+    c = eq.Ctx(p, e, reading.variant, reading.weights, solve=_dense_solve)
     every = max(1, int(trace_every))
     n_tr = (n if n_trace is None else min(n, int(n_trace))) if trace_every else 0
     tr = np.full((n_tr, -(-n_steps // every), NX), np.nan) if n_tr else None
@@ -93,9 +87,7 @@ def simulate(
             alive_before = active
             if not active.any():
                 break
-            s1, d1 = eq.full_step(
-                s, d, dt, p, e, reading.variant, reading.weights, h_fall, solve=_dense_solve
-            )
+            s1, d1 = eq.full_step(s, d, dt, c, h_fall)
             s = [np.where(active, np.broadcast_to(a, (n,)), b) for a, b in zip(s1, s, strict=True)]
             d = [np.where(active, np.broadcast_to(a, (n,)), b) for a, b in zip(d1, d, strict=True)]
     return np.stack(s, axis=1), np.stack(d, axis=1), tr

@@ -98,7 +98,8 @@ def _lanes(lanes: int | None) -> int:
 def _step_fn(variant: Variant, weights):
     def fn(x: list, pv: list, ev: list, dt, h_fall) -> list:
         p = eq.ParamView(pv)
-        s, d = eq.full_step(x[:N_STATE], x[N_STATE:], dt, p, ev, variant, weights, h_fall)
+        c = eq.Ctx(p, ev, variant, weights)
+        s, d = eq.full_step(x[:N_STATE], x[N_STATE:], dt, c, h_fall)
         return list(s) + list(d)
 
     return fn
@@ -281,7 +282,7 @@ def derivative(
         nd2 = ti.types.ndarray(dtype=ti.f64, ndim=2)
 
         def f(s, pv, ev, dv, t):
-            return eq.rhs(s, t, eq.ParamView(pv), ev, dv, variant, weights)
+            return eq.rhs(s, t, dv, eq.Ctx(eq.ParamView(pv), ev, variant, weights))
 
         @ti.kernel
         def rhs_k(xs: nd2, prm: nd2, ex: nd2, dd: nd2, out: nd2, t: ti.f64):

@@ -20,8 +20,8 @@ sys.path.insert(0, str(ROOT))
 def main() -> int:
     import pandas as pd
 
+    from kernels import body, taichi_backend
     from kernels import equations as eq
-    from kernels import taichi_backend
     from pipeline import store
     from pipeline.config import load_config
     from pipeline.run import run_sweep
@@ -31,7 +31,7 @@ def main() -> int:
     precision = "f32" if mode == "f32" else "f64"
     backend = taichi_backend.TaichiBackend("cpu", threads=2, precision=precision)
     if mode == "libm":
-        eq.sincos = lambda x: (eq.sin(x), eq.cos(x))
+        body.sincos = lambda x: (eq.sin(x), eq.cos(x))  # Kin's sines: libm, not polynomial
     cfg = load_config(ROOT / "configs" / "default.toml")
     with tempfile.TemporaryDirectory() as tmp:
         t0 = time.perf_counter()

@@ -130,7 +130,7 @@ def test_rk4_is_fourth_order_against_the_analytic_free_fall(ti_backend):
         errs.append(np.max(np.abs(com - exact)))
     slope = np.polyfit(np.log(dts), np.log(errs), 1)[0]
     assert errs[-1] < 1e-6, errs
-    assert 3.6 < slope < 4.4, f"observed order {slope:.2f}, errors {errs}"
+    assert abs(slope - eq.RK4_ORDER) < 0.4, f"observed order {slope:.2f}, errors {errs}"
 
 
 def _mirror(s: np.ndarray) -> np.ndarray:

@@ -37,7 +37,7 @@ def build(reading: Reading):
         d = [xs[:, N_STATE + k] for k in range(N_DISC)]
         p = eq.ParamView([prm[:, k] for k in range(prm.shape[1])])
         e = [ex[:, k] for k in range(ex.shape[1])]
-        s, d = eq.full_step(s, d, dt, p, e, v, w, h_fall)
+        s, d = eq.full_step(s, d, dt, eq.Ctx(p, e, v, w), h_fall)
         new = jnp.stack([jnp.broadcast_to(jnp.asarray(a, dtype=jnp.float64), (n,))
                          for a in list(s) + list(d)], axis=1)  # fmt: skip
         done = (xs[:, fallen] + xs[:, diverged] > 0.5)[:, None]

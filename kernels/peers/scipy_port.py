@@ -16,11 +16,12 @@ from kernels.layout import N_STATE, D
 from kernels.params import Reading
 
 
-def _integrate_solve_ivp(s, t, dt, p, e, d, v, weights, solve):
+def _integrate_solve_ivp(s, t, dt, d, c):
+    """`equations.rk4_step`'s signature, integrated by scipy's RK45 over one fixed step."""
     from scipy.integrate import solve_ivp
 
     def f(tt, y):
-        return np.asarray(eq.rhs(list(y), t, p, e, d, v, weights, solve), dtype=float)
+        return np.asarray(eq.rhs(list(y), t, d, c), dtype=float)
 
     y0 = np.asarray(s, dtype=float)
     t1 = t + dt
@@ -39,8 +40,8 @@ def simulate(reading: Reading, states, params, exp, disc, n_steps, dt, h_fall=0.
             for _ in range(n_steps):
                 if d[D["fallen"]] + d[D["diverged"]] > 0.5:
                     break
-                s, d = eq.full_step(s, d, dt, p, e, reading.variant, reading.weights, h_fall,
-                                    integrate=_integrate_solve_ivp)  # fmt: skip
+                c = eq.Ctx(p, e, reading.variant, reading.weights)
+                s, d = eq.full_step(s, d, dt, c, h_fall, integrate=_integrate_solve_ivp)
                 s, d = [float(x) for x in s], [float(x) for x in d]
         outs.append(s)
         outd.append(d)

@@ -1,0 +1,111 @@
+"""Events, once per step: contact anchors, debounced touchdowns, gate latches, the gait
+summaries the classifier reads, and the fall check (the one threshold the kernel applies:
+a fallen walker must stop costing time, so the hip height is tested every step).
+"""
+
+from __future__ import annotations
+
+from .body import Kin, terrain
+from .layout import EXP, D
+from .neural import HIP_FLEX_A, HIP_FLEX_B
+from .ops import ONSET_EPS, TINY, Num, cosine, let, lets, select, step
+from .params import ParamView, Variant
+
+
+def events(s: list, t: Num, p: ParamView, e: list, d: list, v: Variant) -> list:
+    """Update contact anchors, touchdowns, gate latches and summaries at time `t`."""
+    d = list(d)
+    q, qd, u = s[0:6], s[6:12], s[12:28]
+    k = Kin(q, qd, p)
+    stat = let(step(t - e[EXP["t_stat"]] + ONSET_EPS))
+    win_end = e[EXP["onset"]] + e[EXP["window"]]
+    legs = (
+        ("a", 0.0, 1.0, k.xa, k.ya, q[2] - q[3], qd[2], u[HIP_FLEX_A]),
+        ("b", 1.0, 0.0, k.xb, k.yb, q[4] - q[5], qd[4], u[HIP_FLEX_B]),
+    )
+    for leg, me, other, xf, yf, knee, thigh_w, u_flex in legs:
+        c = d[D[f"contact_{leg}"]]
+        below = let(step(terrain(xf) - yf))
+        onset = let(below * (1.0 - c))
+        lift = let((1.0 - below) * c)
+        td = let(
+            onset
+            * step(t - d[D[f"t_lo_{leg}"]] - p.td_min_air)
+            * step(t - d[D[f"t_td_{leg}"]] - p.td_min_interval)
+        )
+        real_lift = let(lift * step(t - d[D[f"t_td_{leg}"]] - p.td_min_interval))
+        d[D[f"ax_{leg}"]] = select(onset, xf, d[D[f"ax_{leg}"]])
+        d[D[f"ay_{leg}"]] = select(onset, terrain(xf), d[D[f"ay_{leg}"]])
+        d[D[f"t_lo_{leg}"]] = select(lift, t, d[D[f"t_lo_{leg}"]])
+        d[D[f"contact_{leg}"]] = below
+        # touchdown bookkeeping
+        is_alt = let(step(0.5 - abs(d[D["last_leg"]] - other)))
+        interval = let(t - d[D["t_last_td"]])
+        n_alt = let(td * is_alt * stat)
+        d[D["n_alt"]] = d[D["n_alt"]] + n_alt
+        d[D["n_same"]] = d[D["n_same"]] + td * (1.0 - is_alt) * stat
+        d[D["step_sum"]] = d[D["step_sum"]] + n_alt * interval
+        d[D["step_sumsq"]] = d[D["step_sumsq"]] + n_alt * interval * interval
+        ref = e[EXP["step_ref"]]
+        off = step(abs(interval - ref) - e[EXP["recover_tol"]] * ref)
+        bad = td * step(t - win_end) * (1.0 - is_alt * (1.0 - off)) * step(ref)
+        d[D["t_last_bad"]] = select(bad, t, d[D["t_last_bad"]])
+        d[D["last_leg"]] = select(td, me, d[D["last_leg"]])
+        d[D["t_last_td"]] = select(td, t, d[D["t_last_td"]])
+        d[D[f"n_td_{leg}"]] = d[D[f"n_td_{leg}"]] + td
+        kb = let(td * stat)
+        d = lets(d)
+        d[D["knee_n"]] = d[D["knee_n"]] + kb
+        d[D["knee_sum"]] = d[D["knee_sum"]] + kb * knee
+        d[D["knee_sumsq"]] = d[D["knee_sumsq"]] + kb * knee * knee
+        d[D["knee_last"]] = select(td, knee, d[D["knee_last"]])
+        d[D[f"t_td_{leg}"]] = select(td, t, d[D[f"t_td_{leg}"]])
+        # posture-gate latch
+        if v.gate in ("swing_extreme", "flexor_offset", "liftoff"):
+            latch, prev = d[D[f"latch_{leg}"]], d[D[f"prev_{leg}"]]
+            if v.gate == "swing_extreme":  # swing thigh turns back: its forward extreme
+                trig = (1.0 - below) * step(prev) * step(-thigh_w + TINY)
+                sig = thigh_w
+            elif v.gate == "flexor_offset":  # the hip flexor's burst ends
+                trig = step(prev) * step(-u_flex + TINY)
+                sig = u_flex
+            else:
+                trig = real_lift
+                sig = thigh_w
+            set_now = let(trig * (1.0 - latch))
+            d[D[f"t_set_{leg}"]] = select(set_now, t, d[D[f"t_set_{leg}"]])
+            latch = let(select(set_now, 1.0, latch))
+            t_td = d[D[f"t_td_{leg}"]]
+            clear = latch * step(t_td - d[D[f"t_set_{leg}"]]) * step(t - t_td - p.gate_off_delay)
+            d[D[f"latch_{leg}"]] = latch * (1.0 - clear)
+            d[D[f"prev_{leg}"]] = sig
+        d = lets(d)
+    d[D["hip_min"]] = select(step(d[D["hip_min"]] - q[1]), q[1], d[D["hip_min"]])
+    pre = 1.0 - stat
+    d[D["x_stat"]] = select(pre, q[0], d[D["x_stat"]])
+    d[D["t_stat_reached"]] = select(pre, t, d[D["t_stat_reached"]])
+    return lets(d)
+
+
+def time_summaries(d: list, dt: Num, e: list, t: Num) -> list:
+    """Time integrals of the contact pattern over the steady part (after `events`)."""
+    d = list(d)
+    stat = step(t - e[EXP["t_stat"]] + ONSET_EPS)
+    a, b = d[D["contact_a"]], d[D["contact_b"]]
+    d[D["ds_time"]] = d[D["ds_time"]] + a * b * stat * dt
+    d[D["air_time"]] = d[D["air_time"]] + (1.0 - a) * (1.0 - b) * stat * dt
+    d[D["stat_time"]] = d[D["stat_time"]] + stat * dt
+    return lets(d)
+
+
+def fall_check(s: list, p: ParamView, h_fall: Num) -> tuple[Num, Num]:
+    """(fallen, diverged) as 0/1: hip below h_fall (m) or a knee below the ground."""
+    total = 0.0
+    for x in s:
+        total = total + abs(x)
+    diverged = 1.0 - step(1e8 - total)  # NaN fails the comparison too
+    low_hip = step(h_fall - s[1])
+    knee_a = step(-(s[1] - p.l1 * cosine(s[2])))
+    knee_b = step(-(s[1] - p.l3 * cosine(s[4])))
+    fallen = step(low_hip + knee_a + knee_b)
+    return fallen, diverged

@@ -1,0 +1,54 @@
+"""The neural system: the 16 Bonhoeffer-van der Pol neurons of Eq. 1 and the sensory
+feedback F_i of (A1). Neuron numbers are the seed's, 1-based, in the wiring; the named
+0-based indices below address the state's u and y lists.
+"""
+
+from __future__ import annotations
+
+from .layout import N_NEURON
+from .ops import Num, lets, relu
+from .params import ParamView, Variant
+
+# 0-based indices of the seed's neurons (Fig. 2): leg A 1-6, leg B 7-12, posture 13-16
+HIP_FLEX_A, HIP_EXT_A, KNEE_FLEX_A, KNEE_EXT_A, ANKLE_A = 0, 1, 2, 3, 4
+HIP_FLEX_B, HIP_EXT_B, KNEE_FLEX_B, KNEE_EXT_B, ANKLE_B = 6, 7, 8, 9, 10
+POSTURE_13, POSTURE_14, POSTURE_15, POSTURE_16 = 12, 13, 14, 15
+
+
+def neuron_outputs(u: list) -> list[Num]:
+    """y_i = f(u_i)."""
+    return lets([relu(ui) for ui in u])
+
+
+def sensory_feedback(q: list, p: ParamView) -> list[Num]:
+    """F_i of (A1), times the feedback gain: thigh-angle feedback to the hip neurons."""
+    fa = relu(-q[2]) - relu(-q[4])
+    fb = -fa
+    out: list[Num] = [0.0] * N_NEURON
+    out[HIP_FLEX_A], out[HIP_EXT_A] = p.fb_gain * fa, p.fb_gain * fb
+    out[HIP_FLEX_B], out[HIP_EXT_B] = p.fb_gain * fb, p.fb_gain * fa
+    return out
+
+
+def neurons(u: list, w: list, y: list, fb: list, p: ParamView, v: Variant, weights) -> tuple:
+    """du/dt, dv/dt of the 16 BVP neurons (Eq. 1), in 1/s."""
+    inputs: list[Num] = [0.0] * N_NEURON
+    for i, j, wij in weights:
+        src, dst = (i, j) if v.weight_direction == "from_i_to_j" else (j, i)
+        inputs[dst - 1] = inputs[dst - 1] + wij * y[src - 1]
+    # reciprocals of the time constants once, then multiplications only
+    inv = lets([1.0 / p.tau, 1.0 / p.tau_p, 1.0 / (p.tau * p.posture_time_scale),
+                1.0 / (p.tau_p * p.posture_time_scale), 1.0 / (p.tau_14 * p.posture_time_scale),
+                1.0 / (p.tau_p_14 * p.posture_time_scale)])  # fmt: skip
+    du, dv = [], []
+    for n in range(N_NEURON):
+        if n in (POSTURE_14, POSTURE_16):
+            r_tau, r_taup = inv[4], inv[5]
+        elif n in (POSTURE_13, POSTURE_15):
+            r_tau, r_taup = inv[2], inv[3]
+        else:
+            r_tau, r_taup = inv[0], inv[1]
+        un = u[n]
+        du.append((un - w[n] - un * un * un * (1.0 / 3.0) + inputs[n] + p.u0 + fb[n]) * r_tau)
+        dv.append((un + p.a - p.b_bvp * w[n]) * r_taup)
+    return lets(du), lets(dv)
