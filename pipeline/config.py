@@ -138,6 +138,8 @@ def _axis_values(src: str, ax: Axis, spec: Any, sampling: str, key: str | None =
             if n > 1_000_000:
                 raise _err(src, where, f"range has {n} values; too many")
             vals = [a + k * st for k in range(n)]
+        elif keys in ({"count"}, {"random"}, {"random", "seed"}):
+            vals = _bounded_samples(src, where, ax, spec)
         elif keys == {"min", "max"}:
             if sampling != "random":
                 raise _err(src, where, "{min, max} ranges need sampling = 'random'")
@@ -146,7 +148,8 @@ def _axis_values(src: str, ax: Axis, spec: Any, sampling: str, key: str | None =
                 raise _err(src, f"{where}.max", f"must be >= min ({lo}), got {hi}")
             return [("uniform", lo, hi)]
         else:
-            raise _err(src, where, "a range needs exactly {start, stop, step} (or {min, max})")
+            raise _err(src, where, "a range needs exactly {start, stop, step}, {count}, "
+                       "{random, seed} (or, for random sampling, {min, max})")  # fmt: skip
     elif isinstance(spec, list):
         if not spec:
             raise _err(src, where, "must not be empty")
@@ -167,6 +170,26 @@ def _axis_values(src: str, ax: Axis, spec: Any, sampling: str, key: str | None =
                 raise
             raise _err(src, where, str(e)) from None
     return vals
+
+
+def _bounded_samples(src: str, where: str, ax: Axis, spec: dict) -> list[float]:
+    """Values spread over a bounded axis (e.g. onset_phase in [0, 1)): ``{count = n}`` is n
+    evenly spaced values lo + (hi - lo) k / n; ``{random = n, seed = s}`` is n uniform draws
+    from a generator seeded with s (default 0), sorted. Both are reproducible, and the same
+    values serve every force (common random numbers)."""
+    if not (math.isfinite(ax.lo) and math.isfinite(ax.hi)):
+        raise _err(src, where, "{count} and {random} need an axis with finite bounds")
+    key = "count" if "count" in spec else "random"
+    n = int(_number(src, f"{where}.{key}", spec[key], integer=True))
+    if not 1 <= n <= 100_000:
+        raise _err(src, f"{where}.{key}", f"must be in 1..100000, got {n}")
+    if key == "count":
+        return [ax.lo + (ax.hi - ax.lo) * k / n for k in range(n)]
+    seed = int(_number(src, f"{where}.seed", spec.get("seed", 0), integer=True))
+    if seed < 0:
+        raise _err(src, f"{where}.seed", f"must be >= 0, got {seed}")
+    vals = np.sort(np.random.default_rng(seed).uniform(ax.lo, ax.hi, n))
+    return [float(v) for v in vals]
 
 
 def _check_axis(src: str, ax: Axis, vals: list, where: str | None = None) -> None:

@@ -1,8 +1,10 @@
 """The report stage: robustness heatmaps, threshold tables and the paper's Fig. 3, as HTML.
 
 `write_report` only reads: the Parquet dataset, its provenance, and the Fig. 3 walkers the
-sweep traced (``_fig3.parquet``). Thresholds are taken per condition (every swept axis but
-the force, `analysis.thresholds.condition_columns`), and the figures are drawn once per
+sweep traced (``_fig3.parquet``). Robustness is a probability over the onset phases: per
+condition (every swept axis but the force and the phase,
+`analysis.thresholds.condition_columns`) it reports survival curves with Wilson intervals and
+f50 with a profile interval (`analysis.survival`), and the figures are drawn once per
 combination of the swept facet axes (model reading, window, ``params.*``): nothing is
 pooled. Each figure is drawn only when the dataset's axes support it. The HTML references
 its PNG/SVG files by relative path and needs no network.
@@ -20,7 +22,8 @@ import pandas as pd
 from kernels.params import PI
 
 from . import store
-from .analysis.thresholds import PAPER, condition_columns, largest_survived
+from .analysis.survival import curves
+from .analysis.thresholds import PAPER, condition_columns, largest_survived, thresholds_table
 from .axes import DEFAULTS, PARAM_PREFIX, label, phi_normal_default
 from .classify import OUTCOMES
 
@@ -92,70 +95,153 @@ def _save(fig, out: Path, name: str, svg: bool = False) -> list[str]:
     return files
 
 
-def fig_outcome_maps(
+def _pwalk_map(ax, g: pd.DataFrame, xcol: str, ycol: str, yfmt=None):
+    """Fraction walking over (xcol, ycol), pooled over every other axis (onset phases)."""
+    xs, ys = np.sort(g[xcol].unique()), np.sort(g[ycol].unique())
+    frac = g.assign(w=g.outcome == "walking").groupby([ycol, xcol], observed=True).w.mean()
+    grid = np.full((len(ys), len(xs)), np.nan)
+    for (yv, xv), v in frac.items():
+        grid[np.searchsorted(ys, yv), np.searchsorted(xs, xv)] = v
+    im = ax.imshow(grid, origin="lower", aspect="auto", cmap="viridis", vmin=0.0, vmax=1.0,
+                   interpolation="nearest")  # fmt: skip
+    _ticks(ax.set_xticks, ax.set_xticklabels, xs, None)
+    _ticks(ax.set_yticks, ax.set_yticklabels, ys, yfmt)
+    return im
+
+
+def fig_pwalk_maps(
     df: pd.DataFrame, out: Path, tag: str = "", title: str = ""
 ) -> list[tuple[str, str]]:
-    """Force x phi_m, small multiples per onset phase, one figure per push duration."""
+    """P(walk) over force x phi_m, the onset phases pooled; one figure per push duration."""
     if df.force_N.nunique() < 2 or df.phi_m_rad.nunique() < 2:
         return []
     plt = _plt()
     figs = []
-    phases = np.sort(df.onset_phase.unique())
+    n_ph = df.onset_phase.nunique()
     for dur in np.sort(df.push_duration_s.unique()):
-        g0 = df[df.push_duration_s == dur]
-        fig, axes = plt.subplots(
-            1, len(phases), figsize=(3.2 * len(phases) + 1, 3.6), squeeze=False
-        )
-        for ax, ph in zip(axes[0], phases, strict=True):
-            _heat(ax, g0[g0.onset_phase == ph], "force_N", "phi_m_rad", yfmt=_pi)
-            ax.set_title(f"onset phase {ph:g}", fontsize=9)
-            ax.set_xlabel("push force (N)")
-        axes[0][0].set_ylabel("φ_m (π rad)")
-        fig.suptitle(f"Outcome, {dur:g} s push", fontsize=10)
-        _legend(fig)
-        fig.tight_layout(rect=(0, 0.08, 1, 1))
-        name = f"outcome_force_phim_dur{dur:g}{tag}"
-        figs.append(
-            (_save(fig, out, name, svg=True)[0], f"Outcome over force × φ_m, {dur:g} s push{title}")
-        )
+        g = df[df.push_duration_s == dur]
+        fig, ax = plt.subplots(figsize=(8, 4.2))
+        im = _pwalk_map(ax, g, "force_N", "phi_m_over_pi", yfmt=lambda v: f"{v:.2f}")
+        ax.set_xlabel("push force (N), forward positive")
+        ax.set_ylabel("φ$_m$ / π")
+        ax.set_title(f"P(walk), {dur:g} s push: fraction of {n_ph} onset phases still walking",
+                     fontsize=10)  # fmt: skip
+        fig.colorbar(im, ax=ax, label="P(walk)")
+        fig.tight_layout()
+        name = f"pwalk_force_phim_dur{dur:g}{tag}"
+        figs.append((_save(fig, out, name, svg=True)[0],
+                     f"P(walk) over force × φ_m, {dur:g} s push (over {n_ph} onset phases){title}"))  # fmt: skip
     return figs
 
 
-def fig_margin(
-    df: pd.DataFrame, out: Path, th: pd.DataFrame, tag: str = "", title: str = ""
+def _paper_conditions(th: pd.DataFrame) -> list[tuple[str, str, float]]:
+    """The paper's conditions present in `th`: (label, direction, phi_m rad)."""
+    out = []
+    for lab, direction, phim, _, _ in PAPER:
+        if ((th.direction == direction) & np.isclose(th.phi_m_rad, phim * PI)).any():
+            out.append((lab, direction, phim * PI))
+    return out
+
+
+def _default_duration(t: pd.DataFrame):
+    d0 = DEFAULTS["push_duration_s"]
+    if t.empty:
+        return None
+    return d0 if (t.push_duration_s == d0).any() else float(np.sort(t.push_duration_s.unique())[0])
+
+
+def fig_survival(
+    cv: pd.DataFrame, th: pd.DataFrame, out: Path, tag: str = "", title: str = ""
 ) -> list[tuple[str, str]]:
-    """Largest survived force against phi_m, band over onset phases, paper points."""
-    if df.phi_m_rad.nunique() < 2 or th.empty:
+    """Survival curves P(walk | |F|) with Wilson 95 % bands and the logistic fit, for the
+    paper's conditions at the default push duration."""
+    dur = _default_duration(th)
+    if dur is None:
+        return []
+    t, c = th[th.push_duration_s == dur], cv[cv.push_duration_s == dur]
+    conds = _paper_conditions(t)
+    if not conds or c.force_N.nunique() < 3:
         return []
     plt = _plt()
-    fig, ax = plt.subplots(figsize=(7, 4.2))
-    d0 = DEFAULTS["push_duration_s"]
-    dur = d0 if (df.push_duration_s == d0).any() else np.sort(df.push_duration_s.unique())[0]
-    t = th[th.push_duration_s == dur]
-    for sign, col, lab in (
-        (+1, COLORS["fell_forward"], "forward"),
-        (-1, COLORS["fell_backward"], "backward"),
-    ):
-        g = t[t.direction == sign].groupby("phi_m_rad").largest_survived_N
-        if g.ngroups == 0:
-            continue
-        x = np.array(list(g.groups)) / PI
-        ax.plot(
-            x, g.median().to_numpy(), "-o", color=col, ms=3, label=f"{lab} (median over onsets)"
-        )
-        ax.fill_between(x, g.min().to_numpy(), g.max().to_numpy(), color=col, alpha=0.2)
-    for lab_, sign, phim, f, _ in PAPER:
-        ax.plot([phim], [f], marker="*", ms=13, ls="none",
-                color=COLORS["fell_forward"] if sign > 0 else COLORS["fell_backward"],
-                markeredgecolor="k")  # fmt: skip
-        ax.annotate(f"Ohgane et al. 2005: {lab_}", (phim, f), fontsize=7, xytext=(4, 4),
-                    textcoords="offset points")  # fmt: skip
-    ax.set_xlabel("φ_m (π rad)")
-    ax.set_ylabel("largest survived force (N)")
-    ax.set_title(f"Robustness margin, {dur:g} s push (band: spread over onset phases)", fontsize=10)
-    ax.legend(fontsize=8)
+    fig, ax = plt.subplots(figsize=(8, 4.4))
+    colors = ["#D55E00", "#009E73", "#56B4E9", "#0072B2"]
+    for (lab, direction, phim), col in zip(conds, colors, strict=False):
+        sel = (c.direction == direction) & np.isclose(c.phi_m_rad, phim)
+        k = c[sel].sort_values("force_N")
+        fit = t[(t.direction == direction) & np.isclose(t.phi_m_rad, phim)].iloc[0]
+        ax.fill_between(k.force_N, k.p_low, k.p_high, color=col, alpha=0.2, lw=0)
+        ax.plot(k.force_N, k.p_walk, "o", ms=2.5, color=col,
+                label=f"{lab}: f50 = {_f50_text(fit)}")  # fmt: skip
+        if fit.fit == "logit":
+            f = np.linspace(k.force_N.min(), k.force_N.max(), 400)
+            ax.plot(f, 1 / (1 + np.exp(-fit.slope_per_N * (f - fit.f50_N))), "-", color=col, lw=1)
+    ax.axhline(0.5, color="0.6", lw=0.6, ls=":")
+    ax.set_xlabel("push force |F| (N)")
+    ax.set_ylabel("P(walk)")
+    ax.set_ylim(-0.03, 1.03)
+    ax.set_title(f"Survival curves, {dur:g} s push (points: fraction over onset phases; band: "
+                 "Wilson 95 %; line: logistic fit)", fontsize=9)  # fmt: skip
+    ax.legend(fontsize=7, loc="upper right")
     fig.tight_layout()
-    return [(_save(fig, out, f"margin{tag}", svg=True)[0], f"Robustness margin against φ_m{title}")]
+    return [(_save(fig, out, f"survival{tag}", svg=True)[0],
+             f"Survival curves for the paper's conditions{title}")]  # fmt: skip
+
+
+def fig_f50(th: pd.DataFrame, out: Path, tag: str = "", title: str = "") -> list[tuple[str, str]]:
+    """f50 against phi_m per direction: the 95 % interval as error bars, f90-f10 as a band."""
+    dur = _default_duration(th)
+    if dur is None or th.phi_m_rad.nunique() < 2:
+        return []
+    plt = _plt()
+    t = th[th.push_duration_s == dur]
+    fig, ax = plt.subplots(figsize=(7.5, 4.4))
+    for direction, col in (
+        ("forward", COLORS["fell_forward"]),
+        ("backward", COLORS["fell_backward"]),
+    ):
+        g = t[t.direction == direction].sort_values("phi_m_rad")
+        if g.empty:
+            continue
+        x = g.phi_m_rad.to_numpy() / PI
+        f50 = g.f50_N.to_numpy()
+        lo = np.clip(g.f50_ci_low_N.to_numpy(), 0, None)
+        hi = g.f50_ci_high_N.to_numpy()
+        hi = np.where(np.isfinite(hi), hi, np.nan)
+        ax.fill_between(x, g.f90_N, g.f10_N, color=col, alpha=0.15, lw=0)
+        yerr = [np.maximum(np.nan_to_num(f50 - lo), 0), np.maximum(np.nan_to_num(hi - f50), 0)]
+        ax.errorbar(x, f50, yerr=yerr, fmt="-o",
+                    ms=3, color=col, capsize=2, label=f"{direction}: f50, 95 % interval")  # fmt: skip
+        cens = g.fit == "all_walk"
+        if cens.any():
+            ax.plot(x[cens], g.f50_ci_low_N[cens], "^", color=col, ms=6,
+                    label=f"{direction}: all survived (f50 above)")  # fmt: skip
+    for lab, direction, phim, f, _ in PAPER:
+        if f is None:
+            continue
+        col = COLORS["fell_forward"] if direction == "forward" else COLORS["fell_backward"]
+        ax.plot([phim], [f], marker="*", ms=13, ls="none", color=col, markeredgecolor="k")
+        ax.annotate(f"Ohgane et al. 2005: {lab}", (phim, f), fontsize=7, xytext=(4, 4),
+                    textcoords="offset points")  # fmt: skip
+    ax.set_xlabel("φ$_m$ / π")
+    ax.set_ylabel("f50: force that half the onset phases survive (N)")
+    ax.set_title(f"Robustness against φ$_m$, {dur:g} s push (band: f90 to f10)", fontsize=10)
+    ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0))
+    fig.tight_layout()
+    return [(_save(fig, out, f"f50{tag}", svg=True)[0], f"f50 against φ_m{title}")]
+
+
+def _f50_text(r) -> str:
+    """f50 [low, high] N, or what the fit found instead."""
+    if r.fit == "all_walk":
+        return f"> {r.f50_ci_low_N:g} N (all survived)"
+    if r.fit == "all_fall":
+        return f"< {r.f50_ci_high_N:g} N (all fell)"
+    if not np.isfinite(r.f50_N):
+        return "n/a"
+    hi = f"{r.f50_ci_high_N:.1f}" if np.isfinite(r.f50_ci_high_N) else "∞"
+    lo = f"{r.f50_ci_low_N:.1f}" if np.isfinite(r.f50_ci_low_N) else "−∞"
+    sharp = ", sharp" if r.fit == "separated" else ""
+    return f"{r.f50_N:.1f} N [{lo}, {hi}{sharp}]"
 
 
 def fig_phase(
@@ -185,18 +271,19 @@ def fig_phase(
 def fig_duration(
     df: pd.DataFrame, out: Path, tag: str = "", title: str = ""
 ) -> list[tuple[str, str]]:
+    """P(walk) over force x push duration at the normal phi_c (the impulse view)."""
     if df.push_duration_s.nunique() < 2 or df.force_N.nunique() < 2:
         return []
     plt = _plt()
     normal = phi_normal_default()
     g = df[np.isclose(df.phi_m_rad, normal)] if np.isclose(df.phi_m_rad, normal).any() else df
-    fig, ax = plt.subplots(figsize=(6, 3.6))
-    _heat(ax, g, "force_N", "push_duration_s")
+    fig, ax = plt.subplots(figsize=(7, 3.6))
+    im = _pwalk_map(ax, g, "force_N", "push_duration_s")
     ax.set_xlabel("push force (N)")
     ax.set_ylabel("push duration (s)")
-    ax.set_title("Force × duration (impulse view), unmodulated", fontsize=9)
-    _legend(fig)
-    fig.tight_layout(rect=(0, 0.1, 1, 1))
+    ax.set_title("P(walk) over force × duration, unmodulated (onset phases pooled)", fontsize=9)
+    fig.colorbar(im, ax=ax, label="P(walk)")
+    fig.tight_layout()
     return [(_save(fig, out, f"force_duration{tag}")[0], f"Force × push duration{title}")]
 
 
@@ -282,29 +369,37 @@ def _facet_groups(df: pd.DataFrame, facets: list[str]) -> list[tuple[dict, pd.Da
 
 
 def summary_table(th: pd.DataFrame, facets: list[str] | None = None) -> pd.DataFrame:
-    """Largest survived force, paper against flexwalk, for the paper's conditions; one row
-    per condition and combination of the facet axes."""
+    """The paper's conditions, paper against flexwalk: f50 with its 95 % interval, and the
+    strict threshold; one row per condition and combination of the facet axes."""
     rows = []
-    d0 = DEFAULTS["push_duration_s"]
-    dur = (
-        d0 if (th.push_duration_s == d0).any() else (th.push_duration_s.min() if len(th) else None)
-    )
+    dur = _default_duration(th)
     for key, tg in _facet_groups(th, facets or []):
-        for label_, sign, phim, f, note in PAPER:
-            t = tg[(tg.direction == sign) & np.isclose(tg.phi_m_rad, phim * PI)
+        for label_, direction, phim, f, note in PAPER:
+            t = tg[(tg.direction == direction) & np.isclose(tg.phi_m_rad, phim * PI)
                    & (tg.push_duration_s == dur)]  # fmt: skip
+            paper = f"≤ {f:g} N ({note})" if f is not None else note
             if t.empty:
-                ours = "not in this sweep"
+                ours, strict = "not in this sweep", ""
             else:
-                v = t.largest_survived_N
-                cens = "≥" if t.censored.any() else ""
-                ours = f"{cens}{v.median():g} N (onsets: {v.min():g}–{v.max():g} N)"
-                if t.isolated_falls.sum():
-                    ours += (f"; largest survived at all {t.upper_edge_N.median():g} N, with "
-                             f"{int(t.isolated_falls.sum())} fall(s) at weaker pushes")  # fmt: skip
-            rows.append({**{label(c): v for c, v in key.items()}, "condition": label_,
-                         "paper": f"{f:g} N ({note})", "flexwalk": ours})  # fmt: skip
+                r = t.iloc[0]
+                ours = _f50_text(r)
+                cens = "≥ " if r.censored else ""
+                strict = f"{cens}{r.largest_survived_N:g} N (upper edge {r.upper_edge_N:g} N)"
+            rows.append({**{label(c): _val(v) for c, v in key.items()}, "condition": label_,
+                         "paper (largest survived)": paper, "flexwalk f50 [95 % interval]": ours,
+                         "flexwalk strict threshold": strict})  # fmt: skip
     return pd.DataFrame(rows)
+
+
+def threshold_pivot(th: pd.DataFrame, facets: list[str]) -> pd.DataFrame:
+    """f50 [interval] per phi_m (rows) and direction x push duration (columns)."""
+    if th.empty:
+        return th
+    t = th.assign(**{"φ_m / π": (th.phi_m_rad / PI).round(3),
+                     "f50 [95 %]": [_f50_text(r) for r in th.itertuples()]})  # fmt: skip
+    cols = [*facets, "φ_m / π"]
+    return t.pivot_table(index=cols, columns=["direction", "push_duration_s"],
+                         values="f50 [95 %]", aggfunc="first")  # fmt: skip
 
 
 def write_report(results: str | Path, out: str | Path | None = None) -> Path:
@@ -312,30 +407,33 @@ def write_report(results: str | Path, out: str | Path | None = None) -> Path:
     (and the Fig. 3 walkers the sweep recorded). Returns the HTML path."""
     df = store.read_dataset(results)
     prov = store.provenance(results)
-    name = Path(results).name
-    out = Path(out or Path("reports") / name)
+    name = prov.get("sweep_name") or Path(results).name
+    out = Path(out or Path("reports") / Path(results).name)
     out.mkdir(parents=True, exist_ok=True)
     df["outcome"] = df.outcome.astype(str)
     facets = facet_columns(df)
-    by = facets + [c for c in ("push_duration_s", "phi_m_rad", "onset_phase")
-                   if c in condition_columns(df)]  # fmt: skip
-    by += [c for c in condition_columns(df) if c not in by and df[c].nunique() > 1]
-    th = largest_survived(df, by)
+    cond = condition_columns(df)
+    by = facets + [c for c in ("push_duration_s", "phi_m_rad") if c in cond]
+    by += [c for c in cond if c not in by and df[c].nunique() > 1]
+    th = thresholds_table(df, by)
+    cv = curves(df, by)
+    per_phase = largest_survived(df, [*by, "onset_phase"])
     figs = []
     for key, g in _facet_groups(df, facets):
         tag = "".join(
             f"_{_slug(c.replace(PARAM_PREFIX, ''))}-{_slug(_val(v))}" for c, v in key.items()
         )
         title = "".join(f", {label(c)} = {_val(v)}" for c, v in key.items())
-        tg = th
+        tg, cg, pg = th, cv, per_phase
         for c, v in key.items():
-            tg = tg[tg[c] == v]
+            tg, cg, pg = tg[tg[c] == v], cg[cg[c] == v], pg[pg[c] == v]
         best_phim = None
-        if not tg.empty and (tg.direction == 1).any():
-            fw = tg[tg.direction == 1].groupby("phi_m_rad").largest_survived_N.median()
-            best_phim = float(fw.idxmax())
-        figs += fig_outcome_maps(g, out, tag, title)
-        figs += fig_margin(g, out, tg, tag, title)
+        if not tg.empty and (tg.direction == "forward").any():
+            fw = tg[tg.direction == "forward"].groupby("phi_m_rad").f50_N.max()
+            best_phim = float(fw.idxmax()) if fw.notna().any() else None
+        figs += fig_survival(cg, tg, out, tag, title)
+        figs += fig_f50(tg, out, tag, title)
+        figs += fig_pwalk_maps(g, out, tag, title)
         figs += fig_phase(g, out, best_phim, tag, title)
         figs += fig_duration(g, out, tag, title)
         figs += fig_fall_time(g, out, tag, title)
@@ -346,10 +444,16 @@ def write_report(results: str | Path, out: str | Path | None = None) -> Path:
     table = summary_table(th, facets)
     counts = df.outcome.value_counts().reindex(list(OUTCOMES), fill_value=0)
     th.to_csv(out / "thresholds.csv", index=False)
-    page = _html(name, df, prov, table, counts, figs, th)
+    cv.to_csv(out / "survival_curves.csv", index=False)
+    page = _html(name, df, prov, table, counts, figs, threshold_pivot(th, facets))
     path = out / "index.html"
     path.write_text(page)
     return path
+
+
+def _grid_text(f: pd.Series) -> str:
+    steps = np.unique(np.round(np.diff(np.sort(f.abs().unique())), 6))
+    return f"steps of {', '.join(f'{x:g}' for x in steps[:3])} N" if len(steps) else "one force"
 
 
 def _html(name, df, prov, table, counts, figs, th) -> str:
@@ -368,7 +472,12 @@ def _html(name, df, prov, table, counts, figs, th) -> str:
         f"<p>{len(df)} walkers; model reading <b>{e(', '.join(sorted(df.model.unique())))}</b>. "
         "A push is 'survived' when the walker is still walking at the end of the run. "
         "Angles are multiples of π rad, forces in N, times in s.</p>",
-        "<h2>Largest survived force: paper against flexwalk</h2>",
+        "<h2>Paper against flexwalk</h2>",
+        "<p>f50 is the force that half the onset phases survive, from a logistic fit over all "
+        f"{df.onset_phase.nunique()} onset phases, with its 95 % profile-likelihood interval "
+        "('sharp': no overlap of walks and falls, the interval is the grid gap). The strict "
+        "threshold is the largest force such that every weaker push survived at every phase "
+        f"(forces tested: {df.force_N.nunique()} values, {_grid_text(df.force_N)}).</p>",
         table.to_html(index=False, escape=True),
         "<h2>Outcomes</h2>",
         counts.to_frame("walkers").to_html(escape=True),
@@ -376,10 +485,10 @@ def _html(name, df, prov, table, counts, figs, th) -> str:
     for f, cap in figs:
         parts.append(f"<h2>{e(cap)}</h2><img src='{e(f)}' alt='{e(cap)}'>")
     parts += [
-        "<h2>Thresholds per condition</h2><p>Also in <a href='thresholds.csv'>thresholds.csv</a>.</p>",
-        th.assign(phi_m_over_pi=th.phi_m_rad / PI).drop(columns="phi_m_rad").to_html(index=False)
-        if not th.empty
-        else "",
+        "<h2>f50 per condition</h2><p>Every estimate, with f90, f10, the isotonic "
+        "cross-check and the strict threshold, is in <a href='thresholds.csv'>thresholds.csv</a>; "
+        "the survival curves in <a href='survival_curves.csv'>survival_curves.csv</a>.</p>",
+        th.to_html(escape=True) if not th.empty else "",
         "<h2>Provenance</h2>",
         f"<pre>{e(json.dumps(prov_short, indent=1))}</pre>",
         "<details><summary>config</summary>",

@@ -286,7 +286,8 @@ def test_smoke_dataset_is_bitwise_the_one_before_the_architecture_work(tmp_path,
 @pytest.mark.slow
 @pytest.mark.parametrize("name", ["default", "paper"])
 def test_shipped_datasets_are_bitwise_the_ones_before(tmp_path, ti_backend, name):
-    cfg = load_config(ROOT / "configs" / f"{name}.toml")
+    path = {"default": ROOT / "tests" / "data" / "default-d1a7bec.toml"}.get(name)
+    cfg = load_config(path or ROOT / "configs" / f"{name}.toml")
     run_sweep(cfg, tmp_path / "res", ti_backend, quiet=True)
     assert rows_digest(store.read_dataset(tmp_path / "res")) == DIGESTS[name]
 

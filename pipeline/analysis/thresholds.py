@@ -12,21 +12,22 @@ import pandas as pd
 from kernels.params import PI
 
 from ..axes import axis_columns
+from .survival import DIRECTIONS, directional, survival_estimates
 
-PAPER = [  # (label, direction, phi_m/pi, largest survived force N, note)
-    ("forward, unmodulated", +1, 0.05, 20.0, "falls above about 20 N"),
-    ("forward, φ_m = 0", +1, 0.00, 150.0, "survives up to about 150 N"),
-    ("backward, φ_m = 0.08π", -1, 0.08, 150.0, "'similar results' (Fig. 3c: 150 N)"),
+PAPER = [  # (label, direction, phi_m/pi, largest survived force N or None, note)
+    ("forward, unmodulated", "forward", 0.05, 20.0, "falls above about 20 N"),
+    ("forward, φ_m = 0", "forward", 0.00, 150.0, "survives up to about 150 N"),
+    ("backward, unmodulated", "backward", 0.05, None, "150 N falls (Fig. 3c, upper)"),
+    ("backward, φ_m = 0.08π", "backward", 0.08, 150.0, "'similar results' (Fig. 3c: 150 N)"),
 ]
-
-FIG3_PANELS = (("a_b", +1, 0.0), ("c_d", -1, 0.08 * PI))  # Fig. 3: (panel, direction, phi_m)
+FIG3_PANELS = (("a_b", "forward", 0.0), ("c_d", "backward", 0.08 * PI))  # (panel, dir, phi_m)
 
 
 def largest_survived(df: pd.DataFrame, by: list[str]) -> pd.DataFrame:
     """Largest |force| (N) per group and push direction such that every weaker push of that
     direction in the group, from 0 N up, was survived (outcome 'walking').
 
-    Returns columns `by` + direction (+1 forward, -1 backward), largest_survived_N,
+    Returns columns `by` + direction ("forward" or "backward"), largest_survived_N,
     censored (True when even the largest force tested was survived), upper_edge_N (the
     largest |force| survived at all) and isolated_falls (forces below the upper edge that
     fell: near-threshold falls that a last-bit change can add or remove).
@@ -34,12 +35,12 @@ def largest_survived(df: pd.DataFrame, by: list[str]) -> pd.DataFrame:
     rows = []
     for key, g in df.groupby(by, observed=True, sort=True):
         key = key if isinstance(key, tuple) else (key,)
-        for sign in (+1, -1):
-            h = g[(np.sign(g.force_N) == sign) | (g.force_N == 0)]
+        for direction in DIRECTIONS:
+            h = directional(g, direction)
             if (h.force_N != 0).sum() == 0:
                 continue
-            h = h.assign(f=h.force_N.abs()).sort_values("f")
-            ok = (h.groupby("f").outcome.agg(lambda s: (s == "walking").all())).sort_index()
+            h = h.assign(f=h.force_abs_N).sort_values("f")
+            ok = h.assign(w=h.outcome == "walking").groupby("f").w.all().sort_index()
             fs = ok.index.to_numpy()
             bad = np.flatnonzero(~ok.to_numpy())
             if len(bad) == 0:
@@ -51,15 +52,28 @@ def largest_survived(df: pd.DataFrame, by: list[str]) -> pd.DataFrame:
             okv = ok.to_numpy()
             upper = float(fs[okv].max()) if okv.any() else 0.0
             holes = int((~okv[fs < upper]).sum())
-            rows.append({**dict(zip(by, key, strict=True)), "direction": sign,
+            rows.append({**dict(zip(by, key, strict=True)), "direction": direction,
                          "largest_survived_N": float(best), "censored": bool(censored),
                          "upper_edge_N": upper, "isolated_falls": holes})  # fmt: skip
     return pd.DataFrame(rows)
 
 
-def condition_columns(df: pd.DataFrame) -> list[str]:
-    """Every axis column of the dataset except the force: what a threshold is taken per."""
-    return [c for c in axis_columns(df.columns) if c != "force_N"]
+def condition_columns(df: pd.DataFrame, phase: bool = False) -> list[str]:
+    """The axis columns a threshold is taken per: every axis but the force, and (unless
+    `phase`) but the onset phase, over which survival is a probability."""
+    skip = {"force_N"} | (set() if phase else {"onset_phase"})
+    return [c for c in axis_columns(df.columns) if c not in skip]
+
+
+def thresholds_table(df: pd.DataFrame, by: list[str]) -> pd.DataFrame:
+    """Per condition `by` (onset phases pooled) and direction: the survival fit (f50 with its
+    profile interval, f90, f10, the isotonic cross-check) beside the strict threshold (every
+    weaker push survived at every phase) and the upper edge."""
+    fit = survival_estimates(df, by)
+    strict = largest_survived(df, by)
+    if fit.empty:
+        return fit
+    return fit.merge(strict, on=[*by, "direction"], how="left")
 
 
 def rescue_forces(th: pd.DataFrame) -> tuple[float, float]:
@@ -67,8 +81,8 @@ def rescue_forces(th: pd.DataFrame) -> tuple[float, float]:
     survive: the largest survived force at phi_m = 0 forward, 0.08 pi backward, for the
     first onset phase (Fig. 3 pushes at phase 0) and the 0.5 s push."""
     out = []
-    for sign, phim in ((+1, 0.0), (-1, 0.08 * PI)):
-        t = th[(th.direction == sign) & np.isclose(th.phi_m_rad, phim)]
+    for direction, sign, phim in (("forward", +1, 0.0), ("backward", -1, 0.08 * PI)):
+        t = th[(th.direction == direction) & np.isclose(th.phi_m_rad, phim)]
         if "push_duration_s" in t and (t.push_duration_s == 0.5).any():
             t = t[t.push_duration_s == 0.5]
         if "onset_phase" in t and len(t):
