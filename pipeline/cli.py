@@ -137,8 +137,21 @@ def cmd_sweep(args) -> int:
     if not out:
         raise UsageError(f"{args.config}: settings.output: not set; pass --out")
     backend = _backend(args)
+    if cfg.adaptive is not None:
+        from .adaptive import run_adaptive
+
+        if args.workers > 1 or args.executor != "local":
+            raise UsageError(
+                "sampling = 'adaptive' runs in this process: drop --workers/--executor"
+            )
+        try:
+            stats = run_adaptive(cfg, out, backend, overwrite=args.overwrite, quiet=args.quiet)
+        except (StoreError, WarmupError) as e:
+            raise UsageError(str(e)) from None
+    else:
+        stats = None
     try:
-        stats = run_sweep(
+        stats = stats or run_sweep(
             cfg, out, backend, workers=args.workers, threads=args.threads or 2,
             overwrite=args.overwrite, quiet=args.quiet, chunk_size=args.chunk_size,
             executor=args.executor, scheduler=args.scheduler,

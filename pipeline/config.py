@@ -9,6 +9,8 @@ Layout of a sweep file::
                  ``params.<name>`` -- each a list or {start, stop, step} (stop inclusive);
                  for random sampling also {min, max}
     [[walkers]]  explicit list (sampling = "list"): one table per walker with the axis keys
+    [adaptive]   sampling = "adaptive": force_N = {min, max} is searched per condition
+                 (`pipeline.analysis.adaptive.AdaptiveSettings`)
     [settings]   horizon_s, dt_s, warmup_s, chunk_size, output, fig3_traces
     [classify]   thresholds of `pipeline.classify.Thresholds`
 
@@ -30,6 +32,7 @@ import numpy as np
 from kernels.params import MODEL_DIR, PARAM_FIELDS, PI, ReadingError, load_reading
 from kernels.validate import InputError, err, known_keys, load_toml, number, string, table
 
+from .analysis.adaptive import AdaptiveSettings
 from .axes import AXES as AXIS_TABLE
 from .axes import AXIS, PARAM_PREFIX, Axis, get_axis
 from .classify import Thresholds
@@ -86,6 +89,8 @@ class SweepConfig:
     settings: Settings
     thresholds: Thresholds
     models: tuple[str, ...] = field(default=())
+    adaptive: AdaptiveSettings | None = None  # sampling = "adaptive": the search's settings
+    force_range: tuple[float, float] | None = None  # adaptive: (min, max) N
 
     @property
     def n_walkers(self) -> int:
@@ -141,7 +146,7 @@ def _axis_values(src: str, ax: Axis, spec: Any, sampling: str, key: str | None =
         elif keys in ({"count"}, {"random"}, {"random", "seed"}):
             vals = _bounded_samples(src, where, ax, spec)
         elif keys == {"min", "max"}:
-            if sampling != "random":
+            if sampling not in ("random", "adaptive"):
                 raise _err(src, where, "{min, max} ranges need sampling = 'random'")
             lo, hi = (_number(src, f"{where}.{k}", spec[k]) for k in ("min", "max"))
             if hi < lo:
@@ -276,12 +281,15 @@ def _thresholds(src: str, cl: dict) -> Thresholds:
 
 def config_from_dict(data: dict, src: str = "<config>", text: str = "") -> SweepConfig:
     """Validate parsed TOML into a `SweepConfig`; every axis is read through `pipeline.axes`."""
-    known_keys(src, "", data, {"sweep", "axes", "walkers", "settings", "classify"}, ConfigError)
+    tables = {"sweep", "axes", "walkers", "settings", "classify", "adaptive"}
+    known_keys(src, "", data, tables, ConfigError)
     sw = table(src, data, "sweep", ConfigError)
     known_keys(src, "sweep", sw, {"name", "model", "sampling", "n", "seed"}, ConfigError)
     sampling = sw.get("sampling", "grid")
-    if sampling not in ("grid", "list", "random"):
-        raise _err(src, "sweep.sampling", f"must be 'grid', 'list' or 'random', got {sampling!r}")
+    if sampling not in ("grid", "list", "random", "adaptive"):
+        raise _err(src, "sweep.sampling",
+                   f"must be 'grid', 'list', 'random' or 'adaptive', got {sampling!r}")  # fmt: skip
+    adaptive = _adaptive(src, data, sampling)
     name = string(src, "sweep.name", sw.get("name", Path(src).stem), ConfigError)
     base_model = sw.get("model", AXIS["model"].default)
     settings = _settings(src, table(src, data, "settings", ConfigError))
@@ -311,7 +319,16 @@ def config_from_dict(data: dict, src: str = "<config>", text: str = "") -> Sweep
         vals = _axis_values(src, a, spec, sampling)
         _check_axis(src, a, vals)
         axes[n] = vals
-    walkers = _sample(src, data, sampling, sw, axes)
+    force_range = None
+    if adaptive is not None:  # forces are chosen as the search goes: the table holds 0 N
+        f = axes["force_N"]
+        if len(f) != 1 or not isinstance(f[0], tuple):
+            raise _err(src, "axes.force_N", "adaptive sampling needs a range {min, max}")
+        force_range = (f[0][1], f[0][2])
+        if force_range[0] > 0 or force_range[1] < 0:
+            raise _err(src, "axes.force_N", "the range must contain 0 N (min <= 0 <= max)")
+        axes["force_N"] = [0.0]
+    walkers = _sample(src, data, "grid" if adaptive else sampling, sw, axes)
     for m in sorted(set(walkers["model"])):
         try:
             load_reading(m)
@@ -326,7 +343,32 @@ def config_from_dict(data: dict, src: str = "<config>", text: str = "") -> Sweep
         settings=settings,
         thresholds=thresholds,
         models=tuple(sorted(set(walkers["model"]))),
+        adaptive=adaptive,
+        force_range=force_range,
     )
+
+
+def _adaptive(src: str, data: dict, sampling: str) -> AdaptiveSettings | None:
+    """The `[adaptive]` table (only with sampling = 'adaptive')."""
+    tbl = table(src, data, "adaptive", ConfigError)
+    if sampling != "adaptive":
+        if "adaptive" in data:
+            raise _err(src, "adaptive", "needs sampling = 'adaptive'")
+        return None
+    known_keys(src, "adaptive", tbl, {f.name for f in fields(AdaptiveSettings)}, ConfigError)
+    kw: dict[str, Any] = {}
+    for f in fields(AdaptiveSettings):
+        if f.name in tbl:
+            integer = isinstance(f.default, int)
+            x = _number(src, f"adaptive.{f.name}", tbl[f.name], integer=integer)
+            if x <= 0 or (f.name == "initial_forces" and x < 3):
+                raise _err(
+                    src,
+                    f"adaptive.{f.name}",
+                    f"must be {'>= 3' if f.name == 'initial_forces' else '> 0'}, got {tbl[f.name]!r}",
+                )
+            kw[f.name] = int(x) if integer else x
+    return AdaptiveSettings(**kw)
 
 
 def _sample(src: str, data: dict, sampling: str, sw: dict, axes: dict) -> dict[str, np.ndarray]:

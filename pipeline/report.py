@@ -377,7 +377,7 @@ def summary_table(th: pd.DataFrame, facets: list[str] | None = None) -> pd.DataF
         for label_, direction, phim, f, note in PAPER:
             t = tg[(tg.direction == direction) & np.isclose(tg.phi_m_rad, phim * PI)
                    & (tg.push_duration_s == dur)]  # fmt: skip
-            paper = f"≤ {f:g} N ({note})" if f is not None else note
+            paper = f"< {f:g} N ({note})" if f is not None else note
             if t.empty:
                 ours, strict = "not in this sweep", ""
             else:

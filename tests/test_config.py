@@ -17,8 +17,12 @@ ROOT = Path(__file__).resolve().parent.parent
 
 @pytest.mark.parametrize(
     "name, n",
-    [("default", 41 * 16 * 3 * 11), ("paper", 41 * 4 * 3), ("smoke", 12),
-     ("survival", 201 * 48 * 3)],  # fmt: skip
+    [
+        ("default", 41 * 16 * 3 * 11),
+        ("paper", 41 * 4 * 3),
+        ("smoke", 12),
+        ("survival", 201 * 48 * 3),
+    ],  # fmt: skip
 )
 def test_shipped_configs_load_with_their_grid_sizes(name, n):
     cfg = load_config(ROOT / "configs" / f"{name}.toml")
