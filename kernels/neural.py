@@ -42,13 +42,14 @@ def neurons(u: list, w: list, y: list, fb: list, p: ParamView, v: Variant, weigh
                 1.0 / (p.tau_p_14 * p.posture_time_scale)])  # fmt: skip
     du, dv = [], []
     for n in range(N_NEURON):
+        tonic = p.u0
         if n in (POSTURE_14, POSTURE_16):
-            r_tau, r_taup = inv[4], inv[5]
+            r_tau, r_taup, tonic = inv[4], inv[5], p.u0 + p.u0_14
         elif n in (POSTURE_13, POSTURE_15):
-            r_tau, r_taup = inv[2], inv[3]
+            r_tau, r_taup, tonic = inv[2], inv[3], p.u0 + p.u0_13
         else:
             r_tau, r_taup = inv[0], inv[1]
         un = u[n]
-        du.append((un - w[n] - un * un * un * (1.0 / 3.0) + inputs[n] + p.u0 + fb[n]) * r_tau)
+        du.append((un - w[n] - un * un * un * (1.0 / 3.0) + inputs[n] + tonic + fb[n]) * r_tau)
         dv.append((un + p.a - p.b_bvp * w[n]) * r_taup)
     return lets(du), lets(dv)

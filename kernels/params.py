@@ -96,6 +96,8 @@ class Params:
     tau_p_14: float = _pos(10.0, "s", "tau'_14 = tau'_16")
     posture_time_scale: float = _pos(1.0, "1", "multiplies tau and tau' of neurons 13-16")
     u0: float = _p(0.3, "1", "tonic input")
+    u0_13: float = _p(0.0, "1", "added to u0 for posture neurons 13 and 15 (their own tonic input)")
+    u0_14: float = _p(0.0, "1", "added to u0 for posture neurons 14 and 16")
     a: float = _pos(0.7, "1", "BVP constant a")
     b_bvp: float = _pos(0.8, "1", "BVP constant b")
     fb_gain: float = _nonneg(1.0, "1", "gain on the sensory feedback F_i of (A1)")

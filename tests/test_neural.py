@@ -1,0 +1,74 @@
+"""The neural posture gate (`walking-neural`): neurons 13-16 time the knee spring of Eq. 2,
+and cutting the CPG's projections to them breaks walking."""
+
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+from kernels.params import PI, load_reading, with_params
+from pipeline.draw import touchdowns
+from pipeline.simulate import Push, simulate_one
+
+
+@pytest.fixture(scope="module")
+def neural():
+    return load_reading("walking-neural")
+
+
+@pytest.fixture(scope="module")
+def walk60(neural, ti_backend):
+    return simulate_one(neural, ti_backend, t_end=60.0, trace_dt=5e-4)
+
+
+def test_the_gate_is_the_seeds_formula_on_neural_states(neural):
+    assert neural.variant.gate == "literal"  # g(g(u13) - g(u14)), no kinematic latch
+    w = {(i, j): x for i, j, x in neural.weights}
+    assert w[7, 13] == -1.0 and w[1, 14] == 0.5 and (13, 14) not in w
+
+
+def test_it_walks_60s_alternating_at_a_human_pace(walk60):
+    s, _ = walk60
+    assert s["outcome"] == "walking" and s["n_same_leg_steps"] == 0 and s["n_steps"] > 150
+    assert 0.8 <= s["mean_speed_mps"] <= 1.6 and 0.3 <= s["step_period_s"] <= 0.6
+
+
+def test_gate_opens_in_late_swing_for_a_fifth_of_the_stride(walk60):
+    """Open at every touchdown, for at most 30 % of the stride (19 % measured), opening
+    before touchdown and closing after it."""
+    _, tr = walk60
+    t = tr.t_s.to_numpy()
+    gate = ((tr.u13 > 0) & ~(tr.u14 > 0)).to_numpy()
+    tds = touchdowns(tr, "a")
+    tds = tds[tds > 20]
+    steady = t > 20
+    assert 0.1 < gate[steady].mean() <= 0.30
+    assert all(gate[np.searchsorted(t, x)] for x in tds)
+    opens = t[1:][gate[1:] & ~gate[:-1]]
+    lead = np.median([x - opens[opens < x].max() for x in tds])
+    assert 0.02 < lead < 0.15  # s before touchdown: late swing
+
+
+@pytest.mark.parametrize("phi_c_over_pi", [0.0, 0.02, 0.05])
+def test_knee_at_bsp_follows_phi_c(neural, ti_backend, phi_c_over_pi):
+    """phi_c switched after 5 s of walking: the knee at BSP equals it within 0.01 pi (within
+    0.003 pi measured). At 0.08 pi it lands at 0.094 pi, 0.014 pi off (docs/MODEL.md)."""
+    push = Push(force_N=0.0, onset_s=5.0, duration_s=0.5, phi_m_rad=phi_c_over_pi * PI,
+                window_s=100.0)  # fmt: skip
+    s, _ = simulate_one(neural, ti_backend, t_end=25.0, push=push)
+    assert s["outcome"] == "walking"
+    assert abs(s["knee_angle_at_bsp_over_pi"] - phi_c_over_pi) < 0.01
+
+
+def test_cutting_the_cpg_to_posture_projections_breaks_walking(neural, ti_backend):
+    cut = replace(neural, weights=tuple(w for w in neural.weights if not (w[0] <= 12 < w[1])))
+    assert len(cut.weights) == len(neural.weights) - 4
+    s, _ = simulate_one(cut, ti_backend, t_end=20.0)
+    assert s["outcome"].startswith("fell")
+
+
+def test_the_posture_neurons_are_live(neural, ti_backend):
+    """Unlike the kinematic latch of `walking`, the posture neurons' time scale changes the
+    gait: a 5x slower posture controller falls."""
+    s, _ = simulate_one(with_params(neural, posture_time_scale=6.6), ti_backend, t_end=20.0)
+    assert s["outcome"] != "walking"
