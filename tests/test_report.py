@@ -10,6 +10,7 @@ import pytest
 
 from kernels.params import PI
 from pipeline import store
+from pipeline.analysis.thresholds import thresholds_table
 from pipeline.report import largest_survived, summary_table, write_report
 
 
@@ -36,7 +37,9 @@ def test_threshold_of_known_dataset():
     df = _synthetic(np.arange(-200, 201, 10), [0.0, 0.05], limit=lambda pm, ph, s: lim[(pm, s)])
     th = largest_survived(df, ["phi_m_rad", "onset_phase"])
     for (pm, s), want in lim.items():
-        got = th[np.isclose(th.phi_m_rad, pm * PI) & (th.direction == s)].largest_survived_N
+        got = th[
+            np.isclose(th.phi_m_rad, pm * PI) & (th.direction == {1: "forward", -1: "backward"}[s])
+        ].largest_survived_N
         assert (got == want).all(), (pm, s, got.tolist())
     assert (th.upper_edge_N == th.largest_survived_N).all() and (th.isolated_falls == 0).all()
 
@@ -45,10 +48,10 @@ def test_threshold_needs_every_weaker_push_survived():
     df = _synthetic([0, 10, 20, 30, 40], [0.05], phases=(0.0,))
     df.loc[df.force_N == 20, "outcome"] = "fell_forward"  # a hole below the edge
     th = largest_survived(df, ["phi_m_rad"])
-    fw = th[th.direction == 1].iloc[0]
+    fw = th[th.direction == "forward"].iloc[0]
     assert fw.largest_survived_N == 10.0
     assert fw.upper_edge_N == 40.0 and fw.isolated_falls == 1  # the hole is counted
-    assert th[th.direction == -1].empty or (th[th.direction == -1].isolated_falls == 0).all()
+    assert (th[th.direction == "backward"].isolated_falls == 0).all()
     df2 = _synthetic([0, 10, 20], [0.05], phases=(0.0,), limit=lambda *a: 1e9)
     t2 = largest_survived(df2, ["phi_m_rad"])
     assert t2.censored.all() and t2.largest_survived_N.iloc[0] == 20.0
@@ -72,11 +75,14 @@ def test_report_files_exist_and_are_referenced(tmp_path):
     for r in refs:
         f = page.parent / r
         assert f.is_file() and f.stat().st_size > 2000, r
-    # the paper table carries this dataset's thresholds: limits 100 - 500 phi_m dir (N)
-    for cond, want in (("forward, unmodulated", "60 N"), ("forward, φ_m = 0", "100 N"),
-                       ("backward, φ_m = 0.08π", "140 N")):  # fmt: skip
-        row = re.search(rf"<td>{re.escape(cond)}</td>\s*<td>[^<]*</td>\s*<td>([^<]*)</td>", html)
-        assert row and row.group(1).startswith(want), (cond, row and row.group(1))
+    # the paper table carries this dataset's estimates: sharp limits 100 - 500 phi_m dir (N)
+    # on a 20 N grid, so f50 sits mid-gap and the strict threshold at the gap's lower edge
+    for cond, f50, strict in (("forward, unmodulated", "70.0 N [60.0, 80.0, sharp]", "60 N"),
+                              ("forward, φ_m = 0", "110.0 N [100.0, 120.0, sharp]", "100 N"),
+                              ("backward, φ_m = 0.08π", "150.0 N [140.0, 160.0, sharp]", "140 N")):  # fmt: skip
+        cell = r"\s*<td>([^<]*)</td>"
+        row = re.search(rf"<td>{re.escape(cond)}</td>{cell}{cell}{cell}", html)
+        assert row and row.group(2) == f50 and row.group(3).startswith(strict), (cond, row)
     assert "http://" not in html and "https://" not in html  # offline
     assert "fell_forward" in html and "forward, φ_m = 0" in html
 
@@ -97,8 +103,7 @@ def test_single_valued_axes_give_no_degenerate_plot(tmp_path):
     page = write_report(_write(tmp_path, df), tmp_path / "rep")
     names = {p.name for p in page.parent.iterdir()}
     assert not any(
-        n.startswith(("outcome_force_phim", "margin", "force_phase", "force_duration"))
-        for n in names
+        n.startswith(("pwalk_force_phim", "f50", "force_phase", "force_duration")) for n in names
     )
     assert "fall_time.png" in names  # the one view this dataset supports
 
@@ -142,9 +147,13 @@ def test_report_never_pools_models_or_windows(tmp_path):
     for (model, win), lim in lims.items():
         got = th[(th.model == model) & (th.window_s == win)].largest_survived_N
         assert len(got) and (got == lim).all(), (model, win, got.tolist())
-    table = summary_table(largest_survived(df, ["model", "window_s", "push_duration_s",
-                                                "phi_m_rad", "onset_phase"]),
+    by = ["model", "window_s", "push_duration_s", "phi_m_rad"]
+    table = summary_table(thresholds_table(df.assign(outcome=df.outcome.astype(str)), by),
                           ["model", "window_s"])  # fmt: skip
-    assert len(table) == 3 * len(lims)
+    assert len(table) == 4 * len(lims)  # the paper's conditions and the backward baseline
     names = {p.name for p in page.parent.iterdir()}
-    assert {"margin_model-other_window_s-1.png", "margin_model-walking_window_s-2.png"} <= names
+    assert {
+        "f50_model-other_window_s-1.png",
+        "f50_model-walking_window_s-2.png",
+        "survival_model-other_window_s-2.png",
+    } <= names

@@ -150,32 +150,33 @@ def fit_survival(forces: np.ndarray, walk: np.ndarray, level: float = LEVEL) -> 
     return SurvivalFit(**{**asdict(fit), "f90_N": fit.at(0.9), "f10_N": fit.at(0.1)})
 
 
-def survival_estimates(df: pd.DataFrame, by: list[str]) -> pd.DataFrame:
-    """One row per condition (`by`) and direction: the `SurvivalFit` fields."""
-    rows = []
+def by_condition(df: pd.DataFrame, by: list[str]):
+    """(condition as a dict, direction, its rows with |F|) for every condition and push
+    direction that has a non-zero push."""
     groups = df.groupby(by, observed=True, sort=True) if by else [((), df)]
     for key, g in groups:
         key = key if isinstance(key, tuple) else (key,)
         for direction in DIRECTIONS:
             h = directional(g, direction)
-            if (h.force_N != 0).sum() == 0:
-                continue
-            fit = fit_survival(h.force_abs_N.to_numpy(), (h.outcome == "walking").to_numpy())
-            rows.append({**dict(zip(by, key, strict=True)), "direction": direction,
-                         **asdict(fit)})  # fmt: skip
+            if (h.force_N != 0).any():
+                yield dict(zip(by, key, strict=True)), direction, h
+
+
+def survival_estimates(df: pd.DataFrame, by: list[str]) -> pd.DataFrame:
+    """One row per condition (`by`) and direction: the `SurvivalFit` fields."""
+    rows = []
+    for cond, direction, h in by_condition(df, by):
+        fit = fit_survival(h.force_abs_N.to_numpy(), (h.outcome == "walking").to_numpy())
+        rows.append({**cond, "direction": direction, **asdict(fit)})
     return pd.DataFrame(rows)
 
 
 def curves(df: pd.DataFrame, by: list[str]) -> pd.DataFrame:
     """P(walk | |F|) with Wilson intervals, per condition and direction (long form)."""
-    out = []
-    groups = df.groupby(by, observed=True, sort=True) if by else [((), df)]
-    for key, g in groups:
-        key = key if isinstance(key, tuple) else (key,)
-        for direction in DIRECTIONS:
-            h = directional(g, direction)
-            if (h.force_N != 0).sum() == 0:
-                continue
-            c = survival_curve(h.force_abs_N.to_numpy(), (h.outcome == "walking").to_numpy())
-            out.append(c.assign(direction=direction, **dict(zip(by, key, strict=True))))
+    out = [
+        survival_curve(h.force_abs_N.to_numpy(), (h.outcome == "walking").to_numpy()).assign(
+            direction=direction, **cond
+        )
+        for cond, direction, h in by_condition(df, by)
+    ]
     return pd.concat(out, ignore_index=True) if out else pd.DataFrame()

@@ -12,7 +12,7 @@ import pandas as pd
 from kernels.params import PI
 
 from ..axes import axis_columns
-from .survival import DIRECTIONS, directional, survival_estimates
+from .survival import by_condition, survival_estimates
 
 PAPER = [  # (label, direction, phi_m/pi, largest survived force N or None, note)
     ("forward, unmodulated", "forward", 0.05, 20.0, "falls above about 20 N"),
@@ -33,28 +33,23 @@ def largest_survived(df: pd.DataFrame, by: list[str]) -> pd.DataFrame:
     fell: near-threshold falls that a last-bit change can add or remove).
     """
     rows = []
-    for key, g in df.groupby(by, observed=True, sort=True):
-        key = key if isinstance(key, tuple) else (key,)
-        for direction in DIRECTIONS:
-            h = directional(g, direction)
-            if (h.force_N != 0).sum() == 0:
-                continue
-            h = h.assign(f=h.force_abs_N).sort_values("f")
-            ok = h.assign(w=h.outcome == "walking").groupby("f").w.all().sort_index()
-            fs = ok.index.to_numpy()
-            bad = np.flatnonzero(~ok.to_numpy())
-            if len(bad) == 0:
-                best, censored = fs[-1], True
-            elif bad[0] == 0:
-                best, censored = 0.0, False
-            else:
-                best, censored = fs[bad[0] - 1], False
-            okv = ok.to_numpy()
-            upper = float(fs[okv].max()) if okv.any() else 0.0
-            holes = int((~okv[fs < upper]).sum())
-            rows.append({**dict(zip(by, key, strict=True)), "direction": direction,
-                         "largest_survived_N": float(best), "censored": bool(censored),
-                         "upper_edge_N": upper, "isolated_falls": holes})  # fmt: skip
+    for cond, direction, h in by_condition(df, by):
+        h = h.assign(f=h.force_abs_N).sort_values("f")
+        ok = h.assign(w=h.outcome == "walking").groupby("f").w.all().sort_index()
+        fs = ok.index.to_numpy()
+        bad = np.flatnonzero(~ok.to_numpy())
+        if len(bad) == 0:
+            best, censored = fs[-1], True
+        elif bad[0] == 0:
+            best, censored = 0.0, False
+        else:
+            best, censored = fs[bad[0] - 1], False
+        okv = ok.to_numpy()
+        upper = float(fs[okv].max()) if okv.any() else 0.0
+        holes = int((~okv[fs < upper]).sum())
+        rows.append({**cond, "direction": direction,
+                     "largest_survived_N": float(best), "censored": bool(censored),
+                     "upper_edge_N": upper, "isolated_falls": holes})  # fmt: skip
     return pd.DataFrame(rows)
 
 
