@@ -6,7 +6,7 @@ a fallen walker must stop costing time, so the hip height is tested every step).
 from __future__ import annotations
 
 from .body import Kin, terrain
-from .layout import EXP, D
+from .layout import EXP, SETTLE_COORDS, D, S
 from .neural import HIP_FLEX_A, HIP_FLEX_B
 from .ops import ONSET_EPS, TINY, Num, cosine, let, lets, select, step
 from .params import ParamView, Variant
@@ -23,6 +23,7 @@ def events(s: list, t: Num, p: ParamView, e: list, d: list, v: Variant) -> list:
         ("a", 0.0, 1.0, k.xa, k.ya, q[2] - q[3], qd[2], u[HIP_FLEX_A]),
         ("b", 1.0, 0.0, k.xb, k.yb, q[4] - q[5], qd[4], u[HIP_FLEX_B]),
     )
+    td_a = 0.0
     for leg, me, other, xf, yf, knee, thigh_w, u_flex in legs:
         c = d[D[f"contact_{leg}"]]
         below = let(step(terrain(xf) - yf))
@@ -34,6 +35,8 @@ def events(s: list, t: Num, p: ParamView, e: list, d: list, v: Variant) -> list:
             * step(t - d[D[f"t_td_{leg}"]] - p.td_min_interval)
         )
         real_lift = let(lift * step(t - d[D[f"t_td_{leg}"]] - p.td_min_interval))
+        if leg == "a":
+            td_a = td
         d[D[f"ax_{leg}"]] = select(onset, xf, d[D[f"ax_{leg}"]])
         d[D[f"ay_{leg}"]] = select(onset, terrain(xf), d[D[f"ay_{leg}"]])
         d[D[f"t_lo_{leg}"]] = select(lift, t, d[D[f"t_lo_{leg}"]])
@@ -80,10 +83,29 @@ def events(s: list, t: Num, p: ParamView, e: list, d: list, v: Variant) -> list:
             d[D[f"latch_{leg}"]] = latch * (1.0 - clear)
             d[D[f"prev_{leg}"]] = sig
         d = lets(d)
+    d = settle(s, t, e, d, td_a)
     d[D["hip_min"]] = select(step(d[D["hip_min"]] - q[1]), q[1], d[D["hip_min"]])
     pre = 1.0 - stat
     d[D["x_stat"]] = select(pre, q[0], d[D["x_stat"]])
     d[D["t_stat_reached"]] = select(pre, t, d[D["t_stat_reached"]])
+    return lets(d)
+
+
+def settle(s: list, t: Num, e: list, d: list, td_a: Num) -> list:
+    """Early exit (Attractors.jl's recurrence idea): at each leg A touchdown after
+    `settle_from`, the largest scaled distance of `SETTLE_COORDS` from the limit cycle's
+    section state; `settle_k` consecutive touchdowns within `settle_eps` mark the walker
+    settled, and the kernel retires it as walking. settle_eps = 0 never settles."""
+    dist = 0.0
+    for name in SETTLE_COORDS:
+        gap = let(abs(s[S[name]] - e[EXP[f"ref_{name}"]]) * e[EXP[f"inv_{name}"]])
+        dist = let(select(step(gap - dist), gap, dist))  # bound: no re-expanded chain
+    check = let(td_a * step(t - e[EXP["settle_from"]] + ONSET_EPS) * step(e[EXP["settle_eps"]]))
+    close = step(e[EXP["settle_eps"]] - dist)
+    n_close = let(select(check, (d[D["n_close"]] + 1.0) * close, d[D["n_close"]]))
+    d[D["n_close"]] = n_close
+    d[D["last_dist"]] = select(check, dist, d[D["last_dist"]])
+    d[D["settled"]] = select(step(n_close - e[EXP["settle_k"]] + 0.5), 1.0, d[D["settled"]])
     return lets(d)
 
 

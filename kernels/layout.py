@@ -47,6 +47,19 @@ EXP_NAMES = (
     "t_stat",  # s, summaries of the steady part start here
     "step_ref",  # s, reference step period for the recovery test (0: none)
     "recover_tol",  # 1, relative step-period tolerance of the recovery test
+    "settle_from",  # s, early exit: leg A touchdowns from this time on are compared
+    "settle_eps",  # 1, early exit: scaled distance from the cycle's section state (0: off)
+    "settle_k",  # early exit: retire after this many consecutive close touchdowns
+)
+# Early exit compares these state coordinates with the limit cycle's on its section (leg A
+# touchdown): the body but hip x (which is not periodic) and the neuron potentials.
+SETTLE_COORDS = (
+    Q_NAMES[1:] + tuple(f"d{n}" for n in Q_NAMES) + tuple(f"u{i}" for i in range(1, N_NEURON + 1))
+)
+EXP_NAMES = (
+    EXP_NAMES
+    + tuple(f"ref_{n}" for n in SETTLE_COORDS)  # the cycle's section state
+    + tuple(f"inv_{n}" for n in SETTLE_COORDS)  # 1 / scale of each coordinate
 )
 EXP = {n: k for k, n in enumerate(EXP_NAMES)}
 EXP_DEFAULTS = {  # 'no push': what an unnamed input means
@@ -58,6 +71,11 @@ EXP_DEFAULTS = {  # 'no push': what an unnamed input means
     "t_stat": 0.0,
     "step_ref": 0.0,
     "recover_tol": 0.05,
+    "settle_from": 1e9,
+    "settle_eps": 0.0,
+    "settle_k": 1e9,
+    **{f"ref_{n}": 0.0 for n in SETTLE_COORDS},
+    **{f"inv_{n}": 0.0 for n in SETTLE_COORDS},
 }
 
 # Discrete state slots. Per leg: contact flag, anchor x/y, last touchdown, last lift-off,
@@ -88,6 +106,9 @@ GLOBAL_SLOTS = (
     "diverged",
     "t_fall",  # s, NaN-free: -1 when no fall
     "t",  # s, current time
+    "n_close",  # consecutive leg A touchdowns near the cycle's section state
+    "settled",  # 1: back on the limit cycle, retired as walking (early exit)
+    "last_dist",  # 1, scaled distance at the last leg A touchdown after settle_from
 )
 D_NAMES = tuple(f"{s}_{leg}" for leg in "ab" for s in LEG_SLOTS) + GLOBAL_SLOTS
 D = {n: k for k, n in enumerate(D_NAMES)}
@@ -114,6 +135,7 @@ def initial_discrete(x_hip: float, t0: float = 0.0) -> np.ndarray:
     d[D["t_last_bad"]] = -1e3
     d[D["t_fall"]] = -1.0
     d[D["t"]] = t0
+    d[D["last_dist"]] = -1.0
     return d
 
 

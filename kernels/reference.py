@@ -79,7 +79,7 @@ def simulate(
     alive_before = np.ones(n, dtype=bool)
     with np.errstate(all="ignore"):
         for it in range(n_steps):
-            active = (d[D["fallen"]] + d[D["diverged"]]) < 0.5
+            active = (d[D["fallen"]] + d[D["diverged"]] + d[D["settled"]]) < 0.5
             if tr is not None and it % every == 0:
                 rows = np.stack(s + d, axis=1)[:n_tr]
                 keep = alive_before[:n_tr]

@@ -25,6 +25,7 @@ NP = len(PARAM_NAMES)
 NE = len(EXP_NAMES)
 _FALLEN = N_STATE + D["fallen"]
 _DIVERGED = N_STATE + D["diverged"]
+_SETTLED = N_STATE + D["settled"]
 
 LANES = 4  # walkers per SIMD group: 4 f64 lanes = one 256-bit vector (docs/PERFORMANCE.md)
 
@@ -183,7 +184,7 @@ def _build(variant: Variant, weights, lanes: int):
                                         tr[i, c // tr_every, k] = st[k * W + w]
                         for w in range(W):  # the SIMD loop
                             x = [st[k * W + w] for k in ti.static(range(NX))]
-                            dead = (x[_FALLEN] + x[_DIVERGED] > 0.5) | (walker[w] < 0)
+                            dead = (x[_FALLEN] + x[_DIVERGED] + x[_SETTLED] > 0.5) | (walker[w] < 0)
                             dead = dead | (count[w] >= n_steps)
                             y = step(
                                 x,

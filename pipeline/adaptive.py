@@ -23,7 +23,7 @@ from . import axes, store
 from .analysis.adaptive import converged, initial_forces, next_forces
 from .analysis.survival import DIRECTIONS, fit_survival
 from .config import SweepConfig
-from .run import ChunkTask, _provenance, _resume_key, chunk_frame
+from .run import ChunkTask, EarlyExit, _provenance, _resume_key, chunk_frame
 from .warmup import run_warmup
 
 
@@ -81,8 +81,13 @@ def run_adaptive(cfg: SweepConfig, out, backend: Backend, *, overwrite: bool = F
                 sel = (walkers.model == m).to_numpy()
                 tab = {k: walkers[k].to_numpy()[sel] for k in cfg.axis_names}
                 parts.append((warm[m], tab, ids[sel]))
+            ee = (
+                EarlyExit(st.early_exit_eps, st.early_exit_strides)
+                if st.early_exit
+                else EarlyExit()
+            )
             task = ChunkTask(r, parts, st.horizon_s, cfg.thresholds, str(out), prov, schema,
-                             backend.spec)  # fmt: skip
+                             backend.spec, ee)  # fmt: skip
             df = chunk_frame(task, backend)
             store.write_part(out, r, df, prov, schema)
             store.mark_done(out, r)

@@ -131,7 +131,13 @@ OUTPUTS: tuple[Column, ...] = (
     Column("knee_at_bsp_mean_rad", pa.float64(), "rad", "mean knee angle at touchdowns"),
     Column("knee_at_bsp_last_rad", pa.float64(), "rad", "knee angle at the last touchdown"),
     Column("min_hip_height_m", pa.float64(), "m", "lowest hip height of the run"),
-    Column("t_end_s", pa.float64(), "s", "time at the end of the run (or of the fall)"),
+    Column(
+        "t_end_s",
+        pa.float64(),
+        "s",
+        "time at the end of the run (the fall, the horizon, or the early exit)",
+    ),
+    Column("settled", pa.bool_(), "", "retired early: back on the limit cycle (early exit)"),
 )
 WALKER_ID = Column("walker_id", pa.int64(), "", "row of the sweep's walker table")
 

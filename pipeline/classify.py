@@ -71,6 +71,8 @@ def summarize(states: np.ndarray, disc: np.ndarray, params: Params) -> dict[str,
         "flight_frac": d["air_time"] / stat_time,
         "t_last_off_rhythm_s": d["t_last_bad"],
         "t_last_td_s": d["t_last_td"],
+        "settled": d["settled"] > 0.5,
+        "settle_distance": d["last_dist"],
     }
 
 
@@ -113,9 +115,11 @@ def outcome(m: dict, th: Thresholds) -> np.ndarray:
 
 def recovered(m: dict, onset_s: np.ndarray, step_ref_s: float, th: Thresholds) -> tuple:
     """(recovered?, recovery time after onset in s): the last off-rhythm step lies at least
-    `recover_steps` steps before the end of the run."""
+    `recover_steps` steps before the end of the run, or the walker settled back on the limit
+    cycle (early exit: it was retired because it had recovered)."""
     walking = is_walking(m, th)
     t_bad = np.asarray(m["t_last_off_rhythm_s"])
-    ok = walking & (t_bad < np.asarray(m["t_end_s"]) - th.recover_steps * step_ref_s)
+    settled = np.asarray(m.get("settled", False), dtype=bool)
+    ok = walking & (settled | (t_bad < np.asarray(m["t_end_s"]) - th.recover_steps * step_ref_s))
     t_rec = np.where(ok, np.maximum(t_bad - onset_s, 0.0), np.nan)
     return ok, t_rec

@@ -133,6 +133,10 @@ def cmd_sweep(args) -> int:
         # the override is part of the config text, so its hash and provenance record it
         cfg = replace(cfg, walkers=walkers, models=(args.model,),
                       text=cfg.text + f"\n# flexwalk sweep --model {args.model}\n")  # fmt: skip
+    if args.no_early_exit and cfg.settings.early_exit:
+        # part of the config text, so the hash and the provenance record it
+        cfg = replace(cfg, settings=replace(cfg.settings, early_exit=False),
+                      text=cfg.text + "\n# flexwalk sweep --no-early-exit\n")  # fmt: skip
     out = args.out or cfg.settings.output
     if not out:
         raise UsageError(f"{args.config}: settings.output: not set; pass --out")
@@ -244,6 +248,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--overwrite", action="store_true", help="replace another config's results")
     p.add_argument("--report", default=None, help="also write the HTML report here")
     p.add_argument("--model", default=None, help="run every walker on this model reading")
+    p.add_argument(
+        "--no-early-exit",
+        action="store_true",
+        help="integrate every walker to the horizon (the reference for early exit)",
+    )
     p.add_argument("--backend", choices=BACKENDS, default="taichi",
                    help="taichi kernel, or the NumPy reference (slow; for checking)")  # fmt: skip
     p.set_defaults(func=cmd_sweep)

@@ -11,7 +11,8 @@ Layout of a sweep file::
     [[walkers]]  explicit list (sampling = "list"): one table per walker with the axis keys
     [adaptive]   sampling = "adaptive": force_N = {min, max} is searched per condition
                  (`pipeline.analysis.adaptive.AdaptiveSettings`)
-    [settings]   horizon_s, dt_s, warmup_s, chunk_size, output, fig3_traces
+    [settings]   horizon_s, dt_s, warmup_s, chunk_size, output, fig3_traces, early_exit,
+                 early_exit_eps, early_exit_strides
     [classify]   thresholds of `pipeline.classify.Thresholds`
 
 Every value is checked against its axis's bounds; every message names the file and field.
@@ -77,6 +78,9 @@ class Settings:
     chunk_size: int = 1024  # walkers per kernel call
     output: str = ""  # default output directory (the CLI's --out wins)
     fig3_traces: bool = True  # record the report's four Fig. 3 walkers with the sweep
+    early_exit: bool = True  # retire walkers once back on the limit cycle (--no-early-exit)
+    early_exit_eps: float = 0.05  # 1, scaled distance from the cycle's section state
+    early_exit_strides: int = 3  # consecutive close leg A touchdowns
 
 
 @dataclass(frozen=True)
@@ -252,15 +256,16 @@ def _settings(src: str, st: dict) -> Settings:
         if f.name == "output":
             sv["output"] = string(src, "settings.output", v, ConfigError)
             continue
-        if f.name == "fig3_traces":
+        if isinstance(f.default, bool):
             if not isinstance(v, bool):
-                raise _err(src, "settings.fig3_traces", f"must be true or false, got {v!r}")
+                raise _err(src, f"settings.{f.name}", f"must be true or false, got {v!r}")
             sv[f.name] = v
             continue
-        x = _number(src, f"settings.{f.name}", v, integer=f.name == "chunk_size")
+        integer = isinstance(f.default, int)
+        x = _number(src, f"settings.{f.name}", v, integer=integer)
         if x <= 0:
             raise _err(src, f"settings.{f.name}", f"must be > 0, got {v!r}")
-        sv[f.name] = int(x) if f.name == "chunk_size" else x
+        sv[f.name] = int(x) if integer else x
     settings = Settings(**sv)
     if settings.dt_s > DT_MAX_S:
         raise _err(

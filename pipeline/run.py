@@ -11,6 +11,7 @@ import pyarrow as pa
 
 from kernels import batch
 from kernels.backend import Backend, BackendSpec
+from kernels.layout import SETTLE_COORDS
 from kernels.params import PARAM_INDEX, PI
 from kernels.registry import make_backend
 
@@ -18,6 +19,16 @@ from . import axes
 from .classify import OUTCOMES, Thresholds, outcome, recovered, summarize
 from .config import SweepConfig
 from .warmup import Warmup
+
+
+@dataclass(frozen=True)
+class EarlyExit:
+    """Retire a walker as walking once it is back on the limit cycle: `strides` consecutive
+    leg A touchdowns, after the push and the phi_m window, within `eps` (scaled distance,
+    `kernels.events.settle`) of the cycle's section state. eps = 0: off."""
+
+    eps: float = 0.0
+    strides: int = 0
 
 
 def run_chunk(
@@ -28,6 +39,7 @@ def run_chunk(
     thresholds: Thresholds,
     backend: Backend,
     walker_ids: np.ndarray | None = None,
+    early_exit: EarlyExit = EarlyExit(),
 ) -> pd.DataFrame:
     """Simulate walkers `ids` (rows of the walker table `walkers`) from their warm-start
     snapshots; `walker_ids` (default `ids`) label the rows.
@@ -45,6 +57,12 @@ def run_chunk(
     exp = {a.exp: cols[a.name].astype(float) for a in table if a.exp}
     exp.update(onset=onset, t_stat=onset + exp["duration"], step_ref=warm.step_s,
                recover_tol=thresholds.recover_tol)  # fmt: skip
+    if early_exit.eps > 0:
+        ref, inv = warm.section()
+        exp.update(settle_from=onset + np.maximum(exp["duration"], exp["window"]),
+                   settle_eps=early_exit.eps, settle_k=float(early_exit.strides),
+                   **{f"ref_{n}": ref[k] for k, n in enumerate(SETTLE_COORDS)},
+                   **{f"inv_{n}": inv[k] for k, n in enumerate(SETTLE_COORDS)})  # fmt: skip
     e = batch.exp_rows(n, **exp)
     p = batch.param_rows(r, n)
     for a in table:
@@ -76,6 +94,7 @@ def run_chunk(
         "knee_at_bsp_last_rad": m["knee_at_bsp_last_rad"],
         "min_hip_height_m": m["min_hip_height_m"],
         "t_end_s": m["t_end_s"],
+        "settled": m["settled"],
     }
     assert list(metrics) == [c.name for c in axes.OUTPUTS], "axes.OUTPUTS and run_chunk differ"
     data.update(metrics)
@@ -110,6 +129,11 @@ def _provenance(cfg: SweepConfig, warm: dict[str, Warmup], spec: BackendSpec) ->
         "warmup_s": cfg.settings.warmup_s,
         "horizon_s": cfg.settings.horizon_s,
         "thresholds": cfg.thresholds.__dict__,
+        "early_exit": {
+            "on": cfg.settings.early_exit,
+            "eps": cfg.settings.early_exit_eps,
+            "strides": cfg.settings.early_exit_strides,
+        },  # fmt: skip
         "backend": {"kind": spec.kind, "arch": spec.arch},
         "taichi_version": ".".join(map(str, taichi.__version__)),
         "numpy_version": numpy.__version__,
@@ -129,6 +153,7 @@ class ChunkTask:
     provenance: dict
     schema: pa.Schema
     spec: BackendSpec
+    early_exit: EarlyExit = EarlyExit()
 
 
 _WORKER: dict = {}
@@ -145,7 +170,16 @@ def _worker_backend(spec: BackendSpec) -> Backend:
 def chunk_frame(task: ChunkTask, backend: Backend) -> pd.DataFrame:
     """One chunk's rows, sorted by walker id."""
     dfs = [
-        run_chunk(w, table, np.arange(len(ids)), task.horizon_s, task.thresholds, backend, ids)
+        run_chunk(
+            w,
+            table,
+            np.arange(len(ids)),
+            task.horizon_s,
+            task.thresholds,
+            backend,
+            ids,
+            task.early_exit,
+        )  # fmt: skip
         for w, table, ids in task.parts
     ]
     return pd.concat(dfs).sort_values("walker_id", kind="stable").reset_index(drop=True)
@@ -222,6 +256,9 @@ def run_sweep(
         for m in cfg.models
     }
     worker_spec = replace(backend.spec, threads=max(1, threads // max(1, workers)))
+    early_exit = (
+        EarlyExit(st.early_exit_eps, st.early_exit_strides) if st.early_exit else EarlyExit()
+    )
     prov = _provenance(cfg, warm, backend.spec)
     schema = axes.schema(cfg.axis_names)
     tasks: dict[int, ChunkTask] = {}
@@ -234,7 +271,7 @@ def run_sweep(
             sel = ids[models == m]
             parts.append((warm[m], {k: v[sel] for k, v in cfg.walkers.items()}, sel))
         tasks[c] = ChunkTask(c, parts, st.horizon_s, cfg.thresholds, str(out), prov, schema,
-                             worker_spec)  # fmt: skip
+                             worker_spec, early_exit)  # fmt: skip
     show = not quiet and sys.stderr.isatty()
     bar = None
     if show:

@@ -12,7 +12,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from kernels import batch
-from kernels.layout import DiscView, PackedView
+from kernels.layout import SETTLE_COORDS, DiscView, PackedView
 from kernels.params import Reading
 
 
@@ -28,6 +28,15 @@ class Warmup:
     stride_s: float  # s, A touchdown to A touchdown
     step_s: float  # s, mean step period (between alternate touchdowns)
     snapshots: np.ndarray  # (K, layout.NX) packed rows, one per step over one stride
+
+    def section(self) -> tuple[np.ndarray, np.ndarray]:
+        """The limit cycle on its Poincare section (leg A touchdown, phase 0): the state of
+        `layout.SETTLE_COORDS` there, and 1 / each coordinate's range over the stride (the
+        scale of the early-exit distance)."""
+        v = PackedView(self.snapshots)
+        ref = np.array([v[n][0] for n in SETTLE_COORDS])
+        span = np.array([np.ptp(v[n]) for n in SETTLE_COORDS])
+        return ref, 1.0 / np.maximum(span, 1e-9)
 
     def snapshot(self, phase: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(states, discrete states, onset times in s) for onset phases in [0, 1)."""

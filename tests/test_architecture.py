@@ -6,6 +6,7 @@ import math
 import re
 import subprocess
 import sys
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -29,7 +30,7 @@ from pipeline.cli import main
 from pipeline.config import ConfigError, config_from_dict, load_config
 from pipeline.run import run_chunk, run_sweep
 from pipeline.warmup import run_warmup
-from tests.digest import rows_digest
+from tests.digest import BASELINE_COLUMNS, rows_digest
 
 ROOT = Path(__file__).resolve().parent.parent
 DIGESTS = json.loads((ROOT / "tests" / "data" / "dataset_digests.json").read_text())
@@ -277,19 +278,26 @@ def test_bad_calibration_files_name_the_field(tmp_path, body, msg):
 # -- numbers stay put --------------------------------------------------------------------------
 
 
+def _full_horizon(cfg):
+    """The config with early exit off: the datasets of d1a7bec ran every walker to the end."""
+    return replace(cfg, settings=replace(cfg.settings, early_exit=False))
+
+
 def test_smoke_dataset_is_bitwise_the_one_before_the_architecture_work(tmp_path, ti_backend):
-    run_sweep(load_config(ROOT / "configs" / "smoke.toml"), tmp_path / "res", ti_backend,
-              quiet=True)  # fmt: skip
-    assert rows_digest(store.read_dataset(tmp_path / "res")) == DIGESTS["smoke"]
+    cfg = _full_horizon(load_config(ROOT / "configs" / "smoke.toml"))
+    run_sweep(cfg, tmp_path / "res", ti_backend, quiet=True)
+    got = store.read_dataset(tmp_path / "res")
+    assert rows_digest(got, BASELINE_COLUMNS) == DIGESTS["smoke"]
 
 
 @pytest.mark.slow
 @pytest.mark.parametrize("name", ["default", "paper"])
 def test_shipped_datasets_are_bitwise_the_ones_before(tmp_path, ti_backend, name):
     path = {"default": ROOT / "tests" / "data" / "default-d1a7bec.toml"}.get(name)
-    cfg = load_config(path or ROOT / "configs" / f"{name}.toml")
+    cfg = _full_horizon(load_config(path or ROOT / "configs" / f"{name}.toml"))
     run_sweep(cfg, tmp_path / "res", ti_backend, quiet=True)
-    assert rows_digest(store.read_dataset(tmp_path / "res")) == DIGESTS[name]
+    got = store.read_dataset(tmp_path / "res")
+    assert rows_digest(got, BASELINE_COLUMNS) == DIGESTS[name]
 
 
 def test_digest_sees_a_last_bit_change():
