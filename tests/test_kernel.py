@@ -60,7 +60,8 @@ def test_cpg_alone_alternates_with_clamped_body(name, lo, hi):
     """Neurons only (body fixed standing): the hip flexors of the two legs alternate."""
     r = load_reading(name)
     t_end = 40.0 if name == "literal" else 6.0
-    ts, u = reference.cpg_alone(r, t_end, 5e-4 if name == "literal" else 1e-4)
+    # the neurons alone are not stiff: dt = 2e-3 s (literal) and 5e-4 s (walking) resolve them
+    ts, u = reference.cpg_alone(r, t_end, 2e-3 if name == "literal" else 5e-4, every=2)
     on1 = reference.burst_onsets(ts, u[:, 0], t_end / 3)
     on7 = reference.burst_onsets(ts, u[:, 6], t_end / 3)
     assert len(on1) >= 2 and len(on7) >= 2
