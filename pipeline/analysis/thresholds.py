@@ -11,7 +11,7 @@ import pandas as pd
 
 from kernels.params import PI
 
-from ..axes import axis_columns
+from ..axes import DEFAULTS, axis_columns
 from .survival import by_condition, survival_estimates
 
 PAPER = [  # (label, direction, phi_m/pi, largest survived force N or None, note)
@@ -78,8 +78,9 @@ def rescue_forces(th: pd.DataFrame) -> tuple[float, float]:
     out = []
     for direction, sign, phim in (("forward", +1, 0.0), ("backward", -1, 0.08 * PI)):
         t = th[(th.direction == direction) & np.isclose(th.phi_m_rad, phim)]
-        if "push_duration_s" in t and (t.push_duration_s == 0.5).any():
-            t = t[t.push_duration_s == 0.5]
+        d0 = DEFAULTS["push_duration_s"]
+        if "push_duration_s" in t and (t.push_duration_s == d0).any():
+            t = t[t.push_duration_s == d0]
         if "onset_phase" in t and len(t):
             t = t[t.onset_phase == t.onset_phase.min()]
         f = float(t.largest_survived_N.min()) if len(t) else 150.0
