@@ -121,7 +121,7 @@ def test_readings_are_package_data_found_from_any_directory(tmp_path):
 def test_non_editable_install_works_from_any_directory(tmp_path):
     target = tmp_path / "site"
     p = subprocess.run([sys.executable, "-m", "pip", "install", "--quiet", "--no-deps",
-                        "--no-build-isolation", "--target", str(target), str(ROOT)],
+                        "--target", str(target), str(ROOT)],
                        capture_output=True, text=True, timeout=600)  # fmt: skip
     assert p.returncode == 0, p.stderr[-2000:]
     code = "import kernels.params as k; print(k.__file__); print(k.load_reading('walking').name)"
