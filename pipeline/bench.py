@@ -215,6 +215,22 @@ def sweep_memory(n: int = 100_000, horizon: float = 1.0) -> dict:
             "peak_rss_mib": peak_kib / 1024}  # fmt: skip
 
 
+def sweep_rates(config: str = "configs/default.toml") -> dict:
+    """Sweep-level throughput: the default sweep's sweep phase (no Fig. 3 walkers), walkers
+    per second with early exit and with the full horizon, in one child process on 2
+    threads (`scripts/early_exit_agreement.py`), with the outcomes' agreement."""
+    import subprocess
+    import sys
+
+    root = Path(__file__).resolve().parent.parent
+    name = Path(config).stem
+    got = subprocess.run([sys.executable, str(root / "scripts" / "early_exit_agreement.py"), name],
+                         check=False, capture_output=True, text=True, cwd=root)  # fmt: skip
+    if got.returncode:
+        raise RuntimeError(got.stderr.strip().splitlines()[-1] if got.stderr else "failed")
+    return json.loads(got.stdout[got.stdout.index("{") :])[name]
+
+
 def run_bench(out: str | Path, quick: bool = False, reps: int = 3, memory: bool = True) -> dict:
     from kernels import reference
     from kernels.codegen import trace_step
@@ -276,6 +292,7 @@ def run_bench(out: str | Path, quick: bool = False, reps: int = 3, memory: bool 
         "agreement_with_numpy_after_1s": agree,
         "scaling": extra,
         "memory": None,
+        "sweep": None,
         "errors": errors,
         "dt_s": DT,
     }
@@ -284,6 +301,10 @@ def run_bench(out: str | Path, quick: bool = False, reps: int = 3, memory: bool 
             doc["memory"] = sweep_memory()
         except Exception as exc:  # reported with the timings, not raised
             errors.append(f"memory sweep: {type(exc).__name__}: {exc}")
+        try:
+            doc["sweep"] = sweep_rates()
+        except Exception as exc:
+            errors.append(f"sweep rates: {type(exc).__name__}: {exc}")
     (out / "bench.json").write_text(json.dumps(doc, indent=1))
     (out / "bench.md").write_text(_markdown(doc))
     _plot(doc, out / "bench.png")
@@ -357,6 +378,13 @@ def _markdown(doc: dict) -> str:
         lines.append(f"- {mem['walkers']:,} walkers ({mem['horizon_s']:g} s after onset): peak "
                      f"RSS {mem['peak_rss_mib']:.0f} MiB, {mem['rows']:,} rows, "
                      f"{mem['wall_s']:.0f} s wall")  # fmt: skip
+    sw = doc.get("sweep")
+    if sw:
+        ee, full = sw["early_exit"], sw["full"]
+        lines.append(f"- default sweep, {sw['walkers']:,} walkers, 2 threads: "
+                     f"{ee['walkers_per_s']:.0f} walkers/s with early exit, "
+                     f"{full['walkers_per_s']:.0f} without ({sw['speedup']:.2f}x; "
+                     f"{100 * sw['outcome_agreement']:.1f} % same outcomes)")  # fmt: skip
     for k, v in doc["scaling"].items():
         lines.append("")
         lines.append(f"Scaling ({k}, N = 2048): " + ", ".join(

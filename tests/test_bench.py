@@ -40,9 +40,17 @@ def test_markdown_reports_the_target_ratios():
             "wall_s": 60.0,
             "peak_rss_mib": 500.0,
         },  # fmt: skip
+        "sweep": {
+            "walkers": 21648,
+            "speedup": 2.5,
+            "outcome_agreement": 1.0,
+            "early_exit": {"walkers_per_s": 1500.0},
+            "full": {"walkers_per_s": 600.0},
+        },
         "errors": [],
     }
     md = bench._markdown(doc)
+    assert "1500 walkers/s with early exit, 600 without (2.50x; 100.0 % same outcomes)" in md
     assert "taichi / numba = 2.00" in md
     assert "| 2048 | 4e+06 | 25 |" in md and "| 2048 | 2e+06 | – |" in md  # spread %
     assert "NumPy batched = 100×" in md
