@@ -12,6 +12,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
+import numpy as np
 import pandas as pd
 
 from kernels.backend import Backend
@@ -26,8 +27,12 @@ from .warmup import Warmup
 
 
 def fig3_forces(df: pd.DataFrame) -> tuple[float, float]:
-    """(forward, backward) forces (N) of Fig. 3 for one model's rows of a dataset."""
-    th = largest_survived(df, ["phi_m_rad", "onset_phase", "push_duration_s"])
+    """(forward, backward) forces (N) of Fig. 3 for one model's rows of a dataset; only the
+    rows of Fig. 3's own modulations take part (a random sweep has a condition per walker)."""
+    own = np.zeros(len(df), dtype=bool)
+    for _, _, phim in PANELS:
+        own |= np.isclose(df.phi_m_rad.to_numpy(), phim)
+    th = largest_survived(df[own], ["phi_m_rad", "onset_phase", "push_duration_s"])
     return rescue_forces(th) if not th.empty else (150.0, -150.0)
 
 
