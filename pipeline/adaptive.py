@@ -81,11 +81,7 @@ def run_adaptive(cfg: SweepConfig, out, backend: Backend, *, overwrite: bool = F
                 sel = (walkers.model == m).to_numpy()
                 tab = {k: walkers[k].to_numpy()[sel] for k in cfg.axis_names}
                 parts.append((warm[m], tab, ids[sel]))
-            ee = (
-                EarlyExit(st.early_exit_eps, st.early_exit_strides)
-                if st.early_exit
-                else EarlyExit()
-            )
+            ee = EarlyExit.from_settings(st)
             task = ChunkTask(r, parts, st.horizon_s, cfg.thresholds, str(out), prov, schema,
                              backend.spec, ee)  # fmt: skip
             df = chunk_frame(task, backend)

@@ -30,6 +30,11 @@ class EarlyExit:
     eps: float = 0.0
     strides: int = 0
 
+    @classmethod
+    def from_settings(cls, st) -> EarlyExit:
+        """The early exit a config's `[settings]` ask for (off when early_exit = false)."""
+        return cls(st.early_exit_eps, st.early_exit_strides) if st.early_exit else cls()
+
 
 def run_chunk(
     warm: Warmup,
@@ -256,9 +261,7 @@ def run_sweep(
         for m in cfg.models
     }
     worker_spec = replace(backend.spec, threads=max(1, threads // max(1, workers)))
-    early_exit = (
-        EarlyExit(st.early_exit_eps, st.early_exit_strides) if st.early_exit else EarlyExit()
-    )
+    early_exit = EarlyExit.from_settings(st)
     prov = _provenance(cfg, warm, backend.spec)
     schema = axes.schema(cfg.axis_names)
     tasks: dict[int, ChunkTask] = {}
