@@ -196,6 +196,33 @@ def cmd_report(args) -> int:
     return 0
 
 
+def cmd_cycle(args) -> int:
+    from .cycle import CycleError, limit_cycle
+    from .warmup import WarmupError
+
+    reading = load_reading(args.model)
+    if args.pairs is not None and args.pairs < 1:
+        raise UsageError(f"--pairs: must be >= 1, got {args.pairs}")
+    backend = _backend(args)
+    try:
+        res = limit_cycle(reading, backend, dt=args.dt, phi_c=args.phi_c, h=args.fd_step,
+                          n_pairs=args.pairs, seed=args.seed)  # fmt: skip
+    except (CycleError, WarmupError) as e:
+        raise UsageError(str(e)) from None
+    if args.json:
+        print(json.dumps(res))
+    else:
+        lo, hi = res["max_abs_multiplier_ci95"]
+        print(
+            f"{res['model']}: period {res['period_s']:.4f} s, stride {res['stride_length_m']:.4f} m, "
+            f"{len(res['floquet_multipliers'])} multipliers, max |mu| "
+            f"{res['max_abs_multiplier']:.3f} [{lo:.3f}, {hi:.3f}] "
+            f"({'stable' if res['max_abs_multiplier'] < 1 else 'UNSTABLE'}); "
+            f"inert: {', '.join(res['inert_coordinates']) or 'none'}"
+        )
+    return 0
+
+
 def cmd_bench(args) -> int:
     from .bench import main as bench_main
 
@@ -268,6 +295,22 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("results", help="a dataset directory written by `flexwalk sweep`")
     p.add_argument("--out", default=None, help="report directory (default reports/NAME)")
     p.set_defaults(func=cmd_report)
+
+    from .cycle import DT_CYCLE_S, FD_STEP
+
+    p = sub.add_parser("cycle", help="the gait's limit cycle and its Floquet multipliers")
+    common(p)
+    p.add_argument("--model", default=DEFAULT_READING, help="kernels/models/NAME.toml or a path")
+    p.add_argument("--phi-c", type=_angle, default=None,
+                   help="hold phi_c at this angle from t = 0 (rad, or e.g. 0.06pi)")  # fmt: skip
+    p.add_argument("--dt", type=_pos, default=DT_CYCLE_S, help="RK4 step (s)")
+    p.add_argument("--fd-step", type=_pos, default=FD_STEP,
+                   help="finite-difference step, in units of each coordinate's range")  # fmt: skip
+    p.add_argument("--pairs", type=int, default=None,
+                   help="random +/- direction pairs (default 10 per dimension)")  # fmt: skip
+    p.add_argument("--seed", type=int, default=0, help="seed of the random directions")
+    p.add_argument("--json", action="store_true", help="print one JSON object")
+    p.set_defaults(func=cmd_cycle)
 
     p = sub.add_parser("bench", help="benchmark the kernel against its peers")
     common(p)
