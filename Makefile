@@ -1,15 +1,28 @@
 PY := .venv/bin/python
 STAMP := .venv/.installed
+CORE := .venv/.installed-core
+OUT ?= results/default
+REPORT ?= reports/default
 
-.PHONY: setup test test-slow lint format sweep report bench clean
+.PHONY: setup setup-core test test-slow lint format sweep report bench clean
 
 setup: $(STAMP)
+
+# what a sweep and a report need (taichi, numpy, pandas, pyarrow, matplotlib, scipy,
+# statsmodels, tqdm); tests and benchmarks add pytest, ruff, numba, jax, sympy and dask
+setup-core: $(CORE)
+
+$(CORE): pyproject.toml
+	test -x $(PY) || python3 -m venv .venv
+	$(PY) -m pip install --quiet --upgrade pip
+	$(PY) -m pip install --quiet -e .
+	touch $(CORE)
 
 $(STAMP): pyproject.toml
 	test -x $(PY) || python3 -m venv .venv
 	$(PY) -m pip install --quiet --upgrade pip
 	$(PY) -m pip install --quiet -e '.[dev,dask,bench]'
-	touch $(STAMP)
+	touch $(STAMP) $(CORE)
 
 test: setup
 	$(PY) -m pytest -q
@@ -25,11 +38,11 @@ format: setup
 	$(PY) -m ruff format .
 	$(PY) -m ruff check --fix .
 
-sweep: setup
-	.venv/bin/flexwalk sweep configs/default.toml --out results/default --report reports/default
+sweep: setup-core
+	.venv/bin/flexwalk sweep configs/default.toml --out $(OUT) --report $(REPORT)
 
-report: setup
-	.venv/bin/flexwalk report results/default --out reports/default
+report: setup-core
+	.venv/bin/flexwalk report $(OUT) --out $(REPORT)
 
 bench: setup
 	$(PY) -c "import numba, scipy, jax" 2>/dev/null || $(PY) -m pip install --quiet -e '.[dev,dask,bench]'

@@ -336,6 +336,16 @@ def reading_names() -> list[str]:
     return sorted(p.stem for p in MODEL_DIR.glob("*.toml"))
 
 
+CALIBRATED_MARK = "CALIBRATED TO THE PAPER'S CLAIMS"  # the header of a CMA-ES-fitted reading
+
+
+def is_calibrated(name: str) -> bool:
+    """A shipped reading fitted to the paper's own push results (its header says so): its
+    thresholds are not independent evidence for the paper."""
+    path = MODEL_DIR / f"{name}.toml"
+    return path.is_file() and CALIBRATED_MARK in path.read_text()
+
+
 def with_params(r: Reading, **kw: float) -> Reading:
     """A copy of `r` with some parameters replaced."""
     return replace(r, params=replace(r.params, **kw))

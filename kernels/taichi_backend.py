@@ -65,8 +65,17 @@ def init(
         raise BackendError(f"precision: must be 'f64' or 'f32', got {precision!r}")
     if threads is not None and int(threads) < 1:
         raise BackendError(f"--threads: must be >= 1, got {threads}")
-    import taichi as ti
+    import contextlib
+    import os
+    import sys
 
+    quiet = "TI_LOG_LEVEL" not in os.environ
+    if quiet:  # no info line about the redirected stdout while Taichi is imported
+        os.environ["TI_LOG_LEVEL"] = "warn"
+    with contextlib.redirect_stdout(sys.stderr):  # Taichi's banner: stdout stays for data
+        import taichi as ti
+    if quiet:
+        del os.environ["TI_LOG_LEVEL"]
     kw: dict[str, Any] = {
         "default_fp": getattr(ti, precision),
         "fast_math": False,
@@ -76,7 +85,8 @@ def init(
     }
     if threads:
         kw["cpu_max_num_threads"] = int(threads)
-    ti.init(arch=getattr(ti, arch), **kw)
+    with contextlib.redirect_stdout(sys.stderr):
+        ti.init(arch=getattr(ti, arch), **kw)
     got = ti.lang.impl.current_cfg().arch
     if arch != "cpu" and got == ti.cpu:
         raise BackendError(f"--arch {arch}: backend not available on this machine")

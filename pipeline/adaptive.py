@@ -30,22 +30,31 @@ from .warmup import run_warmup
 def _conditions(cfg: SweepConfig) -> tuple[pd.DataFrame, list[str]]:
     """The walker table without its force (one row per condition and phase), and the
     condition's axis names (all but force and phase)."""
-    t = pd.DataFrame({k: v for k, v in cfg.walkers.items()})
+    t = pd.DataFrame(cfg.walkers.take(np.arange(cfg.n_walkers)))
     keys = [a for a in cfg.axis_names if a not in ("force_N", "onset_phase")]
     return t, keys
 
 
 def run_adaptive(cfg: SweepConfig, out, backend: Backend, *, overwrite: bool = False,
                  quiet: bool = False) -> dict:  # fmt: skip
-    """Run the adaptive search of `cfg` into `out`; returns timing and walker counts."""
-    s = cfg.adaptive
-    assert s is not None and cfg.force_range is not None
+    """Run the adaptive search of `cfg` into `out` (under the directory's writer lock);
+    returns timing and walker counts."""
     out = Path(out)
-    t0 = time.perf_counter()
-    done = store.prepare(out, _resume_key(cfg, 0), s.max_rounds, overwrite)
+    store.check_writable(out)
     st = cfg.settings
+    t0 = time.perf_counter()
     warm = {m: run_warmup(load_reading(m), backend, st.dt_s, st.warmup_s, cfg.thresholds.h_fall_m)
             for m in cfg.models}  # fmt: skip
+    with store.DirLock(out):
+        return _search(cfg, out, backend, warm, overwrite, quiet, t0)
+
+
+def _search(cfg, out: Path, backend, warm, overwrite: bool, quiet: bool, t0: float) -> dict:
+    s = cfg.adaptive
+    assert s is not None and cfg.force_range is not None
+    st = cfg.settings
+    key = {**_resume_key(cfg, 0), "adaptive": True}
+    done = store.prepare(out, key, s.max_rounds, overwrite)
     prov = {**_provenance(cfg, warm, backend.spec), "adaptive": s.__dict__}
     schema = axes.schema(cfg.axis_names)
     base, keys = _conditions(cfg)

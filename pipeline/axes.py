@@ -72,7 +72,7 @@ AXES: tuple[Axis, ...] = (
     Axis("push_duration_s", "s", "push duration (s)", 0.5, "push_duration_s", exp="duration",
          lo=0.0, lo_open=True, doc="how long the push lasts"),
     Axis("phi_m", "rad", "φ_m (π rad)", Params().phi_normal, "phi_m_rad", kind="angle",
-         exp="phi_m", doc="knee equilibrium angle phi_c during the window after onset"),
+         exp="phi_m", lo=-PI, hi=PI, doc="knee equilibrium angle phi_c during the window after onset"),
     Axis("window_s", "s", "φ_m window (s)", 2.0, "window_s", exp="window", lo=0.0,
          doc="how long phi_c = phi_m after onset"),
     Axis("model", "", "model reading", "walking", "model", kind="model",

@@ -5,10 +5,9 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import os
 import sys
 from dataclasses import replace
-
-import numpy as np
 
 from kernels.backend import Backend
 from kernels.params import DEFAULT_READING, load_reading
@@ -16,40 +15,95 @@ from kernels.registry import BACKENDS
 from kernels.validate import InputError
 
 EXIT_USAGE = 2
+EXIT_INTERRUPTED = 130  # 128 + SIGINT, as a shell reports it
 
 
 class UsageError(Exception):
     """Bad user input: printed as one line, exit code 2."""
 
 
+def _number(v: str) -> float:
+    try:
+        x = float(v)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be a number, got {v!r}") from None
+    if not math.isfinite(x):
+        raise argparse.ArgumentTypeError(f"must be finite, got {v!r}")
+    return x
+
+
 def _angle(v: str) -> float:
     from .config import parse_angle
 
     try:
-        return parse_angle(v)
+        x = parse_angle(v)
     except ValueError as e:
         raise argparse.ArgumentTypeError(str(e)) from None
+    if abs(x) > math.pi:
+        raise argparse.ArgumentTypeError(f"must be within [-pi, pi] rad, got {v!r}")
+    return x
 
 
 def _pos(v: str) -> float:
-    x = float(v)
-    if not (x > 0 and math.isfinite(x)):
-        raise argparse.ArgumentTypeError(f"must be a finite number > 0, got {v}")
+    x = _number(v)
+    if not x > 0:
+        raise argparse.ArgumentTypeError(f"must be > 0, got {v}")
     return x
 
 
 def _finite(v: str) -> float:
-    x = float(v)
-    if not math.isfinite(x):
-        raise argparse.ArgumentTypeError(f"must be finite, got {v}")
+    return _number(v)
+
+
+def _posint(v: str) -> int:
+    try:
+        x = int(v)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be an integer, got {v!r}") from None
+    if x < 1:
+        raise argparse.ArgumentTypeError(f"must be >= 1, got {v}")
+    return x
+
+
+def _axis(name: str):
+    """An argument type that applies the sweep axis's own bounds (`pipeline.axes`), so that
+    `simulate` and configs accept the same values."""
+    from .axes import AXIS
+
+    ax = AXIS[name]
+
+    def parse(v: str) -> float:
+        x = _angle(v) if ax.kind == "angle" else _number(v)
+        problem = ax.check(x)
+        if problem:
+            raise argparse.ArgumentTypeError(problem)
+        return x
+
+    parse.__name__ = name  # argparse names the type in its messages
+    return parse
+
+
+def _nonneg_int(v: str) -> int:
+    try:
+        x = int(v)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be an integer, got {v!r}") from None
+    if x < 0:
+        raise argparse.ArgumentTypeError(f"must be >= 0, got {v}")
+    return x
+
+
+def _dt(v: str) -> float:
+    from .config import DT_MAX_S
+
+    x = _pos(v)
+    if x > DT_MAX_S:
+        raise argparse.ArgumentTypeError(f"must be <= {DT_MAX_S:g} s for a stable RK4, got {v}")
     return x
 
 
 def _phase(v: str) -> float:
-    x = float(v)
-    if not 0 <= x < 1:
-        raise argparse.ArgumentTypeError(f"must be in [0, 1), got {v}")
-    return x
+    return _axis("onset_phase")(v)
 
 
 def _backend(args) -> Backend:
@@ -68,10 +122,57 @@ def _backend(args) -> Backend:
         raise UsageError(str(e)) from None
 
 
+PLOT_FORMATS = (".png", ".svg", ".pdf")
+
+
+def _out_file(path: str | None, flag: str, suffixes: tuple[str, ...]) -> None:
+    """Refuse an output file before any work: wrong suffix, or no directory to write it in."""
+    if path is None:
+        return
+    from pathlib import Path
+
+    p = Path(path)
+    if p.suffix.lower() not in suffixes:
+        raise UsageError(f"{flag} {path}: must end in {' or '.join(suffixes)}")
+    if p.is_dir():
+        raise UsageError(f"{flag} {path}: is a directory")
+    parent = p.parent if str(p.parent) else Path(".")
+    if not parent.is_dir():
+        raise UsageError(f"{flag} {path}: directory {parent} does not exist")
+    if not os.access(parent, os.W_OK):
+        raise UsageError(f"{flag} {path}: directory {parent} is not writable")
+
+
+def _out_dir(path: str, flag: str) -> None:
+    """Refuse an output directory that cannot be one: a file, or under a file."""
+    from pathlib import Path
+
+    p = Path(path).absolute()
+    for q in (p, *p.parents):
+        if q.exists():
+            if not q.is_dir():
+                what = "is a file" if q == p else f"is under the file {q}"
+                raise UsageError(f"{flag} {path}: {what}")
+            if not os.access(q, os.W_OK):
+                raise UsageError(f"{flag} {path}: {q} is not writable")
+            return
+
+
+def _inside(a: str, b: str) -> bool:
+    """Is directory `a` equal to or inside directory `b`?"""
+    from pathlib import Path
+
+    pa, pb = Path(a).resolve(), Path(b).resolve()
+    return pa == pb or pb in pa.parents
+
+
 def cmd_simulate(args) -> int:
     from .draw import plot_walker
     from .simulate import Push, simulate_one
 
+    _out_file(args.trace, "--trace", (".parquet",))
+    _out_file(args.plot, "--plot", PLOT_FORMATS)
+    _out_file(args.animate, "--animate", (".gif",))
     reading = load_reading(args.model)
     if args.onset is not None and args.onset_phase is not None:
         raise UsageError("--onset and --onset-phase: give one, not both")
@@ -86,7 +187,12 @@ def cmd_simulate(args) -> int:
     if push.onset_s is None and push.onset_phase is None and (args.force or args.phi_m is not None):
         push = Push(**{**push.__dict__, "onset_phase": 0.0})
     backend = _backend(args)
-    summary, trace = simulate_one(reading, backend, t_end=args.t_end, dt=args.dt, push=push)
+    want = bool(args.trace or args.plot or args.animate)
+    try:
+        summary, trace = simulate_one(reading, backend, t_end=args.t_end, dt=args.dt,
+                                      push=push, full_trace=want)  # fmt: skip
+    except ValueError as e:
+        raise UsageError(f"--t-end: {e}") from None
     onset = summary["push"]["onset_s"]
     if onset is not None and onset >= args.t_end:
         raise UsageError(
@@ -94,9 +200,15 @@ def cmd_simulate(args) -> int:
             f"the run at {args.t_end} s; use a longer --t-end"
         )
     if args.trace:
-        trace.to_parquet(args.trace, index=False)
+        from .simulate import write_trace
+
+        write_trace(trace, summary, args.trace)
     if args.plot:
         plot_walker(trace, summary, args.plot)
+    if args.animate:
+        from .draw import animate_walker
+
+        animate_walker(trace, summary, args.animate, reading)
     if args.json:
         print(json.dumps(summary))
     else:
@@ -107,6 +219,8 @@ def cmd_simulate(args) -> int:
             f"stride {_fmt(s['stride_length_m'])} m, knee at BSP "
             f"{_fmt(s['knee_angle_at_bsp_over_pi'])}π rad, t_fall {_fmt(s['t_fall_s'])} s"
         )
+        if s.get("note"):
+            print(f"note: {s['note']}")
     return 0
 
 
@@ -128,8 +242,7 @@ def cmd_sweep(args) -> int:
         raise UsageError(f"--workers: must be >= 1, got {args.workers}")
     if args.model:
         load_reading(args.model)
-        n = cfg.n_walkers
-        walkers = {**cfg.walkers, "model": np.array([args.model] * n, dtype=object)}
+        walkers = cfg.walkers.with_constant("model", args.model)
         # the override is part of the config text, so its hash and provenance record it
         cfg = replace(cfg, walkers=walkers, models=(args.model,),
                       text=cfg.text + f"\n# flexwalk sweep --model {args.model}\n")  # fmt: skip
@@ -140,6 +253,18 @@ def cmd_sweep(args) -> int:
     out = args.out or cfg.settings.output
     if not out:
         raise UsageError(f"{args.config}: settings.output: not set; pass --out")
+    _out_dir(out, "--out")
+    if args.report:
+        _out_dir(args.report, "--report")
+        if _inside(args.report, out):
+            raise UsageError(f"--report {args.report}: inside the dataset {out}; a report "
+                             "there would break pd.read_parquet; write it elsewhere")  # fmt: skip
+    from .store import check_writable
+
+    try:
+        check_writable(out)  # the lock and a foreign directory, before Taichi starts
+    except StoreError as e:
+        raise UsageError(str(e)) from None
     backend = _backend(args)
     if cfg.adaptive is not None:
         from .adaptive import run_adaptive
@@ -162,17 +287,23 @@ def cmd_sweep(args) -> int:
         )  # fmt: skip
     except (StoreError, WarmupError, DaskUnavailable) as e:
         raise UsageError(str(e)) from None
-    if not args.quiet:
-        rate = stats["walkers_run"] / stats["wall_s"] if stats["wall_s"] else float("nan")
-        print(
-            f"{cfg.name}: {stats['walkers']} walkers in {stats['chunks']} chunks "
-            f"({stats['chunks_skipped']} already done) -> {out}; "
-            f"{stats['wall_s']:.1f} s wall, {rate:.0f} walkers/s"
-        )
+    report = None
     if args.report:
         from .report import write_report
 
-        write_report(out, args.report)
+        report = write_report(out, args.report, quiet=args.quiet)
+    if not args.quiet:
+        from .store import outcome_counts
+
+        rate = stats["walkers_run"] / stats["wall_s"] if stats["wall_s"] else float("nan")
+        counts = ", ".join(f"{k} {v}" for k, v in outcome_counts(out).items())
+        print(
+            f"{cfg.name}: {stats['walkers']} walkers in {stats['chunks']} chunks "
+            f"({stats['chunks_skipped']} already done), {stats['wall_s']:.1f} s wall, "
+            f"{rate:.0f} walkers/s\n  outcomes: {counts}\n  dataset: {out}"
+            + (f"\n  report: {report}" if report else ""),
+            file=sys.stderr,
+        )
     return 0
 
 
@@ -189,9 +320,19 @@ def cmd_calibrate(args) -> int:
 
 
 def cmd_report(args) -> int:
-    from .report import write_report
+    from .report import default_report_dir, write_report
+    from .store import StoreError, require_dataset
 
-    path = write_report(args.results, args.out)
+    try:
+        require_dataset(args.results, allow_partial=args.allow_partial)
+    except StoreError as e:
+        raise UsageError(str(e)) from None
+    out = args.out or default_report_dir(args.results)
+    _out_dir(str(out), "--out")
+    if _inside(str(out), args.results):
+        raise UsageError(f"--out {out}: inside the dataset {args.results}; a report there "
+                         "would break pd.read_parquet; give --out elsewhere")  # fmt: skip
+    path = write_report(args.results, out, allow_partial=args.allow_partial, quiet=args.quiet)
     print(f"report: {path}")
     return 0
 
@@ -201,8 +342,6 @@ def cmd_cycle(args) -> int:
     from .warmup import WarmupError
 
     reading = load_reading(args.model)
-    if args.pairs is not None and args.pairs < 1:
-        raise UsageError(f"--pairs: must be >= 1, got {args.pairs}")
     backend = _backend(args)
     try:
         res = limit_cycle(reading, backend, dt=args.dt, phi_c=args.phi_c, h=args.fd_step,
@@ -223,6 +362,46 @@ def cmd_cycle(args) -> int:
     return 0
 
 
+def cmd_models(args) -> int:
+    from kernels.params import is_calibrated, reading_names
+
+    rows = []
+    for name in reading_names():
+        r = load_reading(name)
+        rows.append({"name": name, "description": r.description, "gate": r.variant.gate,
+                     "calibrated": is_calibrated(name), "default": name == DEFAULT_READING})  # fmt: skip
+    if args.json:
+        print(json.dumps(rows))
+        return 0
+    w = max(len(r["name"]) for r in rows)
+    for r in rows:
+        mark = "*" if r["default"] else ("!" if r["calibrated"] else " ")
+        print(f"{mark} {r['name']:<{w}}  {r['description']}")
+    print("\n* the default reading; ! calibrated to the paper's own push results by CMA-ES "
+          "(its thresholds are fits, not evidence)")  # fmt: skip
+    return 0
+
+
+def cmd_info(args) -> int:
+    from .store import StoreError, dataset_info
+
+    try:
+        info = dataset_info(args.results)
+    except StoreError as e:
+        raise UsageError(str(e)) from None
+    if args.json:
+        print(json.dumps(info, default=str))
+        return 0
+    print(f"{info['path']}: sweep {info['sweep_name']!r} ({info['config_path']})")
+    print(f"  complete: {info['complete']} ({info['chunks_done']}/{info['n_chunks']} chunks, "
+          f"{info['walkers_done']}/{info['n_walkers']} walkers)")  # fmt: skip
+    print(f"  models: {', '.join(info['models'])}; axes: {', '.join(info['axes'])}")
+    print("  outcomes: " + ", ".join(f"{k} {v}" for k, v in info["outcomes"].items()))
+    print(f"  written by flexwalk {info['flexwalk_version']} (dt {info['dt_s']} s, horizon "
+          f"{info['horizon_s']} s, early exit {info['early_exit']}, backend {info['backend']})")  # fmt: skip
+    return 0
+
+
 def cmd_bench(args) -> int:
     from .bench import main as bench_main
 
@@ -230,40 +409,58 @@ def cmd_bench(args) -> int:
 
 
 def build_parser() -> argparse.ArgumentParser:
+    from kernels.taichi_backend import ARCHES
+
+    from . import __version__
     from .axes import DEFAULTS
     from .config import Settings
+    from .cycle import DT_CYCLE_S, FD_STEP
 
-    ap = argparse.ArgumentParser(prog="flexwalk", description=__doc__)
-    sub = ap.add_subparsers(dest="cmd", required=True)
+    fmt = argparse.ArgumentDefaultsHelpFormatter
+    ap = argparse.ArgumentParser(prog="flexwalk", description=__doc__, formatter_class=fmt)
+    ap.add_argument("--version", action="version", version=f"flexwalk {__version__}")
+    sub = ap.add_subparsers(dest="cmd", metavar="COMMAND")
+
+    def command(name: str, help_: str):
+        return sub.add_parser(name, help=help_, description=help_, formatter_class=fmt)
 
     def common(p):
-        p.add_argument("--arch", default="cpu", help="taichi backend: cpu|cuda|vulkan|metal")
-        p.add_argument("--threads", type=int, default=None, help="CPU threads (default: all)")
+        p.add_argument("--arch", default="cpu", choices=ARCHES, help="taichi backend")
+        p.add_argument("--threads", type=_posint, default=None, help="CPU threads (default: all)")
         p.add_argument("--quiet", action="store_true", help="no progress output")
 
-    p = sub.add_parser("simulate", help="run one walker and summarize its gait")
+    def model_arg(p):
+        p.add_argument("--model", default=DEFAULT_READING,
+                       help="a reading (see `flexwalk models`) or a path to its .toml")  # fmt: skip
+
+    p = command("simulate", "run one walker and summarize its gait")
     common(p)
-    p.add_argument("--model", default=DEFAULT_READING, help="kernels/models/NAME.toml or a path")
+    model_arg(p)
     p.add_argument("--t-end", type=_pos, default=30.0, help="simulated time (s)")
-    p.add_argument("--force", type=_finite, default=0.0, help="push force (N), forward positive")
+    p.add_argument("--force", type=_axis("force_N"), default=0.0,
+                   help="push force (N), forward positive")  # fmt: skip
     p.add_argument("--onset", type=_pos, default=None, help="push onset time (s)")
     p.add_argument("--onset-phase", type=_phase, default=None, help="push onset phase in [0, 1)")
-    p.add_argument("--push-duration", type=_pos, default=DEFAULTS["push_duration_s"],
-                   help="push duration (s)")  # fmt: skip
-    p.add_argument("--phi-m", type=_angle, default=None, help="phi_m (rad, or e.g. 0.05pi)")
-    p.add_argument("--window", type=_pos, default=DEFAULTS["window_s"],
-                   help="phi_m window after onset (s)")  # fmt: skip
-    p.add_argument("--dt", type=_pos, default=Settings().dt_s, help="RK4 step (s)")
-    p.add_argument("--json", action="store_true", help="print one JSON object")
-    p.add_argument("--trace", default=None, help="write the down-sampled trace (Parquet)")
-    p.add_argument("--plot", default=None, help="write a stick figure and knee plot (PNG)")
+    p.add_argument("--push-duration", type=_axis("push_duration_s"),
+                   default=DEFAULTS["push_duration_s"], help="push duration (s)")  # fmt: skip
+    p.add_argument("--phi-m", type=_axis("phi_m"), default=None,
+                   help="phi_m (rad, or e.g. 0.05pi); default: the reading's phi_c")  # fmt: skip
+    p.add_argument("--window", type=_axis("window_s"), default=DEFAULTS["window_s"],
+                   help="phi_m window after onset (s); 0: no window")  # fmt: skip
+    p.add_argument("--dt", type=_dt, default=Settings().dt_s, help="RK4 step (s)")
+    p.add_argument("--json", action="store_true", help="print one JSON object on stdout")
+    p.add_argument("--trace", default=None, help="write the down-sampled trace (.parquet)")
+    p.add_argument(
+        "--plot", default=None, help="write a stick figure and knee plot (.png/.svg/.pdf)"
+    )
+    p.add_argument("--animate", default=None, help="write a stick-figure animation (.gif)")
     p.set_defaults(func=cmd_simulate)
 
-    p = sub.add_parser("sweep", help="run a sweep config into a Parquet dataset")
+    p = command("sweep", "run a sweep config into a Parquet dataset")
     common(p)
-    p.add_argument("config")
-    p.add_argument("--out", default=None, help="output directory")
-    p.add_argument("--workers", type=int, default=1, help="worker processes (spawned)")
+    p.add_argument("config", help="a sweep config (.toml), e.g. configs/default.toml")
+    p.add_argument("--out", default=None, help="output directory (default: settings.output)")
+    p.add_argument("--workers", type=_posint, default=1, help="worker processes (spawned)")
     p.add_argument(
         "--executor",
         choices=("local", "dask"),
@@ -271,8 +468,10 @@ def build_parser() -> argparse.ArgumentParser:
         help="local processes, or dask.distributed tasks (pip install 'flexwalk[dask]')",
     )
     p.add_argument("--scheduler", default=None, help="dask scheduler address, e.g. tcp://HOST:8786")
-    p.add_argument("--chunk-size", type=int, default=None, help="walkers per kernel call")
-    p.add_argument("--overwrite", action="store_true", help="replace another config's results")
+    p.add_argument("--chunk-size", type=_posint, default=None,
+                   help="walkers per kernel call (default: settings.chunk_size)")  # fmt: skip
+    p.add_argument("--overwrite", action="store_true",
+                   help="replace the results flexwalk wrote there for another config")  # fmt: skip
     p.add_argument("--report", default=None, help="also write the HTML report here")
     p.add_argument("--model", default=None, help="run every walker on this model reading")
     p.add_argument(
@@ -284,47 +483,63 @@ def build_parser() -> argparse.ArgumentParser:
                    help="taichi kernel, or the NumPy reference (slow; for checking)")  # fmt: skip
     p.set_defaults(func=cmd_sweep)
 
-    p = sub.add_parser("calibrate", help="search model readings with CMA-ES on the batched kernel")
+    p = command("calibrate", "search model readings with CMA-ES on the batched kernel")
     common(p)
-    p.add_argument("config")
+    p.add_argument("config", help="a calibration config (.toml), e.g. configs/calibrate/*.toml")
     p.add_argument("--out", default=None, help="output directory for candidates.parquet")
-    p.add_argument("--generations", type=int, default=None)
+    p.add_argument("--generations", type=_posint, default=None, help="CMA-ES generations")
     p.set_defaults(func=cmd_calibrate)
 
-    p = sub.add_parser("report", help="draw the HTML report of a results directory (only reads)")
+    p = command("report", "draw the HTML report of a results directory (only reads)")
     p.add_argument("results", help="a dataset directory written by `flexwalk sweep`")
     p.add_argument("--out", default=None, help="report directory (default reports/NAME)")
+    p.add_argument("--allow-partial", action="store_true",
+                   help="report an unfinished sweep, every page labelled partial")  # fmt: skip
+    p.add_argument("--quiet", action="store_true", help="no progress output")
     p.set_defaults(func=cmd_report)
 
-    from .cycle import DT_CYCLE_S, FD_STEP
+    p = command("info", "what a results directory holds: config, models, completeness, counts")
+    p.add_argument("results", help="a dataset directory written by `flexwalk sweep`")
+    p.add_argument("--json", action="store_true", help="print one JSON object on stdout")
+    p.set_defaults(func=cmd_info)
 
-    p = sub.add_parser("cycle", help="the gait's limit cycle and its Floquet multipliers")
+    p = command("models", "the shipped model readings")
+    p.add_argument("--json", action="store_true", help="print one JSON object on stdout")
+    p.set_defaults(func=cmd_models)
+
+    p = command("cycle", "the gait's limit cycle and its Floquet multipliers")
     common(p)
-    p.add_argument("--model", default=DEFAULT_READING, help="kernels/models/NAME.toml or a path")
+    model_arg(p)
     p.add_argument("--phi-c", type=_angle, default=None,
                    help="hold phi_c at this angle from t = 0 (rad, or e.g. 0.06pi)")  # fmt: skip
-    p.add_argument("--dt", type=_pos, default=DT_CYCLE_S, help="RK4 step (s)")
+    p.add_argument("--dt", type=_dt, default=DT_CYCLE_S, help="RK4 step (s)")
     p.add_argument("--fd-step", type=_pos, default=FD_STEP,
                    help="finite-difference step, in units of each coordinate's range")  # fmt: skip
-    p.add_argument("--pairs", type=int, default=None,
-                   help="random +/- direction pairs (default 10 per dimension)")  # fmt: skip
-    p.add_argument("--seed", type=int, default=0, help="seed of the random directions")
-    p.add_argument("--json", action="store_true", help="print one JSON object")
+    p.add_argument("--pairs", type=_posint, default=None,
+                   help="random +/- direction pairs (default: 10 per dimension)")  # fmt: skip
+    p.add_argument("--seed", type=_nonneg_int, default=0, help="seed of the random directions")
+    p.add_argument("--json", action="store_true", help="print one JSON object on stdout")
     p.set_defaults(func=cmd_cycle)
 
-    p = sub.add_parser("bench", help="benchmark the kernel against its peers")
+    p = command("bench", "benchmark the kernel against its peers")
     common(p)
-    p.add_argument("--out", default="reports/bench")
+    p.add_argument("--out", default="reports/bench", help="output directory")
     p.add_argument("--quick", action="store_true", help="small sizes only")
     p.add_argument("--no-memory", action="store_true",
-                   help="skip the 1e5-walker peak-memory sweep (about a minute)")  # fmt: skip
+                   help="skip the peak-memory sweeps (a few minutes)")  # fmt: skip
     p.set_defaults(func=cmd_bench)
     return ap
 
 
 def main(argv: list[str] | None = None) -> int:
     ap = build_parser()
-    args = ap.parse_args(argv)
+    try:
+        args = ap.parse_args(argv)
+    except SystemExit as e:  # argparse: a usage error (2), --help or --version (0)
+        return int(e.code or 0)
+    if args.cmd is None:  # no command: the usage and the commands, as a usage error
+        ap.print_help(sys.stderr)
+        return EXIT_USAGE
     try:
         return int(args.func(args) or 0)
     except (UsageError, InputError) as e:
@@ -333,6 +548,12 @@ def main(argv: list[str] | None = None) -> int:
     except FileNotFoundError as e:
         print(f"flexwalk: error: {e}", file=sys.stderr)
         return EXIT_USAGE
+    except KeyboardInterrupt:
+        from .store import Interrupted
+
+        msg = Interrupted.last or "interrupted"
+        print(f"flexwalk: {msg}", file=sys.stderr)
+        return EXIT_INTERRUPTED
 
 
 if __name__ == "__main__":

@@ -21,9 +21,9 @@ Every value is checked against its axis's bounds; every message names the file a
 from __future__ import annotations
 
 import hashlib
-import itertools
 import math
 import re
+from collections.abc import Mapping
 from dataclasses import dataclass, field, fields
 from pathlib import Path
 from typing import Any
@@ -83,13 +83,68 @@ class Settings:
     early_exit_strides: int = 3  # consecutive close leg A touchdowns
 
 
+class WalkerTable(Mapping):
+    """The sweep's walkers: one column per axis. A grid is kept as its axes' values and
+    expanded only for the rows asked for (`take`), so a 1e6-walker grid costs a chunk's
+    memory, not the table's; list and random samples are stored as columns. Row order is
+    C order over the axes (the last axis fastest), as `itertools.product` gives it."""
+
+    def __init__(self, columns: dict[str, np.ndarray] | None = None,
+                 grid: dict[str, list] | None = None):  # fmt: skip
+        self._cols = columns
+        self._grid = None if grid is None else {k: _column(k, v) for k, v in grid.items()}
+        self._shape = None if grid is None else tuple(len(v) for v in self._grid.values())
+
+    @property
+    def n(self) -> int:
+        return math.prod(self._shape) if self._grid is not None else len(self._cols["force_N"])
+
+    def __getitem__(self, name: str) -> np.ndarray:
+        if self._grid is None:
+            return self._cols[name]
+        return self.take(np.arange(self.n), (name,))[name]
+
+    def __iter__(self):
+        return iter(self._grid if self._grid is not None else self._cols)
+
+    def __len__(self) -> int:
+        return len(self._grid if self._grid is not None else self._cols)
+
+    def take(self, ids: np.ndarray, names: tuple[str, ...] | None = None) -> dict[str, np.ndarray]:
+        """The rows `ids` (walker ids), as one array per axis."""
+        ids = np.asarray(ids, dtype=np.int64)
+        names = names or tuple(self)
+        if self._grid is None:
+            return {k: self._cols[k][ids] for k in names}
+        idx = np.unravel_index(ids, self._shape)
+        pos = {k: i for i, k in enumerate(self._grid)}
+        return {k: self._grid[k][idx[pos[k]]] for k in names}
+
+    def unique(self, name: str) -> list:
+        """The distinct values of column `name`, sorted (without expanding a grid)."""
+        col = self._grid[name] if self._grid is not None else self._cols[name]
+        return sorted(set(col.tolist()))
+
+    def with_constant(self, name: str, value: Any) -> WalkerTable:
+        """The same walkers with column `name` set to `value` on every row."""
+        if self._grid is None:
+            col = np.full(self.n, value, dtype=self._cols[name].dtype)
+            return WalkerTable(columns={**self._cols, name: col})
+        return WalkerTable(grid={**{k: list(v) for k, v in self._grid.items()},
+                                 name: [value] * len(self._grid[name])})  # fmt: skip
+
+
+def _column(name: str, values) -> np.ndarray:
+    return np.asarray(values, dtype=object if get_axis(name).kind == "model" else np.float64)
+
+
 @dataclass(frozen=True)
 class SweepConfig:
     path: str
     text: str
     name: str
     sampling: str
-    walkers: dict[str, np.ndarray]  # one entry per axis, each of length n_walkers
+    walkers: WalkerTable  # one column per axis, each of length n_walkers
     settings: Settings
     thresholds: Thresholds
     models: tuple[str, ...] = field(default=())
@@ -98,7 +153,7 @@ class SweepConfig:
 
     @property
     def n_walkers(self) -> int:
-        return len(self.walkers["force_N"])
+        return self.walkers.n
 
     @property
     def axis_names(self) -> tuple[str, ...]:
@@ -334,7 +389,7 @@ def config_from_dict(data: dict, src: str = "<config>", text: str = "") -> Sweep
             raise _err(src, "axes.force_N", "the range must contain 0 N (min <= 0 <= max)")
         axes["force_N"] = [0.0]
     walkers = _sample(src, data, "grid" if adaptive else sampling, sw, axes)
-    for m in sorted(set(walkers["model"])):
+    for m in walkers.unique("model"):
         try:
             load_reading(m)
         except ReadingError as e:
@@ -347,7 +402,7 @@ def config_from_dict(data: dict, src: str = "<config>", text: str = "") -> Sweep
         walkers=walkers,
         settings=settings,
         thresholds=thresholds,
-        models=tuple(sorted(set(walkers["model"]))),
+        models=tuple(walkers.unique("model")),
         adaptive=adaptive,
         force_range=force_range,
     )
@@ -376,7 +431,7 @@ def _adaptive(src: str, data: dict, sampling: str) -> AdaptiveSettings | None:
     return AdaptiveSettings(**kw)
 
 
-def _sample(src: str, data: dict, sampling: str, sw: dict, axes: dict) -> dict[str, np.ndarray]:
+def _sample(src: str, data: dict, sampling: str, sw: dict, axes: dict) -> WalkerTable:
     names = list(axes)
     if sampling == "grid":
         for a in names:
@@ -387,8 +442,9 @@ def _sample(src: str, data: dict, sampling: str, sw: dict, axes: dict) -> dict[s
         n = math.prod(len(axes[a]) for a in names)
         if n > MAX_WALKERS:
             raise _err(src, "axes", f"the grid has {n:.3g} walkers; at most {MAX_WALKERS:.0e}")
-        combos = list(itertools.product(*(axes[a] for a in names)))
-        cols = list(zip(*combos, strict=True))
+        if n == 0:
+            raise _err(src, "axes", "the sweep has no walkers")
+        return WalkerTable(grid={a: axes[a] for a in names})
     elif sampling == "random":
         n = sw.get("n")
         if n is None:
@@ -448,10 +504,7 @@ def _sample(src: str, data: dict, sampling: str, sw: dict, axes: dict) -> dict[s
             if a.startswith(PARAM_PREFIX) and any(v is None for v in cols_d[a]):
                 raise _err(src, f"walkers.{a}", "give it on every walker, or in [axes]")
         cols = [cols_d[a] for a in names]
-    out = {
-        a: np.asarray(c, dtype=object if get_axis(a).kind == "model" else np.float64)
-        for a, c in zip(names, cols, strict=True)
-    }
+    out = {a: _column(a, c) for a, c in zip(names, cols, strict=True)}
     if len(out["force_N"]) == 0:
         raise _err(src, "axes", "the sweep has no walkers")
-    return out
+    return WalkerTable(columns=out)

@@ -24,12 +24,13 @@ from kernels import batch
 from kernels import equations as eq
 from kernels.backend import Backend
 from kernels.body import Kin
-from kernels.layout import N_NEURON, N_STATE, Q_NAMES, D, PackedView, S
+from kernels.layout import N_NEURON, N_STATE, PACKED_NAMES, Q_NAMES, PackedView, S
 from kernels.params import Reading
 
 from .analysis.floquet import Multipliers, crossing, fit_multipliers
 from .warmup import run_warmup
 
+PX = {n: k for k, n in enumerate(PACKED_NAMES)}  # column of each name in a packed row
 H_SECTION_M = 0.005  # m, swing ankle height that defines the section
 # The sweep's 5e-4 s step puts contact events on a coarse grid: the return map then jumps by
 # about 1e-2 of each coordinate's range as an event moves by one step, more than the finite
@@ -81,7 +82,7 @@ def _section_row(tr: np.ndarray, reading: Reading, dt: float, after: int) -> np.
     i, a = hit
     row = tr[i].copy()
     row[:N_STATE] = (1.0 - a) * tr[i, :N_STATE] + a * tr[i + 1, :N_STATE]
-    row[N_STATE + D["t"]] = tr[i, N_STATE + D["t"]] + a * dt
+    row[PX["t"]] = tr[i, PX["t"]] + a * dt
     return row
 
 
@@ -102,7 +103,7 @@ class ReturnMap:
         rows = np.tile(self.template, (len(z), 1))
         for k, name in enumerate(CYCLE_COORDS[:-1]):
             rows[:, S[name]] = z[:, k]
-        rows[:, N_STATE + D["ax_b"]] = self.template[S["x1"]] + z[:, -1]
+        rows[:, PX["ax_b"]] = self.template[S["x1"]] + z[:, -1]
         return rows
 
     def flow(self, rows: np.ndarray) -> np.ndarray:
@@ -184,7 +185,7 @@ def limit_cycle(
         nxt = fmap.flow(fmap.rows(z[None]))[0]
         z_next = section_coords(nxt[None])[0]
         res.append(float(np.max(np.abs((z_next - z) / scale)[active])))
-        period = float(nxt[N_STATE + D["t"]] - fmap.template[N_STATE + D["t"]])
+        period = float(nxt[PX["t"]] - fmap.template[PX["t"]])
         stride = float(nxt[S["x1"]] - fmap.template[S["x1"]])
         fmap = replace(fmap, template=nxt, period_guess=period)
         z = z_next

@@ -96,3 +96,48 @@ def walker_summary(g: pd.DataFrame) -> dict:
         "push": {"onset_s": float(r.onset_s), "duration_s": float(r.push_duration_s),
                  "window_s": float(r.window_s), "phi_m_rad": float(r.phi_m_rad)},
     }  # fmt: skip
+
+
+def animate_walker(
+    trace: pd.DataFrame, summary: dict, path: str, reading=None, fps: int = 25,
+    max_s: float = 30.0,
+) -> None:  # fmt: skip
+    """A stick-figure animation (GIF, matplotlib.animation with Pillow) of the first `max_s`
+    s of the trace, in real time at `fps` frames per second; the camera follows the hip."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from matplotlib.animation import FuncAnimation, PillowWriter
+
+    p = reading.params if reading is not None else None
+    lengths = (p.l1, p.l2, p.l3, p.l4) if p is not None else (0.4, 0.5, 0.4, 0.5)
+    t = trace.t_s.to_numpy()
+    frames = np.searchsorted(t, np.arange(t[0], min(t[-1], t[0] + max_s), 1.0 / fps))
+    fig, ax = plt.subplots(figsize=(5, 3.4))
+    (leg_a,) = ax.plot([], [], "-o", color="tab:blue", lw=2, ms=3, label="leg A")
+    (leg_b,) = ax.plot([], [], "-o", color="tab:orange", lw=2, ms=3, label="leg B")
+    ax.axhline(0, color="0.3", lw=1)
+    ax.set_ylim(-0.1, 1.2)
+    ax.set_aspect("equal")
+    ax.set_xlabel("x (m)")
+    ax.legend(loc="upper right", fontsize=7)
+    label = ax.text(0.02, 0.95, "", transform=ax.transAxes, fontsize=8, va="top")
+    on = (summary.get("push") or {}).get("onset_s")
+
+    def draw(i: int):
+        r = trace.iloc[i]
+        hip = np.array([r.x1, r.x2])
+        for line, th, sh, lt, ls in ((leg_a, r.x3, r.x4, *lengths[:2]),
+                                     (leg_b, r.x5, r.x6, *lengths[2:])):  # fmt: skip
+            knee = hip + lt * np.array([np.sin(th), -np.cos(th)])
+            ank = knee + ls * np.array([np.sin(sh), -np.cos(sh)])
+            line.set_data(*np.c_[hip, knee, ank])
+        ax.set_xlim(r.x1 - 1.0, r.x1 + 1.0)
+        pushing = on is not None and on <= r.t_s < on + summary["push"]["duration_s"]
+        label.set_text(f"{summary['model']}  t = {r.t_s:5.2f} s" + ("  PUSH" if pushing else ""))
+        return leg_a, leg_b, label
+
+    anim = FuncAnimation(fig, draw, frames=frames, blit=False)
+    anim.save(path, writer=PillowWriter(fps=fps))
+    plt.close(fig)

@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import html
 import json
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -402,14 +403,32 @@ def threshold_pivot(th: pd.DataFrame, facets: list[str]) -> pd.DataFrame:
                          values="f50 [95 %]", aggfunc="first")  # fmt: skip
 
 
-def write_report(results: str | Path, out: str | Path | None = None) -> Path:
+def default_report_dir(results: str | Path) -> Path:
+    """reports/NAME beside the working directory, NAME the dataset directory's name."""
+    return Path("reports") / Path(results).resolve().name
+
+
+def write_report(
+    results: str | Path,
+    out: str | Path | None = None,
+    *,
+    allow_partial: bool = False,
+    quiet: bool = True,
+) -> Path:
     """Write index.html and its figures for the dataset in `results`; only reads the dataset
-    (and the Fig. 3 walkers the sweep recorded). Returns the HTML path."""
+    (and the Fig. 3 walkers the sweep recorded). An unfinished dataset is refused unless
+    `allow_partial`, and then every page says "partial: k of n walkers". Returns the HTML
+    path."""
+    status = store.require_dataset(results, allow_partial=allow_partial)
     df = store.read_dataset(results)
     prov = store.provenance(results)
     name = prov.get("sweep_name") or Path(results).name
-    out = Path(out or Path("reports") / Path(results).name)
+    out = Path(out or default_report_dir(results))
+    if store.is_inside(out, results):
+        raise store.StoreError(f"{out}: inside the dataset {results}; write the report elsewhere")
     out.mkdir(parents=True, exist_ok=True)
+    if not quiet:
+        print(f"report: {len(df)} walkers -> {out}", file=sys.stderr)
     df["outcome"] = df.outcome.astype(str)
     facets = facet_columns(df)
     cond = condition_columns(df)
@@ -445,10 +464,21 @@ def write_report(results: str | Path, out: str | Path | None = None) -> Path:
     counts = df.outcome.value_counts().reindex(list(OUTCOMES), fill_value=0)
     th.to_csv(out / "thresholds.csv", index=False)
     cv.to_csv(out / "survival_curves.csv", index=False)
-    page = _html(name, df, prov, table, counts, figs, threshold_pivot(th, facets))
+    page = _html(name, df, prov, table, counts, figs, threshold_pivot(th, facets), status)
     path = out / "index.html"
     path.write_text(page)
     return path
+
+
+def _rounded(x, digits: int = 6):
+    """Floats of a JSON-like object to `digits` significant digits (for reading, not reuse)."""
+    if isinstance(x, float):
+        return float(f"{x:.{digits}g}")
+    if isinstance(x, dict):
+        return {k: _rounded(v, digits) for k, v in x.items()}
+    if isinstance(x, list):
+        return [_rounded(v, digits) for v in x]
+    return x
 
 
 def _grid_text(f: pd.Series) -> str:
@@ -456,11 +486,36 @@ def _grid_text(f: pd.Series) -> str:
     return f"steps of {', '.join(f'{x:g}' for x in steps[:3])} N" if len(steps) else "one force"
 
 
-def _html(name, df, prov, table, counts, figs, th) -> str:
+def _html(name, df, prov, table, counts, figs, th, status=None) -> str:
+    from kernels.params import is_calibrated
+
     e = html.escape
-    prov_short = {k: prov.get(k) for k in ("flexwalk_version", "config_path", "config_sha256",
-                                            "dt_s", "horizon_s", "taichi_version", "numpy_version",
-                                            "python_version", "warmup")}  # fmt: skip
+    banner = []
+    if status is not None and not status["complete"]:
+        banner.append(f"<p style='background:#fdd;padding:.5em'><b>partial: "
+                      f"{status['walkers_done']} of {status['n_walkers']} walkers</b> (the sweep "
+                      "has not finished; every estimate below is over the walkers done)</p>")  # fmt: skip
+    cal = [m for m in sorted(df.model.unique()) if is_calibrated(m)]
+    if cal:
+        banner.append(f"<p style='background:#ffe9b3;padding:.5em'>⚠ <b>{e(', '.join(cal))}</b>: "
+                      "calibrated by CMA-ES to the paper's own push results, so its thresholds "
+                      "are fits, not evidence for the paper.</p>")  # fmt: skip
+    keys = (
+        "flexwalk_version",
+        "git_commit",
+        "run_started_utc",
+        "config_path",
+        "config_sha256",
+        "dt_s",
+        "horizon_s",
+        "taichi_version",
+        "numpy_version",
+        "pandas_version",
+        "pyarrow_version",
+        "python_version",
+        "warmup",
+    )
+    prov_short = _rounded({k: prov.get(k) for k in keys if k in prov})
     parts = [
         "<!doctype html><html><head><meta charset='utf-8'>",
         f"<title>flexwalk report: {e(name)}</title>",
@@ -469,6 +524,7 @@ def _html(name, df, prov, table, counts, figs, th) -> str:
         "font-size:14px}img{max-width:100%}pre{background:#f4f4f4;padding:1em;overflow:auto;"
         "font-size:12px}</style></head><body>",
         f"<h1>flexwalk report: {e(name)}</h1>",
+        *banner,
         f"<p>{len(df)} walkers; model reading <b>{e(', '.join(sorted(df.model.unique())))}</b>. "
         "A push is 'survived' when the walker is still walking at the end of the run. "
         "Angles are multiples of π rad, forces in N, times in s.</p>",

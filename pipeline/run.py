@@ -201,19 +201,45 @@ def _worker_chunk(task: ChunkTask) -> int:
     return task.chunk
 
 
-def _resume_key(cfg: SweepConfig, chunk: int) -> str:
+# the modules whose code changes the numbers a dataset holds (comments and docstrings aside)
+NUMERIC_CODE = ("kernels/*.py", "pipeline/run.py", "pipeline/classify.py", "pipeline/warmup.py",
+                "pipeline/axes.py", "pipeline/config.py")  # fmt: skip
+
+
+def code_sha256() -> str:
+    """sha256 of the numeric code's syntax trees without docstrings: a comment-only or
+    docstring-only edit keeps a dataset resumable, any change to the code does not."""
+    import ast
+    import hashlib
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parent.parent
+    h = hashlib.sha256()
+    for pattern in NUMERIC_CODE:
+        for f in sorted(root.glob(pattern)):
+            tree = ast.parse(f.read_text())
+            for node in ast.walk(tree):
+                body = getattr(node, "body", None)
+                if (isinstance(body, list) and body and isinstance(body[0], ast.Expr)
+                        and isinstance(getattr(body[0], "value", None), ast.Constant)
+                        and isinstance(body[0].value.value, str)):  # fmt: skip
+                    node.body = body[1:] or [ast.Pass()]
+            h.update(f.name.encode() + ast.dump(tree).encode())
+    return h.hexdigest()
+
+
+def _resume_key(cfg: SweepConfig, chunk: int) -> dict:
+    """What a resume must share with the run that wrote the dataset, part by part."""
     import hashlib
     import json
-    from pathlib import Path
 
     from kernels.params import load_reading
 
-    h = hashlib.sha256(f"{cfg.sha256}:{chunk}".encode())
+    h = hashlib.sha256()
     for m in cfg.models:
         h.update(json.dumps(load_reading(m).to_dict(), sort_keys=True, default=str).encode())
-    for f in sorted((Path(__file__).resolve().parent.parent / "kernels").glob("*.py")):
-        h.update(f.read_bytes())
-    return h.hexdigest()
+    return {"config_sha256": cfg.sha256, "chunking": {"chunk_size": chunk},
+            "models_sha256": h.hexdigest(), "code_sha256": code_sha256()}  # fmt: skip
 
 
 def run_sweep(
@@ -237,9 +263,7 @@ def run_sweep(
     "dask": one task per chunk on a dask.distributed cluster (`scheduler` address, or a
     LocalCluster of `workers` processes). Every path writes the same part files, and every
     worker rebuilds the same backend (arch and lanes included) from its spec."""
-    import sys
     import time
-    from dataclasses import replace
     from pathlib import Path
 
     from kernels.params import load_reading
@@ -250,82 +274,160 @@ def run_sweep(
     out = Path(out)
     t0 = time.perf_counter()
     chunk = chunk_size or cfg.settings.chunk_size
+    if chunk < 1:
+        raise store.StoreError(f"chunk size: must be >= 1, got {chunk}")
     n = cfg.n_walkers
-    chunks = [np.arange(a, min(a + chunk, n)) for a in range(0, n, chunk)]
-    # the hash covers the chunking, the model readings and the kernel code too, so a resume
-    # never mixes chunkings, readings or code versions
-    done = store.prepare(out, _resume_key(cfg, chunk), len(chunks), overwrite)
+    n_chunks = -(-n // chunk)
+    store.check_writable(out)
     st = cfg.settings
-    warm = {
+    warm = {  # before anything is written: a reading that does not walk leaves no trace
         m: run_warmup(load_reading(m), backend, st.dt_s, st.warmup_s, cfg.thresholds.h_fall_m)
         for m in cfg.models
     }
-    worker_spec = replace(backend.spec, threads=max(1, threads // max(1, workers)))
-    early_exit = EarlyExit.from_settings(st)
-    prov = _provenance(cfg, warm, backend.spec)
-    schema = axes.schema(cfg.axis_names)
-    tasks: dict[int, ChunkTask] = {}
-    for c, ids in enumerate(chunks):
-        if c in done:
-            continue
-        models = cfg.walkers["model"][ids]
-        parts = []
-        for m in sorted(set(models)):  # one kernel call per model reading in the chunk
-            sel = ids[models == m]
-            parts.append((warm[m], {k: v[sel] for k, v in cfg.walkers.items()}, sel))
-        tasks[c] = ChunkTask(c, parts, st.horizon_s, cfg.thresholds, str(out), prov, schema,
-                             worker_spec, early_exit)  # fmt: skip
-    show = not quiet and sys.stderr.isatty()
-    bar = None
-    if show:
-        from tqdm import tqdm
+    with store.DirLock(out):
+        # the key covers the chunking, the model readings and the code too, so a resume
+        # never mixes chunkings, readings or code versions
+        done = store.prepare(out, _resume_key(cfg, chunk), n_chunks, overwrite, n)
+        n_run, t_sweep = _run_chunks(cfg, out, backend, warm, done, chunk, workers, threads,
+                                     quiet, executor, scheduler)  # fmt: skip
+        t_sweep -= t0
+        if st.fig3_traces and not store.has_fig3(out):
+            from .fig3 import record_fig3
 
-        bar = tqdm(
-            total=n,
-            initial=sum(len(chunks[c]) for c in done),
-            unit="walker",
-            desc=cfg.name,
-            smoothing=0.1,
-        )
-    n_run = 0
-
-    def finished(c: int) -> None:
-        nonlocal n_run
-        store.mark_done(out, c)
-        n_run += len(chunks[c])
-        if bar:
-            bar.update(len(chunks[c]))
-
-    if executor == "dask":
-        from .dask_exec import run_tasks
-
-        run_tasks(tasks, _worker_chunk, finished, scheduler=scheduler, workers=workers)
-    elif workers <= 1:
-        for c, t in tasks.items():
-            store.write_part(out, c, chunk_frame(t, backend), prov, schema)
-            finished(c)
-    else:
-        import multiprocessing as mp
-        from concurrent.futures import ProcessPoolExecutor, as_completed
-
-        ctx = mp.get_context("spawn")
-        with ProcessPoolExecutor(workers, mp_context=ctx) as ex:
-            futs = [ex.submit(_worker_chunk, t) for t in tasks.values()]
-            for f in as_completed(futs):
-                finished(f.result())
-    if bar:
-        bar.close()
-    t_sweep = time.perf_counter() - t0
-    if st.fig3_traces and not store.has_fig3(out):
-        from .fig3 import record_fig3
-
-        record_fig3(out, warm, backend, st.horizon_s, cfg.thresholds, prov)
+            prov = _provenance(cfg, warm, backend.spec)
+            record_fig3(out, warm, backend, st.horizon_s, cfg.thresholds, prov)
     wall = time.perf_counter() - t0
     return {
         "walkers": n,
         "walkers_run": n_run,
         "wall_s": wall,
         "sweep_s": t_sweep,
-        "chunks": len(chunks),
+        "chunks": n_chunks,
         "chunks_skipped": len(done),
     }
+
+
+def _run_chunks(cfg, out, backend, warm, done, chunk, workers, threads, quiet, executor,
+                scheduler) -> tuple[int, float]:  # fmt: skip
+    """Run the chunks not `done`; returns (walkers run, perf_counter at the end). Ctrl-C
+    stops every worker, keeps the chunks that finished, and re-raises KeyboardInterrupt
+    with `store.Interrupted.last` set to a one-line account."""
+    import sys
+    import time
+    from dataclasses import replace
+
+    from . import store
+
+    n = cfg.n_walkers
+    n_chunks = -(-n // chunk)
+    st = cfg.settings
+    worker_spec = replace(backend.spec, threads=max(1, threads // max(1, workers)))
+    early_exit = EarlyExit.from_settings(st)
+    prov = _provenance(cfg, warm, backend.spec)
+    schema = axes.schema(cfg.axis_names)
+
+    def task(c: int) -> ChunkTask:
+        ids = np.arange(c * chunk, min((c + 1) * chunk, n))
+        table = cfg.walkers.take(ids)
+        models = table["model"]
+        parts = []
+        for m in sorted(set(models)):  # one kernel call per model reading in the chunk
+            sel = models == m
+            parts.append((warm[m], {k: v[sel] for k, v in table.items()}, ids[sel]))
+        return ChunkTask(c, parts, st.horizon_s, cfg.thresholds, str(out), prov, schema,
+                         worker_spec, early_exit)  # fmt: skip
+
+    todo = [c for c in range(n_chunks) if c not in done]
+    size = {c: min((c + 1) * chunk, n) - c * chunk for c in range(n_chunks)}
+    progress = _Progress(cfg.name, n, sum(size[c] for c in done), quiet)
+    n_run = 0
+
+    def finished(c: int) -> None:
+        nonlocal n_run
+        store.mark_done(out, c)
+        n_run += size[c]
+        progress.update(size[c])
+
+    try:
+        if executor == "dask":
+            from .dask_exec import run_tasks
+
+            run_tasks({c: task(c) for c in todo}, _worker_chunk, finished, scheduler=scheduler,
+                      workers=workers)  # fmt: skip
+        elif workers <= 1:
+            for c in todo:
+                store.write_part(out, c, chunk_frame(task(c), backend), prov, schema)
+                finished(c)
+        else:
+            _run_pool(todo, task, workers, finished)
+    except KeyboardInterrupt:
+        k = len(store.read_manifest(out)["done"])
+        store.Interrupted.last = (f"interrupted: {k}/{n_chunks} chunks done; run the same "
+                                  "command again to resume")  # fmt: skip
+        progress.close()
+        if progress.bar:
+            print("", file=sys.stderr)
+        raise
+    progress.close()
+    return n_run, time.perf_counter()
+
+
+def _ignore_sigint() -> None:
+    import signal
+
+    signal.signal(signal.SIGINT, signal.SIG_IGN)  # the parent stops the pool
+
+
+def _run_pool(todo: list[int], task, workers: int, finished) -> None:
+    """Spawned worker processes (never forked: Taichi). On Ctrl-C the parent terminates
+    them at once; chunks already finished stay recorded."""
+    import multiprocessing as mp
+    from concurrent.futures import ProcessPoolExecutor, as_completed
+
+    ctx = mp.get_context("spawn")
+    ex = ProcessPoolExecutor(workers, mp_context=ctx, initializer=_ignore_sigint)
+    try:
+        futs = [ex.submit(_worker_chunk, task(c)) for c in todo]
+        for f in as_completed(futs):
+            finished(f.result())
+    except KeyboardInterrupt:
+        for p in list(getattr(ex, "_processes", {}).values()):
+            p.terminate()
+        ex.shutdown(wait=False, cancel_futures=True)
+        raise
+    ex.shutdown(wait=True)
+
+
+class _Progress:
+    """tqdm on a terminal; in a log (not a terminal), a line about every 10 %."""
+
+    def __init__(self, name: str, total: int, initial: int, quiet: bool):
+        import sys
+
+        self.name, self.total, self.done, self.quiet = name, total, initial, quiet
+        self.bar = None
+        self.next_pct = 10 * (100 * initial // max(1, total) // 10 + 1)
+        if not quiet and sys.stderr.isatty():
+            from tqdm import tqdm
+
+            self.bar = tqdm(total=total, initial=initial, unit="walker", desc=name,
+                            smoothing=0.1)  # fmt: skip
+
+    def update(self, k: int) -> None:
+        import sys
+        import time
+
+        self.done += k
+        if self.bar:
+            self.bar.update(k)
+        elif not self.quiet:
+            pct = 100 * self.done // max(1, self.total)
+            if pct >= self.next_pct or self.done == self.total:
+                stamp = time.strftime("%H:%M:%S")
+                print(f"{stamp} {self.name}: {self.done}/{self.total} walkers ({pct}%)",
+                      file=sys.stderr, flush=True)  # fmt: skip
+                self.next_pct = 10 * (pct // 10 + 1)
+
+    def close(self) -> None:
+        if self.bar:
+            self.bar.close()

@@ -2,14 +2,14 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 import pandas as pd
 
 from kernels import batch
 from kernels.backend import Backend
-from kernels.layout import N_NEURON, Q_NAMES, PackedView
+from kernels.layout import N_NEURON, NX, Q_NAMES, PackedView
 from kernels.params import PI, Reading
 
 from .axes import DEFAULTS
@@ -57,12 +57,38 @@ def simulate_one(
     trace_dt: float = 0.005,
     thresholds: Thresholds | None = None,
     warmup_s: float = WARMUP_S,
+    full_trace: bool = True,
 ) -> tuple[dict, pd.DataFrame]:
-    """Run one walker from the reading's start; returns (summary dict, trace DataFrame)."""
+    """Run one walker from the reading's start; returns (summary dict, trace DataFrame).
+
+    Gait statistics start `transient_s` after the start (or after the push); a run too short
+    for that uses its second half after the push instead, and says so in ``note``. Without
+    `full_trace` the trace is thinned to at most `COARSE_SAMPLES` samples (it then only
+    serves the summary's hip heights); a full one larger than `MAX_TRACE_BYTES` is refused
+    with ValueError before anything runs."""
     thresholds = thresholds or Thresholds()
+    n_steps = int(round(t_end / dt))
+    every = max(1, int(round(trace_dt / dt)))
+    if full_trace:
+        need = -(-n_steps // every) * NX * 8 * 3  # the kernel's rows, the frame, a copy
+        if need > MAX_TRACE_BYTES:
+            raise ValueError(f"a trace of {t_end:g} s every {trace_dt:g} s needs about "
+                             f"{need / 2**30:.1f} GiB (limit {MAX_TRACE_BYTES / 2**30:.0f} "
+                             "GiB); shorten --t-end")  # fmt: skip
+    else:
+        every = max(every, -(-n_steps // COARSE_SAMPLES))
     onset = resolve_onset(reading, push, backend, dt, warmup_s)
     pushed = push.force_N != 0.0 or push.phi_m_rad != reading.params.phi_normal
-    t_stat = (onset + push.duration_s if pushed and onset < t_end else 0.0) + transient_s
+    base = onset + push.duration_s if pushed and onset < t_end else 0.0
+    t_stat = base + transient_s
+    note = None
+    if t_stat > base + 0.5 * (t_end - base):
+        t_stat = base + 0.5 * (t_end - base)
+        k = max(1, min(thresholds.min_steps, int((t_end - t_stat) / 0.5)))
+        note = (f"a short run: gait statistics over {t_stat:.2f}-{t_end:g} s (normally from "
+                f"{transient_s:g} s after the {'push' if pushed else 'start'}), walking needs "
+                f"{k} alternating step(s) there instead of {thresholds.min_steps}")  # fmt: skip
+        thresholds = replace(thresholds, min_steps=k)
     s, d = batch.initial(reading, 1)
     e = batch.exp_rows(
         1,
@@ -73,8 +99,6 @@ def simulate_one(
         window=push.window_s,
         t_stat=t_stat,
     )
-    every = max(1, int(round(trace_dt / dt)))
-    n_steps = int(round(t_end / dt))
     s1, d1, tr = backend.simulate(
         reading, s, batch.param_rows(reading, 1), e, d, n_steps, dt,
         h_fall=thresholds.h_fall_m, trace_every=every, n_trace=1,
@@ -109,7 +133,29 @@ def simulate_one(
         "steady_from_s": t_stat,
         "dt_s": dt,
     }
+    if note:
+        summary["note"] = note
     return summary, trace
+
+
+COARSE_SAMPLES = 20_000  # trace samples kept when no trace is written
+MAX_TRACE_BYTES = 2 * 2**30  # B
+
+
+def write_trace(trace: pd.DataFrame, summary: dict, path) -> None:
+    """The trace as Parquet, with the run's summary (model, push, dt) as provenance in the
+    schema metadata under b"flexwalk" (columns: docs/SCHEMA.md, "Traces")."""
+    import json
+
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    from . import __version__
+
+    table = pa.Table.from_pandas(trace, preserve_index=False)
+    prov = {"flexwalk_version": __version__, "summary": summary}
+    meta = {**(table.schema.metadata or {}), b"flexwalk": json.dumps(prov, default=str).encode()}
+    pq.write_table(table.replace_schema_metadata(meta), path)
 
 
 def _f(x) -> float | None:

@@ -82,53 +82,318 @@ def read_fig3(out: str | Path) -> pd.DataFrame | None:
     return pd.read_parquet(p) if p.is_file() else None
 
 
+class Interrupted:
+    """What the last interrupted sweep had done, for the CLI's one-line message."""
+
+    last: str | None = None
+
+
+LOCK = "_lock.json"
+OURS_FIXED = (MANIFEST, LOCK, FIG3)  # besides part-NNNNN.parquet and .*.tmp-* files
+
+
+def _is_ours(p: Path) -> bool:
+    n = p.name
+    return p.is_file() and (
+        n in OURS_FIXED
+        or (n.startswith("part-") and n.endswith(".parquet") and n[5:-8].isdigit())
+        or (n.startswith(".") and ".tmp-" in n)
+    )
+
+
+def _foreign(out: Path) -> list[Path]:
+    return sorted(p for p in out.iterdir() if not _is_ours(p)) if out.is_dir() else []
+
+
 def read_manifest(out: Path) -> dict | None:
-    p = out / MANIFEST
+    p = Path(out) / MANIFEST
     if not p.is_file():
         return None
-    return json.loads(p.read_text())
+    try:
+        man = json.loads(p.read_text())
+        if not isinstance(man, dict) or not isinstance(man.get("done"), list):
+            raise ValueError("no 'done' list")
+    except (ValueError, UnicodeDecodeError) as e:
+        raise StoreError(f"{p}: corrupt manifest ({e}); move the directory away or remove "
+                         "it to start afresh") from None  # fmt: skip
+    return man
 
 
 def write_manifest(out: Path, manifest: dict) -> None:
     _atomic_write_bytes(out / MANIFEST, json.dumps(manifest, indent=1, sort_keys=True).encode())
+    _fsync_dir(out)
 
 
-def prepare(out: Path, config_sha: str, n_chunks: int, overwrite: bool) -> set[int]:
-    """Create or reopen `out`; return the chunks already done. Refuse a different config;
-    with `overwrite`, start afresh whatever the directory holds."""
-    man = read_manifest(out) if out.exists() else None
-    if out.exists() and any(out.iterdir()) and man is None and not overwrite:
-        raise StoreError(f"{out}: exists and is not a flexwalk dataset; use --overwrite")
-    if man is not None and (man["config_sha256"] != config_sha or man["n_chunks"] != n_chunks):
-        if not overwrite:
+def _fsync_dir(d: Path) -> None:
+    fd = os.open(d, os.O_RDONLY)
+    try:
+        os.fsync(fd)
+    finally:
+        os.close(fd)
+
+
+def _pid_alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    return True
+
+
+def _lock_holder(out: Path) -> dict | None:
+    """The live writer holding `out`'s lock, or None (no lock, or a stale one)."""
+    p = out / LOCK
+    try:
+        info = json.loads(p.read_text())
+    except FileNotFoundError:
+        return None
+    except ValueError:
+        return None  # half-written by a writer killed at that moment: stale
+    import socket
+
+    if info.get("host") == socket.gethostname() and not _pid_alive(int(info.get("pid", -1))):
+        return None
+    return info
+
+
+def check_writable(out: str | Path) -> None:
+    """Read-only checks before any work: another live writer, a corrupt manifest, files that
+    flexwalk did not write. Raises StoreError."""
+    out = Path(out)
+    if not out.exists():
+        return
+    holder = _lock_holder(out)
+    if holder is not None:
+        raise StoreError(f"{out}: already being written by PID {holder.get('pid')} on "
+                         f"{holder.get('host')} since {holder.get('since')}")  # fmt: skip
+    read_manifest(out)
+    foreign = _foreign(out)
+    if foreign:
+        raise StoreError(f"{out}: holds files flexwalk did not write ({foreign[0].name}"
+                         f"{f' and {len(foreign) - 1} more' if len(foreign) > 1 else ''}); "
+                         "choose another --out")  # fmt: skip
+
+
+class DirLock:
+    """An exclusive writer's lock on a dataset directory (a `_lock.json` made with O_EXCL).
+    A lock whose process is gone (same host) is stale and is taken over."""
+
+    def __init__(self, out: str | Path):
+        self.out = Path(out)
+        self.created_dir = False
+
+    def __enter__(self) -> DirLock:
+        import socket
+        import time
+
+        if not self.out.exists():
+            self.out.mkdir(parents=True)
+            self.created_dir = True
+        info = {"pid": os.getpid(), "host": socket.gethostname(),
+                "since": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())}  # fmt: skip
+        p = self.out / LOCK
+        for _ in range(2):
+            try:
+                fd = os.open(p, os.O_CREAT | os.O_EXCL | os.O_WRONLY, 0o644)
+            except FileExistsError:
+                holder = _lock_holder(self.out)
+                if holder is not None:
+                    raise StoreError(f"{self.out}: already being written by PID "
+                                     f"{holder.get('pid')} on {holder.get('host')} since "
+                                     f"{holder.get('since')}") from None  # fmt: skip
+                p.unlink(missing_ok=True)  # stale: its writer is gone
+                continue
+            with os.fdopen(fd, "w") as f:
+                json.dump(info, f)
+            return self
+        raise StoreError(f"{self.out}: could not take the lock")
+
+    def __exit__(self, *exc) -> None:
+        (self.out / LOCK).unlink(missing_ok=True)
+        if self.created_dir and self.out.is_dir() and not any(self.out.iterdir()):
+            self.out.rmdir()  # nothing was written: leave nothing behind
+
+
+def _file_sha256(path: Path) -> str:
+    import hashlib
+
+    h = hashlib.sha256()
+    with open(path, "rb") as f:
+        for block in iter(lambda: f.read(1 << 20), b""):
+            h.update(block)
+    return h.hexdigest()
+
+
+KEY_WHAT = {  # manifest key -> what it means and how to proceed
+    "config_sha256": "the config text",
+    "chunking": "the chunking (--chunk-size or settings.chunk_size)",
+    "models_sha256": "the model reading(s)",
+    "code_sha256": "the kernel or pipeline code that computes the numbers",
+}
+
+
+def _differences(man: dict, key: dict) -> list[str]:
+    if "code_sha256" not in man:  # written by flexwalk before 0.2
+        return ["the dataset's format (written by an older flexwalk)"]
+    return [KEY_WHAT[k] for k in KEY_WHAT if man.get(k) != key.get(k)]
+
+
+def prepare(out: Path, key: dict, n_chunks: int, overwrite: bool, n_walkers: int = 0) -> set[int]:
+    """Open `out` for this sweep (under `DirLock`); return the chunks already done and
+    intact. A resume needs the same `key` (config, chunking, readings, code); `overwrite`
+    replaces another key's results, deleting only files flexwalk wrote. Parts the manifest
+    lists are checked (size, sha256, Parquet footer, row count); a damaged one is reported on
+    stderr and recomputed."""
+    import sys
+
+    out = Path(out)
+    check_writable_foreign(out)
+    man = read_manifest(out)
+    key = {**key, "chunking": {**key.get("chunking", {}), "n_chunks": n_chunks}}
+    if man is None and any(p.name != LOCK for p in out.iterdir()) and not overwrite:
+        raise StoreError(
+            f"{out}: holds part files but no manifest; use --overwrite to replace them"
+        )
+    if man is not None and not overwrite:
+        diff = _differences(man, key)
+        if diff:
             raise StoreError(
-                f"{out}: holds results of a different config, model reading or kernel code "
-                f"(sha256 {man['config_sha256'][:12]}); "
-                "use --overwrite to replace them"
+                f"{out}: holds results of another sweep: {'; '.join(diff)} changed. To keep "
+                "them, give another --out (make sweep: make sweep OUT=DIR); to replace them, "
+                "add --overwrite (make sweep: remove the directory first)"
             )
-        man = None
-    if overwrite:
-        man = None
-    if man is None:
-        out.mkdir(parents=True, exist_ok=True)
-        for f in [*out.glob("*.parquet"), out / FIG3]:
-            if f.is_file():
+    if man is None or overwrite:
+        for f in out.iterdir():
+            if f.name != LOCK and _is_ours(f):
                 f.unlink()
-        for f in out.glob(".*.tmp-*"):
-            f.unlink()
-        man = {"config_sha256": config_sha, "n_chunks": n_chunks, "done": []}
+        man = {**key, "n_walkers": n_walkers, "done": [], "parts": {}}
         write_manifest(out, man)
     for f in out.glob(".*.tmp-*"):  # left by a writer killed mid-write
         f.unlink()
-    done = {c for c in man["done"] if (out / part_name(c)).is_file()}
+    done, bad = set(), []
+    for c in man["done"]:
+        problem = _part_problem(out, c, man.get("parts", {}).get(str(c)))
+        if problem:
+            bad.append(f"{part_name(c)}: {problem}")
+        else:
+            done.add(c)
+    if bad:
+        for b in bad:
+            print(f"flexwalk: {out}/{b}; recomputing it", file=sys.stderr)
+        man["done"] = sorted(done)
+        man["parts"] = {k: v for k, v in man.get("parts", {}).items() if int(k) in done}
+        write_manifest(out, man)
     return done
 
 
+def check_writable_foreign(out: Path) -> None:
+    foreign = _foreign(out)
+    if foreign:
+        raise StoreError(f"{out}: holds files flexwalk did not write ({foreign[0].name}); "
+                         "choose another --out")  # fmt: skip
+
+
+def _part_problem(out: Path, chunk: int, rec: dict | None) -> str | None:
+    """Why the part of `chunk` is not intact, or None."""
+    p = out / part_name(chunk)
+    if not p.is_file():
+        return "missing"
+    if rec is None:
+        return "not in the manifest's checksums"
+    if p.stat().st_size != rec.get("bytes"):
+        return f"truncated or changed ({p.stat().st_size} bytes, {rec.get('bytes')} recorded)"
+    if _file_sha256(p) != rec.get("sha256"):
+        return "corrupt (its sha256 differs from the manifest's)"
+    try:
+        rows = pq.read_metadata(p).num_rows
+    except Exception as e:  # noqa: BLE001 - any unreadable footer is a damaged part
+        return f"unreadable Parquet footer ({e})"
+    if rows != rec.get("rows"):
+        return f"{rows} rows, {rec.get('rows')} recorded"
+    return None
+
+
 def mark_done(out: Path, chunk: int) -> None:
+    """Record chunk `chunk` as done, with its part's size, sha256 and row count (the part
+    file is already fsynced and renamed into place)."""
+    out = Path(out)
     man = read_manifest(out)
     assert man is not None
+    p = out / part_name(chunk)
+    _fsync_dir(out)
+    man.setdefault("parts", {})[str(chunk)] = {
+        "bytes": p.stat().st_size,
+        "sha256": _file_sha256(p),
+        "rows": pq.read_metadata(p).num_rows,
+    }
     man["done"] = sorted(set(man["done"]) | {chunk})
     write_manifest(out, man)
+
+
+def is_inside(a: str | Path, b: str | Path) -> bool:
+    """Is `a` equal to or inside directory `b`?"""
+    pa, pb = Path(a).resolve(), Path(b).resolve()
+    return pa == pb or pb in pa.parents
+
+
+def require_dataset(results: str | Path, *, allow_partial: bool = False) -> dict:
+    """Check that `results` is a dataset to read: its completeness as a dict (complete is
+    None when there is no manifest to say). Raises StoreError with what is wrong."""
+    r = Path(results)
+    if not r.is_dir():
+        raise StoreError(f"{r}: not a directory")
+    parts = sorted(r.glob("part-*.parquet"))
+    man = read_manifest(r)
+    if man is None and not parts:
+        raise StoreError(f"{r}: not a flexwalk dataset (no _manifest.json, no part files)")
+    if not parts:
+        raise StoreError(f"{r}: no part files yet (the sweep has not finished a chunk)")
+    if man is None:
+        return {"complete": None, "n_chunks": len(parts), "chunks_done": len(parts),
+                "n_walkers": None, "walkers_done": None}  # fmt: skip
+    n_chunks = man.get("chunking", {}).get("n_chunks", man.get("n_chunks"))
+    rows = man.get("parts", {})
+    walkers_done = sum(v["rows"] for v in rows.values()) if rows else None
+    st = {"complete": len(man["done"]) >= n_chunks, "n_chunks": n_chunks,
+          "chunks_done": len(man["done"]), "n_walkers": man.get("n_walkers"),
+          "walkers_done": walkers_done}  # fmt: skip
+    if man.get("adaptive"):
+        st["complete"] = True  # an adaptive search ends when it converges
+    if not st["complete"] and not allow_partial:
+        raise StoreError(f"{r}: incomplete: {st['chunks_done']} of {n_chunks} chunks done; run "
+                         "the sweep again to finish it, or pass --allow-partial")  # fmt: skip
+    return st
+
+
+def outcome_counts(out: str | Path) -> dict[str, int]:
+    """Walkers per outcome over the dataset's parts."""
+    col = pd.read_parquet(out, columns=["outcome"]).outcome.astype(str)
+    return {k: int(v) for k, v in col.value_counts().items()}
+
+
+def dataset_info(results: str | Path) -> dict:
+    """What `flexwalk info` prints: completeness, config, models, axes, outcomes, provenance."""
+    st = require_dataset(results, allow_partial=True)
+    prov = provenance(results)
+    return {
+        "path": str(results),
+        **st,
+        "sweep_name": prov.get("sweep_name"),
+        "config_path": prov.get("config_path"),
+        "config_sha256": prov.get("config_sha256"),
+        "models": sorted(prov.get("models", {})),
+        "axes": prov.get("axes", []),
+        "outcomes": outcome_counts(results),
+        "flexwalk_version": prov.get("flexwalk_version"),
+        "git_commit": prov.get("git_commit"),
+        "run_started_utc": prov.get("run_started_utc"),
+        "dt_s": prov.get("dt_s"),
+        "horizon_s": prov.get("horizon_s"),
+        "early_exit": prov.get("early_exit", {}).get("on"),
+        "backend": prov.get("backend"),
+    }
 
 
 def read_dataset(out: str | Path) -> pd.DataFrame:

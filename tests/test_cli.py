@@ -64,7 +64,7 @@ def test_unavailable_arch_is_a_clear_error():
     assert "--arch cuda" in p.stderr
     p = subprocess.run([sys.executable, "-m", "pipeline.cli", "simulate", "--arch", "tpu"],
                        cwd=ROOT, capture_output=True, text=True)  # fmt: skip
-    assert p.returncode == 2 and "must be one of" in p.stderr
+    assert p.returncode == 2 and "invalid choice: 'tpu'" in p.stderr
 
 
 @pytest.mark.parametrize("arch", ["cpu", "cuda", "vulkan", "metal"])

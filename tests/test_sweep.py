@@ -125,7 +125,7 @@ def test_other_config_into_same_directory_is_refused(smoke_run, tmp_path, capsys
     other.write_text(SMOKE.read_text().replace("horizon_s = 3.0", "horizon_s = 2.0"))
     before = sorted(p.name for p in smoke_run.iterdir())
     assert main(["sweep", str(other), "--out", str(smoke_run), "--quiet"]) == 2
-    assert "different config" in capsys.readouterr().err
+    assert "the config text changed" in capsys.readouterr().err
     assert sorted(p.name for p in smoke_run.iterdir()) == before
 
 
@@ -212,8 +212,17 @@ def test_resume_key_covers_model_readings_and_kernel_code(monkeypatch):
     monkeypatch.setattr(kp, "load_reading", lambda m: kp.with_params(orig(m), tau=0.5))
     assert _resume_key(cfg, 5) != key
     monkeypatch.setattr(kp, "load_reading", orig)
-    real = Path.read_bytes
-    monkeypatch.setattr(
-        Path, "read_bytes", lambda p: real(p) + (b"#" if p.name == "equations.py" else b"")
-    )
-    assert _resume_key(cfg, 5) != key
+    real = Path.read_text
+
+    def edited(extra):
+        return lambda p, *a, **k: real(p, *a, **k) + (extra if p.name == "equations.py" else "")
+
+    # a comment or a docstring does not change the numbers: the dataset stays resumable
+    monkeypatch.setattr(Path, "read_text", edited("\n# a comment\n"))
+    assert _resume_key(cfg, 5) == key
+    monkeypatch.setattr(Path, "read_text", edited('\ndef f():\n    """doc"""\n'))
+    assert _resume_key(cfg, 5)["code_sha256"] == _resume_key(cfg, 5)["code_sha256"]
+    monkeypatch.setattr(Path, "read_text", edited("\nTINY = 2e-300\n"))  # code: not resumable
+    changed = _resume_key(cfg, 5)
+    assert changed != key and changed["code_sha256"] != key["code_sha256"]
+    assert {k for k in key if key[k] != changed[k]} == {"code_sha256"}
