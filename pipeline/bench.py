@@ -185,9 +185,28 @@ output = "{out}"
 """
 
 
-def sweep_memory(n: int = 100_000, horizon: float = 1.0) -> dict:
-    """Peak resident memory (MiB) and wall time (s) of a `flexwalk sweep` of `n` walkers,
-    run as a child process: results stream to Parquet chunk by chunk."""
+_GRID_TOML = """# written by flexwalk bench: a grid of {n} walkers, {horizon} s after each onset
+[sweep]
+name = "bench-memory-grid"
+model = "walking"
+
+[axes]
+force_N = {{ start = -200.0, stop = 199.6, step = {step} }}
+onset_phase = {{ count = 1000 }}
+
+[settings]
+horizon_s = {horizon}
+warmup_s = 6.0
+chunk_size = 4096
+fig3_traces = false
+output = "{out}"
+"""
+
+
+def sweep_memory(n: int = 100_000, horizon: float = 1.0, grid: bool = False) -> dict:
+    """Peak resident memory (MiB) and wall time (s) of a `flexwalk sweep` of `n` walkers
+    (random, or a grid of n / 1000 forces x 1000 onset phases), run as a child process:
+    the walker table is expanded chunk by chunk and results stream to Parquet."""
     import subprocess
     import sys
     import tempfile
@@ -195,7 +214,11 @@ def sweep_memory(n: int = 100_000, horizon: float = 1.0) -> dict:
     with tempfile.TemporaryDirectory() as tmp:
         cfg = Path(tmp) / "memory.toml"
         res = Path(tmp) / "results"
-        cfg.write_text(_MEMORY_TOML.format(n=n, horizon=horizon, out=res.as_posix()))
+        if grid:
+            step = 400.0 / (n // 1000)
+            cfg.write_text(_GRID_TOML.format(n=n, horizon=horizon, step=step, out=res.as_posix()))
+        else:
+            cfg.write_text(_MEMORY_TOML.format(n=n, horizon=horizon, out=res.as_posix()))
         sweep = [sys.executable, "-m", "pipeline.cli", "sweep", str(cfg), "--quiet"]
         # a fresh parent whose only child is the sweep, so ru_maxrss is the sweep's own
         probe = ("import resource, subprocess, sys, time; t = time.perf_counter(); "
@@ -212,7 +235,7 @@ def sweep_memory(n: int = 100_000, horizon: float = 1.0) -> dict:
 
         rows = ds.dataset(res, format="parquet").count_rows()
     return {"walkers": n, "rows": rows, "horizon_s": horizon, "wall_s": wall,
-            "peak_rss_mib": peak_kib / 1024}  # fmt: skip
+            "peak_rss_mib": peak_kib / 1024, "sampling": "grid" if grid else "random"}  # fmt: skip
 
 
 def sweep_rates(config: str = "configs/default.toml") -> dict:
@@ -292,6 +315,7 @@ def run_bench(out: str | Path, quick: bool = False, reps: int = 3, memory: bool 
         "agreement_with_numpy_after_1s": agree,
         "scaling": extra,
         "memory": None,
+        "memory_1e6": None,
         "sweep": None,
         "errors": errors,
         "dt_s": DT,
@@ -301,6 +325,10 @@ def run_bench(out: str | Path, quick: bool = False, reps: int = 3, memory: bool 
             doc["memory"] = sweep_memory()
         except Exception as exc:  # reported with the timings, not raised
             errors.append(f"memory sweep: {type(exc).__name__}: {exc}")
+        try:
+            doc["memory_1e6"] = sweep_memory(1_000_000, horizon=0.2, grid=True)
+        except Exception as exc:
+            errors.append(f"1e6 memory sweep: {type(exc).__name__}: {exc}")
         try:
             doc["sweep"] = sweep_rates()
         except Exception as exc:
@@ -373,11 +401,13 @@ def _markdown(doc: dict) -> str:
     a, b = _rate(res, "taichi", 2048, 1), _rate(res, "taichi-f32", 2048, 1)
     if a and b:
         lines.append(f"- float32 lever, N = 2048, 1 thread: f32 / f64 = {b / a:.2f}")
-    mem = doc.get("memory")
-    if mem:
-        lines.append(f"- {mem['walkers']:,} walkers ({mem['horizon_s']:g} s after onset): peak "
-                     f"RSS {mem['peak_rss_mib']:.0f} MiB, {mem['rows']:,} rows, "
-                     f"{mem['wall_s']:.0f} s wall")  # fmt: skip
+    for key in ("memory", "memory_1e6"):
+        mem = doc.get(key)
+        if mem:
+            lines.append(f"- {mem['walkers']:,} walkers ({mem.get('sampling', 'random')}, "
+                         f"{mem['horizon_s']:g} s after onset): peak RSS "
+                         f"{mem['peak_rss_mib']:.0f} MiB, {mem['rows']:,} rows, "
+                         f"{mem['wall_s']:.0f} s wall")  # fmt: skip
     sw = doc.get("sweep")
     if sw:
         ee, full = sw["early_exit"], sw["full"]

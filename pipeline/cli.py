@@ -265,6 +265,8 @@ def cmd_sweep(args) -> int:
         check_writable(out)  # the lock and a foreign directory, before Taichi starts
     except StoreError as e:
         raise UsageError(str(e)) from None
+    if not args.quiet:
+        print(_estimate(cfg, args.threads or os.cpu_count() or 1), file=sys.stderr)
     backend = _backend(args)
     if cfg.adaptive is not None:
         from .adaptive import run_adaptive
@@ -305,6 +307,20 @@ def cmd_sweep(args) -> int:
             file=sys.stderr,
         )
     return 0
+
+
+STEPS_PER_S_PER_THREAD = 5.0e6  # walker-steps/s, this kernel on one 2.6 GHz core (make bench)
+
+
+def _estimate(cfg, threads: int) -> str:
+    """One line before a sweep: its size and an upper bound on its time (every walker to
+    the horizon at the benchmarked step rate; early exit and falls make it shorter)."""
+    st = cfg.settings
+    steps = cfg.n_walkers * st.horizon_s / st.dt_s
+    t = steps / (STEPS_PER_S_PER_THREAD * threads)
+    text = f"{t:.0f} s" if t < 120 else f"{t / 60:.0f} min" if t < 7200 else f"{t / 3600:.1f} h"
+    return (f"{cfg.name}: {cfg.n_walkers:,} walkers, {st.horizon_s:g} s each after onset; at "
+            f"most about {text} on {threads} thread(s) (early exit shortens it)")  # fmt: skip
 
 
 def cmd_calibrate(args) -> int:

@@ -134,6 +134,18 @@ class WalkerTable(Mapping):
                                  name: [value] * len(self._grid[name])})  # fmt: skip
 
 
+def _memory_available() -> int | None:
+    """Bytes of memory available now (Linux MemAvailable), or None where unknown."""
+    try:
+        with open("/proc/meminfo") as f:
+            for line in f:
+                if line.startswith("MemAvailable:"):
+                    return int(line.split()[1]) * 1024
+    except OSError:
+        return None
+    return None
+
+
 def _column(name: str, values) -> np.ndarray:
     return np.asarray(values, dtype=object if get_axis(name).kind == "model" else np.float64)
 
@@ -457,16 +469,23 @@ def _sample(src: str, data: dict, sampling: str, sw: dict, axes: dict) -> Walker
         seed = int(_number(src, "sweep.seed", sw.get("seed", 0), integer=True))
         if seed < 0:
             raise _err(src, "sweep.seed", f"must be >= 0, got {seed}")
+        need = n * len(names) * 8 * 2  # B: the columns, and one draw in flight
+        avail = _memory_available()
+        if avail is not None and need > avail // 2:
+            raise _err(src, "sweep.n", f"{n:.3g} random walkers need about {need / 2**30:.1f} "
+                       f"GiB for the walker table; this machine has {avail / 2**30:.1f} GiB "
+                       f"available, enough for about {avail // 2 // (len(names) * 16):.2g} "
+                       "walkers (a grid needs no table: it is expanded chunk by chunk)")  # fmt: skip
         rng = np.random.default_rng(seed)
         cols = []
         for a in names:
             vals = axes[a]
             if len(vals) == 1 and isinstance(vals[0], tuple):
-                cols.append(list(rng.uniform(vals[0][1], vals[0][2], n)))
+                cols.append(rng.uniform(vals[0][1], vals[0][2], n))
             else:
                 if any(isinstance(v, tuple) for v in vals):
                     raise _err(src, f"axes.{a}", "mix of list and range")
-                cols.append([vals[i] for i in rng.integers(0, len(vals), n)])
+                cols.append(_column(a, vals)[rng.integers(0, len(vals), n)])
     else:
         rows = data.get("walkers")
         if not isinstance(rows, list) or not rows:

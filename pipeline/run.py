@@ -3,6 +3,7 @@ model reading, one dataset row per walker out (`pipeline.axes` declares both).""
 
 from __future__ import annotations
 
+import time
 from dataclasses import dataclass
 
 import numpy as np
@@ -110,6 +111,25 @@ def run_chunk(
 # Whole sweeps
 
 
+_RUN_STARTED = time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())  # this process's start
+
+
+def _git_commit() -> str | None:
+    """The checkout's commit (with "-dirty" for uncommitted changes), or None outside git."""
+    import subprocess
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parent.parent
+    try:
+        sha = subprocess.run(["git", "rev-parse", "HEAD"], cwd=root, capture_output=True,
+                             text=True, timeout=5, check=True).stdout.strip()  # fmt: skip
+        dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"],
+                               cwd=root, capture_output=True, text=True, timeout=5).stdout  # fmt: skip
+    except (OSError, subprocess.SubprocessError):
+        return None
+    return sha + ("-dirty" if dirty.strip() else "")
+
+
 def _provenance(cfg: SweepConfig, warm: dict[str, Warmup], spec: BackendSpec) -> dict:
     import platform
 
@@ -142,6 +162,10 @@ def _provenance(cfg: SweepConfig, warm: dict[str, Warmup], spec: BackendSpec) ->
         "backend": {"kind": spec.kind, "arch": spec.arch},
         "taichi_version": ".".join(map(str, taichi.__version__)),
         "numpy_version": numpy.__version__,
+        "pandas_version": pd.__version__,
+        "pyarrow_version": pa.__version__,
+        "git_commit": _git_commit(),
+        "run_started_utc": _RUN_STARTED,
         "python_version": platform.python_version(),
     }
 
