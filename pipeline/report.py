@@ -464,7 +464,8 @@ def write_report(
     counts = df.outcome.value_counts().reindex(list(OUTCOMES), fill_value=0)
     th.to_csv(out / "thresholds.csv", index=False)
     cv.to_csv(out / "survival_curves.csv", index=False)
-    page = _html(name, df, prov, table, counts, figs, threshold_pivot(th, facets), status)
+    svgs = {p.name for p in out.glob("*.svg")}
+    page = _html(name, df, prov, table, counts, figs, threshold_pivot(th, facets), status, svgs)
     path = out / "index.html"
     path.write_text(page)
     return path
@@ -486,7 +487,7 @@ def _grid_text(f: pd.Series) -> str:
     return f"steps of {', '.join(f'{x:g}' for x in steps[:3])} N" if len(steps) else "one force"
 
 
-def _html(name, df, prov, table, counts, figs, th, status=None) -> str:
+def _html(name, df, prov, table, counts, figs, th, status=None, svgs=()) -> str:
     from kernels.params import is_calibrated
 
     e = html.escape
@@ -538,8 +539,14 @@ def _html(name, df, prov, table, counts, figs, th, status=None) -> str:
         "<h2>Outcomes</h2>",
         counts.to_frame("walkers").to_html(escape=True),
     ]
+    parts.append("<p>Maps and curves aggregate over the axes they do not show as the "
+                 "<b>fraction of walkers walking</b> (over the onset phases, and over any other "
+                 "axis named in the caption); sweeps over several model readings, windows or "
+                 "swept parameters are drawn one facet per value, never pooled.</p>")
     for f, cap in figs:
-        parts.append(f"<h2>{e(cap)}</h2><img src='{e(f)}' alt='{e(cap)}'>")
+        svg = Path(f).with_suffix(".svg").name
+        link = f" (<a href='{e(svg)}'>SVG</a>)" if svg in svgs else ""
+        parts.append(f"<h2>{e(cap)}</h2><img src='{e(f)}' alt='{e(cap)}'>{link}")
     parts += [
         "<h2>f50 per condition</h2><p>Every estimate, with f90, f10, the isotonic "
         "cross-check and the strict threshold, is in <a href='thresholds.csv'>thresholds.csv</a>; "

@@ -355,10 +355,15 @@ def require_dataset(results: str | Path, *, allow_partial: bool = False) -> dict
                 "n_walkers": None, "walkers_done": None}  # fmt: skip
     n_chunks = man.get("chunking", {}).get("n_chunks", man.get("n_chunks"))
     rows = man.get("parts", {})
-    walkers_done = sum(v["rows"] for v in rows.values()) if rows else None
-    st = {"complete": len(man["done"]) >= n_chunks, "n_chunks": n_chunks,
-          "chunks_done": len(man["done"]), "n_walkers": man.get("n_walkers"),
-          "walkers_done": walkers_done}  # fmt: skip
+    if rows:
+        walkers_done = sum(v["rows"] for v in rows.values())
+    else:  # a manifest from before the checksums: count the parts' rows
+        walkers_done = sum(pq.read_metadata(r / part_name(c)).num_rows for c in man["done"]
+                           if (r / part_name(c)).is_file())  # fmt: skip
+    complete = len(man["done"]) >= n_chunks
+    n_walkers = man.get("n_walkers") or (walkers_done if complete else None)
+    st = {"complete": complete, "n_chunks": n_chunks, "chunks_done": len(man["done"]),
+          "n_walkers": n_walkers, "walkers_done": walkers_done}  # fmt: skip
     if man.get("adaptive"):
         st["complete"] = True  # an adaptive search ends when it converges
     if not st["complete"] and not allow_partial:
