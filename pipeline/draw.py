@@ -20,6 +20,9 @@ def touchdowns(trace: pd.DataFrame, leg: str = "a") -> np.ndarray:
     return np.unique(t[t > 0])
 
 
+STICK_WINDOW_S = 6.0  # s of stick figures in `plot_walker`: more is unreadable
+
+
 def plot_walker(trace: pd.DataFrame, summary: dict, path: str, title: str = "") -> None:
     """Stick figure (like the seed's Fig. 3a) and knee angle with BSP marks (Fig. 3b)."""
     import matplotlib
@@ -28,8 +31,15 @@ def plot_walker(trace: pd.DataFrame, summary: dict, path: str, title: str = "") 
     import matplotlib.pyplot as plt
 
     fig, (ax1, ax2) = plt.subplots(2, 1, figsize=(11, 6.5), gridspec_kw={"height_ratios": [1.1, 1]})
-    draw_sticks(ax1, trace, summary)
-    ax1.set_title(title or f"{summary['model']}: {summary['outcome']}")
+    sticks, span = trace, ""
+    t0, t1 = float(trace.t_s.iloc[0]), float(trace.t_s.iloc[-1])
+    if t1 - t0 > STICK_WINDOW_S:  # a long walk: sticks for a readable window only
+        on = (summary.get("push") or {}).get("onset_s")
+        a = on - 1.0 if on is not None and t0 <= on <= t1 else t1 - STICK_WINDOW_S
+        sticks = trace[(trace.t_s >= a) & (trace.t_s <= a + STICK_WINDOW_S)]
+        span = f" (sticks {a:.1f}-{a + STICK_WINDOW_S:.1f} s)"
+    draw_sticks(ax1, sticks, summary)
+    ax1.set_title((title or f"{summary['model']}: {summary['outcome']}") + span)
     draw_knee(ax2, trace, summary)
     fig.tight_layout()
     fig.savefig(path, dpi=110)

@@ -221,14 +221,21 @@ def fig_f50(th: pd.DataFrame, out: Path, tag: str = "", title: str = "") -> list
             continue
         col = COLORS["fell_forward"] if direction == "forward" else COLORS["fell_backward"]
         ax.plot([phim], [f], marker="*", ms=13, ls="none", color=col, markeredgecolor="k")
-        ax.annotate(f"Ohgane et al. 2005: {lab}", (phim, f), fontsize=7, xytext=(4, 4),
-                    textcoords="offset points")  # fmt: skip
+        right = phim > 0.06  # labels near the right edge go to the left of their star
+        ax.annotate(f"Ohgane et al. 2005: {lab}", (phim, f), fontsize=7,
+                    xytext=(-6 if right else 4, 4), textcoords="offset points",
+                    ha="right" if right else "left")  # fmt: skip
     ax.set_xlabel("φ$_m$ / π")
     ax.set_ylabel("f50: force that half the onset phases survive (N)")
     ax.set_title(f"Robustness against φ$_m$, {dur:g} s push (band: f90 to f10)", fontsize=10)
     ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0))
     fig.tight_layout()
-    return [(_save(fig, out, f"f50{tag}", svg=True)[0], f"f50 against φ_m{title}")]
+    cap = f"f50 against φ_m{title}"
+    unpushed = t[(t.f50_N <= 0) | (t.fit == "all_fall")]
+    if not unpushed.empty:  # f50 = 0: the walker falls without a push (outside the band)
+        cap += (f" (f50 = 0 N at φ_m = {', '.join(_pi(v) for v in sorted(set(unpushed.phi_m_rad)))}: "
+                "there even unpushed walkers fall, φ_m being beyond the walking band)")  # fmt: skip
+    return [(_save(fig, out, f"f50{tag}", svg=True)[0], cap)]
 
 
 def _f50_text(r) -> str:
@@ -326,6 +333,7 @@ def fig_paper3(out: Path, traces: pd.DataFrame, model: str, prov: dict) -> list[
             continue
         force = float(panel.force_N.iloc[0])
         fig, axes = plt.subplots(3, 1, figsize=(11, 8.5), gridspec_kw={"height_ratios": [1, 1, 1]})
+        axes[0].sharex(axes[1])  # the two walkers on one x range
         for ax, modulated in ((axes[0], False), (axes[1], True)):
             tr = panel[panel.modulated == modulated]
             summ = walker_summary(tr)
@@ -341,9 +349,17 @@ def fig_paper3(out: Path, traces: pd.DataFrame, model: str, prov: dict) -> list[
         axes[2].set_title(
             "knee angle of leg A, modulated walker (● at BSP, dotted φ_c)", fontsize=9
         )
+        from matplotlib.lines import Line2D
+
+        axes[0].legend(handles=[Line2D([], [], color="tab:blue", label="leg A"),
+                                Line2D([], [], color="tab:orange", label="leg B"),
+                                Line2D([], [], color="k", label="push onset")],
+                       fontsize=7, loc="upper left")  # fmt: skip
         fig.tight_layout()
         figs.append((_save(fig, out, f"fig3{tag}{tag_model}")[0],
-                     f"Fig. 3{tag.replace('_', '–')} ({model}): {force:+.0f} N push, unmodulated vs φ_m = {_pi(phim)}"))  # fmt: skip
+                     f"Fig. 3{tag.replace('_', '–')} ({model}): {force:+.0f} N push, unmodulated vs "
+                     f"φ_m = {_pi(phim)}; the force is the paper's 150 N, or less: the largest the "
+                     "modulated walker survived in this sweep at the first onset phase, 0.5 s push"))  # fmt: skip
     return figs
 
 
@@ -539,10 +555,12 @@ def _html(name, df, prov, table, counts, figs, th, status=None, svgs=()) -> str:
         "<h2>Outcomes</h2>",
         counts.to_frame("walkers").to_html(escape=True),
     ]
-    parts.append("<p>Maps and curves aggregate over the axes they do not show as the "
-                 "<b>fraction of walkers walking</b> (over the onset phases, and over any other "
-                 "axis named in the caption); sweeps over several model readings, windows or "
-                 "swept parameters are drawn one facet per value, never pooled.</p>")
+    parts.append(
+        "<p>Maps and curves aggregate over the axes they do not show as the "
+        "<b>fraction of walkers walking</b> (over the onset phases, and over any other "
+        "axis named in the caption); sweeps over several model readings, windows or "
+        "swept parameters are drawn one facet per value, never pooled.</p>"
+    )
     for f, cap in figs:
         svg = Path(f).with_suffix(".svg").name
         link = f" (<a href='{e(svg)}'>SVG</a>)" if svg in svgs else ""

@@ -3,6 +3,7 @@ model reading, one dataset row per walker out (`pipeline.axes` declares both).""
 
 from __future__ import annotations
 
+import sys
 import time
 from dataclasses import dataclass
 
@@ -304,10 +305,12 @@ def run_sweep(
     n_chunks = -(-n // chunk)
     store.check_writable(out)
     st = cfg.settings
-    warm = {  # before anything is written: a reading that does not walk leaves no trace
-        m: run_warmup(load_reading(m), backend, st.dt_s, st.warmup_s, cfg.thresholds.h_fall_m)
-        for m in cfg.models
-    }
+    warm = {}
+    for m in cfg.models:  # before anything is written: a reading that does not walk leaves no trace
+        if not quiet:
+            print(f"{cfg.name}: warm-up of {m!r} ({st.warmup_s:g} s of gait)", file=sys.stderr)
+        warm[m] = run_warmup(load_reading(m), backend, st.dt_s, st.warmup_s,
+                             cfg.thresholds.h_fall_m)  # fmt: skip
     with store.DirLock(out):
         # the key covers the chunking, the model readings and the code too, so a resume
         # never mixes chunkings, readings or code versions
