@@ -23,9 +23,20 @@ from .params import ParamView, Variant
 
 
 def push_force(t: Num, e: list) -> Num:
-    """External horizontal hip force (N) in [onset, onset + duration)."""
+    """External horizontal hip force (N): the push in [onset, onset + duration), plus the
+    sustained force from onset on."""
     on = e[EXP["onset"]]
-    return e[EXP["force"]] * step(t - on + ONSET_EPS) * step(on + e[EXP["duration"]] - t)
+    after = let(step(t - on + ONSET_EPS))
+    return (e[EXP["force"]] * after * step(on + e[EXP["duration"]] - t)
+            + e[EXP["sustained"]] * after)  # fmt: skip
+
+
+def ankle_levels(t: Num, e: list) -> tuple[Num, Num]:
+    """Factors (1) on the ankle torque levels alpha_l, alpha_r: the perturbation's in
+    [onset, onset + ankle_duration), else 1 (a sudden ankle impairment)."""
+    on = e[EXP["onset"]]
+    win = let(step(t - on + ONSET_EPS) * step(on + e[EXP["ankle_duration"]] - t))
+    return select(win, e[EXP["ankle_a"]], 1.0), select(win, e[EXP["ankle_b"]], 1.0)
 
 
 def phi_c(t: Num, e: list, p: ParamView) -> Num:
@@ -68,9 +79,11 @@ def posture_torque(phi: Num, dphi: Num, gate: Num, target: Num, p: ParamView, v:
 
 
 def active_torques(
-    q: list, qd: list, y: list, fg: tuple, t_bsp: tuple, p: ParamView, v: Variant
-) -> tuple:
-    """T_r1..T_r6 (N m): hips, knees, ankles of legs A and B."""
+    q: list, qd: list, y: list, fg: tuple, t_bsp: tuple, p: ParamView, v: Variant,
+    ankle: tuple = (1.0, 1.0),
+) -> tuple:  # fmt: skip
+    """T_r1..T_r6 (N m): hips, knees, ankles of legs A and B; `ankle` scales the ankle
+    torque levels (`ankle_levels`)."""
     _, _, x3, _, x5, _ = q
     _, _, v3, _, v5, _ = qd
     ea, eb = relu(x3 - x5 - p.x0), relu(x5 - x3 - p.x0)
@@ -81,6 +94,6 @@ def active_torques(
     tr2 = p.p2 * (y[KNEE_FLEX_A] - y[KNEE_FLEX_A + 1]) + t_bsp[0]
     tr5 = p.p2 * (y[KNEE_FLEX_B] - y[KNEE_FLEX_B + 1]) + t_bsp[1]
     ia, ib = (ANKLE_A, ANKLE_B) if v.ankle_neurons == "5_6" else (KNEE_FLEX_A, KNEE_FLEX_B)
-    tr3 = p.alpha_l * (p.p3 * y[ia] - p.p4 * y[ia + 1]) * step(fg[1])
-    tr6 = p.alpha_r * (p.p3 * y[ib] - p.p4 * y[ib + 1]) * step(fg[3])
+    tr3 = p.alpha_l * ankle[0] * (p.p3 * y[ia] - p.p4 * y[ia + 1]) * step(fg[1])
+    tr6 = p.alpha_r * ankle[1] * (p.p3 * y[ib] - p.p4 * y[ib + 1]) * step(fg[3])
     return tuple(lets([tr1, tr2, tr3, tr4, tr5, tr6]))

@@ -35,7 +35,14 @@ from .body import (  # noqa: F401  (re-exported)
     solve_mass_block,
     terrain,
 )
-from .control import active_torques, phi_c, posture_gates, posture_torque, push_force  # noqa: F401
+from .control import (  # noqa: F401
+    active_torques,
+    ankle_levels,
+    phi_c,
+    posture_gates,
+    posture_torque,
+    push_force,
+)
 from .events import events, fall_check, time_summaries  # noqa: F401
 from .layout import (  # noqa: F401
     D_NAMES,
@@ -101,7 +108,7 @@ def body_forces(s: list, t: Num, d: list, c: Ctx) -> tuple:
         posture_torque(q[2] - q[3], qd[2] - qd[3], gate_a, target, p, v),
         posture_torque(q[4] - q[5], qd[4] - qd[5], gate_b, target, p, v),
     )
-    tr = active_torques(q, qd, y, fg, t_bsp, p, v)
+    tr = active_torques(q, qd, y, fg, t_bsp, p, v, lets(list(ankle_levels(t, e))))
     qj = joint_generalized(trp, tr)
     qv = [gc[n] + qg[n] + qj[n] for n in range(6)]
     qv[0] = qv[0] + push_force(t, e)

@@ -50,6 +50,10 @@ EXP_NAMES = (
     "settle_from",  # s, early exit: leg A touchdowns from this time on are compared
     "settle_eps",  # 1, early exit: scaled distance from the cycle's section state (0: off)
     "settle_k",  # early exit: retire after this many consecutive close touchdowns
+    "sustained",  # N, constant horizontal hip force from onset on (head- or tailwind)
+    "ankle_a",  # 1, ankle torque level of leg A (x alpha_l) in [onset, onset + ankle_duration)
+    "ankle_b",  # 1, of leg B (x alpha_r)
+    "ankle_duration",  # s, how long the ankle change lasts (1e9: the rest of the run)
 )
 # Early exit compares these state coordinates with the limit cycle's on its section (leg A
 # touchdown): the body but hip x (which is not periodic) and the neuron potentials.
@@ -74,6 +78,10 @@ EXP_DEFAULTS = {  # 'no push': what an unnamed input means
     "settle_from": 1e9,
     "settle_eps": 0.0,
     "settle_k": 1e9,
+    "sustained": 0.0,
+    "ankle_a": 1.0,
+    "ankle_b": 1.0,
+    "ankle_duration": 1e9,
     **{f"ref_{n}": 0.0 for n in SETTLE_COORDS},
     **{f"inv_{n}": 0.0 for n in SETTLE_COORDS},
 }

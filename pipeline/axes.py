@@ -16,6 +16,7 @@ import math
 from dataclasses import dataclass
 from typing import Any
 
+import numpy as np
 import pyarrow as pa
 
 from kernels.params import PARAM_FIELDS, PI, Params
@@ -35,6 +36,7 @@ class Axis:
     default: Any  # value when the axis is not swept (None: the model reading's own)
     column: str  # dataset column
     kind: str = "float"  # "float" | "angle" (rad; '0.05pi' strings, *_over_pi alias) | "model"
+    # | "choice" (one of `choices`, a string column)
     exp: str | None = None  # kernel experiment input it feeds (kernels.layout.EXP_NAMES)
     param: str | None = None  # or the model parameter it overrides (kernels.params.Params)
     lo: float = -INF
@@ -42,13 +44,21 @@ class Axis:
     lo_open: bool = False
     hi_open: bool = False
     doc: str = ""
+    choices: tuple[str, ...] = ()  # kind "choice": the allowed values
 
     @property
     def dtype(self) -> pa.DataType:
-        return pa.string() if self.kind == "model" else pa.float64()
+        return pa.string() if self.kind in ("model", "choice") else pa.float64()
+
+    @property
+    def is_text(self) -> bool:
+        """A string column (a model name or a choice), not a number."""
+        return self.kind in ("model", "choice")
 
     def check(self, x: float) -> str | None:
         """None if `x` is a valid value, else the problem."""
+        if self.kind == "choice":
+            return None if x in self.choices else f"must be one of {list(self.choices)}, got {x!r}"
         if not within(x, self.lo, self.hi, self.lo_open, self.hi_open):
             return f"must be {bounds_text(self.lo, self.hi, self.lo_open, self.hi_open)}, got {x:g}"
         return None
@@ -77,7 +87,29 @@ AXES: tuple[Axis, ...] = (
          doc="how long phi_c = phi_m after onset"),
     Axis("model", "", "model reading", "walking", "model", kind="model",
          doc="model reading (kernels/models/NAME.toml or a path)"),
+    # perturbation kinds beside the push, all from the push's onset (docs/SCHEMA.md)
+    Axis("sustained_force_N", "N", "sustained force (N)", 0.0, "sustained_force_N",
+         exp="sustained", doc="constant horizontal hip force from onset on (wind), forward positive"),
+    Axis("ankle_scale", "1", "ankle torque level", 1.0, "ankle_scale", lo=0.0,
+         doc="factor on the ankle torque level alpha of `ankle_side` from onset (impairment < 1)"),
+    Axis("ankle_side", "", "impaired ankle", "both", "ankle_side", kind="choice",
+         choices=("A", "B", "both"), doc="which ankle `ankle_scale` applies to: A, B or both"),
+    Axis("ankle_duration_s", "s", "ankle change duration (s)", 1e9, "ankle_duration_s",
+         exp="ankle_duration", lo=0.0, lo_open=True,
+         doc="how long the ankle change lasts (1e9: the rest of the run)"),
 )  # fmt: skip
+
+
+def derived_inputs(cols: dict) -> dict:
+    """Kernel inputs that combine axes (the only place axes combine): the ankle torque
+    factors of each leg from `ankle_scale` and `ankle_side`."""
+    scale = np.asarray(cols["ankle_scale"], dtype=float)
+    side = np.asarray(cols["ankle_side"]).astype(str)
+    one = np.ones_like(scale)
+    return {"ankle_a": np.where(np.isin(side, ("A", "both")), scale, one),
+            "ankle_b": np.where(np.isin(side, ("B", "both")), scale, one)}  # fmt: skip
+
+
 AXIS = {a.name: a for a in AXES}
 DEFAULTS = {a.name: a.default for a in AXES}
 

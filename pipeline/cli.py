@@ -418,6 +418,41 @@ def cmd_info(args) -> int:
     return 0
 
 
+def cmd_neutral(args) -> int:
+    from .neutral import KINDS, NeutralSettings, neutral_band
+
+    if args.kind not in KINDS:
+        raise UsageError(f"--kind: must be one of {sorted(KINDS)}, got {args.kind!r}")
+    try:
+        sizes = [float(x) for x in args.sizes.split(",")]
+    except ValueError:
+        raise UsageError(
+            f"--sizes: a comma-separated list of numbers, got {args.sizes!r}"
+        ) from None
+    if not all(math.isfinite(x) for x in sizes):
+        raise UsageError("--sizes: must be finite")
+    if args.kind == "ankle_scale" and min(sizes) < 0:
+        raise UsageError("--sizes: an ankle scale must be >= 0")
+    reading = load_reading(args.model)
+    backend = _backend(args)
+    res = neutral_band(reading, backend, args.kind, sizes, NeutralSettings(dt=args.dt))
+    if args.json:
+        print(json.dumps(res))
+        return 0
+    print(f"{res['model']}: walking band of constant φ_c under {args.kind} ({res['unit']}); "
+          f"normal φ_c {res['phi_normal_over_pi']:.3f}π; resolution "
+          f"{res['resolution_over_pi']:.1e}π")  # fmt: skip
+    for r in res["bands"]:
+        lo = "open" if r["band_open_below"] else _fmt(r["phi_b_over_pi"])
+        hi = "open" if r["band_open_above"] else _fmt(r["phi_f_over_pi"])
+        line = f"  {r['size']:>8g}: φ_b {lo}π, φ_f {hi}π, normal φ_c walks: {r['normal_walks']}"
+        for key in ("rescue_2s", "rescue_rest_of_run"):
+            if key in r:
+                line += f"; φ_m {r[key]['phi_m_over_pi']:.3f}π {key[7:]}: {r[key]['walks']}"
+        print(line)
+    return 0
+
+
 def cmd_bench(args) -> int:
     from .bench import main as bench_main
 
@@ -536,6 +571,18 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--seed", type=_nonneg_int, default=0, help="seed of the random directions")
     p.add_argument("--json", action="store_true", help="print one JSON object on stdout")
     p.set_defaults(func=cmd_cycle)
+
+    p = command("neutral", "the walking band [phi_b, phi_f] of constant phi_c under a "
+                "sustained perturbation")  # fmt: skip
+    common(p)
+    model_arg(p)
+    p.add_argument("--kind", default="sustained_force_N",
+                   help="sustained_force_N (N) or ankle_scale (1, both ankles)")  # fmt: skip
+    p.add_argument("--sizes", default="-40,-20,0,20,40",
+                   help="comma-separated sizes of the perturbation, in its unit")  # fmt: skip
+    p.add_argument("--dt", type=_dt, default=Settings().dt_s, help="RK4 step (s)")
+    p.add_argument("--json", action="store_true", help="print one JSON object on stdout")
+    p.set_defaults(func=cmd_neutral)
 
     p = command("bench", "benchmark the kernel against its peers")
     common(p)

@@ -147,7 +147,7 @@ def _memory_available() -> int | None:
 
 
 def _column(name: str, values) -> np.ndarray:
-    return np.asarray(values, dtype=object if get_axis(name).kind == "model" else np.float64)
+    return np.asarray(values, dtype=object if get_axis(name).is_text else np.float64)
 
 
 @dataclass(frozen=True)
@@ -201,6 +201,15 @@ def _axis_values(src: str, ax: Axis, spec: Any, sampling: str, key: str | None =
         if not out:
             raise _err(src, where, "must not be empty")
         return out
+    if ax.kind == "choice":
+        vals = spec if isinstance(spec, list) else [spec]
+        if not vals:
+            raise _err(src, where, "must not be empty")
+        for k, v in enumerate(vals):
+            problem = ax.check(v)
+            if problem:
+                raise _err(src, f"{where}[{k}]" if len(vals) > 1 else where, problem)
+        return list(vals)
     conv = parse_angle if ax.kind == "angle" and key is None else None
     if isinstance(spec, dict):
         keys = set(spec)
@@ -273,7 +282,7 @@ def _check_axis(src: str, ax: Axis, vals: list, where: str | None = None) -> Non
     for k, v in enumerate(vals):
         items = [v[1], v[2]] if isinstance(v, tuple) else [v]
         for x in items:
-            if ax.kind == "model":
+            if ax.is_text:
                 continue
             problem = ax.check(x)
             if problem:

@@ -62,12 +62,20 @@ def run_chunk(
     phase = cols["onset_phase"].astype(float)
     s, d, onset = warm.snapshot(phase)
     exp = {a.exp: cols[a.name].astype(float) for a in table if a.exp}
+    exp.update(axes.derived_inputs(cols))
     exp.update(onset=onset, t_stat=onset + exp["duration"], step_ref=warm.step_s,
                recover_tol=thresholds.recover_tol)  # fmt: skip
     if early_exit.eps > 0:
         ref, inv = warm.section()
-        exp.update(settle_from=onset + np.maximum(exp["duration"], exp["window"]),
-                   settle_eps=early_exit.eps, settle_k=float(early_exit.strides),
+        # back on the unperturbed cycle can only be tested once every perturbation is over;
+        # under a sustained one (a force, or an ankle change to the horizon) it is never
+        ankle = (exp["ankle_a"] != 1.0) | (exp["ankle_b"] != 1.0)
+        forever = (exp["sustained"] != 0.0) | (ankle & (exp["ankle_duration"] >= horizon_s))
+        end = np.maximum(np.maximum(exp["duration"], exp["window"]),
+                         np.where(ankle, exp["ankle_duration"], 0.0))  # fmt: skip
+        exp.update(settle_from=onset + end,
+                   settle_eps=np.where(forever, 0.0, early_exit.eps),
+                   settle_k=float(early_exit.strides),
                    **{f"ref_{n}": ref[k] for k, n in enumerate(SETTLE_COORDS)},
                    **{f"inv_{n}": inv[k] for k, n in enumerate(SETTLE_COORDS)})  # fmt: skip
     e = batch.exp_rows(n, **exp)
@@ -84,7 +92,7 @@ def run_chunk(
     data: dict[str, object] = {axes.WALKER_ID.name: ids_out.astype(np.int64)}
     for a in table:
         v = cols[a.name]
-        data[a.column] = v.astype(object).astype(str) if a.kind == "model" else v.astype(float)
+        data[a.column] = v.astype(object).astype(str) if a.is_text else v.astype(float)
         if a.over_pi_column:
             data[a.over_pi_column] = v.astype(float) / PI
     metrics = {

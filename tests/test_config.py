@@ -27,14 +27,9 @@ ROOT = Path(__file__).resolve().parent.parent
 def test_shipped_configs_load_with_their_grid_sizes(name, n):
     cfg = load_config(ROOT / "configs" / f"{name}.toml")
     assert cfg.n_walkers == n
-    assert set(cfg.walkers) == {
-        "force_N",
-        "onset_phase",
-        "push_duration_s",
-        "phi_m",
-        "window_s",
-        "model",
-    }
+    from pipeline.axes import AXES
+
+    assert set(cfg.walkers) == {a.name for a in AXES}
 
 
 def test_grid_is_the_full_product():

@@ -1,0 +1,165 @@
+"""The neutral states φ_b and φ_f under a sustained perturbation: `flexwalk neutral`.
+
+The seed's walking band [φ_b, φ_f] is the range of a constant φ_c that walks steadily; it
+says perturbations shift it ("surfacing of the neutral state"). Here, for each size of one
+sustained perturbation kind (a sustained force, or an ankle impairment for the rest of the
+run), a walker holds φ_c constant from t = 0, the perturbation begins at `onset_s`, and it
+walks steadily when it is still walking `steady_s` later (`pipeline.classify`). A coarse scan
+of φ_c finds the walking set; bisection then refines the edges of the walking interval that
+holds the normal φ_c (or, where the normal φ_c falls, the widest one). All walkers of one
+step run in one batched kernel call.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from kernels import batch
+from kernels.backend import Backend
+from kernels.params import PARAM_INDEX, PI, Reading
+
+from .classify import Thresholds, outcome, summarize
+
+KINDS = {  # kind -> (unit, what a size means)
+    "sustained_force_N": ("N", "constant horizontal hip force, forward positive"),
+    "ankle_scale": ("1", "both ankles' torque level times this, for the rest of the run"),
+}
+
+
+@dataclass(frozen=True)
+class NeutralSettings:
+    """The protocol (SI units)."""
+
+    onset_s: float = 10.0  # s, the perturbation begins (phi_c constant from t = 0)
+    steady_s: float = 20.0  # s, walking this long after onset counts as steady
+    phi_lo: float = -0.15 * PI  # rad, scanned range of phi_c
+    phi_hi: float = 0.15 * PI  # rad
+    n_scan: int = 31  # coarse scan points
+    n_bisect: int = 6  # bisection steps per edge (range / 30 / 2^6 = 1.6e-4 pi)
+    dt: float = 5e-4  # s
+
+
+def _walks(reading: Reading, backend: Backend, kind: str, sizes: np.ndarray, phis: np.ndarray,
+           st: NeutralSettings, phi_m: np.ndarray | None = None,
+           window: np.ndarray | None = None) -> np.ndarray:  # fmt: skip
+    """Walking (bool) of walkers with constant phi_c `phis` (rad) under `kind` of `sizes`;
+    with `phi_m`, phi_c switches to it at onset for `window` s (the rescue test)."""
+    n = len(phis)
+    s, d = batch.initial(reading, n)
+    p = batch.param_rows(reading, n)
+    p[:, PARAM_INDEX["phi_normal"]] = phis
+    kw: dict = {"onset": st.onset_s, "t_stat": st.onset_s + 5.0}
+    if kind == "sustained_force_N":
+        kw["sustained"] = sizes
+    else:
+        kw.update(ankle_a=sizes, ankle_b=sizes)
+    if phi_m is not None:
+        kw.update(phi_m=phi_m, window=window)
+    e = batch.exp_rows(n, **kw)
+    n_steps = int(round((st.onset_s + st.steady_s) / st.dt))
+    th = Thresholds()
+    s, d, _ = backend.simulate(reading, s, p, e, d, n_steps, st.dt, h_fall=th.h_fall_m)
+    return outcome(summarize(s, d, reading.params), th) == "walking"
+
+
+def _interval(phis: np.ndarray, ok: np.ndarray, normal: float) -> tuple[int, int] | None:
+    """Index range [i, j] of the walking run holding `normal` (else the longest run)."""
+    runs, i = [], 0
+    while i < len(ok):
+        if ok[i]:
+            j = i
+            while j + 1 < len(ok) and ok[j + 1]:
+                j += 1
+            runs.append((i, j))
+            i = j + 1
+        else:
+            i += 1
+    if not runs:
+        return None
+    for i, j in runs:
+        if phis[i] <= normal <= phis[j]:
+            return i, j
+    return max(runs, key=lambda r: r[1] - r[0])
+
+
+def neutral_band(
+    reading: Reading,
+    backend: Backend,
+    kind: str,
+    sizes: list[float],
+    st: NeutralSettings = NeutralSettings(),
+) -> dict:
+    """phi_b and phi_f (rad) for each size of `kind`, the scan, and whether the normal phi_c
+    still walks; where it does not, whether a phi_m inside the shifted band rescues (from
+    onset, for 2 s and for the rest of the run). Returns the `flexwalk neutral --json`
+    object."""
+    if kind not in KINDS:
+        raise ValueError(f"kind: must be one of {sorted(KINDS)}, got {kind!r}")
+    sizes = np.asarray(sizes, dtype=float)
+    grid = np.linspace(st.phi_lo, st.phi_hi, st.n_scan)
+    normal = reading.params.phi_normal
+    z = len(sizes)
+    ok = _walks(reading, backend, kind, np.repeat(sizes, len(grid)), np.tile(grid, z), st)
+    ok = ok.reshape(z, len(grid))
+    edges = [_interval(grid, ok[k], normal) for k in range(z)]
+    # bisection on both edges of every size at once: (walks, falls) brackets
+    lo_in = np.array([grid[e[0]] if e else np.nan for e in edges])
+    lo_out = np.array([grid[e[0] - 1] if e and e[0] > 0 else np.nan for e in edges])
+    hi_in = np.array([grid[e[1]] if e else np.nan for e in edges])
+    hi_out = np.array([grid[e[1] + 1] if e and e[1] + 1 < len(grid) else np.nan for e in edges])
+    for _ in range(st.n_bisect):
+        mid_lo, mid_hi = (lo_in + lo_out) / 2, (hi_in + hi_out) / 2
+        todo = np.concatenate([mid_lo, mid_hi])
+        live = np.isfinite(todo)
+        w = np.zeros(len(todo), dtype=bool)
+        if live.any():
+            w[live] = _walks(reading, backend, kind, np.tile(sizes, 2)[live], todo[live], st)
+        wl, wh = w[:z], w[z:]
+        lo_in = np.where(np.isfinite(mid_lo) & wl, mid_lo, lo_in)
+        lo_out = np.where(np.isfinite(mid_lo) & ~wl, mid_lo, lo_out)
+        hi_in = np.where(np.isfinite(mid_hi) & wh, mid_hi, hi_in)
+        hi_out = np.where(np.isfinite(mid_hi) & ~wh, mid_hi, hi_out)
+    rows = []
+    for k, size in enumerate(sizes):
+        e = edges[k]
+        row = {
+            "size": float(size),
+            "phi_b_over_pi": None if e is None or np.isnan(lo_out[k]) else float(lo_in[k] / PI),
+            "phi_f_over_pi": None if e is None or np.isnan(hi_out[k]) else float(hi_in[k] / PI),
+            "band_open_below": bool(e is not None and np.isnan(lo_out[k])),
+            "band_open_above": bool(e is not None and np.isnan(hi_out[k])),
+            "walks_at_phi_over_pi": [float(g / PI) for g, o in zip(grid, ok[k], strict=True) if o],
+            "normal_walks": bool(
+                e is not None
+                and lo_in[k] <= normal <= hi_in[k]
+                and ok[k][np.argmin(abs(grid - normal))]
+            ),  # fmt: skip
+        }
+        rows.append(row)
+    # the rescue: where the normal phi_c falls, switch to the middle of the shifted band
+    need = [k for k, r in enumerate(rows) if not r["normal_walks"] and edges[k] is not None]
+    if need:
+        mids = np.array([(lo_in[k] + hi_in[k]) / 2 for k in need])
+        sz = sizes[need]
+        for label, win in (("rescue_2s", 2.0), ("rescue_rest_of_run", 1e9)):
+            w = _walks(reading, backend, kind, sz, np.full(len(need), normal), st,
+                       phi_m=mids, window=np.full(len(need), win))  # fmt: skip
+            for k, m, wk in zip(need, mids, w, strict=True):
+                rows[k][label] = {"phi_m_over_pi": float(m / PI), "walks": bool(wk)}
+    return {
+        "model": reading.name,
+        "kind": kind,
+        "unit": KINDS[kind][0],
+        "meaning": KINDS[kind][1],
+        "protocol": {
+            **st.__dict__,
+            "phi_lo": st.phi_lo / PI,
+            "phi_hi": st.phi_hi / PI,
+            "phi_c": "constant from t = 0; the perturbation from onset_s",
+        },  # fmt: skip
+        "phi_normal_over_pi": normal / PI,
+        "resolution_over_pi": float((grid[1] - grid[0]) / PI / 2**st.n_bisect),
+        "bands": rows,
+    }
