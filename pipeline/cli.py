@@ -378,6 +378,34 @@ def cmd_cycle(args) -> int:
     return 0
 
 
+def cmd_compare(args) -> int:
+    from .compare import compare
+    from .store import StoreError
+
+    if args.figure:
+        _out_file(args.figure, "--figure", PLOT_FORMATS)
+    try:
+        res = compare(args.a, args.b, args.figure)
+    except StoreError as e:
+        raise UsageError(str(e)) from None
+    if args.json:
+        print(json.dumps(res, default=str))
+        return 0
+    print(f"{res['a']} vs {res['b']}: {res['matched']} walkers matched on "
+          f"{', '.join(res['matched_on'])}; {res['outcome_flips']} outcome flips"
+          + "".join(f"\n  {k}: {v}" for k, v in res["flips"].items()))  # fmt: skip
+    for r in res["thresholds"]:
+        cond = ", ".join(f"{k} {_g(v)}" for k, v in r.items()
+                         if k not in ("direction",) and not k.startswith(("f50", "largest", "disjoint")))  # fmt: skip
+        print(f"  {r['direction']}, {cond}: f50 {_g(r['f50_N_a'])} -> {_g(r['f50_N_b'])} N"
+              f"{' (intervals disjoint)' if r['disjoint_intervals'] else ''}")  # fmt: skip
+    return 0
+
+
+def _g(v) -> str:
+    return "n/a" if v is None else f"{v:.4g}" if isinstance(v, float) else str(v)
+
+
 def cmd_models(args) -> int:
     from kernels.params import is_calibrated, reading_names
 
@@ -553,6 +581,13 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("results", help="a dataset directory written by `flexwalk sweep`")
     p.add_argument("--json", action="store_true", help="print one JSON object on stdout")
     p.set_defaults(func=cmd_info)
+
+    p = command("compare", "two results directories side by side: outcome flips, f50 changes")
+    p.add_argument("a", help="a dataset directory")
+    p.add_argument("b", help="another dataset directory")
+    p.add_argument("--figure", default=None, help="also draw f50 against phi_m for both")
+    p.add_argument("--json", action="store_true", help="print one JSON object on stdout")
+    p.set_defaults(func=cmd_compare)
 
     p = command("models", "the shipped model readings")
     p.add_argument("--json", action="store_true", help="print one JSON object on stdout")

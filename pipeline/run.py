@@ -58,6 +58,9 @@ def run_chunk(
     r = warm.reading
     n = len(ids)
     cols = {name: np.asarray(v)[ids] for name, v in walkers.items()}
+    for a in axes.AXES:  # an axis the caller's table lacks holds its neutral default
+        if a.name not in cols:
+            cols[a.name] = np.full(n, a.default, dtype=object if a.is_text else float)
     table = axes.dataset_axes(list(cols))
     phase = cols["onset_phase"].astype(float)
     s, d, onset = warm.snapshot(phase)

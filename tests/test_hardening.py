@@ -297,3 +297,19 @@ def test_a_grid_is_expanded_only_for_the_rows_asked_for():
     assert big.n_walkers == 10**7
     assert big.walkers.take(np.array([10**7 - 1]))["force_N"].tolist() == [9999.0]
     assert time.perf_counter() - t0 < 30  # was 17 s and 2 GB to expand; now nothing expands
+
+
+def test_compare_counts_flips_and_f50_changes(done, tmp_path, capsys):
+    df = store.read_dataset(done)
+    flipped = df.copy()
+    i = int(np.flatnonzero(flipped.outcome.astype(str) == "walking")[0])
+    flipped.loc[i, "outcome"] = "fell_forward"
+    (tmp_path / "b").mkdir()
+    store.write_part(tmp_path / "b", 0, flipped, store.provenance(done))
+    fig = tmp_path / "cmp.png"
+    assert main(["compare", str(done), str(tmp_path / "b"), "--json", "--figure", str(fig)]) == 0
+    r = json.loads(capsys.readouterr().out)
+    assert r["matched"] == 12 and r["outcome_flips"] == 1
+    assert r["flips"] == {"walking -> fell_forward": 1}
+    assert fig.read_bytes()[:4] == b"\x89PNG"
+    assert main(["compare", str(done), str(tmp_path / "nothing")]) == 2
