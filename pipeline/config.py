@@ -91,29 +91,61 @@ class WalkerTable(Mapping):
 
     def __init__(self, columns: dict[str, np.ndarray] | None = None,
                  grid: dict[str, list] | None = None):  # fmt: skip
+        self._parts: list[WalkerTable] | None = None
         self._cols = columns
         self._grid = None if grid is None else {k: _column(k, v) for k, v in grid.items()}
         self._shape = None if grid is None else tuple(len(v) for v in self._grid.values())
 
+    @classmethod
+    def union(cls, parts: list[WalkerTable]) -> WalkerTable:
+        """The walkers of `parts` one after the other (a `[[grids]]` config), each kept lazy;
+        every part has the same columns."""
+        t = cls(columns={})
+        t._cols = None
+        t._parts = list(parts)
+        names = list(parts[0])
+        for p in parts[1:]:
+            if list(p) != names:
+                raise ValueError("the grids of a union must have the same axes")
+        t._offsets = np.cumsum([0] + [p.n for p in parts])
+        return t
+
     @property
     def n(self) -> int:
+        if self._parts is not None:
+            return int(self._offsets[-1])
         return math.prod(self._shape) if self._grid is not None else len(self._cols["force_N"])
 
     def __getitem__(self, name: str) -> np.ndarray:
-        if self._grid is None:
+        if self._grid is None and self._parts is None:
             return self._cols[name]
         return self.take(np.arange(self.n), (name,))[name]
 
+    def _names(self):
+        if self._parts is not None:
+            return self._parts[0]._names()
+        return self._grid if self._grid is not None else self._cols
+
     def __iter__(self):
-        return iter(self._grid if self._grid is not None else self._cols)
+        return iter(self._names())
 
     def __len__(self) -> int:
-        return len(self._grid if self._grid is not None else self._cols)
+        return len(self._names())
 
     def take(self, ids: np.ndarray, names: tuple[str, ...] | None = None) -> dict[str, np.ndarray]:
         """The rows `ids` (walker ids), as one array per axis."""
         ids = np.asarray(ids, dtype=np.int64)
         names = names or tuple(self)
+        if self._parts is not None:
+            part = np.searchsorted(self._offsets, ids, side="right") - 1
+            out = {k: np.empty(len(ids), dtype=object if get_axis(k).is_text else float)
+                   for k in names}  # fmt: skip
+            for j in np.unique(part):
+                sel = part == j
+                got = self._parts[j].take(ids[sel] - self._offsets[j], names)
+                for k in names:
+                    out[k][sel] = got[k]
+            return out
         if self._grid is None:
             return {k: self._cols[k][ids] for k in names}
         idx = np.unravel_index(ids, self._shape)
@@ -122,11 +154,15 @@ class WalkerTable(Mapping):
 
     def unique(self, name: str) -> list:
         """The distinct values of column `name`, sorted (without expanding a grid)."""
+        if self._parts is not None:
+            return sorted({v for p in self._parts for v in p.unique(name)})
         col = self._grid[name] if self._grid is not None else self._cols[name]
         return sorted(set(col.tolist()))
 
     def with_constant(self, name: str, value: Any) -> WalkerTable:
         """The same walkers with column `name` set to `value` on every row."""
+        if self._parts is not None:
+            return WalkerTable.union([p.with_constant(name, value) for p in self._parts])
         if self._grid is None:
             col = np.full(self.n, value, dtype=self._cols[name].dtype)
             return WalkerTable(columns={**self._cols, name: col})
@@ -185,10 +221,12 @@ def _number(src: str, where: str, v: Any, *, integer: bool = False) -> float:
     return number(src, where, v, integer=integer, cls=ConfigError)
 
 
-def _axis_values(src: str, ax: Axis, spec: Any, sampling: str, key: str | None = None) -> list:
+def _axis_values(src: str, ax: Axis, spec: Any, sampling: str, key: str | None = None,
+                 prefix: str = "axes") -> list:  # fmt: skip
     """The values of one axis from its spec: a list, a scalar, {start, stop, step} or (random
-    sampling) {min, max}. `key` is the config key (an angle's ``*_over_pi`` alias)."""
-    where = f"axes.{key or ax.name}"
+    sampling) {min, max}. `key` is the config key (an angle's ``*_over_pi`` alias); `prefix`
+    the table it is in (for messages)."""
+    where = f"{prefix}.{key or ax.name}"
     if ax.kind == "model":
         vals = spec if isinstance(spec, list) else [spec]
         out = []
@@ -277,7 +315,8 @@ def _bounded_samples(src: str, where: str, ax: Axis, spec: dict) -> list[float]:
     return [float(v) for v in vals]
 
 
-def _check_axis(src: str, ax: Axis, vals: list, where: str | None = None) -> None:
+def _check_axis(src: str, ax: Axis, vals: list, where: str | None = None,
+                prefix: str = "axes") -> None:  # fmt: skip
     """Every value (or random range end) of `vals` within the axis's bounds."""
     for k, v in enumerate(vals):
         items = [v[1], v[2]] if isinstance(v, tuple) else [v]
@@ -286,7 +325,7 @@ def _check_axis(src: str, ax: Axis, vals: list, where: str | None = None) -> Non
                 continue
             problem = ax.check(x)
             if problem:
-                w = where or f"axes.{ax.name}" + (f"[{k}]" if len(vals) > 1 else "")
+                w = where or f"{prefix}.{ax.name}" + (f"[{k}]" if len(vals) > 1 else "")
                 raise _err(src, w, problem)
 
 
@@ -362,7 +401,7 @@ def _thresholds(src: str, cl: dict) -> Thresholds:
 
 def config_from_dict(data: dict, src: str = "<config>", text: str = "") -> SweepConfig:
     """Validate parsed TOML into a `SweepConfig`; every axis is read through `pipeline.axes`."""
-    tables = {"sweep", "axes", "walkers", "settings", "classify", "adaptive"}
+    tables = {"sweep", "axes", "grids", "walkers", "settings", "classify", "adaptive"}
     known_keys(src, "", data, tables, ConfigError)
     sw = table(src, data, "sweep", ConfigError)
     known_keys(src, "sweep", sw, {"name", "model", "sampling", "n", "seed"}, ConfigError)
@@ -377,29 +416,27 @@ def config_from_dict(data: dict, src: str = "<config>", text: str = "") -> Sweep
     thresholds = _thresholds(src, table(src, data, "classify", ConfigError))
     # axes: the fixed table rows, then params.<name>
     ax = table(src, data, "axes", ConfigError)
-    param_specs = _param_axes(src, ax, "axes")
-    plain = {k: v for k, v in ax.items() if k != "params" and not k.startswith(PARAM_PREFIX)}
-    known_keys(src, "axes", plain, _fixed_keys(), ConfigError)
-    axes: dict[str, list] = {}
-    for a in AXIS_TABLE:
-        alias = a.over_pi_column
-        if alias and a.name in ax and alias in ax:
-            raise _err(src, f"axes.{alias}", f"give {a.name} or {alias}, not both")
-        if alias and alias in ax:
-            vals = _scaled(_axis_values(src, a, ax[alias], sampling, key=alias), PI)
-        elif a.name in ax:
-            vals = _axis_values(src, a, ax[a.name], sampling)
-        elif a.kind == "model":
-            vals = _axis_values(src, a, [base_model], sampling)
-        else:
-            vals = [a.default]
-        _check_axis(src, a, vals)
-        axes[a.name] = vals
-    for n, spec in sorted(param_specs.items()):
-        a = get_axis(n)
-        vals = _axis_values(src, a, spec, sampling)
-        _check_axis(src, a, vals)
-        axes[n] = vals
+    axes = _read_axes(src, ax, "axes", sampling, base_model)
+    grids = data.get("grids")
+    if grids is not None:  # a union of grids, each [axes] with some axes replaced
+        if sampling != "grid":
+            raise _err(src, "grids", "a union of [[grids]] needs sampling = 'grid'")
+        if not isinstance(grids, list) or not grids or not all(isinstance(g, dict) for g in grids):
+            raise _err(src, "grids", "must be a non-empty list of tables ([[grids]])")
+        parts = []
+        for k, g in enumerate(grids):
+            merged = dict(ax)
+            for key in g:  # an axis given here replaces [axes]'s, under either of its names
+                for a in AXIS_TABLE:
+                    if key in (a.name, a.over_pi_column):
+                        merged.pop(a.name, None)
+                        if a.over_pi_column:
+                            merged.pop(a.over_pi_column, None)
+            merged.update(g)
+            sub = _read_axes(src, merged, f"grids[{k}]", sampling, base_model)
+            parts.append(_sample(src, data, "grid", sw, sub, check_walkers=False))
+        walkers = WalkerTable.union(parts)
+        return _finish(src, text, name, sampling, walkers, settings, thresholds, None, None)
     force_range = None
     if adaptive is not None:  # forces are chosen as the search goes: the table holds 0 N
         f = axes["force_N"]
@@ -410,6 +447,12 @@ def config_from_dict(data: dict, src: str = "<config>", text: str = "") -> Sweep
             raise _err(src, "axes.force_N", "the range must contain 0 N (min <= 0 <= max)")
         axes["force_N"] = [0.0]
     walkers = _sample(src, data, "grid" if adaptive else sampling, sw, axes)
+    return _finish(src, text, name, sampling, walkers, settings, thresholds, adaptive,
+                   force_range)  # fmt: skip
+
+
+def _finish(src, text, name, sampling, walkers, settings, thresholds, adaptive,
+            force_range) -> SweepConfig:  # fmt: skip
     for m in walkers.unique("model"):
         try:
             load_reading(m)
@@ -427,6 +470,35 @@ def config_from_dict(data: dict, src: str = "<config>", text: str = "") -> Sweep
         adaptive=adaptive,
         force_range=force_range,
     )
+
+
+def _read_axes(src: str, ax: dict, where: str, sampling: str, base_model: str) -> dict:
+    """Every axis's values from one axes table (`where` names it in messages): the fixed
+    rows of the axis table, then ``params.<name>``; an axis not given holds its default."""
+    param_specs = _param_axes(src, ax, where)
+    plain = {k: v for k, v in ax.items() if k != "params" and not k.startswith(PARAM_PREFIX)}
+    known_keys(src, where, plain, _fixed_keys(), ConfigError)
+    axes: dict[str, list] = {}
+    for a in AXIS_TABLE:
+        alias = a.over_pi_column
+        if alias and a.name in ax and alias in ax:
+            raise _err(src, f"{where}.{alias}", f"give {a.name} or {alias}, not both")
+        if alias and alias in ax:
+            vals = _scaled(_axis_values(src, a, ax[alias], sampling, key=alias, prefix=where), PI)
+        elif a.name in ax:
+            vals = _axis_values(src, a, ax[a.name], sampling, prefix=where)
+        elif a.kind == "model":
+            vals = _axis_values(src, a, [base_model], sampling, prefix=where)
+        else:
+            vals = [a.default]
+        _check_axis(src, a, vals, prefix=where)
+        axes[a.name] = vals
+    for n, spec in sorted(param_specs.items()):
+        a = get_axis(n)
+        vals = _axis_values(src, a, spec, sampling, prefix=where)
+        _check_axis(src, a, vals, prefix=where)
+        axes[n] = vals
+    return axes
 
 
 def _adaptive(src: str, data: dict, sampling: str) -> AdaptiveSettings | None:
@@ -452,13 +524,14 @@ def _adaptive(src: str, data: dict, sampling: str) -> AdaptiveSettings | None:
     return AdaptiveSettings(**kw)
 
 
-def _sample(src: str, data: dict, sampling: str, sw: dict, axes: dict) -> WalkerTable:
+def _sample(src: str, data: dict, sampling: str, sw: dict, axes: dict,
+            check_walkers: bool = True) -> WalkerTable:  # fmt: skip
     names = list(axes)
     if sampling == "grid":
         for a in names:
             if any(isinstance(v, tuple) for v in axes[a]):
                 raise _err(src, f"axes.{a}", "{min, max} ranges need sampling = 'random'")
-        if "walkers" in data:
+        if check_walkers and "walkers" in data:
             raise _err(src, "walkers", "an explicit list needs sampling = 'list'")
         n = math.prod(len(axes[a]) for a in names)
         if n > MAX_WALKERS:

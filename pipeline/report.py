@@ -23,6 +23,7 @@ import pandas as pd
 from kernels.params import PI
 
 from . import store
+from .analysis.perturbations import best_modulation, kind_of, present_kinds, size_estimates
 from .analysis.survival import curves
 from .analysis.thresholds import PAPER, condition_columns, largest_survived, thresholds_table
 from .axes import DEFAULTS, PARAM_PREFIX, label, phi_normal_default
@@ -389,6 +390,8 @@ def summary_table(th: pd.DataFrame, facets: list[str] | None = None) -> pd.DataF
     """The paper's conditions, paper against flexwalk: f50 with its 95 % interval, and the
     strict threshold; one row per condition and combination of the facet axes."""
     rows = []
+    if th.empty or "direction" not in th:
+        return pd.DataFrame({"condition": ["no pushes in this sweep"]})
     dur = _default_duration(th)
     for key, tg in _facet_groups(th, facets or []):
         for label_, direction, phim, f, note in PAPER:
@@ -446,8 +449,16 @@ def write_report(
     if not quiet:
         print(f"report: {len(df)} walkers -> {out}", file=sys.stderr)
     df["outcome"] = df.outcome.astype(str)
+    full = df
+    kinds = kind_of(df)
+    other = [k for k in present_kinds(df) if k.name != "push"]
+    if other:  # the push's figures and table read the push walkers (and the unperturbed)
+        df = df[kinds.isin(["push", "none"])].copy()
+        for k in other:
+            df = df.drop(columns=[k.column])
     facets = facet_columns(df)
     cond = condition_columns(df)
+    cond = [c for c in cond if df[c].nunique() > 1 or c in ("push_duration_s", "phi_m_rad")]
     by = facets + [c for c in ("push_duration_s", "phi_m_rad") if c in cond]
     by += [c for c in cond if c not in by and df[c].nunique() > 1]
     th = thresholds_table(df, by)
@@ -478,13 +489,91 @@ def write_report(
             figs += fig_paper3(out, traces, model, prov)
     table = summary_table(th, facets)
     counts = df.outcome.value_counts().reindex(list(OUTCOMES), fill_value=0)
-    th.to_csv(out / "thresholds.csv", index=False)
+    pert_html = ""
+    th_out = th.assign(perturbation="push", size_unit="N", size_50=th.get("f50_N"),
+                       size_50_ci_low=th.get("f50_ci_low_N"),
+                       size_50_ci_high=th.get("f50_ci_high_N"))  # fmt: skip
+    if other:
+        est = size_estimates(full)
+        best = best_modulation(est, phi_normal_default())
+        figs += fig_kinds(est, out)
+        rest = est[est.perturbation != "push"].rename(
+            columns={
+                "s50": "size_50",
+                "s50_ci_low": "size_50_ci_low",
+                "s50_ci_high": "size_50_ci_high",
+            }
+        )
+        th_out = pd.concat([th_out, rest], ignore_index=True)
+        best.to_csv(out / "perturbations.csv", index=False)
+        pert_html = _kinds_html(best)
+    th_out.to_csv(out / "thresholds.csv", index=False)
     cv.to_csv(out / "survival_curves.csv", index=False)
     svgs = {p.name for p in out.glob("*.svg")}
-    page = _html(name, df, prov, table, counts, figs, threshold_pivot(th, facets), status, svgs)
+    page = _html(name, full, prov, table, counts, figs, threshold_pivot(th, facets), status,
+                 svgs, pert_html)  # fmt: skip
     path = out / "index.html"
     path.write_text(page)
     return path
+
+
+def fig_kinds(est: pd.DataFrame, out: Path) -> list[tuple[str, str]]:
+    """Per perturbation kind other than the push: s50 (the size half the onset phases
+    survive, 95 % interval) against phi_m, one line per direction and window."""
+    plt = _plt()
+    figs = []
+    for kind, g in est[est.perturbation != "push"].groupby("perturbation", sort=True):
+        fig, ax = plt.subplots(figsize=(7, 4))
+        keys = [c for c in ("direction", "window_s") if c in g]
+        for key, h in g.groupby(keys, sort=True):
+            key = key if isinstance(key, tuple) else (key,)
+            h = h.sort_values("phi_m_rad")
+            lab = ", ".join(("window rest of run" if k == "window_s" and v >= 1e8 else
+                             f"window {v:g} s" if k == "window_s" else str(v))
+                            for k, v in zip(keys, key, strict=True) if v != "-")  # fmt: skip
+            y = h.s50.where(h.fit != "all_walk", h.s50_ci_low)
+            lo = (y - h.s50_ci_low).clip(lower=0).fillna(0)
+            hi = (h.s50_ci_high - y).clip(lower=0).replace(np.inf, 0).fillna(0)
+            ax.errorbar(h.phi_m_rad / PI, y, yerr=[lo, hi], fmt="o-", ms=3, capsize=2, label=lab)
+            cens = h.fit == "all_walk"
+            if cens.any():
+                ax.plot(h.phi_m_rad[cens] / PI, y[cens], "^", color="k", ms=7)
+        unit = g.size_unit.iloc[0]
+        ax.set_xlabel("φ$_m$ / π (held from onset for the window)")
+        ax.set_ylabel(f"s50: size half the onset phases survive ({unit})")
+        ax.set_title(f"{kind.replace('_', ' ')}: tolerated size against φ$_m$ (▲: every size "
+                     "survived)", fontsize=9)  # fmt: skip
+        ax.legend(fontsize=7)
+        fig.tight_layout()
+        figs.append((_save(fig, out, f"kind_{kind}", svg=True)[0],
+                     f"{kind.replace('_', ' ')}: s50 against φ_m (size in {unit}: "
+                     + ("|F|" if unit == "N" else "1 − ankle scale") + ")"))  # fmt: skip
+    return figs
+
+
+def _kinds_html(best: pd.DataFrame) -> str:
+    """The table kind x best phi_m x gain, and what its signs say."""
+    if best.empty:
+        return ""
+    t = best.assign(
+        window=np.where(best.window_s >= 1e8, "rest of run", best.window_s.map("{:g} s".format)),
+        best_phi_m=(best.best_phi_m_rad / PI).map("{:.2f}π".format),
+        s50_unmod=best.s50_unmodulated.map("{:.3g}".format),
+        s50_at_best=[f"{'≥ ' if c else ''}{v:.3g}" for v, c in zip(best.s50_best,
+                                                                   best.best_censored, strict=True)],
+        modulation=best.modulation_sign.map({1: "more flexed", -1: "more extended", 0: "none helps"}),
+    )[["perturbation", "direction", "window", "size_unit", "s50_unmod", "best_phi_m",
+       "s50_at_best", "gain", "disjoint", "modulation"]]  # fmt: skip
+    return (
+        "<h2>One strategy against several perturbations</h2><p>Per perturbation kind, "
+        "direction and φ_m window: the tolerated size s50 unmodulated and at the best φ_m, "
+        "the gain and whether the two 95 % intervals are disjoint (all in "
+        "<a href='perturbations.csv'>perturbations.csv</a>; every s50 in thresholds.csv "
+        "with its <code>perturbation</code> and <code>size_unit</code>). The seed's "
+        "'consistent strategy' predicts a more extended knee when the body is sped up "
+        "(forward) and a more flexed one when it is slowed.</p>"
+        + t.to_html(index=False, escape=True, float_format=lambda x: f"{x:.3g}")
+    )
 
 
 def _rounded(x, digits: int = 6):
@@ -503,7 +592,7 @@ def _grid_text(f: pd.Series) -> str:
     return f"steps of {', '.join(f'{x:g}' for x in steps[:3])} N" if len(steps) else "one force"
 
 
-def _html(name, df, prov, table, counts, figs, th, status=None, svgs=()) -> str:
+def _html(name, df, prov, table, counts, figs, th, status=None, svgs=(), extra="") -> str:
     from kernels.params import is_calibrated
 
     e = html.escape
@@ -554,6 +643,7 @@ def _html(name, df, prov, table, counts, figs, th, status=None, svgs=()) -> str:
         table.to_html(index=False, escape=True),
         "<h2>Outcomes</h2>",
         counts.to_frame("walkers").to_html(escape=True),
+        extra,
     ]
     parts.append(
         "<p>Maps and curves aggregate over the axes they do not show as the "

@@ -112,3 +112,78 @@ def test_neutral_cli(capsys):
     r = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
     assert r["kind"] == "sustained_force_N" and r["bands"][0]["normal_walks"]
     assert r["phi_normal_over_pi"] == pytest.approx(WALK.params.phi_normal / PI)
+
+
+# --- a union of grids, and survival against each kind --------------------------------------
+
+
+def test_a_union_of_grids_is_each_grid_in_turn():
+    cfg = config_from_dict({"axes": {"onset_phase": [0.0, 0.5], "phi_m_over_pi": [0.0, 0.05]},
+                            "grids": [{"sustained_force_N": [10.0, 20.0]},
+                                      {"ankle_scale": [0.5], "phi_m": [0.1]}]})  # fmt: skip
+    w = cfg.walkers
+    assert w.n == 2 * 2 * 2 + 1 * 2 * 1
+    assert w["sustained_force_N"].tolist() == [10.0, 20.0] * 4 + [0.0] * 2  # last axis fastest
+    assert w["ankle_scale"].tolist() == [1.0] * 8 + [0.5] * 2
+    assert w["phi_m"][-1] == 0.1  # the grid's own phi_m replaced [axes]'s phi_m_over_pi
+    assert w.take(np.array([9, 0]))["onset_phase"].tolist() == [0.5, 0.0]
+    with pytest.raises(InputError, match=r"grids\[1\]\.ankle_side: must be one of"):
+        config_from_dict({"grids": [{}, {"ankle_side": "left"}]})
+
+
+def _synthetic_kinds():
+    """Walkers that survive a sustained force below a limit that grows as phi_m moves the
+    right way (forward: smaller phi_m), and an ankle impairment below 0.5 + phi_m/pi."""
+    import pandas as pd
+
+    rows = []
+    for pm in (0.0, 0.05, 0.08):
+        for ph in np.linspace(0, 1, 8, endpoint=False):
+            for f in (-40, -30, -20, -10, 0, 10, 20, 30, 40):
+                lim = 20 + (200 * (0.05 - pm) if f > 0 else 200 * (pm - 0.05)) + 5 * ph
+                rows.append({"force_N": 0.0, "sustained_force_N": float(f), "ankle_scale": 1.0,
+                             "phi_m_rad": pm * PI, "window_s": 1e9, "onset_phase": ph,
+                             "outcome": "walking" if abs(f) < lim else "fell_forward"})  # fmt: skip
+            for a in (1.0, 0.8, 0.6, 0.4, 0.2):
+                rows.append({"force_N": 0.0, "sustained_force_N": 0.0, "ankle_scale": a,
+                             "phi_m_rad": pm * PI, "window_s": 1e9, "onset_phase": ph,
+                             "outcome": "walking" if 1 - a < 0.3 + 2 * pm + 0.05 * ph
+                             else "fell_backward"})  # fmt: skip
+    return pd.DataFrame(rows)
+
+
+def test_best_modulation_finds_the_sign_of_the_strategy():
+    from pipeline.analysis.perturbations import best_modulation, kind_of, size_estimates
+
+    df = _synthetic_kinds()
+    assert set(kind_of(df)) == {"sustained_force", "ankle_impairment", "none"}
+    est = size_estimates(df)
+    assert set(est.perturbation) == {"sustained_force", "ankle_impairment"}
+    best = best_modulation(est, 0.05 * PI).set_index(["perturbation", "direction"])
+    fwd, bwd = best.loc[("sustained_force", "forward")], best.loc[("sustained_force", "backward")]
+    assert fwd.modulation_sign == -1 and fwd.best_phi_m_rad == 0.0 and fwd.gain > 5
+    assert bwd.modulation_sign == 1 and bwd.best_phi_m_rad == pytest.approx(0.08 * PI)
+    ank = best.loc[("ankle_impairment", "-")]
+    assert ank.modulation_sign == 1 and ank.gain > 0
+
+
+def test_report_has_a_section_per_kind(tmp_path):
+    from pipeline.report import write_report
+
+    df = _synthetic_kinds().assign(push_duration_s=0.5, model="walking", ankle_side="both",
+                                   ankle_duration_s=1e9, walker_id=lambda d: range(len(d)))  # fmt: skip
+    df["t_fall_s"] = np.where(df.outcome == "walking", np.nan, 12.0)
+    df["onset_s"] = 10.0
+    res = tmp_path / "res"
+    res.mkdir()
+    from pipeline import store
+
+    store.write_part(res, 0, df, {"config_text": "# synthetic", "dt_s": 5e-4})
+    page = write_report(res, tmp_path / "rep").read_text()
+    assert "One strategy against several perturbations" in page
+    assert (tmp_path / "rep" / "kind_sustained_force.png").is_file()
+    import pandas as pd
+
+    th = pd.read_csv(tmp_path / "rep" / "thresholds.csv")
+    assert {"perturbation", "size_unit", "size_50"} <= set(th.columns)
+    assert set(th.perturbation) >= {"sustained_force", "ankle_impairment"}

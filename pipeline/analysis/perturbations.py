@@ -1,0 +1,122 @@
+"""Survival against each perturbation kind: the tolerated size (s50, f50's analogue) per
+condition, and the table of kind x best phi_m x gain.
+
+Every walker meets at most one kind (the push, a sustained force, an ankle impairment);
+unperturbed walkers count as size 0 of every kind. The size is in the kind's own unit and
+grows with the perturbation: |F| (N) for the forces, in a direction; 1 - scale for an ankle
+impairment (0: intact, 1: no ankle torque). The survival fit is the push's
+(`analysis.survival.fit_survival`: logistic GLM over the onset phases, profile interval).
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass
+
+import numpy as np
+import pandas as pd
+
+from .survival import fit_survival
+
+
+@dataclass(frozen=True)
+class Kind:
+    name: str  # the `perturbation` column's value
+    column: str  # the dataset column of its size
+    unit: str
+    directional: bool  # forces have a direction; an impairment does not
+    neutral: float  # the column's value of no perturbation
+
+    def size(self, v: np.ndarray) -> np.ndarray:
+        """The size (kind's unit, >= 0) of column values `v`."""
+        return np.abs(v - self.neutral)
+
+
+KINDS = (
+    Kind("push", "force_N", "N", True, 0.0),
+    Kind("sustained_force", "sustained_force_N", "N", True, 0.0),
+    Kind("ankle_impairment", "ankle_scale", "1", False, 1.0),
+)
+
+
+def kind_of(df: pd.DataFrame) -> pd.Series:
+    """Each walker's perturbation kind ('none' unperturbed, 'combined' for several)."""
+    hit = pd.DataFrame({k.name: (df[k.column] != k.neutral) if k.column in df else False
+                        for k in KINDS}, index=df.index)  # fmt: skip
+    n = hit.sum(axis=1)
+    out = hit.idxmax(axis=1).where(n == 1, "none")
+    return out.where(n <= 1, "combined")
+
+
+def present_kinds(df: pd.DataFrame) -> list[Kind]:
+    kinds = set(kind_of(df))
+    return [k for k in KINDS if k.name in kinds]
+
+
+CONDITION = ("phi_m_rad", "window_s", "model", "ankle_side", "push_duration_s",
+             "ankle_duration_s")  # fmt: skip
+
+
+def _rows(df: pd.DataFrame, k: Kind):
+    """(condition dict, direction, sizes, walked) per condition and direction of kind `k`."""
+    kinds = kind_of(df)
+    mine = df[(kinds == k.name) | (kinds == "none")]
+    by = [c for c in CONDITION if c in mine
+          and (mine[c].nunique() > 1 or c in ("phi_m_rad", "window_s"))]  # fmt: skip
+    groups = mine.groupby(by, observed=True, sort=True) if by else [((), mine)]
+    for key, g in groups:
+        key = key if isinstance(key, tuple) else (key,)
+        cond = dict(zip(by, key, strict=True))
+        v = g[k.column].to_numpy(dtype=float)
+        if not (v != k.neutral).any():
+            continue
+        dirs = (("forward", v >= 0), ("backward", v <= 0)) if k.directional else (("-", v == v),)
+        for direction, sel in dirs:
+            if (v[sel] != k.neutral).any():
+                yield cond, direction, k.size(v[sel]), (g.outcome.astype(str) == "walking")[sel]
+
+
+def size_estimates(df: pd.DataFrame) -> pd.DataFrame:
+    """One row per kind, condition and direction: s50 (the size half the onset phases
+    survive) with its 95 % interval, in the kind's unit, and the fit's other fields."""
+    out = []
+    for k in present_kinds(df):
+        for cond, direction, size, walked in _rows(df, k):
+            fit = fit_survival(np.asarray(size), np.asarray(walked))
+            f = asdict(fit)
+            out.append({"perturbation": k.name, "size_unit": k.unit, "direction": direction,
+                        **cond, "s50": f["f50_N"], "s50_ci_low": f["f50_ci_low_N"],
+                        "s50_ci_high": f["f50_ci_high_N"], "fit": f["fit"],
+                        "n_walkers": f["n_walkers"], "n_sizes": f["n_forces"]})  # fmt: skip
+    return pd.DataFrame(out)
+
+
+def best_modulation(est: pd.DataFrame, phi_normal: float) -> pd.DataFrame:
+    """Per kind, direction and window: the phi_m with the largest s50, its gain over the
+    unmodulated s50 (phi_m = phi_normal), whether their intervals are disjoint, and the
+    sign of the modulation (+1: a more flexed knee, -1: a more extended one)."""
+    if est.empty or "phi_m_rad" not in est:
+        return pd.DataFrame()
+    keys = [c for c in ("perturbation", "direction", "window_s", "model", "ankle_side")
+            if c in est]  # fmt: skip
+    rows = []
+    for key, g in est.groupby(keys, sort=True):
+        key = key if isinstance(key, tuple) else (key,)
+        base = g[np.isclose(g.phi_m_rad, phi_normal)]
+        if base.empty:
+            continue
+        # an all-walk fit is censored: s50 lies above every size tried (its lower bound)
+        rank = np.where(np.isfinite(g.s50), g.s50,
+                        np.where(g.fit == "all_walk", g.s50_ci_low, -np.inf))  # fmt: skip
+        b_rank = float(rank[np.flatnonzero(np.isclose(g.phi_m_rad, phi_normal))[0]])
+        best = g.iloc[int(np.argmax(rank))]
+        gain = float(np.max(rank)) - b_rank
+        if not gain > 0:  # no phi_m beats the unmodulated walker
+            best, gain = base.iloc[0], 0.0
+        b = base.iloc[0]
+        rows.append({**dict(zip(keys, key, strict=True)), "size_unit": b.size_unit,
+                     "s50_unmodulated": b_rank, "best_phi_m_rad": best.phi_m_rad,
+                     "s50_best": b_rank + gain, "best_censored": best.fit == "all_walk",
+                     "gain": gain, "disjoint": bool(best.s50_ci_low > b.s50_ci_high),
+                     "modulation_sign": int(np.sign(round((best.phi_m_rad - phi_normal)
+                                                          / np.pi, 6)))})  # fmt: skip
+    return pd.DataFrame(rows)
