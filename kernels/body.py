@@ -5,8 +5,8 @@ P(x) a = Q (Appendix A). Units: m, kg, N, N m, rad.
 
 from __future__ import annotations
 
-from .layout import D
-from .ops import Num, let, lets, relu, sincos, step
+from .layout import EXP, D
+from .ops import Num, let, lets, relu, select, sincos, step
 from .params import ParamView, Variant
 
 
@@ -21,9 +21,18 @@ def link_moments(p: ParamView) -> tuple[Num, Num, Num, Num, Num]:
     return mt, ha, sa, hb, sb
 
 
-def terrain(x: Num) -> Num:
-    """Ground height y_g(x) in m; level ground."""
-    return x * 0.0
+def terrain(x: Num, e: list) -> Num:
+    """Ground height y_g(x) in m, per walker: level, a ramp of angle asin(slope_sin) from
+    slope_x on, and a step of step_h at step_x (`layout.EXP_NAMES`); level ground at the
+    defaults."""
+    ramp = e[EXP["slope_sin"]] / e[EXP["slope_cos"]] * relu(x - e[EXP["slope_x"]])
+    return ramp + e[EXP["step_h"]] * step(x - e[EXP["step_x"]])
+
+
+def surface_frame(x: Num, e: list) -> tuple[Num, Num]:
+    """(sin, cos) of the ground's angle at x: the ramp's beyond slope_x, else level."""
+    on = step(x - e[EXP["slope_x"]])
+    return select(on, e[EXP["slope_sin"]], 0.0), select(on, e[EXP["slope_cos"]], 1.0)
 
 
 class Kin:
@@ -125,15 +134,22 @@ def gravity_coriolis(k: Kin, qd: list, p: ParamView) -> list[Num]:
     )
 
 
-def ground_reaction(k: Kin, d: list, p: ParamView) -> tuple[Num, Num, Num, Num]:
-    """F_g1..F_g4 (N): spring-dampers anchored at each ankle's touchdown point."""
-    on_a = d[D["contact_a"]] * step(terrain(k.xa) - k.ya)
-    on_b = d[D["contact_b"]] * step(terrain(k.xb) - k.yb)
-    fg1 = on_a * (-p.kg * (k.xa - d[D["ax_a"]]) - p.bg * k.vxa)
-    fg2 = on_a * (-p.kg * (k.ya - d[D["ay_a"]]) + p.bg * relu(-k.vya))
-    fg3 = on_b * (-p.kg * (k.xb - d[D["ax_b"]]) - p.bg * k.vxb)
-    fg4 = on_b * (-p.kg * (k.yb - d[D["ay_b"]]) + p.bg * relu(-k.vyb))
-    return tuple(lets([fg1, fg2, fg3, fg4]))
+def ground_reaction(k: Kin, d: list, p: ParamView, e: list) -> tuple[Num, Num, Num, Num]:
+    """F_g1..F_g4 (N): spring-dampers anchored at each ankle's touchdown point, in the
+    ground's frame: the normal part resists penetration (its damper only when pressing in),
+    the tangential part is the friction spring; rotated back to x, y. On level ground the
+    frame is (1, 0), (0, 1) and the terms are exactly the level-ground ones."""
+    out = []
+    for leg, xf, yf, vx, vy in (("a", k.xa, k.ya, k.vxa, k.vya), ("b", k.xb, k.yb, k.vxb, k.vyb)):
+        on = d[D[f"contact_{leg}"]] * step(terrain(xf, e) - yf)
+        sn, cs = surface_frame(d[D[f"ax_{leg}"]], e)  # the frame where the foot touched down
+        dx, dy = xf - d[D[f"ax_{leg}"]], yf - d[D[f"ay_{leg}"]]
+        dt_, dn = let(cs * dx + sn * dy), let(cs * dy - sn * dx)  # tangential, normal
+        vt, vn = let(cs * vx + sn * vy), let(cs * vy - sn * vx)
+        ft = -p.kg * dt_ - p.bg * vt
+        fn = -p.kg * dn + p.bg * relu(-vn)
+        out += [on * (cs * ft - sn * fn), on * (cs * fn + sn * ft)]
+    return tuple(lets(out))
 
 
 def ground_generalized(k: Kin, fg: tuple, p: ParamView) -> list[Num]:

@@ -46,7 +46,8 @@ def phi_c(t: Num, e: list, p: ParamView) -> Num:
     return select(inwin, e[EXP["phi_m"]], p.phi_normal)
 
 
-def posture_gates(u: list, k: Kin, t: Num, d: list, p: ParamView, v: Variant) -> tuple:
+def posture_gates(u: list, k: Kin, t: Num, d: list, p: ParamView, v: Variant,
+                  e: list | None = None) -> tuple:  # fmt: skip
     """The gate of Eq. 2 for leg A and leg B (0 or 1)."""
     if v.gate == "literal":
         return (
@@ -60,8 +61,8 @@ def posture_gates(u: list, k: Kin, t: Num, d: list, p: ParamView, v: Variant) ->
         )
     if v.gate == "contact":
         return (
-            d[D["contact_a"]] * step(terrain(k.xa) - k.ya),
-            d[D["contact_b"]] * step(terrain(k.xb) - k.yb),
+            d[D["contact_a"]] * step(terrain(k.xa, e) - k.ya),
+            d[D["contact_b"]] * step(terrain(k.xb, e) - k.yb),
         )
     if v.gate == "always":
         return 1.0, 1.0

@@ -98,11 +98,11 @@ def body_forces(s: list, t: Num, d: list, c: Ctx) -> tuple:
     k = Kin(q, qd, p)
     pm = mass_matrix(k, p, v)
     gc = gravity_coriolis(k, qd, p)
-    fg = ground_reaction(k, d, p)
+    fg = ground_reaction(k, d, p, e)
     qg = ground_generalized(k, fg, p)
     trp = passive_torques(q, qd, p)
     y = neuron_outputs(u)
-    gate_a, gate_b = lets(posture_gates(u, k, t, d, p, v))
+    gate_a, gate_b = lets(posture_gates(u, k, t, d, p, v, e))
     target = let(phi_c(t, e, p))
     t_bsp = (
         posture_torque(q[2] - q[3], qd[2] - qd[3], gate_a, target, p, v),
@@ -151,7 +151,7 @@ def full_step(s: list, d: list, dt: Num, c: Ctx, h_fall: Num, integrate: Callabl
     s = integrate(s, t, dt, d, c)
     t1 = t + dt
     d[D["t"]] = t1
-    fallen, diverged = lets(fall_check(s, p, h_fall))
+    fallen, diverged = lets(fall_check(s, p, h_fall, e))
     newly = (
         let(fallen + diverged - (fallen * diverged))
         * (1.0 - d[D["fallen"]])

@@ -26,7 +26,7 @@ def events(s: list, t: Num, p: ParamView, e: list, d: list, v: Variant) -> list:
     td_a = 0.0
     for leg, me, other, xf, yf, knee, thigh_w, u_flex in legs:
         c = d[D[f"contact_{leg}"]]
-        below = let(step(terrain(xf) - yf))
+        below = let(step(terrain(xf, e) - yf))
         onset = let(below * (1.0 - c))
         lift = let((1.0 - below) * c)
         td = let(
@@ -38,7 +38,7 @@ def events(s: list, t: Num, p: ParamView, e: list, d: list, v: Variant) -> list:
         if leg == "a":
             td_a = td
         d[D[f"ax_{leg}"]] = select(onset, xf, d[D[f"ax_{leg}"]])
-        d[D[f"ay_{leg}"]] = select(onset, terrain(xf), d[D[f"ay_{leg}"]])
+        d[D[f"ay_{leg}"]] = select(onset, terrain(xf, e), d[D[f"ay_{leg}"]])
         d[D[f"t_lo_{leg}"]] = select(lift, t, d[D[f"t_lo_{leg}"]])
         d[D[f"contact_{leg}"]] = below
         # touchdown bookkeeping
@@ -120,14 +120,17 @@ def time_summaries(d: list, dt: Num, e: list, t: Num) -> list:
     return lets(d)
 
 
-def fall_check(s: list, p: ParamView, h_fall: Num) -> tuple[Num, Num]:
-    """(fallen, diverged) as 0/1: hip below h_fall (m) or a knee below the ground."""
+def fall_check(s: list, p: ParamView, h_fall: Num, e: list) -> tuple[Num, Num]:
+    """(fallen, diverged) as 0/1: the hip less than h_fall (m) above the ground under it, or
+    a knee below that ground (the ground under the hip: within 0.06 m of the ground under
+    the knee on a 0.3 rad ramp, and one terrain evaluation instead of three)."""
     total = 0.0
     for x in s:
         total = total + abs(x)
     diverged = 1.0 - step(1e8 - total)  # NaN fails the comparison too
-    low_hip = step(h_fall - s[1])
-    knee_a = step(-(s[1] - p.l1 * cosine(s[2])))
-    knee_b = step(-(s[1] - p.l3 * cosine(s[4])))
+    ground = let(terrain(s[0], e))
+    low_hip = step(h_fall - (s[1] - ground))
+    knee_a = step(-(s[1] - p.l1 * cosine(s[2]) - ground))
+    knee_b = step(-(s[1] - p.l3 * cosine(s[4]) - ground))
     fallen = step(low_hip + knee_a + knee_b)
     return fallen, diverged

@@ -54,6 +54,11 @@ EXP_NAMES = (
     "ankle_a",  # 1, ankle torque level of leg A (x alpha_l) in [onset, onset + ankle_duration)
     "ankle_b",  # 1, of leg B (x alpha_r)
     "ankle_duration",  # s, how long the ankle change lasts (1e9: the rest of the run)
+    "slope_x",  # m, the ramp starts here (ground x)
+    "slope_sin",  # 1, sin of the ramp's angle (uphill positive)
+    "slope_cos",  # 1, its cos
+    "step_x",  # m, a step of the ground here
+    "step_h",  # m, its height (up positive)
 )
 # Early exit compares these state coordinates with the limit cycle's on its section (leg A
 # touchdown): the body but hip x (which is not periodic) and the neuron potentials.
@@ -82,6 +87,11 @@ EXP_DEFAULTS = {  # 'no push': what an unnamed input means
     "ankle_a": 1.0,
     "ankle_b": 1.0,
     "ankle_duration": 1e9,
+    "slope_x": 1e9,
+    "slope_sin": 0.0,
+    "slope_cos": 1.0,
+    "step_x": 1e9,
+    "step_h": 0.0,
     **{f"ref_{n}": 0.0 for n in SETTLE_COORDS},
     **{f"inv_{n}": 0.0 for n in SETTLE_COORDS},
 }

@@ -97,17 +97,31 @@ AXES: tuple[Axis, ...] = (
     Axis("ankle_duration_s", "s", "ankle change duration (s)", 1e9, "ankle_duration_s",
          exp="ankle_duration", lo=0.0, lo_open=True,
          doc="how long the ankle change lasts (1e9: the rest of the run)"),
+    Axis("slope_rad", "rad", "slope (rad)", 0.0, "slope_rad", lo=-0.3, hi=0.3,
+         doc="a ramp from the hip's position at onset on, uphill positive"),
+    Axis("step_height_m", "m", "step height (m)", 0.0, "step_height_m", lo=-0.2, hi=0.2,
+         doc="a step of the ground `step_distance_m` ahead of the hip at onset, up positive"),
+    Axis("step_distance_m", "m", "step distance (m)", 0.5, "step_distance_m", lo=0.0,
+         lo_open=True, doc="how far ahead of the hip at onset the step is"),
 )  # fmt: skip
 
 
-def derived_inputs(cols: dict) -> dict:
+def derived_inputs(cols: dict, x_onset: np.ndarray) -> dict:
     """Kernel inputs that combine axes (the only place axes combine): the ankle torque
-    factors of each leg from `ankle_scale` and `ankle_side`."""
+    factors of each leg from `ankle_scale` and `ankle_side`, and the terrain, placed from
+    the hip's position at onset `x_onset` (m)."""
     scale = np.asarray(cols["ankle_scale"], dtype=float)
     side = np.asarray(cols["ankle_side"]).astype(str)
     one = np.ones_like(scale)
+    slope = np.asarray(cols["slope_rad"], dtype=float)
+    h = np.asarray(cols["step_height_m"], dtype=float)
+    far = np.full_like(scale, 1e9)  # m: no ramp, no step
     return {"ankle_a": np.where(np.isin(side, ("A", "both")), scale, one),
-            "ankle_b": np.where(np.isin(side, ("B", "both")), scale, one)}  # fmt: skip
+            "ankle_b": np.where(np.isin(side, ("B", "both")), scale, one),
+            "slope_x": np.where(slope != 0, x_onset, far), "slope_sin": np.sin(slope),
+            "slope_cos": np.cos(slope), "step_h": h,
+            "step_x": np.where(h != 0, x_onset + np.asarray(cols["step_distance_m"], float),
+                               far)}  # fmt: skip
 
 
 AXIS = {a.name: a for a in AXES}

@@ -461,6 +461,8 @@ def cmd_neutral(args) -> int:
         raise UsageError("--sizes: must be finite")
     if args.kind == "ankle_scale" and min(sizes) < 0:
         raise UsageError("--sizes: an ankle scale must be >= 0")
+    if args.kind == "slope_rad" and max(abs(x) for x in sizes) > 0.3:
+        raise UsageError("--sizes: a slope must be within [-0.3, 0.3] rad")
     reading = load_reading(args.model)
     backend = _backend(args)
     res = neutral_band(reading, backend, args.kind, sizes, NeutralSettings(dt=args.dt))
@@ -612,7 +614,7 @@ def build_parser() -> argparse.ArgumentParser:
     common(p)
     model_arg(p)
     p.add_argument("--kind", default="sustained_force_N",
-                   help="sustained_force_N (N) or ankle_scale (1, both ankles)")  # fmt: skip
+                   help="sustained_force_N (N), ankle_scale (1, both ankles) or slope_rad")  # fmt: skip
     p.add_argument("--sizes", default="-40,-20,0,20,40",
                    help="comma-separated sizes of the perturbation, in its unit")  # fmt: skip
     p.add_argument("--dt", type=_dt, default=Settings().dt_s, help="RK4 step (s)")

@@ -18,6 +18,7 @@ import numpy as np
 
 from kernels import batch
 from kernels.backend import Backend
+from kernels.layout import EXP, S
 from kernels.params import PARAM_INDEX, PI, Reading
 
 from .classify import Thresholds, outcome, summarize
@@ -25,6 +26,7 @@ from .classify import Thresholds, outcome, summarize
 KINDS = {  # kind -> (unit, what a size means)
     "sustained_force_N": ("N", "constant horizontal hip force, forward positive"),
     "ankle_scale": ("1", "both ankles' torque level times this, for the rest of the run"),
+    "slope_rad": ("rad", "a ramp from the hip's position at onset on, uphill positive"),
 }
 
 
@@ -53,14 +55,19 @@ def _walks(reading: Reading, backend: Backend, kind: str, sizes: np.ndarray, phi
     kw: dict = {"onset": st.onset_s, "t_stat": st.onset_s + 5.0}
     if kind == "sustained_force_N":
         kw["sustained"] = sizes
-    else:
+    elif kind == "ankle_scale":
         kw.update(ankle_a=sizes, ankle_b=sizes)
     if phi_m is not None:
         kw.update(phi_m=phi_m, window=window)
     e = batch.exp_rows(n, **kw)
-    n_steps = int(round((st.onset_s + st.steady_s) / st.dt))
     th = Thresholds()
-    s, d, _ = backend.simulate(reading, s, p, e, d, n_steps, st.dt, h_fall=th.h_fall_m)
+    n0 = int(round(st.onset_s / st.dt))
+    n1 = int(round((st.onset_s + st.steady_s) / st.dt)) - n0
+    s, d, _ = backend.simulate(reading, s, p, e, d, n0, st.dt, h_fall=th.h_fall_m)
+    if kind == "slope_rad":  # the ramp begins under the hip at onset
+        e[:, EXP["slope_x"]] = np.where(sizes != 0, s[:, S["x1"]], 1e9)
+        e[:, EXP["slope_sin"]], e[:, EXP["slope_cos"]] = np.sin(sizes), np.cos(sizes)
+    s, d, _ = backend.simulate(reading, s, p, e, d, n1, st.dt, h_fall=th.h_fall_m)
     return outcome(summarize(s, d, reading.params), th) == "walking"
 
 

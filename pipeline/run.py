@@ -13,7 +13,7 @@ import pyarrow as pa
 
 from kernels import batch
 from kernels.backend import Backend, BackendSpec
-from kernels.layout import SETTLE_COORDS
+from kernels.layout import SETTLE_COORDS, S
 from kernels.params import PARAM_INDEX, PI
 from kernels.registry import make_backend
 
@@ -65,7 +65,7 @@ def run_chunk(
     phase = cols["onset_phase"].astype(float)
     s, d, onset = warm.snapshot(phase)
     exp = {a.exp: cols[a.name].astype(float) for a in table if a.exp}
-    exp.update(axes.derived_inputs(cols))
+    exp.update(axes.derived_inputs(cols, s[:, S["x1"]]))
     exp.update(onset=onset, t_stat=onset + exp["duration"], step_ref=warm.step_s,
                recover_tol=thresholds.recover_tol)  # fmt: skip
     if early_exit.eps > 0:
@@ -73,7 +73,8 @@ def run_chunk(
         # back on the unperturbed cycle can only be tested once every perturbation is over;
         # under a sustained one (a force, or an ankle change to the horizon) it is never
         ankle = (exp["ankle_a"] != 1.0) | (exp["ankle_b"] != 1.0)
-        forever = (exp["sustained"] != 0.0) | (ankle & (exp["ankle_duration"] >= horizon_s))
+        forever = ((exp["sustained"] != 0.0) | (ankle & (exp["ankle_duration"] >= horizon_s))
+                   | (exp["slope_sin"] != 0.0) | (exp["step_h"] != 0.0))  # fmt: skip
         end = np.maximum(np.maximum(exp["duration"], exp["window"]),
                          np.where(ankle, exp["ankle_duration"], 0.0))  # fmt: skip
         exp.update(settle_from=onset + end,

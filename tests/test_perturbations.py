@@ -55,9 +55,14 @@ def test_neutral_values_leave_the_kernel_bitwise_unchanged(ti_backend):
 
 def test_ankle_side_picks_the_legs():
     got = derived_inputs({"ankle_scale": np.array([0.5, 0.5, 0.5]),
-                          "ankle_side": np.array(["A", "B", "both"], dtype=object)})  # fmt: skip
+                          "ankle_side": np.array(["A", "B", "both"], dtype=object),
+                          "slope_rad": np.array([0.0, 0.1, 0.0]),
+                          "step_height_m": np.array([0.0, 0.0, 0.02]),
+                          "step_distance_m": np.full(3, 0.5)}, np.array([3.0, 4.0, 5.0]))  # fmt: skip
     assert got["ankle_a"].tolist() == [0.5, 1.0, 0.5]
     assert got["ankle_b"].tolist() == [1.0, 0.5, 0.5]
+    assert got["slope_x"].tolist() == [1e9, 4.0, 1e9]  # the ramp starts under the hip
+    assert got["step_x"].tolist() == [1e9, 1e9, 5.5] and got["step_h"].tolist()[2] == 0.02
 
 
 @pytest.mark.parametrize(
@@ -108,6 +113,7 @@ def test_neutral_cli(capsys):
     assert "--kind: must be one of" in capsys.readouterr().err
     assert main(["neutral", "--kind", "ankle_scale", "--sizes", "-1"]) == 2
     assert main(["neutral", "--sizes", "a,b"]) == 2
+    assert main(["neutral", "--kind", "slope_rad", "--sizes", "0.5"]) == 2
     assert main(["neutral", "--sizes", "0", "--json", "--threads", "2"]) == 0
     r = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
     assert r["kind"] == "sustained_force_N" and r["bands"][0]["normal_walks"]
@@ -187,3 +193,71 @@ def test_report_has_a_section_per_kind(tmp_path):
     th = pd.read_csv(tmp_path / "rep" / "thresholds.csv")
     assert {"perturbation", "size_unit", "size_50"} <= set(th.columns)
     assert set(th.perturbation) >= {"sustained_force", "ankle_impairment"}
+
+
+# --- terrain ----------------------------------------------------------------------------------
+
+
+def _foot_on_ramp(theta: float, along: float, into: float):
+    """Kin and discrete state of a walker whose ankle A touched down on a ramp of angle
+    `theta` at x = 2 m, then moved `along` the surface and `into` it (m), at rest."""
+    from kernels import equations as eq
+    from kernels.body import Kin, terrain
+    from kernels.layout import EXP, D, initial_discrete
+
+    e = list(batch.exp_rows(1, slope_x=1.0, slope_sin=np.sin(theta),
+                            slope_cos=np.cos(theta))[0])  # fmt: skip
+    p = eq.ParamView(list(WALK.params.vector()))
+    ax = 2.0
+    ay = terrain(ax, e)
+    t, n = np.array([np.cos(theta), np.sin(theta)]), np.array([-np.sin(theta), np.cos(theta)])
+    foot = np.array([ax, ay]) + along * t - into * n
+    # legs straight down to the foot: thigh and shank at the same angle
+    x3 = 0.1
+    q = [foot[0] - (p.l1 + p.l2) * np.sin(x3), foot[1] + (p.l1 + p.l2) * np.cos(x3), x3, x3,
+         -0.2, -0.2]  # fmt: skip
+    d = list(initial_discrete(q[0]))
+    d[D["contact_a"]], d[D["ax_a"]], d[D["ay_a"]] = 1.0, ax, ay
+    k = Kin(q, [0.0] * 6, p)
+    return k, d, p, e, t, n, EXP
+
+
+@pytest.mark.parametrize("theta", [0.0, 0.2, -0.25])
+def test_contact_on_a_ramp_is_normal_and_tangential_to_it(theta):
+    from kernels.body import ground_reaction
+
+    k, d, p, e, t, n, _ = _foot_on_ramp(theta, along=0.0, into=0.004)
+    f = np.array(ground_reaction(k, d, p, e)[:2])
+    assert abs(f @ t) < 1e-9 * p.kg  # pressed into the surface: a normal force only
+    assert f @ n == pytest.approx(p.kg * 0.004, rel=1e-9)
+    k, d, p, e, t, n, _ = _foot_on_ramp(theta, along=0.003, into=0.004)
+    f = np.array(ground_reaction(k, d, p, e)[:2])
+    assert f @ t == pytest.approx(-p.kg * 0.003, rel=1e-9)  # friction along the surface
+    k, d, p, e, t, n, _ = _foot_on_ramp(theta, along=0.0, into=-0.002)  # above the surface
+    assert np.array(ground_reaction(k, d, p, e)).tolist() == [0.0, 0.0, 0.0, 0.0]
+
+
+def test_level_terrain_inputs_leave_the_kernel_bitwise_unchanged(ti_backend):
+    a = _run(ti_backend, {"force": 40.0, "onset": 0.3, "duration": 0.5})
+    b = _run(ti_backend, {"force": 40.0, "onset": 0.3, "duration": 0.5, "slope_x": 1e9,
+                          "slope_sin": 0.0, "slope_cos": 1.0, "step_x": 1e9, "step_h": 0.0})  # fmt: skip
+    assert np.array_equal(a[0], b[0]) and np.array_equal(a[1], b[1])
+    c = _run(ti_backend, {"slope_x": 0.5, "slope_sin": np.sin(0.05), "slope_cos": np.cos(0.05)})
+    assert not np.array_equal(a[0], c[0])
+
+
+def test_slopes_and_steps_reach_the_dataset_and_the_walker(ti_backend, tmp_path):
+    cfg = tmp_path / "t.toml"
+    cfg.write_text("[axes]\nslope_rad = [-0.1, 0.0, 0.05]\n"
+                   "[settings]\nhorizon_s = 8.0\nwarmup_s = 6.0\n")  # fmt: skip
+    assert main(["sweep", str(cfg), "--out", str(tmp_path / "o"), "--quiet"]) == 0
+    import pandas as pd
+
+    df = pd.read_parquet(tmp_path / "o").sort_values("slope_rad")
+    assert df.outcome.tolist()[1:] == ["walking", "walking"]
+    v = df.mean_speed_mps.tolist()
+    assert v[2] < v[1]  # uphill is slower
+    assert df.outcome.iloc[0] == "fell_forward"  # -0.1 rad downhill runs away
+    bad = tmp_path / "bad.toml"
+    bad.write_text("[axes]\nslope_rad = [0.5]\n")
+    assert main(["sweep", str(bad), "--out", str(tmp_path / "b"), "--quiet"]) == 2

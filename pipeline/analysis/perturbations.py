@@ -25,6 +25,7 @@ class Kind:
     unit: str
     directional: bool  # forces have a direction; an impairment does not
     neutral: float  # the column's value of no perturbation
+    directions: tuple[str, str] = ("forward", "backward")  # names of the + and - sides
 
     def size(self, v: np.ndarray) -> np.ndarray:
         """The size (kind's unit, >= 0) of column values `v`."""
@@ -35,6 +36,8 @@ KINDS = (
     Kind("push", "force_N", "N", True, 0.0),
     Kind("sustained_force", "sustained_force_N", "N", True, 0.0),
     Kind("ankle_impairment", "ankle_scale", "1", False, 1.0),
+    Kind("slope", "slope_rad", "rad", True, 0.0, ("uphill", "downhill")),
+    Kind("step", "step_height_m", "m", True, 0.0, ("up", "down")),
 )
 
 
@@ -69,7 +72,8 @@ def _rows(df: pd.DataFrame, k: Kind):
         v = g[k.column].to_numpy(dtype=float)
         if not (v != k.neutral).any():
             continue
-        dirs = (("forward", v >= 0), ("backward", v <= 0)) if k.directional else (("-", v == v),)
+        plus, minus = k.directions
+        dirs = ((plus, v >= 0), (minus, v <= 0)) if k.directional else (("-", v == v),)
         for direction, sel in dirs:
             if (v[sel] != k.neutral).any():
                 yield cond, direction, k.size(v[sel]), (g.outcome.astype(str) == "walking")[sel]
