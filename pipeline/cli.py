@@ -463,9 +463,15 @@ def cmd_neutral(args) -> int:
         raise UsageError("--sizes: an ankle scale must be >= 0")
     if args.kind == "slope_rad" and max(abs(x) for x in sizes) > 0.3:
         raise UsageError("--sizes: a slope must be within [-0.3, 0.3] rad")
+    if args.figure:
+        _out_file(args.figure, "--figure", PLOT_FORMATS)
     reading = load_reading(args.model)
     backend = _backend(args)
     res = neutral_band(reading, backend, args.kind, sizes, NeutralSettings(dt=args.dt))
+    if args.figure:
+        from .neutral import band_figure
+
+        band_figure([res], args.figure)
     if args.json:
         print(json.dumps(res))
         return 0
@@ -618,6 +624,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--sizes", default="-40,-20,0,20,40",
                    help="comma-separated sizes of the perturbation, in its unit")  # fmt: skip
     p.add_argument("--dt", type=_dt, default=Settings().dt_s, help="RK4 step (s)")
+    p.add_argument("--figure", default=None, help="also draw the band against the size")
     p.add_argument("--json", action="store_true", help="print one JSON object on stdout")
     p.set_defaults(func=cmd_neutral)
 

@@ -71,6 +71,81 @@ def _walks(reading: Reading, backend: Backend, kind: str, sizes: np.ndarray, phi
     return outcome(summarize(s, d, reading.params), th) == "walking"
 
 
+def protocol_phi_f(
+    reading: Reading,
+    backend: Backend,
+    switch_s: float = 5.0,
+    st: NeutralSettings = NeutralSettings(),
+) -> dict:
+    """φ_f (π rad) of the unperturbed walker under two protocols: φ_c constant from t = 0,
+    and φ_c normal until `switch_s`, then constant (switched by the phi_m input). Both by
+    the same scan and bisection over [0, 0.15π], walking `steady_s` after `st.onset_s`."""
+    grid = np.linspace(0.0, st.phi_hi, st.n_scan)
+    normal = reading.params.phi_normal
+
+    def walks(phis: np.ndarray, switched: bool) -> np.ndarray:
+        n = len(phis)
+        s, d = batch.initial(reading, n)
+        p = batch.param_rows(reading, n)
+        if switched:
+            e = batch.exp_rows(n, onset=switch_s, phi_m=phis, window=1e9, t_stat=st.onset_s)
+        else:
+            p[:, PARAM_INDEX["phi_normal"]] = phis
+            e = batch.exp_rows(n, t_stat=st.onset_s)
+        th = Thresholds()
+        n_steps = int(round((st.onset_s + st.steady_s) / st.dt))
+        s, d, _ = backend.simulate(reading, s, p, e, d, n_steps, st.dt, h_fall=th.h_fall_m)
+        return outcome(summarize(s, d, reading.params), th) == "walking"
+
+    out = {}
+    for name, switched in (("constant_from_start", False), (f"switched_at_{switch_s:g}s", True)):
+        ok = walks(grid, switched)
+        _, j = _interval(grid, ok, normal) or (0, 0)
+        lo, hi = grid[j], grid[min(j + 1, len(grid) - 1)]
+        for _ in range(st.n_bisect + 2):
+            mid = (lo + hi) / 2
+            if walks(np.array([mid]), switched)[0]:
+                lo = mid
+            else:
+                hi = mid
+        out[name] = float(lo / PI)
+    out["difference_over_pi"] = out["constant_from_start"] - out[f"switched_at_{switch_s:g}s"]
+    out["resolution_over_pi"] = float((grid[1] - grid[0]) / PI / 2 ** (st.n_bisect + 2))
+    return out
+
+
+def band_figure(results: list[dict], path) -> None:
+    """[φ_b, φ_f] against the size, one panel per kind, the normal φ_c as a line."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(1, len(results), figsize=(4.2 * len(results), 3.6), squeeze=False)
+    for ax, r in zip(axes[0], results, strict=True):
+        x = np.array([b["size"] for b in r["bands"]])
+        lo = np.array([np.nan if b["phi_b_over_pi"] is None and not b["band_open_below"]
+                       else (r["protocol"]["phi_lo"] if b["band_open_below"]
+                             else b["phi_b_over_pi"]) for b in r["bands"]], dtype=float)  # fmt: skip
+        hi = np.array([np.nan if b["phi_f_over_pi"] is None else b["phi_f_over_pi"]
+                       for b in r["bands"]], dtype=float)  # fmt: skip
+        ax.fill_between(x, lo, hi, color="tab:green", alpha=0.3, label="walks (constant φ_c)")
+        ax.plot(x, hi, "g^-", ms=4, label="φ_f")
+        ax.plot(x, np.where([b["band_open_below"] for b in r["bands"]], np.nan, lo), "gv-",
+                ms=4, label="φ_b")  # fmt: skip
+        ax.axhline(r["phi_normal_over_pi"], color="k", ls=":", label="normal φ_c")
+        for b in r["bands"]:
+            if b.get("rescue_rest_of_run", {}).get("walks"):
+                ax.plot(b["size"], b["rescue_rest_of_run"]["phi_m_over_pi"], "r*", ms=9)
+        ax.set_xlabel(f"{r['kind']} ({r['unit']})")
+        ax.set_title(f"{r['model']}: band under {r['kind']}", fontsize=9)
+    axes[0][0].set_ylabel("φ_c (π rad); ★: held φ_m that rescues")
+    axes[0][0].legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
 def _interval(phis: np.ndarray, ok: np.ndarray, normal: float) -> tuple[int, int] | None:
     """Index range [i, j] of the walking run holding `normal` (else the longest run)."""
     runs, i = [], 0
