@@ -497,6 +497,7 @@ def write_report(
         est = size_estimates(full)
         best = best_modulation(est, phi_normal_default())
         figs += fig_kinds(est, out)
+        figs += fig_kind_maps(full, out)
         rest = est[est.perturbation != "push"].rename(
             columns={
                 "s50": "size_50",
@@ -548,6 +549,37 @@ def fig_kinds(est: pd.DataFrame, out: Path) -> list[tuple[str, str]]:
         figs.append((_save(fig, out, f"kind_{kind}", svg=True)[0],
                      f"{kind.replace('_', ' ')}: s50 against φ_m (size in {unit}: "
                      + ("|F|" if unit == "N" else "1 − ankle scale") + ")"))  # fmt: skip
+    return figs
+
+
+def fig_kind_maps(df: pd.DataFrame, out: Path) -> list[tuple[str, str]]:
+    """Per perturbation kind other than the push and per window: P(walk) over the kind's
+    signed size x phi_m, the onset phases pooled (the unperturbed walkers are size 0)."""
+    from .analysis.perturbations import KINDS
+
+    plt = _plt()
+    kinds = kind_of(df)
+    figs = []
+    for k in KINDS:
+        if k.name == "push" or not (kinds == k.name).any():
+            continue
+        mine = df[(kinds == k.name) | (kinds == "none")]
+        for win in np.sort(mine.window_s.unique()):
+            g = mine[mine.window_s == win].assign(phi_m_over_pi=lambda d: d.phi_m_rad / PI)
+            if g[k.column].nunique() < 2 or g.phi_m_over_pi.nunique() < 2:
+                continue
+            fig, ax = plt.subplots(figsize=(7.5, 3.8))
+            im = _pwalk_map(ax, g, k.column, "phi_m_over_pi", yfmt=lambda v: f"{v:.2f}")
+            wtxt = "held for the rest of the run" if win >= 1e8 else f"for {win:g} s"
+            ax.set_xlabel(f"{k.column} ({k.unit})")
+            ax.set_ylabel("φ$_m$ / π")
+            ax.set_title(f"P(walk) under {k.name.replace('_', ' ')}, φ$_m$ {wtxt}", fontsize=9)
+            fig.colorbar(im, ax=ax, label="P(walk)")
+            fig.tight_layout()
+            tag = "held" if win >= 1e8 else f"{win:g}s"
+            figs.append((_save(fig, out, f"kind_map_{k.name}_{tag}", svg=True)[0],
+                         f"P(walk) over {k.name.replace('_', ' ')} size × φ_m, window {wtxt} "
+                         f"(over {g.onset_phase.nunique()} onset phases)"))  # fmt: skip
     return figs
 
 
