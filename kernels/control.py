@@ -39,11 +39,17 @@ def ankle_levels(t: Num, e: list) -> tuple[Num, Num]:
     return select(win, e[EXP["ankle_a"]], 1.0), select(win, e[EXP["ankle_b"]], 1.0)
 
 
-def phi_c(t: Num, e: list, p: ParamView) -> Num:
-    """Knee equilibrium angle (rad): phi_m in [onset, onset + window), else phi_normal."""
+def phi_c(t: Num, e: list, p: ParamView, d: list | None = None) -> Num:
+    """Knee equilibrium angle (rad). Window policy (the paper's): phi_m in [onset, onset +
+    window), else phi_normal. Speed policy (`policy` = 1): the phi_c that `events` set at
+    the last touchdown from the last step's hip speed (phi_normal before the first)."""
     on = e[EXP["onset"]]
     inwin = step(t - on + ONSET_EPS) * step(on + e[EXP["window"]] - t)
-    return select(inwin, e[EXP["phi_m"]], p.phi_normal)
+    window = select(inwin, e[EXP["phi_m"]], p.phi_normal)
+    if d is None:
+        return window
+    speed = select(d[D["cmd_set"]], d[D["phi_cmd"]], p.phi_normal)
+    return select(e[EXP["policy"]], speed, window)
 
 
 def posture_gates(u: list, k: Kin, t: Num, d: list, p: ParamView, v: Variant,

@@ -103,7 +103,7 @@ def body_forces(s: list, t: Num, d: list, c: Ctx) -> tuple:
     trp = passive_torques(q, qd, p)
     y = neuron_outputs(u)
     gate_a, gate_b = lets(posture_gates(u, k, t, d, p, v, e))
-    target = let(phi_c(t, e, p))
+    target = let(phi_c(t, e, p, d))
     t_bsp = (
         posture_torque(q[2] - q[3], qd[2] - qd[3], gate_a, target, p, v),
         posture_torque(q[4] - q[5], qd[4] - qd[5], gate_b, target, p, v),

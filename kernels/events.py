@@ -44,6 +44,17 @@ def events(s: list, t: Num, p: ParamView, e: list, d: list, v: Variant) -> list:
         # touchdown bookkeeping
         is_alt = let(step(0.5 - abs(d[D["last_leg"]] - other)))
         interval = let(t - d[D["t_last_td"]])
+        # the speed policy (seed, Discussion): at each BSP, phi_c from the last step's speed
+        real = let(td * step(d[D["t_last_td"]] + 100.0))  # a touchdown with one before it
+        v_new = let((q[0] - d[D["x_last_td"]]) / (interval + (1.0 - real)))
+        cmd = let(p.phi_normal - e[EXP["speed_gain"]] * (v_new - e[EXP["v_ref"]]))
+        lo, hi = e[EXP["phi_c_min"]], e[EXP["phi_c_max"]]
+        cmd = let(select(step(lo - cmd), lo, cmd))  # the clamp
+        cmd = let(select(step(cmd - hi), hi, cmd))
+        d[D["v_step"]] = select(real, v_new, d[D["v_step"]])
+        d[D["phi_cmd"]] = select(real, cmd, d[D["phi_cmd"]])
+        d[D["cmd_set"]] = select(real, 1.0, d[D["cmd_set"]])
+        d[D["x_last_td"]] = select(td, q[0], d[D["x_last_td"]])
         n_alt = let(td * is_alt * stat)
         d[D["n_alt"]] = d[D["n_alt"]] + n_alt
         d[D["n_same"]] = d[D["n_same"]] + td * (1.0 - is_alt) * stat

@@ -59,6 +59,11 @@ EXP_NAMES = (
     "slope_cos",  # 1, its cos
     "step_x",  # m, a step of the ground here
     "step_h",  # m, its height (up positive)
+    "policy",  # 0: phi_c from the phi_m window (the paper's); 1: from the body speed
+    "speed_gain",  # rad per m/s: phi_c = phi_normal - speed_gain (v - v_ref) at each BSP
+    "v_ref",  # m/s, the speed policy's reference speed
+    "phi_c_min",  # rad, the speed policy's clamp
+    "phi_c_max",  # rad
 )
 # Early exit compares these state coordinates with the limit cycle's on its section (leg A
 # touchdown): the body but hip x (which is not periodic) and the neuron potentials.
@@ -92,6 +97,11 @@ EXP_DEFAULTS = {  # 'no push': what an unnamed input means
     "slope_cos": 1.0,
     "step_x": 1e9,
     "step_h": 0.0,
+    "policy": 0.0,
+    "speed_gain": 0.0,
+    "v_ref": 0.0,
+    "phi_c_min": -3.141592653589793,
+    "phi_c_max": 3.141592653589793,
     **{f"ref_{n}": 0.0 for n in SETTLE_COORDS},
     **{f"inv_{n}": 0.0 for n in SETTLE_COORDS},
 }
@@ -127,6 +137,10 @@ GLOBAL_SLOTS = (
     "n_close",  # consecutive leg A touchdowns near the cycle's section state
     "settled",  # 1: back on the limit cycle, retired as walking (early exit)
     "last_dist",  # 1, scaled distance at the last leg A touchdown after settle_from
+    "x_last_td",  # m, hip x at the last touchdown (either leg)
+    "v_step",  # m/s, hip speed over the last step (touchdown to touchdown)
+    "phi_cmd",  # rad, the speed policy's phi_c, set at each touchdown (BSP)
+    "cmd_set",  # 1 once phi_cmd holds a measured step
 )
 D_NAMES = tuple(f"{s}_{leg}" for leg in "ab" for s in LEG_SLOTS) + GLOBAL_SLOTS
 D = {n: k for k, n in enumerate(D_NAMES)}

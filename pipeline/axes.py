@@ -103,20 +103,38 @@ AXES: tuple[Axis, ...] = (
          doc="a step of the ground `step_distance_m` ahead of the hip at onset, up positive"),
     Axis("step_distance_m", "m", "step distance (m)", 0.5, "step_distance_m", lo=0.0,
          lo_open=True, doc="how far ahead of the hip at onset the step is"),
+    # the controller: the paper's open-loop window, or phi_c from the body speed (seed's outlook)
+    Axis("phi_c_policy", "", "φ_c policy", "window", "phi_c_policy", kind="choice",
+         choices=("window", "speed"),
+         doc="window: phi_m for window_s after onset (the paper's); speed: at each BSP "
+             "phi_c = phi_normal - speed_gain (v - v_ref), clamped"),
+    Axis("speed_gain", "rad s/m", "speed gain (rad per m/s)", 0.0, "speed_gain", lo=-5.0,
+         hi=5.0, exp="speed_gain", doc="speed policy: rad of phi_c per m/s of hip speed"),
+    Axis("v_ref_mps", "m/s", "reference speed (m/s)", 0.0, "v_ref_mps", lo=0.0,
+         doc="speed policy: the speed with phi_c = phi_normal; 0: the steady gait's"),
+    Axis("phi_c_min", "rad", "φ_c lower clamp (π rad)", -0.1 * PI, "phi_c_min_rad",
+         kind="angle", exp="phi_c_min", lo=-PI, hi=PI, doc="speed policy: the clamp's floor"),
+    Axis("phi_c_max", "rad", "φ_c upper clamp (π rad)", 0.085 * PI, "phi_c_max_rad",
+         kind="angle", exp="phi_c_max", lo=-PI, hi=PI,
+         doc="speed policy: the clamp's ceiling (below phi_f = 0.088 pi of `walking`)"),
 )  # fmt: skip
 
 
-def derived_inputs(cols: dict, x_onset: np.ndarray) -> dict:
+def derived_inputs(cols: dict, x_onset: np.ndarray, v_steady: float = 0.0) -> dict:
     """Kernel inputs that combine axes (the only place axes combine): the ankle torque
-    factors of each leg from `ankle_scale` and `ankle_side`, and the terrain, placed from
-    the hip's position at onset `x_onset` (m)."""
+    factors of each leg from `ankle_scale` and `ankle_side`, the terrain, placed from the
+    hip's position at onset `x_onset` (m), and the policy with its reference speed (0: the
+    steady gait's `v_steady`, m/s)."""
     scale = np.asarray(cols["ankle_scale"], dtype=float)
     side = np.asarray(cols["ankle_side"]).astype(str)
     one = np.ones_like(scale)
     slope = np.asarray(cols["slope_rad"], dtype=float)
     h = np.asarray(cols["step_height_m"], dtype=float)
     far = np.full_like(scale, 1e9)  # m: no ramp, no step
-    return {"ankle_a": np.where(np.isin(side, ("A", "both")), scale, one),
+    v_ref = np.asarray(cols.get("v_ref_mps", np.zeros_like(scale)), dtype=float)
+    policy = (np.asarray(cols.get("phi_c_policy", np.full(len(scale), "window")))
+              .astype(str) == "speed").astype(float)  # fmt: skip
+    return {"policy": policy, "v_ref": np.where(v_ref > 0, v_ref, v_steady),"ankle_a": np.where(np.isin(side, ("A", "both")), scale, one),
             "ankle_b": np.where(np.isin(side, ("B", "both")), scale, one),
             "slope_x": np.where(slope != 0, x_onset, far), "slope_sin": np.sin(slope),
             "slope_cos": np.cos(slope), "step_h": h,

@@ -65,7 +65,7 @@ def run_chunk(
     phase = cols["onset_phase"].astype(float)
     s, d, onset = warm.snapshot(phase)
     exp = {a.exp: cols[a.name].astype(float) for a in table if a.exp}
-    exp.update(axes.derived_inputs(cols, s[:, S["x1"]]))
+    exp.update(axes.derived_inputs(cols, s[:, S["x1"]], warm.speed))
     exp.update(onset=onset, t_stat=onset + exp["duration"], step_ref=warm.step_s,
                recover_tol=thresholds.recover_tol)  # fmt: skip
     if early_exit.eps > 0:

@@ -29,6 +29,12 @@ class Warmup:
     step_s: float  # s, mean step period (between alternate touchdowns)
     snapshots: np.ndarray  # (K, layout.NX) packed rows, one per step over one stride
 
+    @property
+    def speed(self) -> float:
+        """Mean hip speed (m/s) over the recorded stride."""
+        v = PackedView(self.snapshots)
+        return float((v.x1[-1] - v.x1[0]) / (v.t[-1] - v.t[0]))
+
     def section(self) -> tuple[np.ndarray, np.ndarray]:
         """The limit cycle on its Poincare section (leg A touchdown, phase 0): the state of
         `layout.SETTLE_COORDS` there, and 1 / each coordinate's range over the stride (the

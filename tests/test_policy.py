@@ -1,0 +1,70 @@
+"""The speed policy: phi_c from the body speed at each BSP (the seed's proposed next step)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from kernels import batch
+from kernels.layout import D
+from kernels.params import PI, load_reading
+from pipeline.warmup import run_warmup
+
+WALK = load_reading("walking")
+
+
+@pytest.fixture(scope="module")
+def warm(ti_backend):
+    return run_warmup(WALK, ti_backend, 5e-4, 8.0, 0.5)
+
+
+def _from(warm, backend, n_steps=4000, **exp):
+    """One walker from phase 0 of the warm-up, `n_steps` steps with experiment inputs `exp`."""
+    s, d, t0 = warm.snapshot(np.array([0.0]))
+    e = batch.exp_rows(1, **{"onset": float(t0[0]), **exp})
+    return backend.simulate(WALK, s, batch.param_rows(WALK, 1), e, d, n_steps, 5e-4)[:2]
+
+
+def test_zero_gain_is_the_window_policy_at_phi_normal_bitwise(warm, ti_backend):
+    pn = WALK.params.phi_normal
+    a = _from(warm, ti_backend, force=60.0, duration=0.5, phi_m=pn, window=2.0)
+    b = _from(warm, ti_backend, force=60.0, duration=0.5, phi_m=0.0, window=2.0, policy=1.0,
+              speed_gain=0.0, v_ref=1.2, phi_c_min=-0.1 * PI, phi_c_max=0.085 * PI)  # fmt: skip
+    assert np.array_equal(a[0], b[0])
+
+
+def test_a_faster_hip_gets_a_smaller_phi_c_within_the_clamp(warm, ti_backend):
+    v = warm.speed
+    lo, hi = 0.0, 0.08 * PI
+    kw = dict(policy=1.0, speed_gain=0.5, phi_c_min=lo, phi_c_max=hi)
+    slow = _from(warm, ti_backend, v_ref=v + 0.1, **kw)[1][0]  # the body slower than v_ref
+    fast = _from(warm, ti_backend, v_ref=v - 0.1, **kw)[1][0]  # faster
+    assert slow[D["cmd_set"]] == 1.0 and fast[D["cmd_set"]] == 1.0
+    assert fast[D["phi_cmd"]] < WALK.params.phi_normal < slow[D["phi_cmd"]]
+    want = WALK.params.phi_normal - 0.5 * (fast[D["v_step"]] - (v - 0.1))
+    assert fast[D["phi_cmd"]] == pytest.approx(want, abs=1e-12)
+    big = _from(warm, ti_backend, v_ref=v - 2.0, **kw)[1][0]  # far faster: clamped at lo
+    assert big[D["phi_cmd"]] == lo
+    small = _from(warm, ti_backend, v_ref=v + 2.0, **kw)[1][0]
+    assert small[D["phi_cmd"]] == hi
+    assert abs(fast[D["v_step"]] - v) < 0.1  # the last step's hip speed
+
+
+def test_the_policy_axes_reach_the_kernel(ti_backend, tmp_path):
+    import pandas as pd
+
+    from pipeline.cli import main
+
+    cfg = tmp_path / "p.toml"
+    cfg.write_text('[axes]\nphi_c_policy = ["window", "speed"]\nspeed_gain = [0.0, 0.3]\n'
+                   "force_N = [90.0]\n[settings]\nhorizon_s = 6.0\nwarmup_s = 6.0\n")  # fmt: skip
+    assert main(["sweep", str(cfg), "--out", str(tmp_path / "o"), "--quiet"]) == 0
+    df = pd.read_parquet(tmp_path / "o").sort_values("walker_id")
+    assert df.phi_c_policy.tolist() == ["window", "window", "speed", "speed"]
+    w = df[df.phi_c_policy == "window"]
+    assert w.outcome.nunique() == 1 and w.t_fall_s.nunique() == 1  # the gain is unused there
+    s = df[df.phi_c_policy == "speed"]
+    assert not np.array_equal(s.distance_m.to_numpy(), w.distance_m.to_numpy())
+    bad = tmp_path / "bad.toml"
+    bad.write_text('[axes]\nphi_c_policy = "fast"\n')
+    assert main(["sweep", str(bad), "--out", str(tmp_path / "b"), "--quiet"]) == 2
