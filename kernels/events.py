@@ -45,7 +45,8 @@ def events(s: list, t: Num, p: ParamView, e: list, d: list, v: Variant) -> list:
         is_alt = let(step(0.5 - abs(d[D["last_leg"]] - other)))
         interval = let(t - d[D["t_last_td"]])
         # the speed policy (seed, Discussion): at each BSP, phi_c from the last step's speed
-        real = let(td * step(d[D["t_last_td"]] + 100.0))  # a touchdown with one before it
+        # a touchdown with one before it, not in this same step (both feet landing at once)
+        real = let(td * step(d[D["t_last_td"]] + 100.0) * step(interval - TINY))
         v_new = let((q[0] - d[D["x_last_td"]]) / (interval + (1.0 - real)))
         cmd = let(p.phi_normal - e[EXP["speed_gain"]] * (v_new - e[EXP["v_ref"]]))
         lo, hi = e[EXP["phi_c_min"]], e[EXP["phi_c_max"]]
