@@ -46,6 +46,7 @@ def test_traced_polynomial_step_is_the_taichi_step(ti_backend):
     assert np.array_equal(x[:N_STATE], s2[0]) and np.array_equal(x[N_STATE:], d2[0])
 
 
+@pytest.mark.slow  # 37 s warm, more cold: the benchmark peers are checked in make test-slow
 def test_numba_peer_matches_reference():
     numba_port = bench_peer("numba_port", "numba")
 
@@ -57,6 +58,7 @@ def test_numba_peer_matches_reference():
     assert np.max(np.abs(a - b)) < 1e-8
 
 
+@pytest.mark.slow
 def test_jax_peer_matches_reference():
     jax_port = bench_peer("jax_port", "jax")
 

@@ -56,7 +56,7 @@ def present_kinds(df: pd.DataFrame) -> list[Kind]:
 
 
 CONDITION = ("phi_m_rad", "window_s", "model", "ankle_side", "push_duration_s",
-             "ankle_duration_s")  # fmt: skip
+             "ankle_duration_s", "phi_c_policy", "speed_gain")  # fmt: skip
 
 
 def _rows(df: pd.DataFrame, k: Kind):
