@@ -173,3 +173,12 @@ def test_fuzzed_configs_never_raise_anything_but_config_error(data):
     assert cfg.n_walkers >= 1
     for k in ("force_N", "onset_phase", "push_duration_s", "phi_m", "window_s"):
         assert np.isfinite(cfg.walkers[k].astype(float)).all()
+
+
+def test_every_shipped_sweep_config_loads():
+    """configs/*.toml and configs/search/*.toml (calibration configs aside) all validate."""
+    names = sorted(ROOT.glob("configs/*.toml")) + sorted(ROOT.glob("configs/search/*.toml"))
+    assert len(names) >= 8
+    for f in names:
+        cfg = load_config(f)
+        assert cfg.n_walkers > 0, f
