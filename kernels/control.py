@@ -49,7 +49,7 @@ def phi_c(t: Num, e: list, p: ParamView, d: list | None = None) -> Num:
     if d is None:
         return window
     speed = select(d[D["cmd_set"]], d[D["phi_cmd"]], p.phi_normal)
-    return select(e[EXP["policy"]], speed, window)
+    return select(e[EXP["policy"]] * step(t - on + ONSET_EPS), speed, window)  # from onset
 
 
 def posture_gates(u: list, k: Kin, t: Num, d: list, p: ParamView, v: Variant,

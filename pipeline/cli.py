@@ -183,8 +183,12 @@ def cmd_simulate(args) -> int:
         duration_s=args.push_duration,
         phi_m_rad=reading.params.phi_normal if args.phi_m is None else args.phi_m,
         window_s=args.window,
+        phi_c_policy=args.phi_c_policy,
+        speed_gain=args.speed_gain,
+        v_ref_mps=args.v_ref,
     )
-    if push.onset_s is None and push.onset_phase is None and (args.force or args.phi_m is not None):
+    wants_onset = args.force or args.phi_m is not None or args.phi_c_policy == "speed"
+    if push.onset_s is None and push.onset_phase is None and wants_onset:
         push = Push(**{**push.__dict__, "onset_phase": 0.0})
     backend = _backend(args)
     want = bool(args.trace or args.plot or args.animate)
@@ -534,6 +538,12 @@ def build_parser() -> argparse.ArgumentParser:
                    help="phi_m (rad, or e.g. 0.05pi); default: the reading's phi_c")  # fmt: skip
     p.add_argument("--window", type=_axis("window_s"), default=DEFAULTS["window_s"],
                    help="phi_m window after onset (s); 0: no window")  # fmt: skip
+    p.add_argument("--phi-c-policy", choices=("window", "speed"), default="window",
+                   help="phi_c from the phi_m window (the paper's) or from the hip speed")  # fmt: skip
+    p.add_argument("--speed-gain", type=_axis("speed_gain"), default=DEFAULTS["speed_gain"],
+                   help="speed policy: rad of phi_c per m/s")  # fmt: skip
+    p.add_argument("--v-ref", type=_axis("v_ref_mps"), default=0.0,
+                   help="speed policy: reference speed (m/s); 0: the steady gait's")  # fmt: skip
     p.add_argument("--dt", type=_dt, default=Settings().dt_s, help="RK4 step (s)")
     p.add_argument("--json", action="store_true", help="print one JSON object on stdout")
     p.add_argument("--trace", default=None, help="write the down-sampled trace (.parquet)")

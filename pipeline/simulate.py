@@ -30,6 +30,11 @@ class Push:
     duration_s: float = DEFAULTS["push_duration_s"]  # s
     phi_m_rad: float = DEFAULTS["phi_m"]  # rad
     window_s: float = DEFAULTS["window_s"]  # s
+    phi_c_policy: str = "window"  # or "speed": phi_c from the hip speed at each BSP
+    speed_gain: float = DEFAULTS["speed_gain"]  # rad per m/s
+    v_ref_mps: float = 0.0  # m/s; 0: the steady gait's (from a warm-up)
+    phi_c_min: float = DEFAULTS["phi_c_min"]  # rad
+    phi_c_max: float = DEFAULTS["phi_c_max"]  # rad
 
 
 def resolve_onset(
@@ -86,10 +91,20 @@ def simulate_one(
         t_stat = base + 0.5 * (t_end - base)
         k = max(1, min(thresholds.min_steps, int((t_end - t_stat) / 0.5)))
         note = (f"a short run: gait statistics over {t_stat:.2f}-{t_end:g} s (normally from "
-                f"{transient_s:g} s after the {'push' if pushed else 'start'}), walking needs "
-                f"{k} alternating step(s) there instead of {thresholds.min_steps}")  # fmt: skip
+                f"{transient_s:g} s after the {'push' if pushed else 'start'})"
+                + (f", walking needs {k} alternating step(s) there instead of "
+                   f"{thresholds.min_steps}" if k < thresholds.min_steps else ""))  # fmt: skip
         thresholds = replace(thresholds, min_steps=k)
     s, d = batch.initial(reading, 1)
+    policy = {}
+    if push.phi_c_policy == "speed":
+        v_ref = push.v_ref_mps
+        if v_ref <= 0:
+            from .warmup import run_warmup
+
+            v_ref = run_warmup(reading, backend, dt, warmup_s, thresholds.h_fall_m).speed
+        policy = {"policy": 1.0, "speed_gain": push.speed_gain, "v_ref": v_ref,
+                  "phi_c_min": push.phi_c_min, "phi_c_max": push.phi_c_max}  # fmt: skip
     e = batch.exp_rows(
         1,
         force=push.force_N,
@@ -98,6 +113,7 @@ def simulate_one(
         phi_m=push.phi_m_rad,
         window=push.window_s,
         t_stat=t_stat,
+        **policy,
     )
     s1, d1, tr = backend.simulate(
         reading, s, batch.param_rows(reading, 1), e, d, n_steps, dt,
@@ -181,6 +197,8 @@ def trace_frame(tr: np.ndarray, reading: Reading) -> pd.DataFrame:
     for slot in ("t_td", "latch"):
         for leg in "ab":
             cols[f"{slot}_{leg}"] = v[f"{slot}_{leg}"]
+    cols["v_step_mps"] = v.v_step  # the last step's hip speed (speed policy's input)
+    cols["phi_cmd_rad"] = np.where(v.cmd_set > 0.5, v.phi_cmd, np.nan)  # its phi_c
     for i in range(1, N_NEURON + 1):
         cols[f"u{i}"] = s[f"u{i}"]
     return pd.DataFrame(cols)

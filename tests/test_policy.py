@@ -68,3 +68,23 @@ def test_the_policy_axes_reach_the_kernel(ti_backend, tmp_path):
     bad = tmp_path / "bad.toml"
     bad.write_text('[axes]\nphi_c_policy = "fast"\n')
     assert main(["sweep", str(bad), "--out", str(tmp_path / "b"), "--quiet"]) == 2
+
+
+def test_simulate_with_the_speed_policy(ti_backend, tmp_path):
+    from pipeline.simulate import Push, simulate_one
+
+    base = Push(force_N=50.0, onset_s=10.3)
+    a = simulate_one(WALK, ti_backend, t_end=14.0, push=base)[0]
+    zero = Push(force_N=50.0, onset_s=10.3, phi_c_policy="speed", speed_gain=0.0)
+    b, tr = simulate_one(WALK, ti_backend, t_end=14.0, push=zero)
+    assert a["distance_m"] == b["distance_m"] and a["outcome"] == b["outcome"]
+    g = Push(force_N=50.0, onset_s=10.3, phi_c_policy="speed", speed_gain=1.2)
+    c, tr = simulate_one(WALK, ti_backend, t_end=14.0, push=g)
+    after = tr[tr.t_s > 11.0].phi_cmd_rad
+    assert after.min() < WALK.params.phi_normal  # pushed forward: a more extended knee
+    from pipeline.cli import main
+
+    png = tmp_path / "k.png"
+    assert main(["simulate", "--t-end", "12", "--force", "50", "--onset", "10.3",
+                 "--phi-c-policy", "speed", "--speed-gain", "1.2", "--plot", str(png)]) == 0  # fmt: skip
+    assert png.read_bytes()[:4] == b"\x89PNG"
