@@ -51,18 +51,22 @@ def _pos(v: str) -> float:
     return x
 
 
-def _finite(v: str) -> float:
-    return _number(v)
+def _int_at_least(lo: int):
+    """An integer argument type with a floor."""
+
+    def parse(v: str) -> int:
+        try:
+            x = int(v)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"must be an integer, got {v!r}") from None
+        if x < lo:
+            raise argparse.ArgumentTypeError(f"must be >= {lo}, got {v}")
+        return x
+
+    return parse
 
 
-def _posint(v: str) -> int:
-    try:
-        x = int(v)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"must be an integer, got {v!r}") from None
-    if x < 1:
-        raise argparse.ArgumentTypeError(f"must be >= 1, got {v}")
-    return x
+_posint, _nonneg_int = _int_at_least(1), _int_at_least(0)
 
 
 def _axis(name: str):
@@ -81,16 +85,6 @@ def _axis(name: str):
 
     parse.__name__ = name  # argparse names the type in its messages
     return parse
-
-
-def _nonneg_int(v: str) -> int:
-    try:
-        x = int(v)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"must be an integer, got {v!r}") from None
-    if x < 0:
-        raise argparse.ArgumentTypeError(f"must be >= 0, got {v}")
-    return x
 
 
 def _dt(v: str) -> float:
@@ -156,14 +150,6 @@ def _out_dir(path: str, flag: str) -> None:
             if not os.access(q, os.W_OK):
                 raise UsageError(f"{flag} {path}: {q} is not writable")
             return
-
-
-def _inside(a: str, b: str) -> bool:
-    """Is directory `a` equal to or inside directory `b`?"""
-    from pathlib import Path
-
-    pa, pb = Path(a).resolve(), Path(b).resolve()
-    return pa == pb or pb in pa.parents
 
 
 def cmd_simulate(args) -> int:
@@ -260,7 +246,9 @@ def cmd_sweep(args) -> int:
     _out_dir(out, "--out")
     if args.report:
         _out_dir(args.report, "--report")
-        if _inside(args.report, out):
+        from .store import is_inside
+
+        if is_inside(args.report, out):
             raise UsageError(f"--report {args.report}: inside the dataset {out}; a report "
                              "there would break pd.read_parquet; write it elsewhere")  # fmt: skip
     from .store import check_writable
@@ -341,18 +329,15 @@ def cmd_calibrate(args) -> int:
 
 def cmd_report(args) -> int:
     from .report import default_report_dir, write_report
-    from .store import StoreError, require_dataset
+    from .store import StoreError
 
-    try:
-        require_dataset(args.results, allow_partial=args.allow_partial)
-    except StoreError as e:
-        raise UsageError(str(e)) from None
     out = args.out or default_report_dir(args.results)
     _out_dir(str(out), "--out")
-    if _inside(str(out), args.results):
-        raise UsageError(f"--out {out}: inside the dataset {args.results}; a report there "
-                         "would break pd.read_parquet; give --out elsewhere")  # fmt: skip
-    path = write_report(args.results, out, allow_partial=args.allow_partial, quiet=args.quiet)
+    try:  # write_report refuses a non-dataset, an unfinished one, and --out inside it
+        path = write_report(args.results, out, allow_partial=args.allow_partial,
+                            quiet=args.quiet)  # fmt: skip
+    except StoreError as e:
+        raise UsageError(str(e)) from None
     print(f"report: {path}")
     return 0
 

@@ -327,13 +327,13 @@ def run_sweep(
         # the key covers the chunking, the model readings and the code too, so a resume
         # never mixes chunkings, readings or code versions
         done = store.prepare(out, _resume_key(cfg, chunk), n_chunks, overwrite, n)
-        n_run, t_sweep = _run_chunks(cfg, out, backend, warm, done, chunk, workers, threads,
-                                     quiet, executor, scheduler)  # fmt: skip
+        prov = _provenance(cfg, warm, backend.spec)  # once: it runs git
+        n_run, t_sweep = _run_chunks(cfg, out, backend, warm, prov, done, chunk, workers,
+                                     threads, quiet, executor, scheduler)  # fmt: skip
         t_sweep -= t0
         if st.fig3_traces and not store.has_fig3(out):
             from .fig3 import record_fig3
 
-            prov = _provenance(cfg, warm, backend.spec)
             record_fig3(out, warm, backend, st.horizon_s, cfg.thresholds, prov)
     wall = time.perf_counter() - t0
     return {
@@ -346,8 +346,8 @@ def run_sweep(
     }
 
 
-def _run_chunks(cfg, out, backend, warm, done, chunk, workers, threads, quiet, executor,
-                scheduler) -> tuple[int, float]:  # fmt: skip
+def _run_chunks(cfg, out, backend, warm, prov, done, chunk, workers, threads, quiet,
+                executor, scheduler) -> tuple[int, float]:  # fmt: skip
     """Run the chunks not `done`; returns (walkers run, perf_counter at the end). Ctrl-C
     stops every worker, keeps the chunks that finished, and re-raises KeyboardInterrupt
     with `store.Interrupted.last` set to a one-line account."""
@@ -362,7 +362,6 @@ def _run_chunks(cfg, out, backend, warm, done, chunk, workers, threads, quiet, e
     st = cfg.settings
     worker_spec = replace(backend.spec, threads=max(1, threads // max(1, workers)))
     early_exit = EarlyExit.from_settings(st)
-    prov = _provenance(cfg, warm, backend.spec)
     schema = axes.schema(cfg.axis_names)
 
     def task(c: int) -> ChunkTask:

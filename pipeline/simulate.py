@@ -38,16 +38,21 @@ class Push:
 
 
 def resolve_onset(
-    reading: Reading, push: Push, backend: Backend, dt: float, warmup_s: float = WARMUP_S
-) -> float:
-    """Onset time (s): given directly, or from a phase of the cycle after `warmup_s`."""
+    reading: Reading, push: Push, backend: Backend, dt: float, warmup_s: float = WARMUP_S,
+    warm=None,
+) -> float:  # fmt: skip
+    """Onset time (s): given directly, or from a phase of the cycle after `warmup_s`
+    (`warm`: a callable giving that warm-up, so that a caller runs it once)."""
     if push.onset_s is not None:
         return float(push.onset_s)
     if push.onset_phase is None:
         return 1e9
-    from .warmup import run_warmup
+    if warm is None:
+        from .warmup import run_warmup
 
-    w = run_warmup(reading, backend, dt, warmup_s, Thresholds().h_fall_m)
+        w = run_warmup(reading, backend, dt, warmup_s, Thresholds().h_fall_m)
+    else:
+        w = warm()
     return w.t_touchdown + push.onset_phase * w.stride_s
 
 
@@ -82,7 +87,16 @@ def simulate_one(
                              "GiB); shorten --t-end")  # fmt: skip
     else:
         every = max(every, -(-n_steps // COARSE_SAMPLES))
-    onset = resolve_onset(reading, push, backend, dt, warmup_s)
+    cache: dict = {}
+
+    def warm():  # the warm-up, run at most once (for the onset phase and for v_ref)
+        if "w" not in cache:
+            from .warmup import run_warmup
+
+            cache["w"] = run_warmup(reading, backend, dt, warmup_s, thresholds.h_fall_m)
+        return cache["w"]
+
+    onset = resolve_onset(reading, push, backend, dt, warmup_s, warm)
     pushed = push.force_N != 0.0 or push.phi_m_rad != reading.params.phi_normal
     base = onset + push.duration_s if pushed and onset < t_end else 0.0
     t_stat = base + transient_s
@@ -100,9 +114,7 @@ def simulate_one(
     if push.phi_c_policy == "speed":
         v_ref = push.v_ref_mps
         if v_ref <= 0:
-            from .warmup import run_warmup
-
-            v_ref = run_warmup(reading, backend, dt, warmup_s, thresholds.h_fall_m).speed
+            v_ref = warm().speed
         policy = {"policy": 1.0, "speed_gain": push.speed_gain, "v_ref": v_ref,
                   "phi_c_min": push.phi_c_min, "phi_c_max": push.phi_c_max}  # fmt: skip
     e = batch.exp_rows(

@@ -158,6 +158,19 @@ def _lock_holder(out: Path) -> dict | None:
     return info
 
 
+def _busy(out: Path, holder: dict) -> StoreError:
+    return StoreError(f"{out}: already being written by PID {holder.get('pid')} on "
+                      f"{holder.get('host')} since {holder.get('since')}")  # fmt: skip
+
+
+def _refuse_foreign(out: Path) -> None:
+    foreign = _foreign(out)
+    if foreign:
+        raise StoreError(f"{out}: holds files flexwalk did not write ({foreign[0].name}"
+                         f"{f' and {len(foreign) - 1} more' if len(foreign) > 1 else ''}); "
+                         "choose another --out")  # fmt: skip
+
+
 def check_writable(out: str | Path) -> None:
     """Read-only checks before any work: another live writer, a corrupt manifest, files that
     flexwalk did not write. Raises StoreError."""
@@ -166,14 +179,9 @@ def check_writable(out: str | Path) -> None:
         return
     holder = _lock_holder(out)
     if holder is not None:
-        raise StoreError(f"{out}: already being written by PID {holder.get('pid')} on "
-                         f"{holder.get('host')} since {holder.get('since')}")  # fmt: skip
+        raise _busy(out, holder)
     read_manifest(out)
-    foreign = _foreign(out)
-    if foreign:
-        raise StoreError(f"{out}: holds files flexwalk did not write ({foreign[0].name}"
-                         f"{f' and {len(foreign) - 1} more' if len(foreign) > 1 else ''}); "
-                         "choose another --out")  # fmt: skip
+    _refuse_foreign(out)
 
 
 class DirLock:
@@ -200,9 +208,7 @@ class DirLock:
             except FileExistsError:
                 holder = _lock_holder(self.out)
                 if holder is not None:
-                    raise StoreError(f"{self.out}: already being written by PID "
-                                     f"{holder.get('pid')} on {holder.get('host')} since "
-                                     f"{holder.get('since')}") from None  # fmt: skip
+                    raise _busy(self.out, holder) from None
                 p.unlink(missing_ok=True)  # stale: its writer is gone
                 continue
             with os.fdopen(fd, "w") as f:
@@ -249,7 +255,7 @@ def prepare(out: Path, key: dict, n_chunks: int, overwrite: bool, n_walkers: int
     import sys
 
     out = Path(out)
-    check_writable_foreign(out)
+    _refuse_foreign(out)
     man = read_manifest(out)
     key = {**key, "chunking": {**key.get("chunking", {}), "n_chunks": n_chunks}}
     if man is None and any(p.name != LOCK for p in out.iterdir()) and not overwrite:
@@ -286,13 +292,6 @@ def prepare(out: Path, key: dict, n_chunks: int, overwrite: bool, n_walkers: int
         man["parts"] = {k: v for k, v in man.get("parts", {}).items() if int(k) in done}
         write_manifest(out, man)
     return done
-
-
-def check_writable_foreign(out: Path) -> None:
-    foreign = _foreign(out)
-    if foreign:
-        raise StoreError(f"{out}: holds files flexwalk did not write ({foreign[0].name}); "
-                         "choose another --out")  # fmt: skip
 
 
 def _part_problem(out: Path, chunk: int, rec: dict | None) -> str | None:
