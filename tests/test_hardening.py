@@ -291,12 +291,13 @@ def test_a_grid_is_expanded_only_for_the_rows_asked_for():
     assert got == combos
     ids = np.array([11, 3, 7])
     assert w.take(ids)["phi_m"].tolist() == [w["phi_m"][i] for i in ids]
-    t0 = time.perf_counter()
     big = config_from_dict({"axes": {"force_N": {"start": 0.0, "stop": 9999.0, "step": 1.0},
                                      "onset_phase": {"count": 1000}}})  # fmt: skip
     assert big.n_walkers == 10**7
     assert big.walkers.take(np.array([10**7 - 1]))["force_N"].tolist() == [9999.0]
-    assert time.perf_counter() - t0 < 30  # was 17 s and 2 GB to expand; now nothing expands
+    # nothing was expanded: the table holds the axes' values only (was 2 GB as columns)
+    held = sum(np.asarray(v).nbytes for v in big.walkers._grid.values())
+    assert big.walkers._cols is None and held < 1_000_000
 
 
 def test_compare_counts_flips_and_f50_changes(done, tmp_path, capsys):
