@@ -23,7 +23,7 @@ def exp_rows(n: int, **values: float | np.ndarray) -> np.ndarray:
 
 def initial(reading: Reading, n: int, t0: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
     """(states, discrete states) of `n` walkers at the reading's start."""
-    s0 = reading.start.state(reading.params)
+    s0 = reading.initial_state()
     d0 = layout.initial_discrete(s0[0], t0)
     return np.tile(s0, (n, 1)), np.tile(d0, (n, 1))
 

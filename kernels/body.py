@@ -134,16 +134,30 @@ def gravity_coriolis(k: Kin, qd: list, p: ParamView) -> list[Num]:
     )
 
 
-def ground_reaction(k: Kin, d: list, p: ParamView, e: list) -> tuple[Num, Num, Num, Num]:
+def ground_reaction(
+    k: Kin, d: list, p: ParamView, e: list, v: Variant | None = None
+) -> tuple[Num, Num, Num, Num]:
     """F_g1..F_g4 (N): spring-dampers anchored at each ankle's touchdown point, in the
     ground's frame: the normal part resists penetration (its damper only when pressing in),
     the tangential part is the friction spring; rotated back to x, y. On level ground the
-    frame is (1, 0), (0, 1) and the terms are exactly the level-ground ones."""
+    frame is (1, 0), (0, 1) and the terms are exactly the level-ground ones.
+
+    When the force starts (`Variant.contact_force`): ``"flag"`` from the step after the
+    step-start contact flag is set (the anchor is the ankle at that step's start);
+    ``"seed"`` whenever the ankle is below the terrain, as the seed states it: an ankle that
+    goes below within a step, before its flag is set, is anchored where it is (its friction
+    spring starts unstretched, its normal spring from the surface)."""
+    seed_rule = v is not None and v.contact_force == "seed"
     out = []
     for leg, xf, yf, vx, vy in (("a", k.xa, k.ya, k.vxa, k.vya), ("b", k.xb, k.yb, k.vxb, k.vyb)):
-        on = d[D[f"contact_{leg}"]] * step(terrain(xf, e) - yf)
-        sn, cs = surface_frame(d[D[f"ax_{leg}"]], e)  # the frame where the foot touched down
-        dx, dy = xf - d[D[f"ax_{leg}"]], yf - d[D[f"ay_{leg}"]]
+        flag = d[D[f"contact_{leg}"]]
+        below = step(terrain(xf, e) - yf)
+        on = below if seed_rule else flag * below
+        ax, ay = d[D[f"ax_{leg}"]], d[D[f"ay_{leg}"]]
+        if seed_rule:  # not yet anchored: anchor here
+            ax, ay = let(select(flag, ax, xf)), let(select(flag, ay, terrain(xf, e)))
+        sn, cs = surface_frame(ax, e)  # the frame where the foot touched down
+        dx, dy = xf - ax, yf - ay
         dt_, dn = let(cs * dx + sn * dy), let(cs * dy - sn * dx)  # tangential, normal
         vt, vn = let(cs * vx + sn * vy), let(cs * vy - sn * vx)
         ft = -p.kg * dt_ - p.bg * vt

@@ -98,7 +98,7 @@ def body_forces(s: list, t: Num, d: list, c: Ctx) -> tuple:
     k = Kin(q, qd, p)
     pm = mass_matrix(k, p, v)
     gc = gravity_coriolis(k, qd, p)
-    fg = ground_reaction(k, d, p, e)
+    fg = ground_reaction(k, d, p, e, v)
     qg = ground_generalized(k, fg, p)
     trp = passive_torques(q, qd, p)
     y = neuron_outputs(u)

@@ -151,6 +151,9 @@ class Variant:
     posture_damping: str = "damper"  # "damper": +pb2*dphi; "literal_square": -pb2*dphi^2
     weight_direction: str = "from_i_to_j"  # or "into_i" (Eq. 1's sum read literally)
     ankle_neurons: str = "5_6"  # T_r3 uses y5, y6; "literal_3_4" uses y3, y4
+    # the ground force acts from the step after the contact flag is set ("flag"), or
+    # whenever the ankle is below the terrain ("seed", R12)
+    contact_force: str = "flag"
 
     def __post_init__(self) -> None:
         allowed = {
@@ -159,6 +162,7 @@ class Variant:
             "posture_damping": ("damper", "literal_square"),
             "weight_direction": ("from_i_to_j", "into_i"),
             "ankle_neurons": ("5_6", "literal_3_4"),
+            "contact_force": ("flag", "seed"),
         }
         for name, opts in allowed.items():
             if getattr(self, name) not in opts:
@@ -182,9 +186,18 @@ SEED_WEIGHTS: tuple[tuple[int, int, float], ...] = (
 )
 
 
+START_NEURONS = ("given", "rest")
+
+
 @dataclass(frozen=True)
 class Start:
-    """Initial state (Appendix B.3 by default: standing, neurons at rest, u1 nudged)."""
+    """Initial state (Appendix B.3: standing, at rest, u1 nudged).
+
+    `neurons` reads B.3's "u_i' = 0, v_i' = 0" (R16): ``"given"`` starts the neurons at `u`,
+    `v` as listed (u = v = 0 with u1 = 0.1 by default); ``"rest"`` starts them at the
+    network's fixed point for the start posture (every u_i' = v_i' = 0, found by
+    `neural_rest_state`) with `u`, `v` added as offsets (so u1 is nudged by 0.1 there too).
+    """
 
     x3: float = 0.0  # rad
     x4: float = 0.0  # rad
@@ -193,17 +206,53 @@ class Start:
     vx: float = 0.0  # m/s, hip forward speed
     u: tuple[float, ...] = (0.1,) + (0.0,) * 15  # neuron potentials u1..u16
     v: tuple[float, ...] = (0.0,) * 16
+    neurons: str = "given"  # or "rest", see the class docstring
 
-    def state(self, p: Params) -> np.ndarray:
-        """Full state vector; the hip height puts the lower ankle on the ground (m)."""
+    def __post_init__(self) -> None:
+        if self.neurons not in START_NEURONS:
+            raise ValueError(f"start.neurons: must be one of {START_NEURONS}, got {self.neurons!r}")
+
+    def state(self, p: Params, variant: Variant | None = None, weights: tuple = ()) -> np.ndarray:
+        """Full state vector; the hip height puts the lower ankle on the ground (m). A
+        ``"rest"`` start needs the reading's `variant` and `weights` (`Reading.initial_state`)."""
         ya = p.l1 * math.cos(self.x3) + p.l2 * math.cos(self.x4)
         yb = p.l3 * math.cos(self.x5) + p.l4 * math.cos(self.x6)
         s = np.zeros(N_STATE)
         s[:N_BODY] = (0.0, max(ya, yb), self.x3, self.x4, self.x5, self.x6)
         s[S["dx1"]] = self.vx
-        s[U0 : U0 + N_NEURON] = self.u
-        s[V0 : V0 + N_NEURON] = self.v
+        u0, v0 = np.zeros(N_NEURON), np.zeros(N_NEURON)
+        if self.neurons == "rest":
+            if variant is None:
+                raise ValueError("a 'rest' start needs the reading's variant and weights")
+            u0, v0 = neural_rest_state(p, variant, weights, list(s[:N_BODY]))
+        s[U0 : U0 + N_NEURON] = u0 + np.asarray(self.u)
+        s[V0 : V0 + N_NEURON] = v0 + np.asarray(self.v)
         return s
+
+
+def neural_rest_state(
+    p: Params, variant: Variant, weights: tuple, q: list
+) -> tuple[np.ndarray, np.ndarray]:
+    """The 16 neurons' fixed point (u, v; dimensionless) with the body held at posture `q`:
+    every du/dt = dv/dt = 0 of Eq. 1 with the sensory feedback (A1) of that posture. v
+    follows from u (v = (u + a) / b); u solves the remaining 16 equations (scipy's hybrid
+    Powell method from u = 0). Raises ValueError if no fixed point is found."""
+    from scipy.optimize import fsolve
+
+    from .neural import neurons, sensory_feedback
+
+    pv = ParamView(p.vector())
+    fb = sensory_feedback(q, pv)
+
+    def residual(u: np.ndarray) -> np.ndarray:
+        v = (u + p.a) / p.b_bvp
+        du, _ = neurons(list(u), list(v), list(np.maximum(u, 0.0)), fb, pv, variant, weights)
+        return np.array(du, dtype=float) * p.tau
+
+    u, info, ok, msg = fsolve(residual, np.zeros(N_NEURON), full_output=True, xtol=1e-13)
+    if ok != 1 or np.max(np.abs(residual(u))) > 1e-10:
+        raise ValueError(f"no neural rest state found: {msg}")
+    return u, (u + p.a) / p.b_bvp
 
 
 @dataclass(frozen=True)
@@ -216,6 +265,10 @@ class Reading:
     params: Params = Params()
     weights: tuple[tuple[int, int, float], ...] = SEED_WEIGHTS
     start: Start = Start()
+
+    def initial_state(self) -> np.ndarray:
+        """The full start state vector of this reading (`Start.state`)."""
+        return self.start.state(self.params, self.variant, self.weights)
 
     def to_dict(self) -> dict[str, Any]:
         """Plain data (JSON/TOML-able); `reading_from_dict(r.to_dict()) == r`."""
@@ -301,6 +354,11 @@ def reading_from_dict(data: dict[str, Any], src: str = "<dict>") -> Reading:
             sv[k] = tuple(number(src, f"start.{k}", x, cls=ReadingError) for x in v)
         elif k == "u_nudge":
             sv["u"] = (number(src, "start.u_nudge", v, cls=ReadingError),) + (0.0,) * 15
+        elif k == "neurons":
+            sv[k] = string(src, "start.neurons", v, ReadingError)
+            if sv[k] not in START_NEURONS:
+                raise err(src, "start.neurons", f"must be one of {START_NEURONS}, got {v!r}",
+                          ReadingError)  # fmt: skip
         else:
             sv[k] = number(src, f"start.{k}", v, cls=ReadingError)
     weights = _weights(src, data["weights"], SEED_WEIGHTS) if "weights" in data else SEED_WEIGHTS

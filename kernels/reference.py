@@ -11,7 +11,7 @@ import numpy as np
 
 from . import equations as eq
 from .backend import BackendSpec
-from .layout import NX, D
+from .layout import N_NEURON, NX, U0, V0, D
 from .params import Reading
 
 
@@ -141,8 +141,9 @@ def cpg_alone(reading: Reading, t_end: float, dt: float, every: int = 10) -> tup
     p = eq.ParamView(reading.params.vector())
     q = [0.0, reading.params.l1 + reading.params.l2, 0.0, 0.0, 0.0, 0.0]
     fb = eq.sensory_feedback(q, p)
-    u = np.array(reading.start.u, dtype=float)
-    v = np.array(reading.start.v, dtype=float)
+    s0 = reading.initial_state()
+    u = s0[U0 : U0 + N_NEURON].copy()
+    v = s0[V0 : V0 + N_NEURON].copy()
 
     def f(u, v):
         y = list(np.maximum(u, 0.0))

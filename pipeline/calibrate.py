@@ -45,7 +45,10 @@ class PushCase:
     force_N: float  # N
     phi_m_rad: float  # rad
     weight: float = 1.0
-    expect: str = "survive"  # or "fall": the case scores when the walker falls
+    # "survive", "fall" (the case scores when the walker falls) or "knee": no push, phi_m
+    # switched at onset and held; scores |knee at BSP - phi_m| / 0.01 pi (capped at 5) over
+    # the steady part after onset, plus 10 x the fraction of the run not survived
+    expect: str = "survive"
 
 
 @dataclass(frozen=True)
@@ -55,6 +58,9 @@ class Calibration:
     names: tuple[str, ...]
     lower: np.ndarray
     upper: np.ndarray
+    # per parameter: "log" (x = log(value / base); values of one sign) or "linear"
+    # (x = (value - base) / (max - min); signed values such as tonic inputs)
+    scales: tuple[str, ...] = ()
     population: int = 64
     generations: int = 20
     seed: int = 1
@@ -80,7 +86,7 @@ def load_calibration(path: str | Path) -> Calibration:
     known_keys(src, "", data, {"calibrate", "param", "push"}, ConfigError)
     c = table(src, data, "calibrate", ConfigError)
     scalars = {f.name: f for f in fields(Calibration)}
-    allowed = set(scalars) - {"path", "names", "lower", "upper", "pushes"}
+    allowed = set(scalars) - {"path", "names", "lower", "upper", "pushes", "scales"}
     known_keys(src, "calibrate", c, allowed, ConfigError)
     kw: dict = {}
     for k, v in c.items():
@@ -107,15 +113,21 @@ def load_calibration(path: str | Path) -> Calibration:
     params = data.get("param", [])
     if not isinstance(params, list) or not params:
         raise ConfigError(f"{src}: param: at least one [[param]] with name, min, max is needed")
-    names, lo, hi = [], [], []
+    names, lo, hi, scales = [], [], [], []
     for k, p in enumerate(params):
-        if not isinstance(p, dict) or set(p) != {"name", "min", "max"}:
-            raise ConfigError(f"{src}: param[{k}]: needs exactly name, min, max")
+        if not isinstance(p, dict) or not {"name", "min", "max"} <= set(p) or not set(p) <= {
+            "name", "min", "max", "scale"}:  # fmt: skip
+            raise ConfigError(f"{src}: param[{k}]: needs name, min, max (and optionally scale)")
         if p["name"] not in PARAM_INDEX:
             raise ConfigError(f"{src}: param[{k}].name: unknown parameter {p['name']!r}")
+        scale = string(src, f"param[{k}].scale", p.get("scale", "log"), ConfigError)
+        if scale not in ("log", "linear"):
+            raise ConfigError(f"{src}: param[{k}].scale: must be 'log' or 'linear', got {scale!r}")
         a, b = (number(src, f"param[{k}].{key}", p[key], cls=ConfigError) for key in ("min", "max"))
-        if not 0 < a < b:
-            raise ConfigError(f"{src}: param[{k}]: need 0 < min < max, got {a:g}, {b:g}")
+        if not a < b or (scale == "log" and not 0 < a):
+            need = "0 < min < max" if scale == "log" else "min < max"
+            raise ConfigError(f"{src}: param[{k}]: need {need}, got {a:g}, {b:g}")
+        scales.append(scale)
         for key, x in (("min", a), ("max", b)):
             bounded(src, f"param[{k}].{key}", x, *Params.bounds(p["name"]), cls=ConfigError)
         names.append(p["name"])
@@ -138,8 +150,8 @@ def load_calibration(path: str | Path) -> Calibration:
                           cls=ConfigError)  # fmt: skip
             phim = over * PI
         expect = string(src, f"push[{k}].expect", p.get("expect", "survive"), ConfigError)
-        if expect not in ("survive", "fall"):
-            raise ConfigError(f"{src}: push[{k}].expect: must be 'survive' or 'fall'")
+        if expect not in ("survive", "fall", "knee"):
+            raise ConfigError(f"{src}: push[{k}].expect: must be 'survive', 'fall' or 'knee'")
         pushes.append(
             PushCase(
                 force_N=number(src, f"push[{k}].force_N", p["force_N"], cls=ConfigError),
@@ -150,11 +162,12 @@ def load_calibration(path: str | Path) -> Calibration:
         )
     return Calibration(
         path=src, names=tuple(names), lower=np.array(lo), upper=np.array(hi),
-        pushes=tuple(pushes), **kw,
+        scales=tuple(scales), pushes=tuple(pushes), **kw,
     )  # fmt: skip
 
 
 _POSITIVE = {"population", "generations", "t_end_s", "dt_s", "sigma0"}
+KNEE_SETTLE_S = 2.0  # s, a knee case's statistics start this long after its onset
 
 
 SEED = Params()
@@ -166,7 +179,7 @@ def closeness(values: np.ndarray, names: tuple[str, ...]) -> np.ndarray:
     for k, n in enumerate(names):
         ref = getattr(SEED, n)
         if ref > 0:
-            total += np.abs(np.log(values[:, k] / ref))
+            total += np.abs(np.log(np.maximum(values[:, k] / ref, 1e-6)))  # sign flip: 13.8
     return total
 
 
@@ -182,9 +195,12 @@ def evaluate(cal: Calibration, base: Reading, values: np.ndarray, backend: Backe
     force = np.tile([0.0 if c is None else c.force_N for c, _ in cases], n_c)
     phim = np.tile([base.params.phi_normal if c is None else c.phi_m_rad for c, _ in cases], n_c)
     onset = np.tile([t for _, t in cases], n_c)
+    is_knee = np.tile([c is not None and c.expect == "knee" for c, _ in cases], n_c)
     e = batch.exp_rows(
-        n_c * k, force=force, onset=onset, duration=DEFAULTS["push_duration_s"], phi_m=phim,
-        window=DEFAULTS["window_s"], t_stat=cal.t_stat_s,
+        n_c * k, force=np.where(is_knee, 0.0, force), onset=onset,
+        duration=DEFAULTS["push_duration_s"], phi_m=phim,
+        window=np.where(is_knee, 1e9, DEFAULTS["window_s"]),
+        t_stat=np.where(is_knee, onset + KNEE_SETTLE_S, cal.t_stat_s),
     )  # fmt: skip
     s, d = batch.initial(base, n_c * k)
     n_steps = int(round(cal.t_end_s / cal.dt_s))
@@ -217,9 +233,15 @@ def evaluate(cal: Calibration, base: Reading, values: np.ndarray, backend: Backe
         + cal.knee_weight * np.minimum(knee, 5)
     )
     push_score = np.zeros(n_c)
+    knee_all = np.asarray(m["knee_at_bsp_mean_rad"]).reshape(n_c, k)
     for j, (c, _) in enumerate(cases[1:]):
-        ok = survive[:, j + 1] if c.expect == "survive" else 1.0 - survive[:, j + 1]
-        push_score += c.weight * (1.0 - ok) / len(onsets)
+        if c.expect == "knee":
+            off = np.abs(np.nan_to_num(knee_all[:, j + 1], nan=1.0) - c.phi_m_rad) / (0.01 * PI)
+            bad = np.minimum(off, 5.0) + 10 * (1.0 - survive[:, j + 1])
+        else:
+            ok = survive[:, j + 1] if c.expect == "survive" else 1.0 - survive[:, j + 1]
+            bad = 1.0 - ok
+        push_score += c.weight * bad / len(onsets)
     close = closeness(values, cal.names)
     fitness = walking_score + push_score + cal.closeness_weight * close
     df = pd.DataFrame({n: values[:, j] for j, n in enumerate(cal.names)})
@@ -235,6 +257,22 @@ def evaluate(cal: Calibration, base: Reading, values: np.ndarray, backend: Backe
     return df
 
 
+def _coordinates(cal: Calibration, x_base: np.ndarray):
+    """(value -> search coordinate, coordinate -> value) per the parameters' scales; the base
+    reading sits at x = 0."""
+    lin = np.array([s == "linear" for s in (cal.scales or ("log",) * len(cal.names))])
+    span = np.where(lin, cal.upper - cal.lower, 1.0)
+
+    def to_x(v: np.ndarray) -> np.ndarray:
+        ratio = np.divide(v, x_base, out=np.ones_like(v, dtype=float), where=~lin)
+        return np.where(lin, (v - x_base) / span, np.log(ratio))
+
+    def to_value(x: np.ndarray) -> np.ndarray:
+        return np.where(lin, x_base + x * span, x_base * np.exp(np.where(lin, 0.0, x)))
+
+    return to_x, to_value
+
+
 def run_calibration(
     cal: Calibration,
     backend: Backend,
@@ -247,10 +285,10 @@ def run_calibration(
 
     base = load_reading(cal.model)
     x_base = np.array([getattr(base.params, n) for n in cal.names])
-    lo = np.log(cal.lower / x_base)
-    hi = np.log(cal.upper / x_base)
-    if np.any(lo > 0) or np.any(hi < 0):
+    if np.any(x_base < cal.lower) or np.any(x_base > cal.upper):
         raise ConfigError(f"{cal.path}: param: the base reading's values must lie within min..max")
+    to_x, to_value = _coordinates(cal, x_base)
+    lo, hi = to_x(cal.lower), to_x(cal.upper)
     es = cma.CMAEvolutionStrategy(
         np.zeros(len(cal.names)), cal.sigma0,
         {"bounds": [list(lo), list(hi)], "popsize": cal.population, "seed": cal.seed,
@@ -263,7 +301,7 @@ def run_calibration(
     rows.append(base_score)
     for g in range(generations or cal.generations):
         xs = es.ask()
-        vals = x_base[None, :] * np.exp(np.array(xs))
+        vals = to_value(np.array(xs))
         df = evaluate(cal, base, vals, backend)
         es.tell(xs, list(df["fitness"]))
         df["generation"] = g
@@ -281,6 +319,6 @@ def run_calibration(
     out_dir.mkdir(parents=True, exist_ok=True)
     allc.to_parquet(out_dir / "candidates.parquet", index=False)
     lines = [f"# best of {cal.path}: fitness {best.fitness:.4f}", "[params]"]
-    lines += [f"{n} = {best[n]!r}" for n in cal.names]
+    lines += [f"{n} = {float(best[n])!r}" for n in cal.names]
     (out_dir / "best.toml").write_text("\n".join(lines) + "\n")
     return res

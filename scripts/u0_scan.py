@@ -4,8 +4,10 @@
 
 For u0 from 0.29 to 0.86 on the `walking` reading: the single BVP neuron's oscillation
 threshold (where the equilibrium's trace (1 - u*^2)/tau - b/tau' changes sign), the CPG's
-own period with the body clamped standing (`reference.cpg_alone`), and the walker's outcome
-over 20 s. Prints JSON.
+own period with the body clamped standing (`reference.cpg_alone`), the walker's outcome
+over 20 s, and, over its first 4 s, the thigh angle x3 (rad) at each onset of leg A's hip
+flexor burst (u1 > 0) and the step lengths (m): whether the CPG's bursts wait for the body
+(entrained by the thigh feedback of (A1)) or run on their own clock. Prints JSON.
 """
 
 from __future__ import annotations
@@ -26,10 +28,11 @@ def threshold(tau: float, tau_p: float, a: float, b: float) -> float:
 
 
 def main() -> int:
+    from kernels import batch
     from kernels.params import load_reading, with_params
     from kernels.reference import burst_onsets, cpg_alone
     from kernels.taichi_backend import TaichiBackend
-    from pipeline.simulate import simulate_one
+    from pipeline.simulate import simulate_one, trace_frame
 
     backend = TaichiBackend("cpu", threads=2)
     r = load_reading("walking")
@@ -40,8 +43,18 @@ def main() -> int:
         ts, u = cpg_alone(rr, 12.0, 5e-4, every=4)
         on = burst_onsets(ts, u[:, 0], 4.0)
         s, _ = simulate_one(rr, backend, t_end=20.0)
+        s0, d0 = batch.initial(rr, 1)
+        _, _, tr = backend.simulate(rr, s0, batch.param_rows(rr, 1), batch.exp_rows(1), d0,
+                                    8000, 5e-4, trace_every=2, n_trace=1)  # fmt: skip
+        f = trace_frame(tr[0], rr)
+        t = f.t_s.to_numpy()
+        x3_on = np.interp(burst_onsets(t, f.u1.to_numpy(), 0.0), t, f.x3.to_numpy())
+        tds = sorted(set(f.t_td_a[f.t_td_a > 0]) | set(f.t_td_b[f.t_td_b > 0]))
+        steps = np.diff(np.interp(tds, t, f.x1.to_numpy()))
         out["scan"].append({"u0": u0, "cpg_alone_period_s": float(np.diff(on).mean()),
-                            "walker": s["outcome"], "t_fall_s": s["t_fall_s"]})  # fmt: skip
+                            "walker": s["outcome"], "t_fall_s": s["t_fall_s"],
+                            "thigh_a_at_flexor_onsets_rad": [round(float(x), 3) for x in x3_on],
+                            "step_lengths_m": [round(float(x), 3) for x in steps]})  # fmt: skip
     print(json.dumps(out, indent=1))
     return 0
 

@@ -4,8 +4,9 @@ import re
 from pathlib import Path
 
 import numpy as np
+import pytest
 
-from kernels.params import MODEL_DIR, load_reading
+from kernels.params import MODEL_DIR, PI, load_reading
 from pipeline.calibrate import Calibration, evaluate, run_calibration
 
 
@@ -27,3 +28,34 @@ def test_calibration_improves_on_a_detuned_reading(ti_backend, tmp_path: Path):
     assert res["base_fitness"] == bad
     assert res["best"]["fitness"] < bad - 1.0
     assert (tmp_path / "candidates.parquet").is_file() and (tmp_path / "best.toml").is_file()
+
+
+def test_linear_parameters_search_signed_values_and_knee_cases_score_the_knee(ti_backend, tmp_path):
+    from pipeline.calibrate import PushCase, _coordinates, load_calibration
+    from pipeline.config import ConfigError
+
+    cal = Calibration(
+        path="<test>", model="walking-neural", names=("u0_14", "pb1"),
+        lower=np.array([-2.0, 300.0]), upper=np.array([-0.6, 1500.0]), scales=("linear", "log"),
+    )  # fmt: skip
+    base = np.array([-1.16, 619.0])
+    to_x, to_value = _coordinates(cal, base)
+    assert np.allclose(to_x(base), 0.0)
+    v = np.array([-0.9, 800.0])
+    assert np.allclose(to_value(to_x(v)), v)
+    assert to_x(np.array([-2.0, 619.0]))[0] == (-2.0 + 1.16) / 1.4  # linear in the range
+    f = tmp_path / "c.toml"
+    f.write_text('[calibrate]\nmodel = "walking-neural"\n'
+                 '[[param]]\nname = "u0_14"\nmin = -2.0\nmax = -0.6\nscale = "cubic"\n')  # fmt: skip
+    with pytest.raises(ConfigError, match=r"param\[0\]\.scale"):
+        load_calibration(f)
+    # a knee case: phi_c switched to 0.08 pi and held, scored by the knee's distance to it
+    r = load_reading("walking")
+    k = Calibration(
+        path="<test>", model="walking", names=("pb1",), lower=np.array([100.0]),
+        upper=np.array([2000.0]), t_end_s=10.0, t_stat_s=3.0, push_onset_s=4.0,
+        closeness_weight=0.0, pushes=(PushCase(0.0, 0.08 * PI, expect="knee"),),
+    )  # fmt: skip
+    df = evaluate(k, r, np.array([[619.0], [50.0 + 100.0]]), ti_backend)
+    assert df.push_score.iloc[0] < df.push_score.iloc[1]  # a weak spring misses phi_c
+    assert df.push_score.iloc[0] < 1.0  # walking's knee reaches 0.09 pi: within 0.01 pi

@@ -237,6 +237,28 @@ def test_contact_on_a_ramp_is_normal_and_tangential_to_it(theta):
     assert np.array(ground_reaction(k, d, p, e)).tolist() == [0.0, 0.0, 0.0, 0.0]
 
 
+def test_seed_contact_rule_pushes_as_soon_as_the_ankle_is_below_the_ground():
+    # R12's two rules: an ankle below the ground whose contact flag is not yet set (it went
+    # below within the step) gets no force under "flag", and the normal force of its depth
+    # under "seed", anchored where it is (so no friction yet); once flagged both agree
+    from dataclasses import replace
+
+    from kernels.body import ground_reaction
+    from kernels.layout import D
+
+    k, d, p, e, *_ = _foot_on_ramp(0.0, along=0.003, into=0.004)
+    flagged = np.array(ground_reaction(k, d, p, e))
+    seed_v = replace(WALK.variant, contact_force="seed")
+    assert np.array_equal(np.array(ground_reaction(k, d, p, e, seed_v)), flagged)
+    d[D["contact_a"]] = 0.0  # not flagged yet
+    assert np.array(ground_reaction(k, d, p, e, WALK.variant)).tolist() == [0.0] * 4
+    f = np.array(ground_reaction(k, d, p, e, seed_v))
+    assert f[0] == 0.0 and f[1] == pytest.approx(p.kg * 0.004, rel=1e-9)
+    k_up, d_up, *_ = _foot_on_ramp(0.0, along=0.0, into=-0.002)  # above: nothing either way
+    d_up[D["contact_a"]] = 0.0
+    assert np.array(ground_reaction(k_up, d_up, p, e, seed_v)).tolist() == [0.0] * 4
+
+
 def test_level_terrain_inputs_leave_the_kernel_bitwise_unchanged(ti_backend):
     a = _run(ti_backend, {"force": 40.0, "onset": 0.3, "duration": 0.5})
     b = _run(ti_backend, {"force": 40.0, "onset": 0.3, "duration": 0.5, "slope_x": 1e9,

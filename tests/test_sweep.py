@@ -6,6 +6,7 @@ import signal
 import subprocess
 import sys
 import time
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -82,8 +83,10 @@ def test_schema_and_provenance_round_trip(smoke_run):
     assert man["done"] == [0, 1, 2]
 
 
-def test_warm_start_equals_cold_start(ti_backend):
+@pytest.mark.parametrize("contact_force", ["flag", "seed"])
+def test_warm_start_equals_cold_start(ti_backend, contact_force):
     r = load_reading("walking")
+    r = replace(r, variant=replace(r.variant, contact_force=contact_force))
     dt = 5e-4
     w = run_warmup(r, ti_backend, dt, 6.0, 0.5)
     phase = np.array([0.0, 0.37])

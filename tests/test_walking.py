@@ -1,9 +1,13 @@
 """The default reading walks, and its push responses have the paper's signs."""
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 
-from kernels.params import PI, load_reading
+from kernels import equations as eq
+from kernels.layout import U0
+from kernels.params import PI, load_reading, neural_rest_state, reading_from_dict
 from pipeline.classify import Thresholds
 from pipeline.run import run_chunk
 from pipeline.simulate import simulate_one
@@ -49,7 +53,26 @@ def test_other_shipped_readings_walk(ti_backend, model, min_step):
 
 def test_literal_reading_falls(ti_backend):
     s, _ = simulate_one(load_reading("literal"), ti_backend, t_end=10.0)
-    assert s["outcome"].startswith("fell") and s["t_fall_s"] < 5.0
+    assert s["outcome"] == "fell_forward" and s["t_fall_s"] < 5.0
+
+
+def test_rest_start_is_the_networks_fixed_point_and_the_literal_reading_falls_backward(
+    ti_backend,
+):
+    # R16 read as "every neuron starts at its rest state": the fixed point of Eq. 1 for the
+    # standing posture, u1 nudged by the listed 0.1 on top of it
+    r = load_reading("literal")
+    rest = replace(r, start=replace(r.start, neurons="rest"))
+    s0 = rest.initial_state()
+    u, v = neural_rest_state(r.params, r.variant, r.weights, list(s0[:6]))
+    assert np.allclose(u, -0.9933, atol=1e-4)  # tonic 0.3: every output f(u) is 0 at rest
+    du, dv = eq.neurons(list(u), list(v), [0.0] * 16, [0.0] * 16,
+                        eq.ParamView(r.params.vector()), r.variant, r.weights)  # fmt: skip
+    assert max(map(abs, du + dv)) < 1e-8
+    assert s0[U0] == u[0] + 0.1 and np.array_equal(s0[U0 + 1 : U0 + 16], u[1:])
+    assert reading_from_dict(rest.to_dict()) == rest
+    out, _ = simulate_one(rest, ti_backend, t_end=10.0)
+    assert out["outcome"] == "fell_backward" and 2.0 < out["t_fall_s"] < 5.0
 
 
 @pytest.fixture(scope="module")
