@@ -13,8 +13,13 @@ its weight when it fails, and `closeness_weight` x the closeness penalty is adde
 shipped calibrated readings were found before the step-range term existed; their steps are
 0.28-0.32 s and strictly alternating.)
 
-Search space: x_k = log(value_k / base_k), bounded by log(min/base)..log(max/base); the
-closeness penalty is the summed |log(value / printed seed value)|, so staying near the seed
+Push cases (`[[push]]`: force_N, phi_m or phi_m_over_pi, weight, expect) score "survive" or
+"fall" per onset, or "knee": no push, phi_m switched at onset and held, scored by the knee
+at BSP's distance to it in units of 0.01 pi (capped at 5).
+
+Search space: x_k = log(value_k / base_k), bounded by log(min/base)..log(max/base), or for a
+`[[param]]` with ``scale = "linear"`` (signed values such as tonic inputs) x_k =
+(value_k - base_k) / (max - min); the closeness penalty is the summed |log(value / printed seed value)|, so staying near the seed
 is rewarded explicitly. Fitness is minimized; its components are written per candidate to
 ``candidates.parquet``.
 """
