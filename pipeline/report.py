@@ -508,6 +508,10 @@ def write_report(
         th_out = pd.concat([th_out, rest], ignore_index=True)
         best.to_csv(out / "perturbations.csv", index=False)
         pert_html = _kinds_html(best)
+    if "phi_c_policy" in full and full.phi_c_policy.nunique() > 1:
+        pol, pfigs = fig_policy_curves(full, out)
+        pol.to_csv(out / "policy_curves.csv", index=False)
+        figs += pfigs
     th_out.to_csv(out / "thresholds.csv", index=False)
     cv.to_csv(out / "survival_curves.csv", index=False)
     svgs = {p.name for p in out.glob("*.svg")}
@@ -516,6 +520,64 @@ def write_report(
     path = out / "index.html"
     path.write_text(page)
     return path
+
+
+def _policy_label(cond: dict) -> str:
+    """'no modulation', 'window, phi_m = X pi (w)' or 'speed, gain g' for a condition."""
+    if cond.get("phi_c_policy") == "speed":
+        return f"speed policy, gain {cond.get('speed_gain', 0.0):g} rad/(m/s)"
+    phim = cond.get("phi_m_rad", phi_normal_default())
+    if np.isclose(phim, phi_normal_default()):
+        return "no modulation"
+    w = cond.get("window_s", 2.0)
+    return f"window, φ_m = {_pi(phim)} ({'held' if w >= 1e8 else f'{w:g} s'})"
+
+
+def fig_policy_curves(df: pd.DataFrame, out: Path) -> tuple[pd.DataFrame, list[tuple[str, str]]]:
+    """Per perturbation kind and direction, the survival curve (fraction of onset phases that
+    walk, with its 95 % Wilson interval, against the size) of every controller condition:
+    no modulation, the window policy at each phi_m, the speed policy at each gain. Returns
+    the curves as a table (policy_curves.csv) and the figures."""
+    from .analysis.perturbations import size_rows
+    from .analysis.survival import wilson
+
+    plt = _plt()
+    rows, figs = [], []
+    for k in present_kinds(df):
+        curves_k = []
+        for cond, direction, size, walked in size_rows(df, k):
+            g = pd.DataFrame({"size": np.round(size, 9), "walked": np.asarray(walked)})
+            c = g.groupby("size").walked.agg(["sum", "count"]).reset_index()
+            lo, hi = wilson(c["sum"].to_numpy(), c["count"].to_numpy())
+            lab = _policy_label(cond)
+            for s, kk, n, a, b in zip(c["size"], c["sum"], c["count"], lo, hi, strict=True):
+                rows.append({"perturbation": k.name, "direction": direction, "size_unit": k.unit,
+                             "condition": lab, **cond, "size": s, "n": int(n), "walked": int(kk),
+                             "p_walk": kk / n, "ci_low": a, "ci_high": b})  # fmt: skip
+            curves_k.append((direction, lab, c["size"].to_numpy(), c["sum"] / c["count"], lo, hi))
+        dirs = sorted({d for d, *_ in curves_k})
+        if not dirs:
+            continue
+        labels = sorted({lab for _, lab, *_ in curves_k})
+        color = {lab: f"C{i % 10}" for i, lab in enumerate(labels)}  # one colour per policy
+        fig, axes = plt.subplots(1, len(dirs), figsize=(5.5 * len(dirs), 3.8), squeeze=False)
+        for ax, dname in zip(axes[0], dirs, strict=True):
+            for d_, lab, x, y, lo, hi in sorted(curves_k, key=lambda c: c[1]):
+                if d_ != dname:
+                    continue
+                ax.plot(x, y, "o-", ms=3, label=lab, color=color[lab])
+                ax.fill_between(x, lo, hi, color=color[lab], alpha=0.15, lw=0)
+            ax.set_xlabel(f"size ({k.unit})" + ("" if dname == "-" else f", {dname}"))
+            ax.set_ylabel("fraction of onset phases walking")
+            ax.set_ylim(-0.03, 1.03)
+            ax.legend(fontsize=7)
+        fig.suptitle(f"{k.name.replace('_', ' ')}: survival by controller policy "
+                     "(band: 95 % Wilson interval)", fontsize=9)  # fmt: skip
+        fig.tight_layout()
+        figs.append((_save(fig, out, f"policy_{k.name}", svg=True)[0],
+                     f"{k.name.replace('_', ' ')}: survival curves of no modulation, the "
+                     "window policy and the speed policy"))  # fmt: skip
+    return pd.DataFrame(rows), figs
 
 
 def fig_kinds(est: pd.DataFrame, out: Path) -> list[tuple[str, str]]:

@@ -157,3 +157,30 @@ def test_report_never_pools_models_or_windows(tmp_path):
         "f50_model-walking_window_s-2.png",
         "survival_model-other_window_s-2.png",
     } <= names
+
+
+def test_policy_curves_count_each_policys_survivors_per_size(tmp_path):
+    # no modulation walks up to 50 N at every phase; the speed policy (gain 1.2) loses one of
+    # four phases at 20 N but walks to 80 N: its curve must show both, not just its f50
+    rows = []
+    for f in range(0, 121, 10):
+        for k, ph in enumerate((0.0, 0.25, 0.5, 0.75)):
+            for pol, gain, ok in (("window", 0.0, f <= 50),
+                                  ("speed", 1.2, f <= 80 and not (f == 20 and k == 0))):  # fmt: skip
+                rows.append({"walker_id": len(rows), "force_N": float(-f), "onset_phase": ph,
+                             "push_duration_s": 0.5, "phi_m_rad": 0.05 * PI, "window_s": 2.0,
+                             "phi_c_policy": pol, "speed_gain": gain, "model": "walking",
+                             "onset_s": 10.0 + ph,
+                             "outcome": "walking" if ok else "fell_backward",
+                             "t_fall_s": np.nan if ok else 12.0})  # fmt: skip
+    page = write_report(_write(tmp_path, pd.DataFrame(rows)), tmp_path / "rep")
+    pc = pd.read_csv(page.parent / "policy_curves.csv")
+    assert set(pc.condition) == {"no modulation", "speed policy, gain 1.2 rad/(m/s)"}
+    sp = pc[pc.condition.str.startswith("speed")].set_index("size")
+    nm = pc[pc.condition == "no modulation"].set_index("size")
+    assert sp.loc[20.0, "walked"] == 3 and sp.loc[20.0, "n"] == 4 and sp.loc[80.0, "p_walk"] == 1
+    assert (
+        sp.loc[90.0, "walked"] == 0 and nm.loc[50.0, "p_walk"] == 1 and nm.loc[60.0, "walked"] == 0
+    )
+    assert sp.loc[20.0, "ci_low"] < 0.75 < sp.loc[20.0, "ci_high"]
+    assert (page.parent / "policy_push.svg").is_file() and "policy_push" in page.read_text()

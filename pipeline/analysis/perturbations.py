@@ -59,7 +59,7 @@ CONDITION = ("phi_m_rad", "window_s", "model", "ankle_side", "push_duration_s",
              "ankle_duration_s", "phi_c_policy", "speed_gain")  # fmt: skip
 
 
-def _rows(df: pd.DataFrame, k: Kind):
+def size_rows(df: pd.DataFrame, k: Kind):
     """(condition dict, direction, sizes, walked) per condition and direction of kind `k`."""
     kinds = kind_of(df)
     mine = df[(kinds == k.name) | (kinds == "none")]
@@ -84,7 +84,7 @@ def size_estimates(df: pd.DataFrame) -> pd.DataFrame:
     survive) with its 95 % interval, in the kind's unit, and the fit's other fields."""
     out = []
     for k in present_kinds(df):
-        for cond, direction, size, walked in _rows(df, k):
+        for cond, direction, size, walked in size_rows(df, k):
             fit = fit_survival(np.asarray(size), np.asarray(walked))
             f = asdict(fit)
             out.append({"perturbation": k.name, "size_unit": k.unit, "direction": direction,
