@@ -14,6 +14,8 @@ def exp_rows(n: int, **values: float | np.ndarray) -> np.ndarray:
     unknown = set(values) - set(defaults)
     if unknown:
         raise KeyError(f"unknown experiment inputs {sorted(unknown)}")
+    if "speed_gain" in values and "speed_gain_slow" not in values:
+        values = {**values, "speed_gain_slow": values["speed_gain"]}  # a symmetric gain
     defaults.update(values)
     out = np.empty((n, len(layout.EXP_NAMES)))
     for name, k in layout.EXP.items():

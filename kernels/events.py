@@ -48,7 +48,9 @@ def events(s: list, t: Num, p: ParamView, e: list, d: list, v: Variant) -> list:
         # a touchdown with one before it, not in this same step (both feet landing at once)
         real = let(td * step(d[D["t_last_td"]] + 100.0) * step(interval - TINY))
         v_new = let((q[0] - d[D["x_last_td"]]) / (interval + (1.0 - real)))
-        cmd = let(p.phi_normal - e[EXP["speed_gain"]] * (v_new - e[EXP["v_ref"]]))
+        dv = let(v_new - e[EXP["v_ref"]])
+        gain = select(step(dv), e[EXP["speed_gain"]], e[EXP["speed_gain_slow"]])  # asymmetric
+        cmd = let(p.phi_normal - gain * dv)
         lo, hi = e[EXP["phi_c_min"]], e[EXP["phi_c_max"]]
         cmd = let(select(step(lo - cmd), lo, cmd))  # the clamp
         cmd = let(select(step(cmd - hi), hi, cmd))

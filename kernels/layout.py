@@ -61,6 +61,7 @@ EXP_NAMES = (
     "step_h",  # m, its height (up positive)
     "policy",  # 0: phi_c from the phi_m window (the paper's); 1: from the body speed
     "speed_gain",  # rad per m/s: phi_c = phi_normal - speed_gain (v - v_ref) at each BSP
+    "speed_gain_slow",  # rad per m/s: the gain used instead while v < v_ref
     "v_ref",  # m/s, the speed policy's reference speed
     "phi_c_min",  # rad, the speed policy's clamp
     "phi_c_max",  # rad
@@ -99,6 +100,7 @@ EXP_DEFAULTS = {  # 'no push': what an unnamed input means
     "step_h": 0.0,
     "policy": 0.0,
     "speed_gain": 0.0,
+    "speed_gain_slow": 0.0,  # batch.exp_rows: the speed_gain given, unless named
     "v_ref": 0.0,
     "phi_c_min": -3.141592653589793,
     "phi_c_max": 3.141592653589793,

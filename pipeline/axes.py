@@ -26,6 +26,10 @@ INF = math.inf
 PARAM_PREFIX = "params."
 
 
+def _is_nan(x: Any) -> bool:
+    return isinstance(x, float) and math.isnan(x)
+
+
 @dataclass(frozen=True)
 class Axis:
     """One experiment axis: what a walker may differ in."""
@@ -59,6 +63,8 @@ class Axis:
         """None if `x` is a valid value, else the problem."""
         if self.kind == "choice":
             return None if x in self.choices else f"must be one of {list(self.choices)}, got {x!r}"
+        if _is_nan(x) and _is_nan(self.default):  # an axis whose default NaN means 'unset'
+            return None
         if not within(x, self.lo, self.hi, self.lo_open, self.hi_open):
             return f"must be {bounds_text(self.lo, self.hi, self.lo_open, self.hi_open)}, got {x:g}"
         return None
@@ -110,6 +116,9 @@ AXES: tuple[Axis, ...] = (
              "phi_c = phi_normal - speed_gain (v - v_ref), clamped"),
     Axis("speed_gain", "rad s/m", "speed gain (rad per m/s)", 0.0, "speed_gain", lo=-5.0,
          hi=5.0, exp="speed_gain", doc="speed policy: rad of phi_c per m/s of hip speed"),
+    Axis("speed_gain_slow", "rad s/m", "speed gain below v_ref (rad per m/s)", math.nan,
+         "speed_gain_slow", lo=-5.0, hi=5.0,
+         doc="speed policy: the gain while the body is slower than v_ref (NaN: speed_gain)"),
     Axis("v_ref_mps", "m/s", "reference speed (m/s)", 0.0, "v_ref_mps", lo=0.0,
          doc="speed policy: the speed with phi_c = phi_normal; 0: the steady gait's"),
     Axis("phi_c_min", "rad", "φ_c lower clamp (π rad)", -0.1 * PI, "phi_c_min_rad",
@@ -134,7 +143,11 @@ def derived_inputs(cols: dict, x_onset: np.ndarray, v_steady: float = 0.0) -> di
     v_ref = np.asarray(cols.get("v_ref_mps", np.zeros_like(scale)), dtype=float)
     policy = (np.asarray(cols.get("phi_c_policy", np.full(len(scale), "window")))
               .astype(str) == "speed").astype(float)  # fmt: skip
-    return {"policy": policy, "v_ref": np.where(v_ref > 0, v_ref, v_steady),"ankle_a": np.where(np.isin(side, ("A", "both")), scale, one),
+    gain = np.asarray(cols.get("speed_gain", np.zeros_like(scale)), dtype=float)
+    slow = np.asarray(cols.get("speed_gain_slow", np.full_like(scale, np.nan)), dtype=float)
+    return {"policy": policy, "v_ref": np.where(v_ref > 0, v_ref, v_steady),
+            "speed_gain_slow": np.where(np.isnan(slow), gain, slow),
+            "ankle_a": np.where(np.isin(side, ("A", "both")), scale, one),
             "ankle_b": np.where(np.isin(side, ("B", "both")), scale, one),
             "slope_x": np.where(slope != 0, x_onset, far), "slope_sin": np.sin(slope),
             "slope_cos": np.cos(slope), "step_h": h,

@@ -26,6 +26,7 @@ is rewarded explicitly. Fitness is minimized; its components are written per can
 
 from __future__ import annotations
 
+import math
 import time
 from dataclasses import dataclass, field, fields
 from pathlib import Path
@@ -38,9 +39,10 @@ from kernels.backend import Backend
 from kernels.params import PARAM_INDEX, PI, Params, Reading, ReadingError, load_reading
 from kernels.validate import bounded, err, known_keys, load_toml, number, string, table
 
-from .axes import DEFAULTS
+from .axes import AXIS, DEFAULTS
 from .classify import Thresholds, summarize
 from .config import ConfigError, parse_angle
+from .warmup import run_warmup
 
 
 @dataclass(frozen=True)
@@ -66,6 +68,10 @@ class Calibration:
     # per parameter: "log" (x = log(value / base); values of one sign) or "linear"
     # (x = (value - base) / (max - min); signed values such as tonic inputs)
     scales: tuple[str, ...] = ()
+    starts: tuple[float, ...] = ()  # per parameter: the search's start (NaN: the reading's)
+    # "window" (the paper's phi_m window) or "speed": every walker runs the speed policy
+    # from its onset, v_ref the base reading's steady speed (its warm-up)
+    phi_c_policy: str = "window"
     population: int = 64
     generations: int = 20
     seed: int = 1
@@ -91,7 +97,7 @@ def load_calibration(path: str | Path) -> Calibration:
     known_keys(src, "", data, {"calibrate", "param", "push"}, ConfigError)
     c = table(src, data, "calibrate", ConfigError)
     scalars = {f.name: f for f in fields(Calibration)}
-    allowed = set(scalars) - {"path", "names", "lower", "upper", "pushes", "scales"}
+    allowed = set(scalars) - {"path", "names", "lower", "upper", "pushes", "scales", "starts"}
     known_keys(src, "calibrate", c, allowed, ConfigError)
     kw: dict = {}
     for k, v in c.items():
@@ -118,13 +124,20 @@ def load_calibration(path: str | Path) -> Calibration:
     params = data.get("param", [])
     if not isinstance(params, list) or not params:
         raise ConfigError(f"{src}: param: at least one [[param]] with name, min, max is needed")
-    names, lo, hi, scales = [], [], [], []
+    if kw.get("phi_c_policy", "window") not in ("window", "speed"):
+        raise ConfigError(f"{src}: calibrate.phi_c_policy: must be 'window' or 'speed'")
+    names, lo, hi, scales, starts = [], [], [], [], []
     for k, p in enumerate(params):
         if not isinstance(p, dict) or not {"name", "min", "max"} <= set(p) or not set(p) <= {
-            "name", "min", "max", "scale"}:  # fmt: skip
-            raise ConfigError(f"{src}: param[{k}]: needs name, min, max (and optionally scale)")
-        if p["name"] not in PARAM_INDEX:
-            raise ConfigError(f"{src}: param[{k}].name: unknown parameter {p['name']!r}")
+            "name", "min", "max", "scale", "start"}:  # fmt: skip
+            raise ConfigError(
+                f"{src}: param[{k}]: needs name, min, max (and optionally scale, start)"
+            )
+        if p["name"] not in PARAM_INDEX and p["name"] not in INPUTS:
+            raise ConfigError(
+                f"{src}: param[{k}].name: unknown parameter {p['name']!r} (model parameters "
+                f"and the controller inputs {', '.join(INPUTS)})"
+            )
         scale = string(src, f"param[{k}].scale", p.get("scale", "log"), ConfigError)
         if scale not in ("log", "linear"):
             raise ConfigError(f"{src}: param[{k}].scale: must be 'log' or 'linear', got {scale!r}")
@@ -133,8 +146,16 @@ def load_calibration(path: str | Path) -> Calibration:
             need = "0 < min < max" if scale == "log" else "min < max"
             raise ConfigError(f"{src}: param[{k}]: need {need}, got {a:g}, {b:g}")
         scales.append(scale)
+        lims = Params.bounds(p["name"]) if p["name"] in PARAM_INDEX else (
+            AXIS[p["name"]].lo, AXIS[p["name"]].hi, False, False)  # fmt: skip
         for key, x in (("min", a), ("max", b)):
-            bounded(src, f"param[{k}].{key}", x, *Params.bounds(p["name"]), cls=ConfigError)
+            bounded(src, f"param[{k}].{key}", x, *lims, cls=ConfigError)
+        x0 = number(src, f"param[{k}].start", p["start"], cls=ConfigError) if "start" in p else None
+        if x0 is not None and not a <= x0 <= b:
+            raise ConfigError(f"{src}: param[{k}].start: must lie within min..max, got {x0:g}")
+        if x0 is None and p["name"] in INPUTS:
+            raise ConfigError(f"{src}: param[{k}].start: a controller input needs a start value")
+        starts.append(math.nan if x0 is None else x0)
         names.append(p["name"])
         lo.append(a)
         hi.append(b)
@@ -167,11 +188,13 @@ def load_calibration(path: str | Path) -> Calibration:
         )
     return Calibration(
         path=src, names=tuple(names), lower=np.array(lo), upper=np.array(hi),
-        scales=tuple(scales), pushes=tuple(pushes), **kw,
+        scales=tuple(scales), starts=tuple(starts), pushes=tuple(pushes), **kw,
     )  # fmt: skip
 
 
 _POSITIVE = {"population", "generations", "t_end_s", "dt_s", "sigma0"}
+# experiment inputs a calibration may search besides model parameters: the speed policy's
+INPUTS = ("speed_gain", "speed_gain_slow", "phi_c_min", "phi_c_max")
 KNEE_SETTLE_S = 2.0  # s, a knee case's statistics start this long after its onset
 
 
@@ -182,21 +205,33 @@ def closeness(values: np.ndarray, names: tuple[str, ...]) -> np.ndarray:
     """Summed |log(value / printed value)| over `names` (parameters printed as 0 are skipped)."""
     total = np.zeros(values.shape[0])
     for k, n in enumerate(names):
+        if n not in PARAM_INDEX:  # a controller input, not part of the model
+            continue
         ref = getattr(SEED, n)
         if ref > 0:
             total += np.abs(np.log(np.maximum(values[:, k] / ref, 1e-6)))  # sign flip: 13.8
     return total
 
 
-def evaluate(cal: Calibration, base: Reading, values: np.ndarray, backend: Backend) -> pd.DataFrame:
-    """Score candidates (rows of parameter values for `cal.names`); lower fitness is better."""
+def evaluate(
+    cal: Calibration, base: Reading, values: np.ndarray, backend: Backend, v_ref: float = 0.0
+) -> pd.DataFrame:
+    """Score candidates (rows of parameter values for `cal.names`); lower fitness is better.
+    `v_ref` (m/s): the speed policy's reference speed (`cal.phi_c_policy == "speed"`)."""
     n_c = values.shape[0]
     onsets = cal.push_onsets_s or (cal.push_onset_s,)
     cases = [(None, 1e9)] + [(c, t) for c in cal.pushes for t in onsets]
     k = len(cases)
     prm = batch.param_rows(base, n_c * k)
+    inputs = {}
     for j, name in enumerate(cal.names):
-        prm[:, PARAM_INDEX[name]] = np.repeat(values[:, j], k)
+        if name in PARAM_INDEX:
+            prm[:, PARAM_INDEX[name]] = np.repeat(values[:, j], k)
+        else:
+            inputs[name] = np.repeat(values[:, j], k)
+    if cal.phi_c_policy == "speed":
+        inputs = {"policy": 1.0, "v_ref": v_ref, "phi_c_min": DEFAULTS["phi_c_min"],
+                  "phi_c_max": DEFAULTS["phi_c_max"], **inputs}  # fmt: skip
     force = np.tile([0.0 if c is None else c.force_N for c, _ in cases], n_c)
     phim = np.tile([base.params.phi_normal if c is None else c.phi_m_rad for c, _ in cases], n_c)
     onset = np.tile([t for _, t in cases], n_c)
@@ -205,7 +240,7 @@ def evaluate(cal: Calibration, base: Reading, values: np.ndarray, backend: Backe
         n_c * k, force=np.where(is_knee, 0.0, force), onset=onset,
         duration=DEFAULTS["push_duration_s"], phi_m=phim,
         window=np.where(is_knee, 1e9, DEFAULTS["window_s"]),
-        t_stat=np.where(is_knee, onset + KNEE_SETTLE_S, cal.t_stat_s),
+        t_stat=np.where(is_knee, onset + KNEE_SETTLE_S, cal.t_stat_s), **inputs,
     )  # fmt: skip
     s, d = batch.initial(base, n_c * k)
     n_steps = int(round(cal.t_end_s / cal.dt_s))
@@ -289,7 +324,12 @@ def run_calibration(
     import cma
 
     base = load_reading(cal.model)
-    x_base = np.array([getattr(base.params, n) for n in cal.names])
+    starts = cal.starts or (math.nan,) * len(cal.names)
+    x_base = np.array([getattr(base.params, n) if math.isnan(x0) else x0
+                       for n, x0 in zip(cal.names, starts, strict=True)])  # fmt: skip
+    v_ref = 0.0
+    if cal.phi_c_policy == "speed":
+        v_ref = run_warmup(base, backend, cal.dt_s, 10.0, Thresholds().h_fall_m).speed
     if np.any(x_base < cal.lower) or np.any(x_base > cal.upper):
         raise ConfigError(f"{cal.path}: param: the base reading's values must lie within min..max")
     to_x, to_value = _coordinates(cal, x_base)
@@ -301,13 +341,13 @@ def run_calibration(
     )  # fmt: skip
     rows = []
     t0 = time.perf_counter()
-    base_score = evaluate(cal, base, x_base[None, :], backend)
+    base_score = evaluate(cal, base, x_base[None, :], backend, v_ref)
     base_score["generation"] = -1
     rows.append(base_score)
     for g in range(generations or cal.generations):
         xs = es.ask()
         vals = to_value(np.array(xs))
-        df = evaluate(cal, base, vals, backend)
+        df = evaluate(cal, base, vals, backend, v_ref)
         es.tell(xs, list(df["fitness"]))
         df["generation"] = g
         rows.append(df)
@@ -324,6 +364,9 @@ def run_calibration(
     out_dir.mkdir(parents=True, exist_ok=True)
     allc.to_parquet(out_dir / "candidates.parquet", index=False)
     lines = [f"# best of {cal.path}: fitness {best.fitness:.4f}", "[params]"]
-    lines += [f"{n} = {float(best[n])!r}" for n in cal.names]
+    lines += [f"{n} = {float(best[n])!r}" for n in cal.names if n in PARAM_INDEX]
+    if any(n in INPUTS for n in cal.names):  # controller inputs: sweep axes, not the model
+        lines += ["", "# the controller inputs (sweep axes, radians and rad per m/s)", "[inputs]"]
+        lines += [f"{n} = {float(best[n])!r}" for n in cal.names if n in INPUTS]
     (out_dir / "best.toml").write_text("\n".join(lines) + "\n")
     return res

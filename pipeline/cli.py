@@ -171,6 +171,7 @@ def cmd_simulate(args) -> int:
         window_s=args.window,
         phi_c_policy=args.phi_c_policy,
         speed_gain=args.speed_gain,
+        speed_gain_slow=args.speed_gain_slow,
         v_ref_mps=args.v_ref,
     )
     wants_onset = args.force or args.phi_m is not None or args.phi_c_policy == "speed"
@@ -527,6 +528,8 @@ def build_parser() -> argparse.ArgumentParser:
                    help="phi_c from the phi_m window (the paper's) or from the hip speed")  # fmt: skip
     p.add_argument("--speed-gain", type=_axis("speed_gain"), default=DEFAULTS["speed_gain"],
                    help="speed policy: rad of phi_c per m/s")  # fmt: skip
+    p.add_argument("--speed-gain-slow", type=_axis("speed_gain_slow"), default=math.nan,
+                   help="speed policy: the gain while slower than v_ref (default: --speed-gain)")  # fmt: skip
     p.add_argument("--v-ref", type=_axis("v_ref_mps"), default=0.0,
                    help="speed policy: reference speed (m/s); 0: the steady gait's")  # fmt: skip
     p.add_argument("--dt", type=_dt, default=Settings().dt_s, help="RK4 step (s)")

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, replace
 
 import numpy as np
@@ -32,6 +33,7 @@ class Push:
     window_s: float = DEFAULTS["window_s"]  # s
     phi_c_policy: str = "window"  # or "speed": phi_c from the hip speed at each BSP
     speed_gain: float = DEFAULTS["speed_gain"]  # rad per m/s
+    speed_gain_slow: float = DEFAULTS["speed_gain_slow"]  # rad per m/s below v_ref; NaN: same
     v_ref_mps: float = 0.0  # m/s; 0: the steady gait's (from a warm-up)
     phi_c_min: float = DEFAULTS["phi_c_min"]  # rad
     phi_c_max: float = DEFAULTS["phi_c_max"]  # rad
@@ -115,7 +117,9 @@ def simulate_one(
         v_ref = push.v_ref_mps
         if v_ref <= 0:
             v_ref = warm().speed
-        policy = {"policy": 1.0, "speed_gain": push.speed_gain, "v_ref": v_ref,
+        slow = push.speed_gain if math.isnan(push.speed_gain_slow) else push.speed_gain_slow
+        policy = {"policy": 1.0, "speed_gain": push.speed_gain, "speed_gain_slow": slow,
+                  "v_ref": v_ref,
                   "phi_c_min": push.phi_c_min, "phi_c_max": push.phi_c_max}  # fmt: skip
     e = batch.exp_rows(
         1,
@@ -157,7 +161,13 @@ def simulate_one(
         "hip_height_min_m": _f(steady.x2.min()) if len(steady) else None,
         "hip_height_max_m": _f(steady.x2.max()) if len(steady) else None,
         "distance_m": _f(m["distance_m"][0]),
-        "push": {**push.__dict__, "onset_s": onset if onset < 1e8 else None},
+        "push": {
+            **push.__dict__,
+            "onset_s": onset if onset < 1e8 else None,
+            "speed_gain_slow": push.speed_gain
+            if math.isnan(push.speed_gain_slow)
+            else push.speed_gain_slow,
+        },  # fmt: skip
         "steady_from_s": t_stat,
         "dt_s": dt,
     }

@@ -59,3 +59,28 @@ def test_linear_parameters_search_signed_values_and_knee_cases_score_the_knee(ti
     df = evaluate(k, r, np.array([[619.0], [50.0 + 100.0]]), ti_backend)
     assert df.push_score.iloc[0] < df.push_score.iloc[1]  # a weak spring misses phi_c
     assert df.push_score.iloc[0] < 1.0  # walking's knee reaches 0.09 pi: within 0.01 pi
+
+
+def test_calibration_can_search_the_speed_policys_inputs(ti_backend, tmp_path):
+    from pipeline.calibrate import PushCase, load_calibration
+    from pipeline.config import ConfigError
+
+    f = tmp_path / "c.toml"
+    f.write_text('[calibrate]\nphi_c_policy = "speed"\n'
+                 '[[param]]\nname = "speed_gain"\nmin = 0.0\nmax = 5.0\nscale = "linear"\n')  # fmt: skip
+    with pytest.raises(ConfigError, match=r"param\[0\]\.start"):  # an input has no reading value
+        load_calibration(f)
+    f.write_text(f.read_text() + "start = 9.0\n")
+    with pytest.raises(ConfigError, match=r"param\[0\]\.start: must lie within"):
+        load_calibration(f)
+    # a +50 N push topples the unmodulated walker (f50 38 N); the speed policy's gain 1.2
+    # (its f50 63 N) carries it, and gain 0 is the unmodulated walker
+    cal = Calibration(
+        path="<test>", model="walking", names=("speed_gain",), lower=np.array([0.0]),
+        upper=np.array([5.0]), scales=("linear",), starts=(0.0,), phi_c_policy="speed",
+        t_end_s=9.0, t_stat_s=3.0, push_onsets_s=(5.0, 5.16, 5.32), closeness_weight=0.0,
+        pushes=(PushCase(50.0, 0.05 * PI),),
+    )  # fmt: skip
+    df = evaluate(cal, load_reading("walking"), np.array([[0.0], [1.2]]), ti_backend, 1.186)
+    assert df.push_score.iloc[1] < df.push_score.iloc[0]
+    assert (df.closeness == 0).all()  # a controller input is not part of the model

@@ -50,6 +50,27 @@ def test_a_faster_hip_gets_a_smaller_phi_c_within_the_clamp(warm, ti_backend):
     assert abs(fast[D["v_step"]] - v) < 0.1  # the last step's hip speed
 
 
+def test_an_asymmetric_gain_acts_on_its_own_side_of_v_ref(warm, ti_backend):
+    v = warm.speed
+    kw = dict(policy=1.0, speed_gain=0.5, speed_gain_slow=1.0, phi_c_min=-PI, phi_c_max=PI)
+    slow = _from(warm, ti_backend, 1500, v_ref=v + 0.1, **kw)[1][0]  # slower than v_ref: gain 1
+    fast = _from(warm, ti_backend, 1500, v_ref=v - 0.1, **kw)[1][0]  # faster: gain 0.5
+    assert slow[D["cmd_set"]] == 1.0 and slow[D["fallen"]] == 0.0 and fast[D["fallen"]] == 0.0
+    pn = WALK.params.phi_normal
+    assert slow[D["phi_cmd"]] == pytest.approx(pn - 1.0 * (slow[D["v_step"]] - v - 0.1), abs=1e-12)
+    assert fast[D["phi_cmd"]] == pytest.approx(pn - 0.5 * (fast[D["v_step"]] - v + 0.1), abs=1e-12)
+    # unnamed, the slow side's gain is the gain (exp_rows and the sweep's axis alike)
+    sym = _from(warm, ti_backend, v_ref=v + 0.1, policy=1.0, speed_gain=0.5)[1][0]
+    same = _from(warm, ti_backend, v_ref=v + 0.1, policy=1.0, speed_gain=0.5, speed_gain_slow=0.5)
+    assert np.array_equal(sym, same[1][0])
+    from pipeline.axes import derived_inputs
+
+    cols = {"ankle_scale": np.ones(2), "ankle_side": np.array(["both"] * 2),
+            "slope_rad": np.zeros(2), "step_height_m": np.zeros(2), "step_distance_m": np.ones(2),
+            "speed_gain": np.array([0.7, 0.7]), "speed_gain_slow": np.array([np.nan, 0.1])}  # fmt: skip
+    assert derived_inputs(cols, np.zeros(2), 1.2)["speed_gain_slow"].tolist() == [0.7, 0.1]
+
+
 def test_the_policy_axes_reach_the_kernel(ti_backend, tmp_path):
     import pandas as pd
 
