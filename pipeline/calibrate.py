@@ -72,6 +72,9 @@ class Calibration:
     # "window" (the paper's phi_m window) or "speed": every walker runs the speed policy
     # from its onset, v_ref the base reading's steady speed (its warm-up)
     phi_c_policy: str = "window"
+    # > 0: the unpushed walker's speed and step period may differ from the base reading's
+    # own steady gait (its warm-up) by this fraction; each tolerance of excess costs 1
+    steady_tol: float = 0.0
     population: int = 64
     generations: int = 20
     seed: int = 1
@@ -214,13 +217,21 @@ def closeness(values: np.ndarray, names: tuple[str, ...]) -> np.ndarray:
 
 
 def evaluate(
-    cal: Calibration, base: Reading, values: np.ndarray, backend: Backend, v_ref: float = 0.0
+    cal: Calibration,
+    base: Reading,
+    values: np.ndarray,
+    backend: Backend,
+    v_ref: float = 0.0,
+    step_ref: float = 0.0,
 ) -> pd.DataFrame:
     """Score candidates (rows of parameter values for `cal.names`); lower fitness is better.
-    `v_ref` (m/s): the speed policy's reference speed (`cal.phi_c_policy == "speed"`)."""
+    `v_ref` (m/s) and `step_ref` (s): the base reading's steady speed and step period, the
+    speed policy's reference and the `steady_tol` term's. Under the speed policy the
+    unpushed walker runs it too, from the first onset, and is measured from 2 s after."""
     n_c = values.shape[0]
     onsets = cal.push_onsets_s or (cal.push_onset_s,)
-    cases = [(None, 1e9)] + [(c, t) for c in cal.pushes for t in onsets]
+    steady_onset = onsets[0] if cal.phi_c_policy == "speed" else 1e9
+    cases = [(None, steady_onset)] + [(c, t) for c in cal.pushes for t in onsets]
     k = len(cases)
     prm = batch.param_rows(base, n_c * k)
     inputs = {}
@@ -236,11 +247,13 @@ def evaluate(
     phim = np.tile([base.params.phi_normal if c is None else c.phi_m_rad for c, _ in cases], n_c)
     onset = np.tile([t for _, t in cases], n_c)
     is_knee = np.tile([c is not None and c.expect == "knee" for c, _ in cases], n_c)
+    # the unpushed walker under the speed policy: measured from 2 s after the policy starts
+    late = np.tile([c is None and steady_onset < 1e8 for c, _ in cases], n_c)
     e = batch.exp_rows(
         n_c * k, force=np.where(is_knee, 0.0, force), onset=onset,
         duration=DEFAULTS["push_duration_s"], phi_m=phim,
         window=np.where(is_knee, 1e9, DEFAULTS["window_s"]),
-        t_stat=np.where(is_knee, onset + KNEE_SETTLE_S, cal.t_stat_s), **inputs,
+        t_stat=np.where(is_knee | late, onset + KNEE_SETTLE_S, cal.t_stat_s), **inputs,
     )  # fmt: skip
     s, d = batch.initial(base, n_c * k)
     n_steps = int(round(cal.t_end_s / cal.dt_s))
@@ -283,6 +296,15 @@ def evaluate(
             bad = 1.0 - ok
         push_score += c.weight * bad / len(onsets)
     close = closeness(values, cal.names)
+    if cal.steady_tol > 0:  # the unpushed gait stays the reading's own
+        dv = np.abs(speed / v_ref - 1.0) if v_ref > 0 else np.zeros(n_c)
+        ds = np.abs(np.nan_to_num(walk["step_period_s"], nan=0.0) / step_ref - 1.0) if (
+            step_ref > 0) else np.zeros(n_c)  # fmt: skip
+        walking_score = (
+            walking_score
+            + (np.maximum(dv - cal.steady_tol, 0) + np.maximum(ds - cal.steady_tol, 0))
+            / cal.steady_tol
+        )
     fitness = walking_score + push_score + cal.closeness_weight * close
     df = pd.DataFrame({n: values[:, j] for j, n in enumerate(cal.names)})
     df["fitness"] = fitness
@@ -327,9 +349,10 @@ def run_calibration(
     starts = cal.starts or (math.nan,) * len(cal.names)
     x_base = np.array([getattr(base.params, n) if math.isnan(x0) else x0
                        for n, x0 in zip(cal.names, starts, strict=True)])  # fmt: skip
-    v_ref = 0.0
-    if cal.phi_c_policy == "speed":
-        v_ref = run_warmup(base, backend, cal.dt_s, 10.0, Thresholds().h_fall_m).speed
+    v_ref = step_ref = 0.0
+    if cal.phi_c_policy == "speed" or cal.steady_tol > 0:
+        warm = run_warmup(base, backend, cal.dt_s, 10.0, Thresholds().h_fall_m)
+        v_ref, step_ref = warm.speed, warm.step_s
     if np.any(x_base < cal.lower) or np.any(x_base > cal.upper):
         raise ConfigError(f"{cal.path}: param: the base reading's values must lie within min..max")
     to_x, to_value = _coordinates(cal, x_base)
@@ -341,13 +364,13 @@ def run_calibration(
     )  # fmt: skip
     rows = []
     t0 = time.perf_counter()
-    base_score = evaluate(cal, base, x_base[None, :], backend, v_ref)
+    base_score = evaluate(cal, base, x_base[None, :], backend, v_ref, step_ref)
     base_score["generation"] = -1
     rows.append(base_score)
     for g in range(generations or cal.generations):
         xs = es.ask()
         vals = to_value(np.array(xs))
-        df = evaluate(cal, base, vals, backend, v_ref)
+        df = evaluate(cal, base, vals, backend, v_ref, step_ref)
         es.tell(xs, list(df["fitness"]))
         df["generation"] = g
         rows.append(df)

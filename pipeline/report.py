@@ -525,7 +525,14 @@ def write_report(
 def _policy_label(cond: dict) -> str:
     """'no modulation', 'window, phi_m = X pi (w)' or 'speed, gain g' for a condition."""
     if cond.get("phi_c_policy") == "speed":
-        return f"speed policy, gain {cond.get('speed_gain', 0.0):g} rad/(m/s)"
+        g, slow = cond.get("speed_gain", 0.0), cond.get("speed_gain_slow")
+        gains = f"{g:g}" if slow is None or slow == g else f"{g:g} (slower: {slow:g})"
+        clamp = ""
+        if "phi_c_min_rad" in cond or "phi_c_max_rad" in cond:
+            lo = cond.get("phi_c_min_rad", DEFAULTS["phi_c_min"])
+            hi = cond.get("phi_c_max_rad", DEFAULTS["phi_c_max"])
+            clamp = f", clamp [{lo / PI:.3g}π, {hi / PI:.3g}π]"
+        return f"speed policy, gain {gains} rad/(m/s){clamp}"
     phim = cond.get("phi_m_rad", phi_normal_default())
     if np.isclose(phim, phi_normal_default()):
         return "no modulation"

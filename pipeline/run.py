@@ -61,6 +61,8 @@ def run_chunk(
     for a in axes.AXES:  # an axis the caller's table lacks holds its neutral default
         if a.name not in cols:
             cols[a.name] = np.full(n, a.default, dtype=object if a.is_text else float)
+    slow = cols["speed_gain_slow"].astype(float)  # unset (NaN): the symmetric gain, as stored
+    cols["speed_gain_slow"] = np.where(np.isnan(slow), cols["speed_gain"].astype(float), slow)
     table = axes.dataset_axes(list(cols))
     phase = cols["onset_phase"].astype(float)
     s, d, onset = warm.snapshot(phase)

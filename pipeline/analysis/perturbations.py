@@ -56,7 +56,8 @@ def present_kinds(df: pd.DataFrame) -> list[Kind]:
 
 
 CONDITION = ("phi_m_rad", "window_s", "model", "ankle_side", "push_duration_s",
-             "ankle_duration_s", "phi_c_policy", "speed_gain")  # fmt: skip
+             "ankle_duration_s", "phi_c_policy", "speed_gain", "speed_gain_slow", "phi_c_min_rad",
+             "phi_c_max_rad")  # fmt: skip
 
 
 def size_rows(df: pd.DataFrame, k: Kind):
