@@ -465,7 +465,8 @@ def write_report(
     cv = curves(df, by)
     per_phase = largest_survived(df, [*by, "onset_phase"])
     figs = []
-    for key, g in _facet_groups(df, facets):
+    # the push figures need pushes (a sweep of other kinds only has none)
+    for key, g in _facet_groups(df, facets) if not th.empty else []:
         tag = "".join(
             f"_{_slug(c.replace(PARAM_PREFIX, ''))}-{_slug(_val(v))}" for c, v in key.items()
         )

@@ -184,3 +184,20 @@ def test_policy_curves_count_each_policys_survivors_per_size(tmp_path):
     )
     assert sp.loc[20.0, "ci_low"] < 0.75 < sp.loc[20.0, "ci_high"]
     assert (page.parent / "policy_push.svg").is_file() and "policy_push" in page.read_text()
+
+
+def test_a_sweep_without_pushes_gets_its_kinds_report(tmp_path):
+    # only a sustained force, no hip push at all: no push figures, the kinds' table still
+    rows = []
+    for f in range(-60, 41, 10):
+        for ph in (0.0, 0.5):
+            ok = -30 < f < 20
+            rows.append({"walker_id": len(rows), "force_N": 0.0, "sustained_force_N": float(f),
+                         "onset_phase": ph, "push_duration_s": 0.5, "phi_m_rad": 0.05 * PI,
+                         "phi_m_over_pi": 0.05, "window_s": 2.0, "model": "walking",
+                         "onset_s": 10.0 + ph, "outcome": "walking" if ok else "fell_forward",
+                         "t_fall_s": np.nan if ok else 12.0})  # fmt: skip
+    page = write_report(_write(tmp_path, pd.DataFrame(rows)), tmp_path / "rep")
+    th = pd.read_csv(page.parent / "thresholds.csv")
+    s = th[th.perturbation == "sustained_force"].set_index("direction")
+    assert s.loc["backward", "size_50"] == 25.0 and s.loc["forward", "size_50"] == 15.0
