@@ -147,7 +147,7 @@ def full_step(s: list, d: list, dt: Num, c: Ctx, h_fall: Num, integrate: Callabl
     p, e = c.p, c.e
     t = d[D["t"]]
     d = events(s, t, p, e, d, c.v)
-    d = time_summaries(d, dt, e, t)
+    d = time_summaries(d, dt, e, t, s[6])
     s = integrate(s, t, dt, d, c)
     t1 = t + dt
     d[D["t"]] = t1

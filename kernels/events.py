@@ -48,7 +48,9 @@ def events(s: list, t: Num, p: ParamView, e: list, d: list, v: Variant) -> list:
         # a touchdown with one before it, not in this same step (both feet landing at once)
         real = let(td * step(d[D["t_last_td"]] + 100.0) * step(interval - TINY))
         v_new = let((q[0] - d[D["x_last_td"]]) / (interval + (1.0 - real)))
-        dv = let(v_new - e[EXP["v_ref"]])
+        # v: the last step's mean, or the low-passed hip speed (a leaky-integrator sensor)
+        v_est = select(step(e[EXP["speed_tau"]]), d[D["v_filt"]], v_new)
+        dv = let(v_est - e[EXP["v_ref"]])
         gain = select(step(dv), e[EXP["speed_gain"]], e[EXP["speed_gain_slow"]])  # asymmetric
         cmd = let(p.phi_normal - gain * dv)
         lo, hi = e[EXP["phi_c_min"]], e[EXP["phi_c_max"]]
@@ -123,9 +125,11 @@ def settle(s: list, t: Num, e: list, d: list, td_a: Num) -> list:
     return lets(d)
 
 
-def time_summaries(d: list, dt: Num, e: list, t: Num) -> list:
-    """Time integrals of the contact pattern over the steady part (after `events`)."""
+def time_summaries(d: list, dt: Num, e: list, t: Num, vx: Num = 0.0) -> list:
+    """Time integrals of the contact pattern over the steady part (after `events`), and the
+    low-passed hip speed `vx` (m/s): tau dv/dt = vx - v, one implicit Euler step of dt."""
     d = list(d)
+    d[D["v_filt"]] = d[D["v_filt"]] + dt / (e[EXP["speed_tau"]] + dt) * (vx - d[D["v_filt"]])
     stat = step(t - e[EXP["t_stat"]] + ONSET_EPS)
     a, b = d[D["contact_a"]], d[D["contact_b"]]
     d[D["ds_time"]] = d[D["ds_time"]] + a * b * stat * dt

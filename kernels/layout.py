@@ -62,6 +62,7 @@ EXP_NAMES = (
     "policy",  # 0: phi_c from the phi_m window (the paper's); 1: from the body speed
     "speed_gain",  # rad per m/s: phi_c = phi_normal - speed_gain (v - v_ref) at each BSP
     "speed_gain_slow",  # rad per m/s: the gain used instead while v < v_ref
+    "speed_tau",  # s: > 0, v is the hip speed low-passed with this time constant; 0: the step's
     "v_ref",  # m/s, the speed policy's reference speed
     "phi_c_min",  # rad, the speed policy's clamp
     "phi_c_max",  # rad
@@ -101,6 +102,7 @@ EXP_DEFAULTS = {  # 'no push': what an unnamed input means
     "policy": 0.0,
     "speed_gain": 0.0,
     "speed_gain_slow": 0.0,  # batch.exp_rows: the speed_gain given, unless named
+    "speed_tau": 0.0,
     "v_ref": 0.0,
     "phi_c_min": -3.141592653589793,
     "phi_c_max": 3.141592653589793,
@@ -143,6 +145,7 @@ GLOBAL_SLOTS = (
     "v_step",  # m/s, hip speed over the last step (touchdown to touchdown)
     "phi_cmd",  # rad, the speed policy's phi_c, set at each touchdown (BSP)
     "cmd_set",  # 1 once phi_cmd holds a measured step
+    "v_filt",  # m/s, the hip speed low-passed with time constant speed_tau (every step)
 )
 D_NAMES = tuple(f"{s}_{leg}" for leg in "ab" for s in LEG_SLOTS) + GLOBAL_SLOTS
 D = {n: k for k, n in enumerate(D_NAMES)}

@@ -119,6 +119,10 @@ AXES: tuple[Axis, ...] = (
     Axis("speed_gain_slow", "rad s/m", "speed gain below v_ref (rad per m/s)", math.nan,
          "speed_gain_slow", lo=-5.0, hi=5.0,
          doc="speed policy: the gain while the body is slower than v_ref (NaN: speed_gain)"),
+    Axis("speed_tau_s", "s", "speed estimate's time constant (s)", 0.0, "speed_tau_s", lo=0.0,
+         hi=10.0, exp="speed_tau",
+         doc="speed policy: > 0, v is the hip speed low-passed with this time constant "
+             "(a leaky-integrator sensor); 0: the mean over the last step"),
     Axis("v_ref_mps", "m/s", "reference speed (m/s)", 0.0, "v_ref_mps", lo=0.0,
          doc="speed policy: the speed with phi_c = phi_normal; 0: the steady gait's"),
     Axis("phi_c_min", "rad", "φ_c lower clamp (π rad)", -0.1 * PI, "phi_c_min_rad",

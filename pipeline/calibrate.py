@@ -9,9 +9,11 @@ Walking fitness (lower is better): 10 x (fraction of the run not survived) + dis
 speed from `speed_range` (m/s) + 5 x distance of the step period from `step_range` (s)
 + 1 x fraction of same-leg touchdowns + 5 x step-period CV (capped at 1)
 + `knee_weight` x |knee at BSP - phi_c| / 0.02 pi (capped at 5); then each push case adds
-its weight when it fails, and `closeness_weight` x the closeness penalty is added. (The
-shipped calibrated readings were found before the step-range term existed; their steps are
-0.28-0.32 s and strictly alternating.)
+its weight when it fails, averaged over the onsets ("survive": by the fraction of the time
+after its onset that it did not walk; "fall": when it walked to the end), and
+`closeness_weight` x the closeness penalty is added. (The shipped calibrated readings were
+found before the step-range term existed, and with push cases scored by the fraction of
+the whole run survived; their steps are 0.28-0.32 s and strictly alternating.)
 
 Push cases (`[[push]]`: force_N, phi_m or phi_m_over_pi, weight, expect) score "survive" or
 "fall" per onset, or "knee": no push, phi_m switched at onset and held, scored by the knee
@@ -197,7 +199,14 @@ def load_calibration(path: str | Path) -> Calibration:
 
 _POSITIVE = {"population", "generations", "t_end_s", "dt_s", "sigma0"}
 # experiment inputs a calibration may search besides model parameters: the speed policy's
-INPUTS = ("speed_gain", "speed_gain_slow", "phi_c_min", "phi_c_max")
+# (axis name -> kernel input)
+INPUTS = {
+    "speed_gain": "speed_gain",
+    "speed_gain_slow": "speed_gain_slow",
+    "phi_c_min": "phi_c_min",
+    "phi_c_max": "phi_c_max",
+    "speed_tau_s": "speed_tau",
+}
 KNEE_SETTLE_S = 2.0  # s, a knee case's statistics start this long after its onset
 
 
@@ -239,7 +248,7 @@ def evaluate(
         if name in PARAM_INDEX:
             prm[:, PARAM_INDEX[name]] = np.repeat(values[:, j], k)
         else:
-            inputs[name] = np.repeat(values[:, j], k)
+            inputs[INPUTS[name]] = np.repeat(values[:, j], k)
     if cal.phi_c_policy == "speed":
         inputs = {"policy": 1.0, "v_ref": v_ref, "phi_c_min": DEFAULTS["phi_c_min"],
                   "phi_c_max": DEFAULTS["phi_c_max"], **inputs}  # fmt: skip
@@ -262,6 +271,10 @@ def evaluate(
     survive = np.where(
         m["fallen"] | m["diverged"], np.nan_to_num(m["t_fall_s"], nan=0.0), cal.t_end_s
     )
+    fell_any = (np.asarray(m["fallen"]) | np.asarray(m["diverged"])).reshape(n_c, k)
+    # the fraction of the time after its onset that a case survived (0 if it fell at once)
+    after = np.clip((survive - onset) / np.maximum(cal.t_end_s - onset, 1e-9), 0.0, 1.0)
+    after = after.reshape(n_c, k)
     survive = (survive / cal.t_end_s).reshape(n_c, k)
     walk = {key: np.asarray(v).reshape(n_c, k)[:, 0] for key, v in m.items()}
     lo, hi = cal.speed_range
@@ -291,9 +304,10 @@ def evaluate(
         if c.expect == "knee":
             off = np.abs(np.nan_to_num(knee_all[:, j + 1], nan=1.0) - c.phi_m_rad) / (0.01 * PI)
             bad = np.minimum(off, 5.0) + 10 * (1.0 - survive[:, j + 1])
-        else:
-            ok = survive[:, j + 1] if c.expect == "survive" else 1.0 - survive[:, j + 1]
-            bad = 1.0 - ok
+        elif c.expect == "survive":  # graded: how long after the onset it kept walking
+            bad = 1.0 - after[:, j + 1]
+        else:  # "fall": whether it fell after all
+            bad = 1.0 - fell_any[:, j + 1]
         push_score += c.weight * bad / len(onsets)
     close = closeness(values, cal.names)
     if cal.steady_tol > 0:  # the unpushed gait stays the reading's own

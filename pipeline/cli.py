@@ -172,6 +172,7 @@ def cmd_simulate(args) -> int:
         phi_c_policy=args.phi_c_policy,
         speed_gain=args.speed_gain,
         speed_gain_slow=args.speed_gain_slow,
+        speed_tau_s=args.speed_tau,
         v_ref_mps=args.v_ref,
     )
     wants_onset = args.force or args.phi_m is not None or args.phi_c_policy == "speed"
@@ -530,6 +531,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help="speed policy: rad of phi_c per m/s")  # fmt: skip
     p.add_argument("--speed-gain-slow", type=_axis("speed_gain_slow"), default=math.nan,
                    help="speed policy: the gain while slower than v_ref (default: --speed-gain)")  # fmt: skip
+    p.add_argument("--speed-tau", type=_axis("speed_tau_s"), default=0.0,
+                   help="speed policy: low-pass the hip speed with this time constant (s); "
+                        "0: the last step's mean")  # fmt: skip
     p.add_argument("--v-ref", type=_axis("v_ref_mps"), default=0.0,
                    help="speed policy: reference speed (m/s); 0: the steady gait's")  # fmt: skip
     p.add_argument("--dt", type=_dt, default=Settings().dt_s, help="RK4 step (s)")

@@ -133,16 +133,27 @@ class WalkerTable(Mapping):
         return len(self._names())
 
     def take(self, ids: np.ndarray, names: tuple[str, ...] | None = None) -> dict[str, np.ndarray]:
-        """The rows `ids` (walker ids), as one array per axis."""
+        """The rows `ids` (walker ids), as one array per axis. An unset slow-side gain (NaN)
+        comes back as the walker's own `speed_gain` (a symmetric policy)."""
+        names = tuple(names or tuple(self))
+        extra = ("speed_gain",) if "speed_gain_slow" in names and "speed_gain" not in names else ()
+        out = self._take(ids, names + extra)
+        if "speed_gain_slow" in out:
+            slow = out["speed_gain_slow"].astype(float)
+            out["speed_gain_slow"] = np.where(np.isnan(slow), out["speed_gain"].astype(float), slow)
+        for k in extra:
+            del out[k]
+        return out
+
+    def _take(self, ids: np.ndarray, names: tuple[str, ...]) -> dict[str, np.ndarray]:
         ids = np.asarray(ids, dtype=np.int64)
-        names = names or tuple(self)
         if self._parts is not None:
             part = np.searchsorted(self._offsets, ids, side="right") - 1
             out = {k: np.empty(len(ids), dtype=object if get_axis(k).is_text else float)
                    for k in names}  # fmt: skip
             for j in np.unique(part):
                 sel = part == j
-                got = self._parts[j].take(ids[sel] - self._offsets[j], names)
+                got = self._parts[j]._take(ids[sel] - self._offsets[j], names)
                 for k in names:
                     out[k][sel] = got[k]
             return out

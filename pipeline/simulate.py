@@ -34,6 +34,7 @@ class Push:
     phi_c_policy: str = "window"  # or "speed": phi_c from the hip speed at each BSP
     speed_gain: float = DEFAULTS["speed_gain"]  # rad per m/s
     speed_gain_slow: float = DEFAULTS["speed_gain_slow"]  # rad per m/s below v_ref; NaN: same
+    speed_tau_s: float = DEFAULTS["speed_tau_s"]  # s; 0: the last step's mean speed
     v_ref_mps: float = 0.0  # m/s; 0: the steady gait's (from a warm-up)
     phi_c_min: float = DEFAULTS["phi_c_min"]  # rad
     phi_c_max: float = DEFAULTS["phi_c_max"]  # rad
@@ -119,6 +120,7 @@ def simulate_one(
             v_ref = warm().speed
         slow = push.speed_gain if math.isnan(push.speed_gain_slow) else push.speed_gain_slow
         policy = {"policy": 1.0, "speed_gain": push.speed_gain, "speed_gain_slow": slow,
+                  "speed_tau": push.speed_tau_s,
                   "v_ref": v_ref,
                   "phi_c_min": push.phi_c_min, "phi_c_max": push.phi_c_max}  # fmt: skip
     e = batch.exp_rows(
@@ -220,6 +222,7 @@ def trace_frame(tr: np.ndarray, reading: Reading) -> pd.DataFrame:
         for leg in "ab":
             cols[f"{slot}_{leg}"] = v[f"{slot}_{leg}"]
     cols["v_step_mps"] = v.v_step  # the last step's hip speed (speed policy's input)
+    cols["v_filt_mps"] = v.v_filt  # the low-passed hip speed (its input when speed_tau > 0)
     cols["phi_cmd_rad"] = np.where(v.cmd_set > 0.5, v.phi_cmd, np.nan)  # its phi_c
     for i in range(1, N_NEURON + 1):
         cols[f"u{i}"] = s[f"u{i}"]

@@ -182,3 +182,16 @@ def test_every_shipped_sweep_config_loads():
     for f in names:
         cfg = load_config(f)
         assert cfg.n_walkers > 0, f
+
+
+def test_an_unset_slow_gain_follows_each_walkers_gain_in_grids_and_unions():
+    cfg = config_from_dict({"axes": {"phi_c_policy": "speed", "speed_gain": [0.1, 1.2]}})
+    t = cfg.walkers.take(np.arange(cfg.n_walkers))
+    assert t["speed_gain_slow"].tolist() == t["speed_gain"].tolist()
+    assert cfg.walkers.take(np.arange(cfg.n_walkers), ("speed_gain_slow",))[
+        "speed_gain_slow"].tolist() == t["speed_gain"].tolist()  # fmt: skip
+    both = config_from_dict({"axes": {"phi_c_policy": "speed"}, "grids": [
+        {"speed_gain": [0.5]}, {"speed_gain": [2.0], "speed_gain_slow": [4.0]}]})  # fmt: skip
+    u = both.walkers.take(np.arange(both.n_walkers))
+    pairs = zip(u["speed_gain"], u["speed_gain_slow"], strict=True)
+    assert sorted(pairs) == [(0.5, 0.5), (2.0, 4.0)]

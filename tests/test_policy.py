@@ -109,3 +109,27 @@ def test_simulate_with_the_speed_policy(ti_backend, tmp_path):
     assert main(["simulate", "--t-end", "12", "--force", "50", "--onset", "10.3",
                  "--phi-c-policy", "speed", "--speed-gain", "1.2", "--plot", str(png)]) == 0  # fmt: skip
     assert png.read_bytes()[:4] == b"\x89PNG"
+
+
+def test_a_filtered_speed_estimate_sets_phi_c_from_the_low_passed_hip_speed(warm, ti_backend):
+    from kernels.layout import PackedView
+
+    v, pn = warm.speed, WALK.params.phi_normal
+    kw = dict(policy=1.0, speed_gain=0.8, phi_c_min=-PI, phi_c_max=PI, v_ref=v, speed_tau=0.15)
+    s, d, t0 = warm.snapshot(np.array([0.0]))
+    e = batch.exp_rows(1, onset=float(t0[0]), **kw)
+    _, dd, tr = ti_backend.simulate(WALK, s, batch.param_rows(WALK, 1), e, d, 1600, 5e-4,
+                                    trace_every=1, n_trace=1)  # fmt: skip
+    pv = PackedView(tr[0])
+    # the low-pass: tau dv/dt = vx - v, one implicit Euler step per RK4 step, from the hip
+    # speed at the step's start
+    k = 500
+    a = 5e-4 / (0.15 + 5e-4)
+    assert pv.v_filt[k] == pytest.approx(pv.v_filt[k - 1] + a * (pv.dx1[k - 1] - pv.v_filt[k - 1]),
+                                         abs=1e-6)  # fmt: skip
+    # each touchdown's phi_c comes from the estimate the step began with
+    new = np.flatnonzero(np.diff(pv.phi_cmd) != 0) + 1
+    assert len(new) >= 2
+    for i in new:
+        assert pv.phi_cmd[i] == pytest.approx(pn - 0.8 * (pv.v_filt[i - 1] - v), abs=1e-12)
+    assert abs(pv.v_filt[-1] - v) < 0.15  # it tracks the gait's speed
