@@ -120,7 +120,7 @@ def rhs(s: list, t: Num, d: list, c: Ctx) -> list:
     """ds/dt of the full 44-dimensional state (m/s, rad/s, m/s^2, rad/s^2, 1/s)."""
     pm, qv, y = body_forces(s, t, d, c)
     acc = (c.solve or solve_mass_block)(pm, qv)
-    fb = lets(sensory_feedback(s[0:6], c.p))
+    fb = lets(sensory_feedback(s[0:6], c.p, s[6:12]))
     du, dv = neurons(s[12:28], s[28:44], y, fb, c.p, c.v, c.weights)
     return list(s[6:12]) + list(acc) + du + dv
 

@@ -20,13 +20,20 @@ def neuron_outputs(u: list) -> list[Num]:
     return lets([relu(ui) for ui in u])
 
 
-def sensory_feedback(q: list, p: ParamView) -> list[Num]:
-    """F_i of (A1), times the feedback gain: thigh-angle feedback to the hip neurons."""
+def sensory_feedback(q: list, p: ParamView, qd: list | None = None) -> list[Num]:
+    """F_i of (A1), times the feedback gain: thigh-angle feedback to the hip neurons; and,
+    given the rates `qd`, a hip-speed sense into the posture neurons (not in the seed: its
+    "turning perturbations into the equilibrium angle", a lead): fb_speed_13 (fb_speed_14)
+    per m/s of hip speed above v_post into neurons 13 and 15 (14 and 16), 0 by default."""
     fa = relu(-q[2]) - relu(-q[4])
     fb = -fa
     out: list[Num] = [0.0] * N_NEURON
     out[HIP_FLEX_A], out[HIP_EXT_A] = p.fb_gain * fa, p.fb_gain * fb
     out[HIP_FLEX_B], out[HIP_EXT_B] = p.fb_gain * fb, p.fb_gain * fa
+    if qd is not None:
+        dv = qd[0] - p.v_post
+        out[POSTURE_13] = out[POSTURE_15] = p.fb_speed_13 * dv
+        out[POSTURE_14] = out[POSTURE_16] = p.fb_speed_14 * dv
     return out
 
 

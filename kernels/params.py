@@ -101,6 +101,10 @@ class Params:
     a: float = _pos(0.7, "1", "BVP constant a")
     b_bvp: float = _pos(0.8, "1", "BVP constant b")
     fb_gain: float = _nonneg(1.0, "1", "gain on the sensory feedback F_i of (A1)")
+    # A hip-speed sense into the posture neurons (not in the seed; 0 disables it)
+    fb_speed_13: float = _p(0.0, "s/m", "input to neurons 13, 15 per m/s of hip speed above v_post")
+    fb_speed_14: float = _p(0.0, "s/m", "input to neurons 14, 16 per m/s of hip speed above v_post")
+    v_post: float = _nonneg(1.186, "m/s", "hip speed at which the posture speed sense is zero")
     # Contact event detection (not dynamics): debounce of the chattering ground model
     td_min_air: float = _nonneg(0.03, "s", "a touchdown counts after this long airborne")
     td_min_interval: float = _nonneg(0.2, "s", "a leg's touchdowns are at least this far apart")

@@ -445,6 +445,11 @@ def config_from_dict(data: dict, src: str = "<config>", text: str = "") -> Sweep
                             merged.pop(a.over_pi_column, None)
             merged.update(g)
             sub = _read_axes(src, merged, f"grids[{k}]", sampling, base_model)
+            if parts and set(sub) != set(first):
+                miss = sorted(set(first) ^ set(sub))
+                raise _err(src, f"grids[{k}]", f"every grid needs the same params.* axes: "
+                           f"{', '.join(miss)} is given in one grid and not in another")  # fmt: skip
+            first = sub if not parts else first
             parts.append(_sample(src, data, "grid", sw, sub, check_walkers=False))
         walkers = WalkerTable.union(parts)
         return _finish(src, text, name, sampling, walkers, settings, thresholds, None, None)

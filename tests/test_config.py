@@ -85,6 +85,10 @@ BAD = [
     ({"axes": {"force_N": {"start": 0, "stop": 10, "step": 0}}}, "axes.force_N.step: must be > 0"),
     ({"classify": {"min_steps": -1}}, "classify.min_steps: must be >= 0"),
     ({"bogus": {}}, "bogus: unknown key"),
+    (
+        {"grids": [{"params": {"pb1": [600.0]}}, {"force_N": [10.0]}]},
+        "grids[1]: every grid needs the same params.* axes: params.pb1",
+    ),  # fmt: skip
 ]
 
 

@@ -72,3 +72,36 @@ def test_the_posture_neurons_are_live(neural, ti_backend):
     gait: a 5x slower posture controller falls."""
     s, _ = simulate_one(with_params(neural, posture_time_scale=6.6), ti_backend, t_end=20.0)
     assert s["outcome"] != "walking"
+
+
+def test_the_posture_speed_sense_feeds_neurons_13_to_16_only_when_set():
+    from kernels.neural import sensory_feedback
+    from kernels.params import ParamView
+
+    q, qd = [0.0, 0.9, 0.1, 0.0, -0.2, -0.3], [1.5, 0.0, 0.0, 0.0, 0.0, 0.0]
+    off = sensory_feedback(q, ParamView(load_reading("walking-neural").params.vector()), qd)
+    assert off[12:16] == [0.0] * 4  # 0 by default: walking-neural is unchanged
+    p = load_reading("walking-neural-speed").params
+    on = sensory_feedback(q, ParamView(p.vector()), qd)
+    want = p.fb_speed_14 * (1.5 - p.v_post)
+    assert on[13] == on[15] == pytest.approx(want) and on[12] == on[14] == 0.0
+    assert on[:12] == off[:12]  # the thigh feedback of (A1) is untouched
+
+
+def test_the_speed_sense_alone_rescues_a_forward_push_with_phi_c_constant(ti_backend):
+    # +80 N topples walking-neural at every phase; with its timers sensing the hip speed
+    # (walking-neural-speed) the knee lands extended and it walks on, phi_c = phi_normal
+    from kernels import batch
+    from pipeline.classify import summarize
+    from pipeline.warmup import run_warmup
+
+    out = {}
+    for name in ("walking-neural", "walking-neural-speed"):
+        r = load_reading(name)
+        w = run_warmup(r, ti_backend, 5e-4, 10.0, 0.5)
+        s, d, t0 = w.snapshot(np.arange(4) / 4)
+        e = batch.exp_rows(4, force=80.0, onset=t0, duration=0.5, phi_m=r.params.phi_normal,
+                           window=2.0, t_stat=t0 + 0.5)  # fmt: skip
+        s, d, _ = ti_backend.simulate(r, s, batch.param_rows(r, 4), e, d, 12000, 5e-4)
+        out[name] = int((~summarize(s, d, r.params)["fallen"]).sum())
+    assert out["walking-neural"] == 0 and out["walking-neural-speed"] >= 3
