@@ -434,7 +434,8 @@ def config_from_dict(data: dict, src: str = "<config>", text: str = "") -> Sweep
             raise _err(src, "grids", "a union of [[grids]] needs sampling = 'grid'")
         if not isinstance(grids, list) or not grids or not all(isinstance(g, dict) for g in grids):
             raise _err(src, "grids", "must be a non-empty list of tables ([[grids]])")
-        parts = []
+        parts: list = []
+        first: dict = {}
         for k, g in enumerate(grids):
             merged = dict(ax)
             for key in g:  # an axis given here replaces [axes]'s, under either of its names
@@ -445,11 +446,11 @@ def config_from_dict(data: dict, src: str = "<config>", text: str = "") -> Sweep
                             merged.pop(a.over_pi_column, None)
             merged.update(g)
             sub = _read_axes(src, merged, f"grids[{k}]", sampling, base_model)
-            if parts and set(sub) != set(first):
+            first = first or sub
+            if set(sub) != set(first):
                 miss = sorted(set(first) ^ set(sub))
                 raise _err(src, f"grids[{k}]", f"every grid needs the same params.* axes: "
                            f"{', '.join(miss)} is given in one grid and not in another")  # fmt: skip
-            first = sub if not parts else first
             parts.append(_sample(src, data, "grid", sw, sub, check_walkers=False))
         walkers = WalkerTable.union(parts)
         return _finish(src, text, name, sampling, walkers, settings, thresholds, None, None)
