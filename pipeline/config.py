@@ -445,6 +445,9 @@ def config_from_dict(data: dict, src: str = "<config>", text: str = "") -> Sweep
                         if a.over_pi_column:
                             merged.pop(a.over_pi_column, None)
             merged.update(g)
+            if isinstance(ax.get("params"), dict) and isinstance(g.get("params"), dict):
+                # a grid's params table adds to [axes]'s, axis by axis, not in its place
+                merged["params"] = {**ax["params"], **g["params"]}
             sub = _read_axes(src, merged, f"grids[{k}]", sampling, base_model)
             first = first or sub
             if set(sub) != set(first):

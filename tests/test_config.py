@@ -188,6 +188,14 @@ def test_every_shipped_sweep_config_loads():
         assert cfg.n_walkers > 0, f
 
 
+def test_a_grids_params_add_to_the_axes_params_axis_by_axis():
+    cfg = config_from_dict({"axes": {"params": {"v_post": [1.3]}}, "grids": [
+        {"params": {"fb_speed_14": [-1.0]}}, {"params": {"fb_speed_14": [0.0], "v_post": [1.2]}}]})  # fmt: skip
+    t = cfg.walkers.take(np.arange(cfg.n_walkers))
+    assert t["params.v_post"].tolist() == [1.3, 1.2]
+    assert t["params.fb_speed_14"].tolist() == [-1.0, 0.0]
+
+
 def test_an_unset_slow_gain_follows_each_walkers_gain_in_grids_and_unions():
     cfg = config_from_dict({"axes": {"phi_c_policy": "speed", "speed_gain": [0.1, 1.2]}})
     t = cfg.walkers.take(np.arange(cfg.n_walkers))
