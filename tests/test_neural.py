@@ -83,8 +83,9 @@ def test_the_posture_speed_sense_feeds_neurons_13_to_16_only_when_set():
     assert off[12:16] == [0.0] * 4  # 0 by default: walking-neural is unchanged
     p = load_reading("walking-neural-speed").params
     on = sensory_feedback(q, ParamView(p.vector()), qd)
-    want = p.fb_speed_14 * (1.5 - p.v_post)
-    assert on[13] == on[15] == pytest.approx(want) and on[12] == on[14] == 0.0
+    assert on[13] == on[15] == pytest.approx(p.fb_speed_14 * (1.5 - p.v_post))
+    assert on[12] == on[14] == pytest.approx(p.fb_speed_13 * (1.5 - p.v_post))
+    assert p.fb_speed_14 < 0  # a fast body inhibits the timers
     assert on[:12] == off[:12]  # the thigh feedback of (A1) is untouched
 
 
