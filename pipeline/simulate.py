@@ -80,6 +80,8 @@ def simulate_one(
     serves the summary's hip heights); a full one larger than `MAX_TRACE_BYTES` is refused
     with ValueError before anything runs."""
     thresholds = thresholds or Thresholds()
+    if math.isnan(push.speed_gain_slow):  # unset: the symmetric gain
+        push = replace(push, speed_gain_slow=push.speed_gain)
     n_steps = int(round(t_end / dt))
     every = max(1, int(round(trace_dt / dt)))
     if full_trace:
@@ -118,8 +120,8 @@ def simulate_one(
         v_ref = push.v_ref_mps
         if v_ref <= 0:
             v_ref = warm().speed
-        slow = push.speed_gain if math.isnan(push.speed_gain_slow) else push.speed_gain_slow
-        policy = {"policy": 1.0, "speed_gain": push.speed_gain, "speed_gain_slow": slow,
+        policy = {"policy": 1.0, "speed_gain": push.speed_gain,
+                  "speed_gain_slow": push.speed_gain_slow,
                   "speed_tau": push.speed_tau_s,
                   "v_ref": v_ref,
                   "phi_c_min": push.phi_c_min, "phi_c_max": push.phi_c_max}  # fmt: skip
@@ -163,13 +165,7 @@ def simulate_one(
         "hip_height_min_m": _f(steady.x2.min()) if len(steady) else None,
         "hip_height_max_m": _f(steady.x2.max()) if len(steady) else None,
         "distance_m": _f(m["distance_m"][0]),
-        "push": {
-            **push.__dict__,
-            "onset_s": onset if onset < 1e8 else None,
-            "speed_gain_slow": push.speed_gain
-            if math.isnan(push.speed_gain_slow)
-            else push.speed_gain_slow,
-        },  # fmt: skip
+        "push": {**push.__dict__, "onset_s": onset if onset < 1e8 else None},
         "steady_from_s": t_stat,
         "dt_s": dt,
     }
