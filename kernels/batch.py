@@ -5,17 +5,17 @@ from __future__ import annotations
 import numpy as np
 
 from . import layout
+from .neural import initial_state
 from .params import Reading
 
 
 def exp_rows(n: int, **values: float | np.ndarray) -> np.ndarray:
-    """Experiment inputs, shape (n, len(EXP_NAMES)); unnamed inputs mean 'no push'."""
+    """Experiment inputs, shape (n, len(EXP_NAMES)); unnamed inputs mean 'no push'. Walkers
+    of a sweep's axes get theirs from `pipeline.scenario`, which owns the axis rules."""
     defaults = dict(layout.EXP_DEFAULTS)
     unknown = set(values) - set(defaults)
     if unknown:
         raise KeyError(f"unknown experiment inputs {sorted(unknown)}")
-    if "speed_gain" in values and "speed_gain_slow" not in values:
-        values = {**values, "speed_gain_slow": values["speed_gain"]}  # a symmetric gain
     defaults.update(values)
     out = np.empty((n, len(layout.EXP_NAMES)))
     for name, k in layout.EXP.items():
@@ -25,7 +25,7 @@ def exp_rows(n: int, **values: float | np.ndarray) -> np.ndarray:
 
 def initial(reading: Reading, n: int, t0: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
     """(states, discrete states) of `n` walkers at the reading's start."""
-    s0 = reading.initial_state()
+    s0 = initial_state(reading)
     d0 = layout.initial_discrete(s0[0], t0)
     return np.tile(s0, (n, 1)), np.tile(d0, (n, 1))
 

@@ -37,6 +37,18 @@ S = {n: k for k, n in enumerate(STATE_NAMES)}
 U0 = S["u1"]  # first neuron potential
 V0 = S["v1"]  # first accommodation
 
+# Named sentinels of the experiment inputs: times and places that no run reaches.
+NEVER_S = 1e9  # s: an onset (or an early-exit start) that never comes
+REST_OF_RUN_S = 1e9  # s: a duration or a window that outlasts any horizon
+FAR_M = 1e9  # m: a terrain feature (ramp, step) that no walker reaches
+HELD_S = 1e8  # s: a duration at or above this is 'the rest of the run' (report text)
+
+
+def is_held(x: Any) -> Any:
+    """True where a duration or window (s) means 'the rest of the run'."""
+    return np.asarray(x, dtype=float) >= HELD_S
+
+
 # Experiment inputs per walker
 EXP_NAMES = (
     "force",  # N, horizontal push on the hip, forward positive
@@ -53,7 +65,7 @@ EXP_NAMES = (
     "sustained",  # N, constant horizontal hip force from onset on (head- or tailwind)
     "ankle_a",  # 1, ankle torque level of leg A (x alpha_l) in [onset, onset + ankle_duration)
     "ankle_b",  # 1, of leg B (x alpha_r)
-    "ankle_duration",  # s, how long the ankle change lasts (1e9: the rest of the run)
+    "ankle_duration",  # s, how long the ankle change lasts (REST_OF_RUN_S: the rest of the run)
     "slope_x",  # m, the ramp starts here (ground x)
     "slope_sin",  # 1, sin of the ramp's angle (uphill positive)
     "slope_cos",  # 1, its cos
@@ -80,28 +92,28 @@ EXP_NAMES = (
 EXP = {n: k for k, n in enumerate(EXP_NAMES)}
 EXP_DEFAULTS = {  # 'no push': what an unnamed input means
     "force": 0.0,
-    "onset": 1e9,
+    "onset": NEVER_S,
     "duration": 0.0,
     "phi_m": 0.0,
     "window": 0.0,
     "t_stat": 0.0,
     "step_ref": 0.0,
     "recover_tol": 0.05,
-    "settle_from": 1e9,
+    "settle_from": NEVER_S,
     "settle_eps": 0.0,
     "settle_k": 1e9,
     "sustained": 0.0,
     "ankle_a": 1.0,
     "ankle_b": 1.0,
-    "ankle_duration": 1e9,
-    "slope_x": 1e9,
+    "ankle_duration": REST_OF_RUN_S,
+    "slope_x": FAR_M,
     "slope_sin": 0.0,
     "slope_cos": 1.0,
-    "step_x": 1e9,
+    "step_x": FAR_M,
     "step_h": 0.0,
     "policy": 0.0,
     "speed_gain": 0.0,
-    "speed_gain_slow": 0.0,  # batch.exp_rows: the speed_gain given, unless named
+    "speed_gain_slow": 0.0,  # pipeline.scenario resolves an unset one to speed_gain
     "speed_tau": 0.0,
     "v_ref": 0.0,
     "phi_c_min": -3.141592653589793,

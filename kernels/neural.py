@@ -5,9 +5,11 @@ feedback F_i of (A1). Neuron numbers are the seed's, 1-based, in the wiring; the
 
 from __future__ import annotations
 
+import numpy as np
+
 from .layout import N_NEURON
 from .ops import Num, lets, relu
-from .params import ParamView, Variant
+from .params import Params, ParamView, Reading, Variant
 
 # 0-based indices of the seed's neurons (Fig. 2): leg A 1-6, leg B 7-12, posture 13-16
 HIP_FLEX_A, HIP_EXT_A, KNEE_FLEX_A, KNEE_EXT_A, ANKLE_A = 0, 1, 2, 3, 4
@@ -60,3 +62,37 @@ def neurons(u: list, w: list, y: list, fb: list, p: ParamView, v: Variant, weigh
         du.append((un - w[n] - un * un * un * (1.0 / 3.0) + inputs[n] + tonic + fb[n]) * r_tau)
         dv.append((un + p.a - p.b_bvp * w[n]) * r_taup)
     return lets(du), lets(dv)
+
+
+def neural_rest_state(
+    p: Params, variant: Variant, weights: tuple, q: list
+) -> tuple[np.ndarray, np.ndarray]:
+    """The 16 neurons' fixed point (u, v; dimensionless) with the body held at posture `q`:
+    every du/dt = dv/dt = 0 of Eq. 1 with the sensory feedback (A1) of that posture. v
+    follows from u (v = (u + a) / b); u solves the remaining 16 equations (scipy's hybrid
+    Powell method from u = 0). Raises ValueError if no fixed point is found."""
+    from scipy.optimize import fsolve
+
+    pv = ParamView(p.vector())
+    fb = sensory_feedback(q, pv)
+
+    def residual(u: np.ndarray) -> np.ndarray:
+        v = (u + p.a) / p.b_bvp
+        du, _ = neurons(list(u), list(v), list(np.maximum(u, 0.0)), fb, pv, variant, weights)
+        return np.array(du, dtype=float) * p.tau
+
+    u, info, ok, msg = fsolve(residual, np.zeros(N_NEURON), full_output=True, xtol=1e-13)
+    if ok != 1 or np.max(np.abs(residual(u))) > 1e-10:
+        raise ValueError(f"no neural rest state found: {msg}")
+    return u, (u + p.a) / p.b_bvp
+
+
+def initial_state(reading: Reading) -> np.ndarray:
+    """The full start state vector of `reading` (`Start.state`), its neurons at rest where
+    its start asks for it."""
+    p = reading.params
+
+    def rest(q: list) -> tuple[np.ndarray, np.ndarray]:
+        return neural_rest_state(p, reading.variant, reading.weights, q)
+
+    return reading.start.state(p, rest)

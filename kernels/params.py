@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import math
 import re
+from collections.abc import Callable
 from dataclasses import asdict, dataclass, field, fields, replace
 from pathlib import Path
 from typing import Any
@@ -200,7 +201,7 @@ class Start:
     `neurons` reads B.3's "u_i' = 0, v_i' = 0" (R16): ``"given"`` starts the neurons at `u`,
     `v` as listed (u = v = 0 with u1 = 0.1 by default); ``"rest"`` starts them at the
     network's fixed point for the start posture (every u_i' = v_i' = 0, found by
-    `neural_rest_state`) with `u`, `v` added as offsets (so u1 is nudged by 0.1 there too).
+    `kernels.neural.neural_rest_state`) with `u`, `v` added as offsets (so u1 is nudged by 0.1 there too).
     """
 
     x3: float = 0.0  # rad
@@ -216,9 +217,10 @@ class Start:
         if self.neurons not in START_NEURONS:
             raise ValueError(f"start.neurons: must be one of {START_NEURONS}, got {self.neurons!r}")
 
-    def state(self, p: Params, variant: Variant | None = None, weights: tuple = ()) -> np.ndarray:
+    def state(self, p: Params, rest: Callable[[list], tuple] | None = None) -> np.ndarray:
         """Full state vector; the hip height puts the lower ankle on the ground (m). A
-        ``"rest"`` start needs the reading's `variant` and `weights` (`Reading.initial_state`)."""
+        ``"rest"`` start needs `rest`, the solver of the network's fixed point at a posture
+        (`kernels.neural.initial_state` passes the reading's)."""
         ya = p.l1 * math.cos(self.x3) + p.l2 * math.cos(self.x4)
         yb = p.l3 * math.cos(self.x5) + p.l4 * math.cos(self.x6)
         s = np.zeros(N_STATE)
@@ -226,37 +228,12 @@ class Start:
         s[S["dx1"]] = self.vx
         u0, v0 = np.zeros(N_NEURON), np.zeros(N_NEURON)
         if self.neurons == "rest":
-            if variant is None:
-                raise ValueError("a 'rest' start needs the reading's variant and weights")
-            u0, v0 = neural_rest_state(p, variant, weights, list(s[:N_BODY]))
+            if rest is None:
+                raise ValueError("a 'rest' start needs the network's fixed-point solver")
+            u0, v0 = rest(list(s[:N_BODY]))
         s[U0 : U0 + N_NEURON] = u0 + np.asarray(self.u)
         s[V0 : V0 + N_NEURON] = v0 + np.asarray(self.v)
         return s
-
-
-def neural_rest_state(
-    p: Params, variant: Variant, weights: tuple, q: list
-) -> tuple[np.ndarray, np.ndarray]:
-    """The 16 neurons' fixed point (u, v; dimensionless) with the body held at posture `q`:
-    every du/dt = dv/dt = 0 of Eq. 1 with the sensory feedback (A1) of that posture. v
-    follows from u (v = (u + a) / b); u solves the remaining 16 equations (scipy's hybrid
-    Powell method from u = 0). Raises ValueError if no fixed point is found."""
-    from scipy.optimize import fsolve
-
-    from .neural import neurons, sensory_feedback
-
-    pv = ParamView(p.vector())
-    fb = sensory_feedback(q, pv)
-
-    def residual(u: np.ndarray) -> np.ndarray:
-        v = (u + p.a) / p.b_bvp
-        du, _ = neurons(list(u), list(v), list(np.maximum(u, 0.0)), fb, pv, variant, weights)
-        return np.array(du, dtype=float) * p.tau
-
-    u, info, ok, msg = fsolve(residual, np.zeros(N_NEURON), full_output=True, xtol=1e-13)
-    if ok != 1 or np.max(np.abs(residual(u))) > 1e-10:
-        raise ValueError(f"no neural rest state found: {msg}")
-    return u, (u + p.a) / p.b_bvp
 
 
 @dataclass(frozen=True)
@@ -269,10 +246,6 @@ class Reading:
     params: Params = Params()
     weights: tuple[tuple[int, int, float], ...] = SEED_WEIGHTS
     start: Start = Start()
-
-    def initial_state(self) -> np.ndarray:
-        """The full start state vector of this reading (`Start.state`)."""
-        return self.start.state(self.params, self.variant, self.weights)
 
     def to_dict(self) -> dict[str, Any]:
         """Plain data (JSON/TOML-able); `reading_from_dict(r.to_dict()) == r`."""

@@ -12,6 +12,7 @@ import numpy as np
 from . import equations as eq
 from .backend import BackendSpec
 from .layout import N_NEURON, NX, U0, V0, D
+from .neural import initial_state
 from .params import Reading
 
 
@@ -141,7 +142,7 @@ def cpg_alone(reading: Reading, t_end: float, dt: float, every: int = 10) -> tup
     p = eq.ParamView(reading.params.vector())
     q = [0.0, reading.params.l1 + reading.params.l2, 0.0, 0.0, 0.0, 0.0]
     fb = eq.sensory_feedback(q, p)
-    s0 = reading.initial_state()
+    s0 = initial_state(reading)
     u = s0[U0 : U0 + N_NEURON].copy()
     v = s0[V0 : V0 + N_NEURON].copy()
 

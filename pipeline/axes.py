@@ -6,8 +6,10 @@ inputs (`run.py`), the dataset columns, the explicit Parquet schema (`store.py`)
 report's grouping all read this table. Any model parameter is an axis too: ``params.<name>``
 for every field of `kernels.params.Params`, with that field's unit and bounds.
 
-A new perturbation kind is one `Axis` row here plus its physics in `kernels/`; a new output
-column is one `Column` row plus the metric that fills it (`run.run_chunk`).
+A new perturbation kind is one `Axis` row here (with `perturbation`, `directions` and
+`lasts`), its experiment input in `kernels.layout.EXP_NAMES`, and its physics in `kernels/`;
+`pipeline.scenario` turns the row into kernel inputs for every tool. A new output column is
+one `Column` row plus the metric that fills it (`run.run_chunk`).
 """
 
 from __future__ import annotations
@@ -16,9 +18,9 @@ import math
 from dataclasses import dataclass
 from typing import Any
 
-import numpy as np
 import pyarrow as pa
 
+from kernels.layout import REST_OF_RUN_S
 from kernels.params import PARAM_FIELDS, PI, Params
 from kernels.validate import bounds_text, within
 
@@ -49,6 +51,17 @@ class Axis:
     hi_open: bool = False
     doc: str = ""
     choices: tuple[str, ...] = ()  # kind "choice": the allowed values
+    # an unset value (NaN) takes this other axis's value (`scenario.resolve_follows`)
+    follows: str | None = None
+    # a perturbation kind this axis sizes (the analysis's `perturbation` column), its size
+    # |value - default| in the axis's unit, and the names of its + and - sides (() : none)
+    perturbation: str | None = None
+    directions: tuple[str, ...] = ()
+    # the axis that holds how long the perturbation lasts after onset (None: to the end of
+    # the run); a perturbation that outlasts the horizon never lets the walker settle
+    lasts: str | None = None
+    waits: bool = False  # a window after onset that early exit always waits out
+    controller: bool = False  # an input of the phi_c controller (calibrate may search it)
 
     @property
     def dtype(self) -> pa.DataType:
@@ -82,31 +95,36 @@ class Axis:
 # The push experiment of the paper (Section 3), plus the model reading.
 AXES: tuple[Axis, ...] = (
     Axis("force_N", "N", "push force (N)", 0.0, "force_N", exp="force",
-         doc="horizontal hip push, forward positive"),
+         doc="horizontal hip push, forward positive", perturbation="push",
+         directions=("forward", "backward"), lasts="push_duration_s"),
     Axis("onset_phase", "1", "onset phase (gait cycle)", 0.0, "onset_phase", lo=0.0, hi=1.0,
          hi_open=True, doc="push onset as a fraction of the stride after leg A's touchdown"),
     Axis("push_duration_s", "s", "push duration (s)", 0.5, "push_duration_s", exp="duration",
-         lo=0.0, lo_open=True, doc="how long the push lasts"),
+         lo=0.0, lo_open=True, doc="how long the push lasts", waits=True),
     Axis("phi_m", "rad", "φ_m (π rad)", Params().phi_normal, "phi_m_rad", kind="angle",
          exp="phi_m", lo=-PI, hi=PI, doc="knee equilibrium angle phi_c during the window after onset"),
     Axis("window_s", "s", "φ_m window (s)", 2.0, "window_s", exp="window", lo=0.0,
-         doc="how long phi_c = phi_m after onset"),
+         doc="how long phi_c = phi_m after onset", waits=True),
     Axis("model", "", "model reading", "walking", "model", kind="model",
          doc="model reading (kernels/models/NAME.toml or a path)"),
     # perturbation kinds beside the push, all from the push's onset (docs/SCHEMA.md)
     Axis("sustained_force_N", "N", "sustained force (N)", 0.0, "sustained_force_N",
-         exp="sustained", doc="constant horizontal hip force from onset on (wind), forward positive"),
+         exp="sustained", doc="constant horizontal hip force from onset on (wind), forward positive",
+         perturbation="sustained_force", directions=("forward", "backward")),
     Axis("ankle_scale", "1", "ankle torque level", 1.0, "ankle_scale", lo=0.0,
-         doc="factor on the ankle torque level alpha of `ankle_side` from onset (impairment < 1)"),
+         doc="factor on the ankle torque level alpha of `ankle_side` from onset (impairment < 1)",
+         perturbation="ankle_impairment", lasts="ankle_duration_s"),
     Axis("ankle_side", "", "impaired ankle", "both", "ankle_side", kind="choice",
          choices=("A", "B", "both"), doc="which ankle `ankle_scale` applies to: A, B or both"),
-    Axis("ankle_duration_s", "s", "ankle change duration (s)", 1e9, "ankle_duration_s",
+    Axis("ankle_duration_s", "s", "ankle change duration (s)", REST_OF_RUN_S, "ankle_duration_s",
          exp="ankle_duration", lo=0.0, lo_open=True,
          doc="how long the ankle change lasts (1e9: the rest of the run)"),
     Axis("slope_rad", "rad", "slope (rad)", 0.0, "slope_rad", lo=-0.3, hi=0.3,
-         doc="a ramp from the hip's position at onset on, uphill positive"),
+         doc="a ramp from the hip's position at onset on, uphill positive",
+         perturbation="slope", directions=("uphill", "downhill")),
     Axis("step_height_m", "m", "step height (m)", 0.0, "step_height_m", lo=-0.2, hi=0.2,
-         doc="a step of the ground `step_distance_m` ahead of the hip at onset, up positive"),
+         doc="a step of the ground `step_distance_m` ahead of the hip at onset, up positive",
+         perturbation="step", directions=("up", "down")),
     Axis("step_distance_m", "m", "step distance (m)", 0.5, "step_distance_m", lo=0.0,
          lo_open=True, doc="how far ahead of the hip at onset the step is"),
     # the controller: the paper's open-loop window, or phi_c from the body speed (seed's outlook)
@@ -115,48 +133,22 @@ AXES: tuple[Axis, ...] = (
          doc="window: phi_m for window_s after onset (the paper's); speed: at each BSP "
              "phi_c = phi_normal - speed_gain (v - v_ref), clamped"),
     Axis("speed_gain", "rad s/m", "speed gain (rad per m/s)", 0.0, "speed_gain", lo=-5.0,
-         hi=5.0, exp="speed_gain", doc="speed policy: rad of phi_c per m/s of hip speed"),
+         hi=5.0, exp="speed_gain", doc="speed policy: rad of phi_c per m/s of hip speed", controller=True),
     Axis("speed_gain_slow", "rad s/m", "speed gain below v_ref (rad per m/s)", math.nan,
-         "speed_gain_slow", lo=-5.0, hi=5.0,
-         doc="speed policy: the gain while the body is slower than v_ref (NaN: speed_gain)"),
+         "speed_gain_slow", lo=-5.0, hi=5.0, exp="speed_gain_slow", follows="speed_gain",
+         doc="speed policy: the gain while the body is slower than v_ref (NaN: speed_gain)", controller=True),
     Axis("speed_tau_s", "s", "speed estimate's time constant (s)", 0.0, "speed_tau_s", lo=0.0,
          hi=10.0, exp="speed_tau",
          doc="speed policy: > 0, v is the hip speed low-passed with this time constant "
-             "(a leaky-integrator sensor); 0: the mean over the last step"),
+             "(a leaky-integrator sensor); 0: the mean over the last step", controller=True),
     Axis("v_ref_mps", "m/s", "reference speed (m/s)", 0.0, "v_ref_mps", lo=0.0,
-         doc="speed policy: the speed with phi_c = phi_normal; 0: the steady gait's"),
+         doc="speed policy: the speed with phi_c = phi_normal; 0: the steady gait's", controller=True),
     Axis("phi_c_min", "rad", "φ_c lower clamp (π rad)", -0.1 * PI, "phi_c_min_rad",
-         kind="angle", exp="phi_c_min", lo=-PI, hi=PI, doc="speed policy: the clamp's floor"),
+         kind="angle", exp="phi_c_min", lo=-PI, hi=PI, doc="speed policy: the clamp's floor", controller=True),
     Axis("phi_c_max", "rad", "φ_c upper clamp (π rad)", 0.085 * PI, "phi_c_max_rad",
          kind="angle", exp="phi_c_max", lo=-PI, hi=PI,
-         doc="speed policy: the clamp's ceiling (below phi_f = 0.088 pi of `walking`)"),
+         doc="speed policy: the clamp's ceiling (below phi_f = 0.088 pi of `walking`)", controller=True),
 )  # fmt: skip
-
-
-def derived_inputs(cols: dict, x_onset: np.ndarray, v_steady: float = 0.0) -> dict:
-    """Kernel inputs that combine axes (the only place axes combine): the ankle torque
-    factors of each leg from `ankle_scale` and `ankle_side`, the terrain, placed from the
-    hip's position at onset `x_onset` (m), and the policy with its reference speed (0: the
-    steady gait's `v_steady`, m/s)."""
-    scale = np.asarray(cols["ankle_scale"], dtype=float)
-    side = np.asarray(cols["ankle_side"]).astype(str)
-    one = np.ones_like(scale)
-    slope = np.asarray(cols["slope_rad"], dtype=float)
-    h = np.asarray(cols["step_height_m"], dtype=float)
-    far = np.full_like(scale, 1e9)  # m: no ramp, no step
-    v_ref = np.asarray(cols.get("v_ref_mps", np.zeros_like(scale)), dtype=float)
-    policy = (np.asarray(cols.get("phi_c_policy", np.full(len(scale), "window")))
-              .astype(str) == "speed").astype(float)  # fmt: skip
-    gain = np.asarray(cols.get("speed_gain", np.zeros_like(scale)), dtype=float)
-    slow = np.asarray(cols.get("speed_gain_slow", np.full_like(scale, np.nan)), dtype=float)
-    return {"policy": policy, "v_ref": np.where(v_ref > 0, v_ref, v_steady),
-            "speed_gain_slow": np.where(np.isnan(slow), gain, slow),
-            "ankle_a": np.where(np.isin(side, ("A", "both")), scale, one),
-            "ankle_b": np.where(np.isin(side, ("B", "both")), scale, one),
-            "slope_x": np.where(slope != 0, x_onset, far), "slope_sin": np.sin(slope),
-            "slope_cos": np.cos(slope), "step_h": h,
-            "step_x": np.where(h != 0, x_onset + np.asarray(cols["step_distance_m"], float),
-                               far)}  # fmt: skip
 
 
 AXIS = {a.name: a for a in AXES}
@@ -179,6 +171,11 @@ def get_axis(name: str) -> Axis:
     if name.startswith(PARAM_PREFIX):
         return param_axis(name[len(PARAM_PREFIX) :])
     return AXIS[name]
+
+
+def perturbation_axes() -> tuple[Axis, ...]:
+    """The axes that size a perturbation kind, in table order."""
+    return tuple(a for a in AXES if a.perturbation)
 
 
 def phi_normal_default() -> float:

@@ -38,10 +38,12 @@ import pandas as pd
 
 from kernels import batch
 from kernels.backend import Backend
+from kernels.layout import HELD_S, NEVER_S, REST_OF_RUN_S
 from kernels.params import PARAM_INDEX, PI, Params, Reading, ReadingError, load_reading
 from kernels.validate import bounded, err, known_keys, load_toml, number, string, table
 
-from .axes import AXIS, DEFAULTS
+from . import scenario
+from .axes import AXES, AXIS, DEFAULTS, PARAM_PREFIX
 from .classify import Thresholds, summarize
 from .config import ConfigError, parse_angle
 from .warmup import run_warmup
@@ -198,15 +200,8 @@ def load_calibration(path: str | Path) -> Calibration:
 
 
 _POSITIVE = {"population", "generations", "t_end_s", "dt_s", "sigma0"}
-# experiment inputs a calibration may search besides model parameters: the speed policy's
-# (axis name -> kernel input)
-INPUTS = {
-    "speed_gain": "speed_gain",
-    "speed_gain_slow": "speed_gain_slow",
-    "phi_c_min": "phi_c_min",
-    "phi_c_max": "phi_c_max",
-    "speed_tau_s": "speed_tau",
-}
+# experiment inputs a calibration may search besides model parameters: the controller's axes
+INPUTS = tuple(a.name for a in AXES if a.controller)
 KNEE_SETTLE_S = 2.0  # s, a knee case's statistics start this long after its onset
 
 
@@ -239,35 +234,29 @@ def evaluate(
     unpushed walker runs it too, from the first onset, and is measured from 2 s after."""
     n_c = values.shape[0]
     onsets = cal.push_onsets_s or (cal.push_onset_s,)
-    steady_onset = onsets[0] if cal.phi_c_policy == "speed" else 1e9
+    steady_onset = onsets[0] if cal.phi_c_policy == "speed" else NEVER_S
     cases = [(None, steady_onset)] + [(c, t) for c in cal.pushes for t in onsets]
     k = len(cases)
-    prm = batch.param_rows(base, n_c * k)
-    inputs = {}
+    row: dict = {}  # the candidates' walkers as axis values (`pipeline.scenario`)
     for j, name in enumerate(cal.names):
-        if name in PARAM_INDEX:
-            prm[:, PARAM_INDEX[name]] = np.repeat(values[:, j], k)
-        else:
-            inputs[INPUTS[name]] = np.repeat(values[:, j], k)
-    if cal.phi_c_policy == "speed":
-        inputs = {"policy": 1.0, "v_ref": v_ref, "phi_c_min": DEFAULTS["phi_c_min"],
-                  "phi_c_max": DEFAULTS["phi_c_max"], **inputs}  # fmt: skip
+        key = name if name in INPUTS else f"{PARAM_PREFIX}{name}"
+        row[key] = np.repeat(values[:, j], k)
     force = np.tile([0.0 if c is None else c.force_N for c, _ in cases], n_c)
     phim = np.tile([base.params.phi_normal if c is None else c.phi_m_rad for c, _ in cases], n_c)
     onset = np.tile([t for _, t in cases], n_c)
     is_knee = np.tile([c is not None and c.expect == "knee" for c, _ in cases], n_c)
     # the unpushed walker under the speed policy: measured from 2 s after the policy starts
-    late = np.tile([c is None and steady_onset < 1e8 for c, _ in cases], n_c)
-    e = batch.exp_rows(
-        n_c * k, force=np.where(is_knee, 0.0, force), onset=onset,
-        duration=DEFAULTS["push_duration_s"], phi_m=phim,
-        window=np.where(is_knee, 1e9, DEFAULTS["window_s"]),
-        t_stat=np.where(is_knee | late, onset + KNEE_SETTLE_S, cal.t_stat_s), **inputs,
-    )  # fmt: skip
+    late = np.tile([c is None and steady_onset < HELD_S for c, _ in cases], n_c)
+    row.update(force_N=np.where(is_knee, 0.0, force), phi_m=phim,
+                  window_s=np.where(is_knee, REST_OF_RUN_S, DEFAULTS["window_s"]),
+                  phi_c_policy=cal.phi_c_policy)  # fmt: skip
+    cols = scenario.walker_columns(row, n_c * k)
+    t_stat = np.where(is_knee | late, onset + KNEE_SETTLE_S, cal.t_stat_s)
+    prm, e = scenario.kernel_inputs(base, cols, onset, v_steady=v_ref, t_stat=t_stat)
     s, d = batch.initial(base, n_c * k)
     n_steps = int(round(cal.t_end_s / cal.dt_s))
     s, d, _ = backend.simulate(base, s, prm, e, d, n_steps, cal.dt_s, h_fall=Thresholds().h_fall_m)
-    m = summarize(s, d, base.params)
+    m = summarize(s, d, prm)
     survive = np.where(
         m["fallen"] | m["diverged"], np.nan_to_num(m["t_fall_s"], nan=0.0), cal.t_end_s
     )

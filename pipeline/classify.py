@@ -36,11 +36,16 @@ class Thresholds:
         )
 
 
-def summarize(states: np.ndarray, disc: np.ndarray, params: Params) -> dict[str, np.ndarray]:
-    """Per-walker metrics (SI units) from final states (N, 44) and discrete states (N, ND)."""
+def summarize(
+    states: np.ndarray, disc: np.ndarray, params: np.ndarray | Params
+) -> dict[str, np.ndarray]:
+    """Per-walker metrics (SI units) from final states (N, 44) and discrete states (N, ND).
+    `params`: each walker's parameter rows (N, len(PARAM_NAMES)), as the kernel ran them, so
+    that a walker's own leg lengths place its ankles; a `Params` holds for all of them."""
     d, sv = DiscView(disc), StateView(states)
     x1 = sv.x1
-    kin = eq.Kin(list(sv.q.T), [0.0] * 6, eq.ParamView(params.vector()))  # ankle positions
+    rows = params.vector() if isinstance(params, Params) else np.asarray(params, dtype=float).T
+    kin = eq.Kin(list(sv.q.T), [0.0] * 6, eq.ParamView(rows))  # ankle positions
     ankle_a, ankle_b = kin.xa, kin.xb
     t = d["t"]
     dur = np.maximum(t - d["t_stat_reached"], 1e-12)

@@ -18,6 +18,16 @@ EXIT_USAGE = 2
 EXIT_INTERRUPTED = 130  # 128 + SIGINT, as a shell reports it
 
 
+class _HelpFormatter(argparse.ArgumentDefaultsHelpFormatter):
+    """Defaults in the help, except where there is none or the help already says it."""
+
+    def _get_help_string(self, action: argparse.Action) -> str:
+        text = action.help or ""
+        if action.default is None or action.default is False or "default:" in text:
+            return text
+        return super()._get_help_string(action) or text
+
+
 class UsageError(Exception):
     """Bad user input: printed as one line, exit code 2."""
 
@@ -96,10 +106,6 @@ def _dt(v: str) -> float:
     return x
 
 
-def _phase(v: str) -> float:
-    return _axis("onset_phase")(v)
-
-
 def _backend(args) -> Backend:
     """The backend the arguments ask for (`kernels.backend`): Taichi on --arch, or NumPy."""
     from kernels import taichi_backend
@@ -152,37 +158,63 @@ def _out_dir(path: str, flag: str) -> None:
             return
 
 
+# `simulate`'s axis flags: one per axis of the table, named after it; older short names stay
+SIMULATE_ALIASES = {"force_N": "--force", "push_duration_s": "--push-duration",
+                    "window_s": "--window", "speed_tau_s": "--speed-tau", "v_ref_mps": "--v-ref"}  # fmt: skip
+
+
+def _axis_flag(name: str) -> str:
+    return "--" + name.replace("_", "-")
+
+
+def _param_value(v: str) -> tuple[str, float]:
+    """``NAME=VALUE`` of `--param`, checked against the parameter's axis bounds."""
+    from .axes import PARAM_PREFIX, get_axis
+
+    name, eq, value = v.partition("=")
+    if not eq:
+        raise argparse.ArgumentTypeError(f"must be NAME=VALUE, got {v!r}")
+    try:
+        ax = get_axis(PARAM_PREFIX + name.strip())
+    except KeyError:
+        raise argparse.ArgumentTypeError(
+            f"{name.strip()!r} is not a model parameter (see kernels/params.py)"
+        ) from None
+    x = _number(value)
+    problem = ax.check(x)
+    if problem:
+        raise argparse.ArgumentTypeError(f"{name.strip()}: {problem}")
+    return ax.name, x
+
+
+def _simulate_values(args) -> dict:
+    """The walker's axis values that `simulate`'s flags name (the others: their defaults)."""
+    from .axes import AXES
+
+    values = {a.name: getattr(args, f"ax_{a.name}") for a in AXES if hasattr(args, f"ax_{a.name}")}
+    values.update(dict(args.param or []))
+    return values
+
+
 def cmd_simulate(args) -> int:
     from .draw import plot_walker
-    from .simulate import Push, simulate_one
+    from .simulate import simulate_one
 
     _out_file(args.trace, "--trace", (".parquet",))
     _out_file(args.plot, "--plot", PLOT_FORMATS)
     _out_file(args.animate, "--animate", (".gif",))
     reading = load_reading(args.model)
-    if args.onset is not None and args.onset_phase is not None:
+    values = _simulate_values(args)
+    if args.onset is not None and "onset_phase" in values:
         raise UsageError("--onset and --onset-phase: give one, not both")
-    push = Push(
-        force_N=args.force,
-        onset_s=args.onset,
-        onset_phase=args.onset_phase,
-        duration_s=args.push_duration,
-        phi_m_rad=reading.params.phi_normal if args.phi_m is None else args.phi_m,
-        window_s=args.window,
-        phi_c_policy=args.phi_c_policy,
-        speed_gain=args.speed_gain,
-        speed_gain_slow=args.speed_gain_slow,
-        speed_tau_s=args.speed_tau,
-        v_ref_mps=args.v_ref,
-    )
-    wants_onset = args.force or args.phi_m is not None or args.phi_c_policy == "speed"
-    if push.onset_s is None and push.onset_phase is None and wants_onset:
-        push = Push(**{**push.__dict__, "onset_phase": 0.0})
+    wants_onset = any(not k.startswith("params.") for k in values)
+    if args.onset is None and "onset_phase" not in values and wants_onset:
+        values["onset_phase"] = 0.0  # an experiment without an onset: at leg A's touchdown
     backend = _backend(args)
     want = bool(args.trace or args.plot or args.animate)
     try:
         summary, trace = simulate_one(reading, backend, t_end=args.t_end, dt=args.dt,
-                                      push=push, full_trace=want)  # fmt: skip
+                                      values=values, onset_s=args.onset, full_trace=want)  # fmt: skip
     except ValueError as e:
         raise UsageError(f"--t-end: {e}") from None
     onset = summary["push"]["onset_s"]
@@ -450,10 +482,12 @@ def cmd_neutral(args) -> int:
         ) from None
     if not all(math.isfinite(x) for x in sizes):
         raise UsageError("--sizes: must be finite")
-    if args.kind == "ankle_scale" and min(sizes) < 0:
-        raise UsageError("--sizes: an ankle scale must be >= 0")
-    if args.kind == "slope_rad" and max(abs(x) for x in sizes) > 0.3:
-        raise UsageError("--sizes: a slope must be within [-0.3, 0.3] rad")
+    from .axes import AXIS
+
+    for x in sizes:  # the kind's own axis bounds, as a sweep config checks them
+        problem = AXIS[args.kind].check(x)
+        if problem:
+            raise UsageError(f"--sizes: {args.kind} {problem}")
     if args.figure:
         _out_file(args.figure, "--figure", PLOT_FORMATS)
     reading = load_reading(args.model)
@@ -480,6 +514,70 @@ def cmd_neutral(args) -> int:
     return 0
 
 
+def cmd_replay(args) -> int:
+    from .replay import ReplayError, differences, replay, walker_row
+    from .scenario import push_summary
+    from .simulate import write_trace
+    from .store import StoreError, require_dataset
+
+    _out_file(args.trace, "--trace", (".parquet",))
+    _out_file(args.plot, "--plot", PLOT_FORMATS)
+    _out_file(args.animate, "--animate", (".gif",))
+    try:
+        require_dataset(args.results, allow_partial=True)
+        row = walker_row(args.results, args.walker_id)
+        want = bool(args.trace or args.plot or args.animate)
+        df, warm = replay(args.results, args.walker_id, _backend(args),
+                          trace_dt=0.005 if want else None)  # fmt: skip
+    except (ReplayError, StoreError) as e:
+        raise UsageError(str(e)) from None
+    diff = differences(df, row)
+    out = {c: _plain(df[c].iloc[0]) for c in df.columns}
+    if want:
+        cols = {a.name: df[a.column].to_numpy() for a in _axes_of(df)}
+        summary = {"model": str(out["model"]), "outcome": str(out["outcome"]),
+                   "push": push_summary(cols, float(out["onset_s"])),
+                   "phi_normal_rad": warm.reading.params.phi_normal}  # fmt: skip
+        trace = df.attrs["trace"]
+        if args.trace:
+            write_trace(trace, {**summary, "walker_id": args.walker_id}, args.trace)
+        if args.plot:
+            from .draw import plot_walker
+
+            plot_walker(trace, summary, args.plot, f"walker {args.walker_id}: {out['outcome']}")
+        if args.animate:
+            from .draw import animate_walker
+
+            animate_walker(trace, summary, args.animate, warm.reading)
+    if args.json:
+        print(json.dumps({**out, "matches_dataset": not diff, "differences": diff}))
+    else:
+        print(f"walker {args.walker_id} ({out['model']}): {out['outcome']}, t_end "
+              f"{out['t_end_s']:.3f} s, distance {out['distance_m']:.3f} m; "
+              + ("the dataset's row, bit for bit" if not diff
+                 else "DIFFERS from the dataset: " + "; ".join(diff)))  # fmt: skip
+    return 0 if not diff else 1
+
+
+def _axes_of(df):
+    from .axes import PARAM_PREFIX, dataset_axes
+
+    return dataset_axes([c for c in df.columns if c.startswith(PARAM_PREFIX)])
+
+
+def _plain(v):
+    """A dataset value as JSON: floats keep every bit (repr), NaN as null."""
+    import numpy as np
+
+    if isinstance(v, bool | np.bool_):
+        return bool(v)
+    if isinstance(v, int | np.integer):
+        return int(v)
+    if isinstance(v, float | np.floating):
+        return None if np.isnan(v) else float(v)
+    return str(v)
+
+
 def cmd_bench(args) -> int:
     from .bench import main as bench_main
 
@@ -490,11 +588,12 @@ def build_parser() -> argparse.ArgumentParser:
     from kernels.taichi_backend import ARCHES
 
     from . import __version__
-    from .axes import DEFAULTS
+    from .axes import AXES
     from .config import Settings
     from .cycle import DT_CYCLE_S, FD_STEP
+    from .neutral import KINDS as NEUTRAL_KINDS
 
-    fmt = argparse.ArgumentDefaultsHelpFormatter
+    fmt = _HelpFormatter
     ap = argparse.ArgumentParser(prog="flexwalk", description=__doc__, formatter_class=fmt)
     ap.add_argument("--version", action="version", version=f"flexwalk {__version__}")
     sub = ap.add_subparsers(dest="cmd", metavar="COMMAND")
@@ -515,27 +614,22 @@ def build_parser() -> argparse.ArgumentParser:
     common(p)
     model_arg(p)
     p.add_argument("--t-end", type=_pos, default=30.0, help="simulated time (s)")
-    p.add_argument("--force", type=_axis("force_N"), default=0.0,
-                   help="push force (N), forward positive")  # fmt: skip
     p.add_argument("--onset", type=_pos, default=None, help="push onset time (s)")
-    p.add_argument("--onset-phase", type=_phase, default=None, help="push onset phase in [0, 1)")
-    p.add_argument("--push-duration", type=_axis("push_duration_s"),
-                   default=DEFAULTS["push_duration_s"], help="push duration (s)")  # fmt: skip
-    p.add_argument("--phi-m", type=_axis("phi_m"), default=None,
-                   help="phi_m (rad, or e.g. 0.05pi); default: the reading's phi_c")  # fmt: skip
-    p.add_argument("--window", type=_axis("window_s"), default=DEFAULTS["window_s"],
-                   help="phi_m window after onset (s); 0: no window")  # fmt: skip
-    p.add_argument("--phi-c-policy", choices=("window", "speed"), default="window",
-                   help="phi_c from the phi_m window (the paper's) or from the hip speed")  # fmt: skip
-    p.add_argument("--speed-gain", type=_axis("speed_gain"), default=DEFAULTS["speed_gain"],
-                   help="speed policy: rad of phi_c per m/s")  # fmt: skip
-    p.add_argument("--speed-gain-slow", type=_axis("speed_gain_slow"), default=math.nan,
-                   help="speed policy: the gain while slower than v_ref (default: --speed-gain)")  # fmt: skip
-    p.add_argument("--speed-tau", type=_axis("speed_tau_s"), default=0.0,
-                   help="speed policy: low-pass the hip speed with this time constant (s); "
-                        "0: the last step's mean")  # fmt: skip
-    p.add_argument("--v-ref", type=_axis("v_ref_mps"), default=0.0,
-                   help="speed policy: reference speed (m/s); 0: the steady gait's")  # fmt: skip
+    for a in AXES:  # every axis of the table is a flag named after it
+        if a.name == "model":
+            continue
+        names = [_axis_flag(a.name)] + ([SIMULATE_ALIASES[a.name]] if a.name in SIMULATE_ALIASES
+                                        else [])  # fmt: skip
+        default = ("the reading's phi_c" if a.name == "phi_m" else
+                   "at leg A's touchdown when an experiment is set" if a.name == "onset_phase"
+                   else a.default)  # fmt: skip
+        kw = {"choices": a.choices} if a.kind == "choice" else {"type": _axis(a.name)}
+        p.add_argument(*names, dest=f"ax_{a.name}", default=argparse.SUPPRESS,
+                       metavar=a.unit or "VALUE",
+                       help=f"{a.doc} [{a.unit or a.kind}; default: {default}]", **kw)  # fmt: skip
+    p.add_argument("--param", type=_param_value, action="append", metavar="NAME=VALUE",
+                   help="set any model parameter (kernels/params.py), from the onset on as a "
+                        "sweep's params.NAME axis (from t = 0 without one); repeatable")  # fmt: skip
     p.add_argument("--dt", type=_dt, default=Settings().dt_s, help="RK4 step (s)")
     p.add_argument("--json", action="store_true", help="print one JSON object on stdout")
     p.add_argument("--trace", default=None, help="write the down-sampled trace (.parquet)")
@@ -622,13 +716,23 @@ def build_parser() -> argparse.ArgumentParser:
     common(p)
     model_arg(p)
     p.add_argument("--kind", default="sustained_force_N",
-                   help="sustained_force_N (N), ankle_scale (1, both ankles) or slope_rad")  # fmt: skip
+                   help=", ".join(f"{k} ({u})" for k, (u, _) in NEUTRAL_KINDS.items()))  # fmt: skip
     p.add_argument("--sizes", default="-40,-20,0,20,40",
                    help="comma-separated sizes of the perturbation, in its unit")  # fmt: skip
     p.add_argument("--dt", type=_dt, default=Settings().dt_s, help="RK4 step (s)")
     p.add_argument("--figure", default=None, help="also draw the band against the size")
     p.add_argument("--json", action="store_true", help="print one JSON object on stdout")
     p.set_defaults(func=cmd_neutral)
+
+    p = command("replay", "re-run one walker of a dataset (bit for bit) with its trace")
+    common(p)
+    p.add_argument("results", help="a dataset directory written by `flexwalk sweep`")
+    p.add_argument("walker_id", type=_nonneg_int, help="the walker's walker_id")
+    p.add_argument("--json", action="store_true", help="print the replayed row as JSON")
+    p.add_argument("--trace", default=None, help="write the walker's trace (.parquet)")
+    p.add_argument("--plot", default=None, help="write a stick figure and knee plot")
+    p.add_argument("--animate", default=None, help="write a stick-figure animation (.gif)")
+    p.set_defaults(func=cmd_replay)
 
     p = command("bench", "benchmark the kernel against its peers")
     common(p)

@@ -37,6 +37,7 @@ from .analysis.adaptive import AdaptiveSettings
 from .axes import AXES as AXIS_TABLE
 from .axes import AXIS, PARAM_PREFIX, Axis, get_axis
 from .classify import Thresholds
+from .scenario import resolve_follows
 
 MAX_WALKERS = 10**8  # walkers one sweep may hold; beyond it the table alone needs many GiB
 
@@ -46,7 +47,13 @@ class ConfigError(InputError):
 
 
 AXES = tuple(a.name for a in AXIS_TABLE)  # the fixed axes, in dataset order
-AXIS_DEFAULTS: dict[str, Any] = {a.name: [a.default] for a in AXIS_TABLE}
+
+
+def _follows(name: str) -> str | None:
+    """The axis an unset value of axis `name` takes (`Axis.follows`), if any."""
+    return None if name.startswith(PARAM_PREFIX) else AXIS[name].follows
+
+
 _PI_RE = re.compile(r"^\s*([-+]?(\d+(\.\d*)?|\.\d+)([eE][-+]?\d+)?)\s*\*?\s*pi\s*$")
 DT_MAX_S = 2e-3  # s, the largest RK4 step configs and `simulate --dt` accept
 
@@ -133,14 +140,11 @@ class WalkerTable(Mapping):
         return len(self._names())
 
     def take(self, ids: np.ndarray, names: tuple[str, ...] | None = None) -> dict[str, np.ndarray]:
-        """The rows `ids` (walker ids), as one array per axis. An unset slow-side gain (NaN)
-        comes back as the walker's own `speed_gain` (a symmetric policy)."""
+        """The rows `ids` (walker ids), as one array per axis, with the follow rule applied
+        (`scenario.resolve_follows`: an unset slow-side gain is the walker's own gain)."""
         names = tuple(names or tuple(self))
-        extra = ("speed_gain",) if "speed_gain_slow" in names and "speed_gain" not in names else ()
-        out = self._take(ids, names + extra)
-        if "speed_gain_slow" in out:
-            slow = out["speed_gain_slow"].astype(float)
-            out["speed_gain_slow"] = np.where(np.isnan(slow), out["speed_gain"].astype(float), slow)
+        extra = tuple(f for n in names if (f := _follows(n)) and f not in names)
+        out = resolve_follows(self._take(ids, names + extra))
         for k in extra:
             del out[k]
         return out

@@ -22,7 +22,7 @@ from .analysis.thresholds import FIG3_PANELS as PANELS
 from .analysis.thresholds import largest_survived, rescue_forces
 from .axes import DEFAULTS
 from .classify import Thresholds
-from .simulate import Push, simulate_one
+from .simulate import simulate_one
 from .warmup import Warmup
 
 
@@ -52,15 +52,15 @@ def record_fig3(
         onset = w.t_touchdown  # phase 0 of the dataset's own warm-up
         for (panel, _, phim), force in zip(PANELS, forces, strict=True):
             for modulated, pm in ((False, w.reading.params.phi_normal), (True, phim)):
-                push = Push(force_N=force, onset_s=onset, duration_s=DEFAULTS["push_duration_s"],
-                            phi_m_rad=pm, window_s=DEFAULTS["window_s"])  # fmt: skip
                 summ, tr = simulate_one(
-                    w.reading, backend, t_end=onset + horizon_s, dt=w.dt, push=push,
-                    transient_s=2.0, thresholds=thresholds,
+                    w.reading, backend, t_end=onset + horizon_s, dt=w.dt, onset_s=onset,
+                    values={"force_N": force, "phi_m": pm}, transient_s=2.0,
+                    thresholds=thresholds,
                 )  # fmt: skip
                 tr = tr.assign(model=model, panel=panel, modulated=modulated, force_N=force,
-                               phi_m_rad=pm, onset_s=onset, push_duration_s=push.duration_s,
-                               window_s=push.window_s, outcome=summ["outcome"],
+                               phi_m_rad=pm, onset_s=onset, push_duration_s=DEFAULTS[
+                                   "push_duration_s"], window_s=DEFAULTS["window_s"],
+                               outcome=summ["outcome"],
                                phi_normal_rad=w.reading.params.phi_normal)  # fmt: skip
                 rows.append(tr)
     traces = pd.concat(rows, ignore_index=True)

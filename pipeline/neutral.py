@@ -18,16 +18,21 @@ import numpy as np
 
 from kernels import batch
 from kernels.backend import Backend
-from kernels.layout import EXP, S
-from kernels.params import PARAM_INDEX, PI, Reading
+from kernels.layout import NEVER_S, REST_OF_RUN_S, S
+from kernels.params import PI, Reading
 
+from . import scenario
+from .axes import AXIS, PARAM_PREFIX, Axis, perturbation_axes
 from .classify import Thresholds, outcome, summarize
 
-KINDS = {  # kind -> (unit, what a size means)
-    "sustained_force_N": ("N", "constant horizontal hip force, forward positive"),
-    "ankle_scale": ("1", "both ankles' torque level times this, for the rest of the run"),
-    "slope_rad": ("rad", "a ramp from the hip's position at onset on, uphill positive"),
-}
+
+def _sustained(a: Axis) -> bool:
+    """A perturbation that, once begun, lasts to the end of a run by default."""
+    return a.lasts is None or AXIS[a.lasts].default >= REST_OF_RUN_S
+
+
+# kind -> (unit, what a size means): the axis table's perturbations that last the whole run
+KINDS = {a.name: (a.unit, a.doc) for a in perturbation_axes() if _sustained(a)}
 
 
 @dataclass(frozen=True)
@@ -49,26 +54,20 @@ def _walks(reading: Reading, backend: Backend, kind: str, sizes: np.ndarray, phi
     """Walking (bool) of walkers with constant phi_c `phis` (rad) under `kind` of `sizes`;
     with `phi_m`, phi_c switches to it at onset for `window` s (the rescue test)."""
     n = len(phis)
-    s, d = batch.initial(reading, n)
-    p = batch.param_rows(reading, n)
-    p[:, PARAM_INDEX["phi_normal"]] = phis
-    kw: dict = {"onset": st.onset_s, "t_stat": st.onset_s + 5.0}
-    if kind == "sustained_force_N":
-        kw["sustained"] = sizes
-    elif kind == "ankle_scale":
-        kw.update(ankle_a=sizes, ankle_b=sizes)
+    values: dict = {kind: sizes, f"{PARAM_PREFIX}phi_normal": phis, "window_s": 0.0}
     if phi_m is not None:
-        kw.update(phi_m=phi_m, window=window)
-    e = batch.exp_rows(n, **kw)
+        values.update(phi_m=phi_m, window_s=window)
+    cols = scenario.walker_columns(values, n)
+    on, t_stat = np.full(n, st.onset_s), np.full(n, st.onset_s + 5.0)
+    s, d = batch.initial(reading, n)
     th = Thresholds()
     n0 = int(round(st.onset_s / st.dt))
     n1 = int(round((st.onset_s + st.steady_s) / st.dt)) - n0
+    p, e = scenario.kernel_inputs(reading, cols, on, t_stat=t_stat)  # terrain: not yet placed
     s, d, _ = backend.simulate(reading, s, p, e, d, n0, st.dt, h_fall=th.h_fall_m)
-    if kind == "slope_rad":  # the ramp begins under the hip at onset
-        e[:, EXP["slope_x"]] = np.where(sizes != 0, s[:, S["x1"]], 1e9)
-        e[:, EXP["slope_sin"]], e[:, EXP["slope_cos"]] = np.sin(sizes), np.cos(sizes)
+    p, e = scenario.kernel_inputs(reading, cols, on, x_onset=s[:, S["x1"]], t_stat=t_stat)
     s, d, _ = backend.simulate(reading, s, p, e, d, n1, st.dt, h_fall=th.h_fall_m)
-    return outcome(summarize(s, d, reading.params), th) == "walking"
+    return outcome(summarize(s, d, p), th) == "walking"
 
 
 def protocol_phi_f(
@@ -86,16 +85,17 @@ def protocol_phi_f(
     def walks(phis: np.ndarray, switched: bool) -> np.ndarray:
         n = len(phis)
         s, d = batch.initial(reading, n)
-        p = batch.param_rows(reading, n)
-        if switched:
-            e = batch.exp_rows(n, onset=switch_s, phi_m=phis, window=1e9, t_stat=st.onset_s)
-        else:
-            p[:, PARAM_INDEX["phi_normal"]] = phis
-            e = batch.exp_rows(n, t_stat=st.onset_s)
+        if switched:  # phi_c normal until switch_s, then phi_m for the rest of the run
+            cols = scenario.walker_columns({"phi_m": phis, "window_s": REST_OF_RUN_S}, n)
+            on = np.full(n, switch_s)
+        else:  # phi_c constant from t = 0: the normal angle itself, no window
+            cols = scenario.walker_columns({f"{PARAM_PREFIX}phi_normal": phis, "window_s": 0.0}, n)
+            on = np.full(n, NEVER_S)
+        p, e = scenario.kernel_inputs(reading, cols, on, t_stat=np.full(n, st.onset_s))
         th = Thresholds()
         n_steps = int(round((st.onset_s + st.steady_s) / st.dt))
         s, d, _ = backend.simulate(reading, s, p, e, d, n_steps, st.dt, h_fall=th.h_fall_m)
-        return outcome(summarize(s, d, reading.params), th) == "walking"
+        return outcome(summarize(s, d, p), th) == "walking"
 
     out = {}
     for name, switched in (("constant_from_start", False), (f"switched_at_{switch_s:g}s", True)):
@@ -225,7 +225,7 @@ def neutral_band(
     if need:
         mids = np.array([(lo_in[k] + hi_in[k]) / 2 for k in need])
         sz = sizes[need]
-        for label, win in (("rescue_2s", 2.0), ("rescue_rest_of_run", 1e9)):
+        for label, win in (("rescue_2s", 2.0), ("rescue_rest_of_run", REST_OF_RUN_S)):
             w = _walks(reading, backend, kind, sz, np.full(len(need), normal), st,
                        phi_m=mids, window=np.full(len(need), win))  # fmt: skip
             for k, m, wk in zip(need, mids, w, strict=True):

@@ -3,21 +3,26 @@ model reading, one dataset row per walker out (`pipeline.axes` declares both).""
 
 from __future__ import annotations
 
+import ast
+import hashlib
+import json
+import subprocess
 import sys
 import time
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 import pandas as pd
 import pyarrow as pa
 
-from kernels import batch
+from kernels import params as kparams
 from kernels.backend import Backend, BackendSpec
-from kernels.layout import SETTLE_COORDS, S
-from kernels.params import PARAM_INDEX, PI
+from kernels.layout import S
+from kernels.params import PI
 from kernels.registry import make_backend
 
-from . import axes
+from . import axes, scenario, store
 from .classify import OUTCOMES, Thresholds, outcome, recovered, summarize
 from .config import SweepConfig
 from .warmup import Warmup
@@ -47,51 +52,31 @@ def run_chunk(
     backend: Backend,
     walker_ids: np.ndarray | None = None,
     early_exit: EarlyExit = EarlyExit(),
+    trace_every: int = 0,
 ) -> pd.DataFrame:
     """Simulate walkers `ids` (rows of the walker table `walkers`) from their warm-start
     snapshots; `walker_ids` (default `ids`) label the rows.
 
-    The kernel inputs and the dataset columns come from the axis table (`pipeline.axes`):
-    an axis feeds its experiment input or overrides its model parameter. Returns one row per
-    walker with the axes, the outcome and the metrics (SI units), in `axes.schema` order.
-    """
+    The kernel inputs come from `pipeline.scenario` (the one translation of axis values),
+    the dataset columns from the axis table (`pipeline.axes`). Returns one row per walker
+    with the axes, the outcome and the metrics (SI units), in `axes.schema` order. With
+    `trace_every` > 0 the first walker's trace (packed rows every that many steps, from its
+    onset) is in ``df.attrs["trace"]``."""
     r = warm.reading
     n = len(ids)
-    cols = {name: np.asarray(v)[ids] for name, v in walkers.items()}
-    for a in axes.AXES:  # an axis the caller's table lacks holds its neutral default
-        if a.name not in cols:
-            cols[a.name] = np.full(n, a.default, dtype=object if a.is_text else float)
-    slow = cols["speed_gain_slow"].astype(float)  # unset (NaN): the symmetric gain, as stored
-    cols["speed_gain_slow"] = np.where(np.isnan(slow), cols["speed_gain"].astype(float), slow)
+    cols = scenario.walker_columns({k: np.asarray(v)[ids] for k, v in walkers.items()}, n)
     table = axes.dataset_axes(list(cols))
-    phase = cols["onset_phase"].astype(float)
-    s, d, onset = warm.snapshot(phase)
-    exp = {a.exp: cols[a.name].astype(float) for a in table if a.exp}
-    exp.update(axes.derived_inputs(cols, s[:, S["x1"]], warm.speed))
-    exp.update(onset=onset, t_stat=onset + exp["duration"], step_ref=warm.step_s,
-               recover_tol=thresholds.recover_tol)  # fmt: skip
+    s, d, onset = scenario.start(warm, cols)
+    fixed: dict = {"step_ref": warm.step_s, "recover_tol": thresholds.recover_tol}
     if early_exit.eps > 0:
-        ref, inv = warm.section()
-        # back on the unperturbed cycle can only be tested once every perturbation is over;
-        # under a sustained one (a force, or an ankle change to the horizon) it is never
-        ankle = (exp["ankle_a"] != 1.0) | (exp["ankle_b"] != 1.0)
-        forever = ((exp["sustained"] != 0.0) | (ankle & (exp["ankle_duration"] >= horizon_s))
-                   | (exp["slope_sin"] != 0.0) | (exp["step_h"] != 0.0))  # fmt: skip
-        end = np.maximum(np.maximum(exp["duration"], exp["window"]),
-                         np.where(ankle, exp["ankle_duration"], 0.0))  # fmt: skip
-        exp.update(settle_from=onset + end,
-                   settle_eps=np.where(forever, 0.0, early_exit.eps),
-                   settle_k=float(early_exit.strides),
-                   **{f"ref_{n}": ref[k] for k, n in enumerate(SETTLE_COORDS)},
-                   **{f"inv_{n}": inv[k] for k, n in enumerate(SETTLE_COORDS)})  # fmt: skip
-    e = batch.exp_rows(n, **exp)
-    p = batch.param_rows(r, n)
-    for a in table:
-        if a.param:
-            p[:, PARAM_INDEX[a.param]] = cols[a.name].astype(float)
+        fixed.update(scenario.early_exit_inputs(cols, onset, horizon_s, early_exit.eps,
+                                                early_exit.strides, warm.section()))  # fmt: skip
+    p, e = scenario.kernel_inputs(r, cols, onset, x_onset=s[:, S["x1"]], v_steady=warm.speed,
+                                  **fixed)  # fmt: skip
     n_steps = int(round(horizon_s / warm.dt))
-    s, d, _ = backend.simulate(r, s, p, e, d, n_steps, warm.dt, h_fall=thresholds.h_fall_m)
-    m = summarize(s, d, r.params)
+    s, d, tr = backend.simulate(r, s, p, e, d, n_steps, warm.dt, h_fall=thresholds.h_fall_m,
+                                trace_every=trace_every, n_trace=1 if trace_every else 0)  # fmt: skip
+    m = summarize(s, d, p)
     rec, t_rec = recovered(m, onset, warm.step_s, thresholds)
     out = outcome(m, thresholds)
     ids_out = ids if walker_ids is None else np.asarray(walker_ids)
@@ -119,7 +104,10 @@ def run_chunk(
     }
     assert list(metrics) == [c.name for c in axes.OUTPUTS], "axes.OUTPUTS and run_chunk differ"
     data.update(metrics)
-    return pd.DataFrame(data)
+    df = pd.DataFrame(data)
+    if trace_every:
+        df.attrs["trace"] = tr[0]
+    return df
 
 
 # ---------------------------------------------------------------------------------------------
@@ -131,8 +119,6 @@ _RUN_STARTED = time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())  # this proces
 
 def _git_commit() -> str | None:
     """The checkout's commit (with "-dirty" for uncommitted changes), or None outside git."""
-    import subprocess
-    from pathlib import Path
 
     root = Path(__file__).resolve().parent.parent
     try:
@@ -231,9 +217,6 @@ def chunk_frame(task: ChunkTask, backend: Backend) -> pd.DataFrame:
 
 def _worker_chunk(task: ChunkTask) -> int:
     """Run one chunk in a worker process and write its part file atomically."""
-    from pathlib import Path
-
-    from . import store
 
     df = chunk_frame(task, _worker_backend(task.spec))
     store.write_part(Path(task.out), task.chunk, df, task.provenance, task.schema)
@@ -241,42 +224,48 @@ def _worker_chunk(task: ChunkTask) -> int:
 
 
 # the modules whose code changes the numbers a dataset holds (comments and docstrings aside)
-NUMERIC_CODE = ("kernels/*.py", "pipeline/run.py", "pipeline/classify.py", "pipeline/warmup.py",
-                "pipeline/axes.py", "pipeline/config.py")  # fmt: skip
+# The code whose changes change a dataset's rows is every module of kernels/ and pipeline/
+# (a new module counts without being listed) but these, which never shape a row: the tools
+# beside the sweep, the estimators and the report over finished datasets, the peers.
+NOT_NUMERIC = (
+    "kernels/peers/*.py", "kernels/derive.py", "pipeline/analysis/*.py", "pipeline/bench.py",
+    "pipeline/calibrate.py", "pipeline/cli.py", "pipeline/compare.py", "pipeline/cycle.py",
+    "pipeline/draw.py", "pipeline/neutral.py", "pipeline/replay.py", "pipeline/report.py",
+)  # fmt: skip
+ROOT = Path(__file__).resolve().parent.parent
 
 
-def code_sha256() -> str:
+def numeric_files(root: Path = ROOT) -> list[Path]:
+    """The modules `code_sha256` hashes: kernels/ and pipeline/ but `NOT_NUMERIC`."""
+    skip = {f for pattern in NOT_NUMERIC for f in root.glob(pattern)}
+    every = sorted(root.glob("kernels/**/*.py")) + sorted(root.glob("pipeline/**/*.py"))
+    return [f for f in every if f not in skip]
+
+
+def code_sha256(root: Path = ROOT) -> str:
     """sha256 of the numeric code's syntax trees without docstrings: a comment-only or
     docstring-only edit keeps a dataset resumable, any change to the code does not."""
-    import ast
-    import hashlib
-    from pathlib import Path
-
-    root = Path(__file__).resolve().parent.parent
     h = hashlib.sha256()
-    for pattern in NUMERIC_CODE:
-        for f in sorted(root.glob(pattern)):
-            tree = ast.parse(f.read_text())
-            for node in ast.walk(tree):
-                body = getattr(node, "body", None)
-                if (isinstance(body, list) and body and isinstance(body[0], ast.Expr)
-                        and isinstance(getattr(body[0], "value", None), ast.Constant)
-                        and isinstance(body[0].value.value, str)):  # fmt: skip
-                    node.body = body[1:] or [ast.Pass()]
-            h.update(f.name.encode() + ast.dump(tree).encode())
+    for f in numeric_files(root):
+        tree = ast.parse(f.read_text())
+        for node in ast.walk(tree):
+            body = getattr(node, "body", None)
+            if (isinstance(body, list) and body and isinstance(body[0], ast.Expr)
+                    and isinstance(getattr(body[0], "value", None), ast.Constant)
+                    and isinstance(body[0].value.value, str)):  # fmt: skip
+                node.body = body[1:] or [ast.Pass()]
+        h.update(str(f.relative_to(root)).encode() + ast.dump(tree).encode())
     return h.hexdigest()
 
 
 def _resume_key(cfg: SweepConfig, chunk: int) -> dict:
     """What a resume must share with the run that wrote the dataset, part by part."""
-    import hashlib
-    import json
-
-    from kernels.params import load_reading
 
     h = hashlib.sha256()
     for m in cfg.models:
-        h.update(json.dumps(load_reading(m).to_dict(), sort_keys=True, default=str).encode())
+        h.update(
+            json.dumps(kparams.load_reading(m).to_dict(), sort_keys=True, default=str).encode()
+        )
     return {"config_sha256": cfg.sha256, "chunking": {"chunk_size": chunk},
             "models_sha256": h.hexdigest(), "code_sha256": code_sha256()}  # fmt: skip
 
@@ -302,12 +291,7 @@ def run_sweep(
     "dask": one task per chunk on a dask.distributed cluster (`scheduler` address, or a
     LocalCluster of `workers` processes). Every path writes the same part files, and every
     worker rebuilds the same backend (arch and lanes included) from its spec."""
-    import time
-    from pathlib import Path
 
-    from kernels.params import load_reading
-
-    from . import store
     from .warmup import run_warmup
 
     out = Path(out)
@@ -323,7 +307,7 @@ def run_sweep(
     for m in cfg.models:  # before anything is written: a reading that does not walk leaves no trace
         if not quiet:
             print(f"{cfg.name}: warm-up of {m!r} ({st.warmup_s:g} s of gait)", file=sys.stderr)
-        warm[m] = run_warmup(load_reading(m), backend, st.dt_s, st.warmup_s,
+        warm[m] = run_warmup(kparams.load_reading(m), backend, st.dt_s, st.warmup_s,
                              cfg.thresholds.h_fall_m)  # fmt: skip
     with store.DirLock(out):
         # the key covers the chunking, the model readings and the code too, so a resume
@@ -354,10 +338,7 @@ def _run_chunks(cfg, out, backend, warm, prov, done, chunk, workers, threads, qu
     stops every worker, keeps the chunks that finished, and re-raises KeyboardInterrupt
     with `store.Interrupted.last` set to a one-line account."""
     import sys
-    import time
     from dataclasses import replace
-
-    from . import store
 
     n = cfg.n_walkers
     n_chunks = -(-n // chunk)

@@ -2,61 +2,31 @@
 
 from __future__ import annotations
 
-import math
-from dataclasses import dataclass, replace
+from collections.abc import Mapping
+from dataclasses import replace
+from typing import Any
 
 import numpy as np
 import pandas as pd
 
 from kernels import batch
 from kernels.backend import Backend
-from kernels.layout import N_NEURON, NX, Q_NAMES, PackedView
+from kernels.layout import N_NEURON, NEVER_S, NX, Q_NAMES, PackedView, S
 from kernels.params import PI, Reading
 
-from .axes import DEFAULTS
+from . import scenario
+from .axes import perturbation_axes
 from .classify import Thresholds, outcome, summarize
 from .config import Settings
+from .warmup import run_warmup
 
 DT_S = Settings().dt_s  # s
 WARMUP_S = Settings().warmup_s  # s
 
 
-@dataclass(frozen=True)
-class Push:
-    """One walker's push and modulation; defaults from the axis table (`pipeline.axes`)."""
-
-    force_N: float = DEFAULTS["force_N"]  # N, forward positive
-    onset_s: float | None = None  # absolute onset time (s)
-    onset_phase: float | None = None  # or a phase of the steady gait cycle in [0, 1)
-    duration_s: float = DEFAULTS["push_duration_s"]  # s
-    phi_m_rad: float = DEFAULTS["phi_m"]  # rad
-    window_s: float = DEFAULTS["window_s"]  # s
-    phi_c_policy: str = "window"  # or "speed": phi_c from the hip speed at each BSP
-    speed_gain: float = DEFAULTS["speed_gain"]  # rad per m/s
-    speed_gain_slow: float = DEFAULTS["speed_gain_slow"]  # rad per m/s below v_ref; NaN: same
-    speed_tau_s: float = DEFAULTS["speed_tau_s"]  # s; 0: the last step's mean speed
-    v_ref_mps: float = 0.0  # m/s; 0: the steady gait's (from a warm-up)
-    phi_c_min: float = DEFAULTS["phi_c_min"]  # rad
-    phi_c_max: float = DEFAULTS["phi_c_max"]  # rad
-
-
-def resolve_onset(
-    reading: Reading, push: Push, backend: Backend, dt: float, warmup_s: float = WARMUP_S,
-    warm=None,
-) -> float:  # fmt: skip
-    """Onset time (s): given directly, or from a phase of the cycle after `warmup_s`
-    (`warm`: a callable giving that warm-up, so that a caller runs it once)."""
-    if push.onset_s is not None:
-        return float(push.onset_s)
-    if push.onset_phase is None:
-        return 1e9
-    if warm is None:
-        from .warmup import run_warmup
-
-        w = run_warmup(reading, backend, dt, warmup_s, Thresholds().h_fall_m)
-    else:
-        w = warm()
-    return w.t_touchdown + push.onset_phase * w.stride_s
+def _scalar(v: np.ndarray) -> Any:
+    x = v[0]
+    return str(x) if isinstance(x, str) else float(x)
 
 
 def simulate_one(
@@ -65,14 +35,22 @@ def simulate_one(
     *,
     t_end: float = 30.0,
     dt: float = DT_S,
-    push: Push = Push(),
+    values: Mapping[str, Any] | None = None,
+    onset_s: float | None = None,
     transient_s: float = 5.0,
     trace_dt: float = 0.005,
     thresholds: Thresholds | None = None,
     warmup_s: float = WARMUP_S,
     full_trace: bool = True,
 ) -> tuple[dict, pd.DataFrame]:
-    """Run one walker from the reading's start; returns (summary dict, trace DataFrame).
+    """Run one walker from the reading's start (t = 0); returns (summary dict, trace).
+
+    The walker is a row of axis values (`values`: any axis of `pipeline.axes`, by name,
+    ``params.<name>`` included; every other axis at its default, except phi_m, which
+    defaults to the reading's own phi_c), turned into kernel inputs by `pipeline.scenario`
+    as in a sweep. Its perturbation begins at `onset_s` (s), or, with ``onset_phase`` among
+    `values`, at that phase of the steady cycle after a `warmup_s` warm-up: at the very
+    warm-up snapshot a sweep starts that walker from, so that both runs are bitwise one.
 
     Gait statistics start `transient_s` after the start (or after the push); a run too short
     for that uses its second half after the push instead, and says so in ``note``. Without
@@ -80,74 +58,102 @@ def simulate_one(
     serves the summary's hip heights); a full one larger than `MAX_TRACE_BYTES` is refused
     with ValueError before anything runs."""
     thresholds = thresholds or Thresholds()
-    if math.isnan(push.speed_gain_slow):  # unset: the symmetric gain
-        push = replace(push, speed_gain_slow=push.speed_gain)
+    given = dict(values or {})
+    given.setdefault("phi_m", reading.params.phi_normal)
+    phase = given.pop("onset_phase", None)
+    cols = scenario.walker_columns(given, 1)
     n_steps = int(round(t_end / dt))
-    every = max(1, int(round(trace_dt / dt)))
-    if full_trace:
-        need = -(-n_steps // every) * NX * 8 * 3  # the kernel's rows, the frame, a copy
-        if need > MAX_TRACE_BYTES:
-            raise ValueError(f"a trace of {t_end:g} s every {trace_dt:g} s needs about "
-                             f"{need / 2**30:.1f} GiB (limit {MAX_TRACE_BYTES / 2**30:.0f} "
-                             "GiB); shorten --t-end")  # fmt: skip
-    else:
-        every = max(every, -(-n_steps // COARSE_SAMPLES))
+    every = _trace_every(n_steps, dt, t_end, trace_dt, full_trace)
     cache: dict = {}
 
     def warm():  # the warm-up, run at most once (for the onset phase and for v_ref)
         if "w" not in cache:
-            from .warmup import run_warmup
-
             cache["w"] = run_warmup(reading, backend, dt, warmup_s, thresholds.h_fall_m)
         return cache["w"]
 
-    onset = resolve_onset(reading, push, backend, dt, warmup_s, warm)
-    pushed = push.force_N != 0.0 or push.phi_m_rad != reading.params.phi_normal
-    base = onset + push.duration_s if pushed and onset < t_end else 0.0
-    t_stat = base + transient_s
-    note = None
-    if t_stat > base + 0.5 * (t_end - base):
-        t_stat = base + 0.5 * (t_end - base)
-        k = max(1, min(thresholds.min_steps, int((t_end - t_stat) / 0.5)))
-        note = (f"a short run: gait statistics over {t_stat:.2f}-{t_end:g} s (normally from "
-                f"{transient_s:g} s after the {'push' if pushed else 'start'})"
-                + (f", walking needs {k} alternating step(s) there instead of "
-                   f"{thresholds.min_steps}" if k < thresholds.min_steps else ""))  # fmt: skip
-        thresholds = replace(thresholds, min_steps=k)
+    x_onset = None
+    if onset_s is not None:
+        onset = float(onset_s)
+    elif phase is not None:
+        cols["onset_phase"] = np.array([float(phase)])
+        snap, _, t_snap = warm().snapshot(cols["onset_phase"])
+        onset, x_onset = float(t_snap[0]), snap[:, S["x1"]]
+    else:
+        onset = NEVER_S
+    speed_policy = cols["phi_c_policy"][0] == "speed"
+    v_steady = warm().speed if speed_policy and cols["v_ref_mps"][0] <= 0 else 0.0
+    kinds = any(scenario.perturbed(cols, a.name)[0] for a in perturbation_axes())
+    pushed = kinds or speed_policy or cols["phi_m"][0] != reading.params.phi_normal
+    base = onset + cols["push_duration_s"][0] if pushed and onset < t_end else 0.0
+    t_stat, thresholds, note = _stats_window(base, t_end, transient_s, thresholds, pushed)
+    on, ts = np.array([onset]), np.array([t_stat])
     s, d = batch.initial(reading, 1)
-    policy = {}
-    if push.phi_c_policy == "speed":
-        v_ref = push.v_ref_mps
-        if v_ref <= 0:
-            v_ref = warm().speed
-        policy = {"policy": 1.0, "speed_gain": push.speed_gain,
-                  "speed_gain_slow": push.speed_gain_slow,
-                  "speed_tau": push.speed_tau_s,
-                  "v_ref": v_ref,
-                  "phi_c_min": push.phi_c_min, "phi_c_max": push.phi_c_max}  # fmt: skip
-    e = batch.exp_rows(
-        1,
-        force=push.force_N,
-        onset=onset,
-        duration=push.duration_s,
-        phi_m=push.phi_m_rad,
-        window=push.window_s,
-        t_stat=t_stat,
-        **policy,
-    )
-    s1, d1, tr = backend.simulate(
-        reading, s, batch.param_rows(reading, 1), e, d, n_steps, dt,
-        h_fall=thresholds.h_fall_m, trace_every=every, n_trace=1,
-    )  # fmt: skip
-    m = summarize(s1, d1, reading.params)
-    trace = trace_frame(tr[0], reading)
+    k_on = min(int(round(onset / dt)), n_steps) if onset < t_end else 0
+    parts = []
+    if k_on > 0:
+        # up to onset the walker is the reading's own unperturbed one, as in a sweep's
+        # warm-up (its parameters, its controller state, no terrain); from onset on its axes
+        # act (the terrain placed under the hip there), the run continued bit for bit
+        own = scenario.walker_columns({"phi_m": cols["phi_m"]}, 1)
+        p0, e0 = scenario.kernel_inputs(reading, own, on, t_stat=ts)
+        s, d, tr0 = backend.simulate(reading, s, p0, e0, d, k_on, dt, h_fall=thresholds.h_fall_m,
+                                     trace_every=every, n_trace=1)  # fmt: skip
+        parts.append(tr0[0])
+        x_onset = s[:, S["x1"]] if x_onset is None else x_onset
+    p, e = scenario.kernel_inputs(reading, cols, on, x_onset=x_onset, v_steady=v_steady,
+                                  t_stat=ts)  # fmt: skip
+    s1, d1, tr = backend.simulate(reading, s, p, e, d, n_steps - k_on, dt,
+                                  h_fall=thresholds.h_fall_m, trace_every=every, n_trace=1)  # fmt: skip
+    parts.append(tr[0])
+    trace = trace_frame(np.concatenate(parts), reading)
+    summary = _summary(reading, summarize(s1, d1, p), thresholds, trace, t_stat, dt)
+    summary["push"] = scenario.push_summary(cols, onset)
+    summary["axes"] = {name: _scalar(v) for name, v in cols.items()}
+    if note:
+        summary["note"] = note
+    return summary, trace
+
+
+def _trace_every(n_steps: int, dt: float, t_end: float, trace_dt: float, full: bool) -> int:
+    """Steps between trace samples; a full trace over `MAX_TRACE_BYTES` is a ValueError."""
+    every = max(1, int(round(trace_dt / dt)))
+    if not full:
+        return max(every, -(-n_steps // COARSE_SAMPLES))
+    need = -(-n_steps // every) * NX * 8 * 3  # the kernel's rows, the frame, a copy
+    if need > MAX_TRACE_BYTES:
+        raise ValueError(f"a trace of {t_end:g} s every {trace_dt:g} s needs about "
+                         f"{need / 2**30:.1f} GiB (limit {MAX_TRACE_BYTES / 2**30:.0f} "
+                         "GiB); shorten --t-end")  # fmt: skip
+    return every
+
+
+def _stats_window(
+    base: float, t_end: float, transient_s: float, th: Thresholds, pushed: bool
+) -> tuple[float, Thresholds, str | None]:
+    """(t_stat in s, thresholds, note): gait statistics from `transient_s` after `base`, or
+    over the second half of a run too short for that (with fewer steps needed, said)."""
+    t_stat = base + transient_s
+    if t_stat <= base + 0.5 * (t_end - base):
+        return t_stat, th, None
+    t_stat = base + 0.5 * (t_end - base)
+    k = max(1, min(th.min_steps, int((t_end - t_stat) / 0.5)))
+    note = (f"a short run: gait statistics over {t_stat:.2f}-{t_end:g} s (normally from "
+            f"{transient_s:g} s after the {'push' if pushed else 'start'})"
+            + (f", walking needs {k} alternating step(s) there instead of "
+               f"{th.min_steps}" if k < th.min_steps else ""))  # fmt: skip
+    return t_stat, replace(th, min_steps=k), note
+
+
+def _summary(reading: Reading, m: dict, th: Thresholds, trace: pd.DataFrame, t_stat: float,
+             dt: float) -> dict:  # fmt: skip
+    """The gait summary `flexwalk simulate --json` prints (SI units)."""
     steady = trace[trace.t_s >= t_stat]
     step = float(m["step_period_s"][0])
     speed = float(m["mean_speed_mps"][0])
     ds, air = float(m["double_support_frac"][0]), float(m["flight_frac"][0])
-    summary = {
+    return {
         "model": reading.name,
-        "outcome": str(outcome(m, thresholds)[0]),
+        "outcome": str(outcome(m, th)[0]),
         "t_fall_s": _f(m["t_fall_s"][0]),
         "t_end_s": float(m["t_end_s"][0]),
         "mean_speed_mps": _f(speed),
@@ -165,13 +171,9 @@ def simulate_one(
         "hip_height_min_m": _f(steady.x2.min()) if len(steady) else None,
         "hip_height_max_m": _f(steady.x2.max()) if len(steady) else None,
         "distance_m": _f(m["distance_m"][0]),
-        "push": {**push.__dict__, "onset_s": onset if onset < 1e8 else None},
         "steady_from_s": t_stat,
         "dt_s": dt,
     }
-    if note:
-        summary["note"] = note
-    return summary, trace
 
 
 COARSE_SAMPLES = 20_000  # trace samples kept when no trace is written

@@ -58,10 +58,13 @@ def test_argument_errors_exit_2():
 
 
 def test_unavailable_arch_is_a_clear_error():
+    """An arch Taichi does not know is refused by argparse; CUDA, where the machine has no
+    GPU, by the backend (either way exit 2 and one line; on a GPU machine it runs)."""
     code = "from pipeline.cli import main; import sys; sys.exit(main(['simulate', '--arch', 'cuda', '--t-end', '1']))"
     p = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True)
-    assert p.returncode == 2
-    assert "--arch cuda" in p.stderr
+    if p.returncode != 0:
+        assert p.returncode == 2 and "--arch cuda" in p.stderr
+        assert "Traceback" not in p.stderr
     p = subprocess.run([sys.executable, "-m", "pipeline.cli", "simulate", "--arch", "tpu"],
                        cwd=ROOT, capture_output=True, text=True)  # fmt: skip
     assert p.returncode == 2 and "invalid choice: 'tpu'" in p.stderr

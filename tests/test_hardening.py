@@ -212,7 +212,7 @@ def test_simulate_and_configs_share_the_axis_limits():
     from pipeline.cli import build_parser
 
     a = build_parser().parse_args(["simulate", "--window", "0"])
-    assert a.window == 0.0
+    assert a.ax_window_s == 0.0
     assert config_from_dict({"axes": {"window_s": [0.0]}}).walkers["window_s"][0] == 0.0
     from kernels.validate import InputError
 

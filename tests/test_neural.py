@@ -8,7 +8,7 @@ import pytest
 
 from kernels.params import PI, load_reading, with_params
 from pipeline.draw import touchdowns
-from pipeline.simulate import Push, simulate_one
+from pipeline.simulate import simulate_one
 
 
 @pytest.fixture(scope="module")
@@ -53,9 +53,8 @@ def test_gate_opens_in_late_swing_for_a_fifth_of_the_stride(walk60):
 def test_knee_at_bsp_follows_phi_c(neural, ti_backend, phi_c_over_pi):
     """phi_c switched after 5 s of walking: the knee at BSP equals it within 0.01 pi (within
     0.003 pi measured). At 0.08 pi it lands at 0.094 pi, 0.014 pi off (docs/MODEL.md)."""
-    push = Push(force_N=0.0, onset_s=5.0, duration_s=0.5, phi_m_rad=phi_c_over_pi * PI,
-                window_s=100.0)  # fmt: skip
-    s, _ = simulate_one(neural, ti_backend, t_end=25.0, push=push)
+    walker = {"push_duration_s": 0.5, "phi_m": phi_c_over_pi * PI, "window_s": 100.0}
+    s, _ = simulate_one(neural, ti_backend, t_end=25.0, onset_s=5.0, values=walker)
     assert s["outcome"] == "walking"
     assert abs(s["knee_angle_at_bsp_over_pi"] - phi_c_over_pi) < 0.01
 

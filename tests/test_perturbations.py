@@ -1,5 +1,6 @@
 """Perturbation kinds beside the push (sustained force, ankle impairment) and the neutral
-band under them (`flexwalk neutral`)."""
+band under them (`flexwalk neutral`). The neutral values' known answers (the centre of mass in
+the air, level ground from other inputs) are in test_scenario.py."""
 
 from __future__ import annotations
 
@@ -11,7 +12,6 @@ import pytest
 from kernels import batch
 from kernels.params import PARAM_INDEX, PI, load_reading
 from kernels.validate import InputError
-from pipeline.axes import derived_inputs
 from pipeline.cli import main
 from pipeline.config import config_from_dict
 from pipeline.neutral import NeutralSettings, neutral_band
@@ -44,25 +44,6 @@ def test_an_ankle_scale_from_t0_is_the_ankle_parameter(ti_backend):
     # ended after ankle_duration: the same as the unperturbed walker before onset
     c = _run(ti_backend, {"ankle_a": 0.0, "onset": 0.5, "ankle_duration": 1e-9})
     assert np.array_equal(c[0], _run(ti_backend, {})[0])
-
-
-def test_neutral_values_leave_the_kernel_bitwise_unchanged(ti_backend):
-    a = _run(ti_backend, {"force": 40.0, "onset": 0.3, "duration": 0.5})
-    b = _run(ti_backend, {"force": 40.0, "onset": 0.3, "duration": 0.5, "sustained": 0.0,
-                          "ankle_a": 1.0, "ankle_b": 1.0})  # fmt: skip
-    assert np.array_equal(a[0], b[0])
-
-
-def test_ankle_side_picks_the_legs():
-    got = derived_inputs({"ankle_scale": np.array([0.5, 0.5, 0.5]),
-                          "ankle_side": np.array(["A", "B", "both"], dtype=object),
-                          "slope_rad": np.array([0.0, 0.1, 0.0]),
-                          "step_height_m": np.array([0.0, 0.0, 0.02]),
-                          "step_distance_m": np.full(3, 0.5)}, np.array([3.0, 4.0, 5.0]))  # fmt: skip
-    assert got["ankle_a"].tolist() == [0.5, 1.0, 0.5]
-    assert got["ankle_b"].tolist() == [1.0, 0.5, 0.5]
-    assert got["slope_x"].tolist() == [1e9, 4.0, 1e9]  # the ramp starts under the hip
-    assert got["step_x"].tolist() == [1e9, 1e9, 5.5] and got["step_h"].tolist()[2] == 0.02
 
 
 @pytest.mark.parametrize(
@@ -257,15 +238,6 @@ def test_seed_contact_rule_pushes_as_soon_as_the_ankle_is_below_the_ground():
     k_up, d_up, *_ = _foot_on_ramp(0.0, along=0.0, into=-0.002)  # above: nothing either way
     d_up[D["contact_a"]] = 0.0
     assert np.array(ground_reaction(k_up, d_up, p, e, seed_v)).tolist() == [0.0] * 4
-
-
-def test_level_terrain_inputs_leave_the_kernel_bitwise_unchanged(ti_backend):
-    a = _run(ti_backend, {"force": 40.0, "onset": 0.3, "duration": 0.5})
-    b = _run(ti_backend, {"force": 40.0, "onset": 0.3, "duration": 0.5, "slope_x": 1e9,
-                          "slope_sin": 0.0, "slope_cos": 1.0, "step_x": 1e9, "step_h": 0.0})  # fmt: skip
-    assert np.array_equal(a[0], b[0]) and np.array_equal(a[1], b[1])
-    c = _run(ti_backend, {"slope_x": 0.5, "slope_sin": np.sin(0.05), "slope_cos": np.cos(0.05)})
-    assert not np.array_equal(a[0], c[0])
 
 
 def test_slopes_and_steps_reach_the_dataset_and_the_walker(ti_backend, tmp_path):

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from kernels import batch
-from kernels.layout import D
+from kernels.layout import EXP, D
 from kernels.params import PI, load_reading
 from pipeline.warmup import run_warmup
 
@@ -36,7 +36,7 @@ def test_zero_gain_is_the_window_policy_at_phi_normal_bitwise(warm, ti_backend):
 def test_a_faster_hip_gets_a_smaller_phi_c_within_the_clamp(warm, ti_backend):
     v = warm.speed
     lo, hi = 0.0, 0.08 * PI
-    kw = dict(policy=1.0, speed_gain=0.5, phi_c_min=lo, phi_c_max=hi)
+    kw = dict(policy=1.0, speed_gain=0.5, speed_gain_slow=0.5, phi_c_min=lo, phi_c_max=hi)
     slow = _from(warm, ti_backend, v_ref=v + 0.1, **kw)[1][0]  # the body slower than v_ref
     fast = _from(warm, ti_backend, v_ref=v - 0.1, **kw)[1][0]  # faster
     assert slow[D["cmd_set"]] == 1.0 and fast[D["cmd_set"]] == 1.0
@@ -59,16 +59,15 @@ def test_an_asymmetric_gain_acts_on_its_own_side_of_v_ref(warm, ti_backend):
     pn = WALK.params.phi_normal
     assert slow[D["phi_cmd"]] == pytest.approx(pn - 1.0 * (slow[D["v_step"]] - v - 0.1), abs=1e-12)
     assert fast[D["phi_cmd"]] == pytest.approx(pn - 0.5 * (fast[D["v_step"]] - v + 0.1), abs=1e-12)
-    # unnamed, the slow side's gain is the gain (exp_rows and the sweep's axis alike)
-    sym = _from(warm, ti_backend, v_ref=v + 0.1, policy=1.0, speed_gain=0.5)[1][0]
-    same = _from(warm, ti_backend, v_ref=v + 0.1, policy=1.0, speed_gain=0.5, speed_gain_slow=0.5)
-    assert np.array_equal(sym, same[1][0])
-    from pipeline.axes import derived_inputs
+    # unnamed, the slow side's gain is the walker's own gain: one rule, in the scenario
+    from pipeline.scenario import kernel_inputs, walker_columns
 
-    cols = {"ankle_scale": np.ones(2), "ankle_side": np.array(["both"] * 2),
-            "slope_rad": np.zeros(2), "step_height_m": np.zeros(2), "step_distance_m": np.ones(2),
-            "speed_gain": np.array([0.7, 0.7]), "speed_gain_slow": np.array([np.nan, 0.1])}  # fmt: skip
-    assert derived_inputs(cols, np.zeros(2), 1.2)["speed_gain_slow"].tolist() == [0.7, 0.1]
+    cols = walker_columns({"speed_gain": np.array([0.7, 0.7]),
+                           "speed_gain_slow": np.array([np.nan, 0.1])}, 2)  # fmt: skip
+    assert cols["speed_gain_slow"].tolist() == [0.7, 0.1]
+    e = kernel_inputs(WALK, cols, np.zeros(2))[1]
+    assert e[:, EXP["speed_gain_slow"]].tolist() == [0.7, 0.1]
+    assert e[:, EXP["speed_gain"]].tolist() == [0.7, 0.7]
 
 
 def test_the_policy_axes_reach_the_kernel(ti_backend, tmp_path):
@@ -92,15 +91,17 @@ def test_the_policy_axes_reach_the_kernel(ti_backend, tmp_path):
 
 
 def test_simulate_with_the_speed_policy(ti_backend, tmp_path):
-    from pipeline.simulate import Push, simulate_one
+    from pipeline.simulate import simulate_one
 
-    base = Push(force_N=50.0, onset_s=10.3)
-    a = simulate_one(WALK, ti_backend, t_end=14.0, push=base)[0]
-    zero = Push(force_N=50.0, onset_s=10.3, phi_c_policy="speed", speed_gain=0.0)
-    b, tr = simulate_one(WALK, ti_backend, t_end=14.0, push=zero)
+    def run(**values):
+        return simulate_one(WALK, ti_backend, t_end=14.0, onset_s=10.3,
+                            values={"force_N": 50.0, **values})  # fmt: skip
+
+    a = run()[0]
+    b, tr = run(phi_c_policy="speed", speed_gain=0.0)
     assert a["distance_m"] == b["distance_m"] and a["outcome"] == b["outcome"]
-    g = Push(force_N=50.0, onset_s=10.3, phi_c_policy="speed", speed_gain=1.2)
-    c, tr = simulate_one(WALK, ti_backend, t_end=14.0, push=g)
+    c, tr = run(phi_c_policy="speed", speed_gain=1.2)
+    assert c["distance_m"] != a["distance_m"]
     after = tr[tr.t_s > 11.0].phi_cmd_rad
     assert after.min() < WALK.params.phi_normal  # pushed forward: a more extended knee
     from pipeline.cli import main
@@ -115,7 +116,15 @@ def test_a_filtered_speed_estimate_sets_phi_c_from_the_low_passed_hip_speed(warm
     from kernels.layout import PackedView
 
     v, pn = warm.speed, WALK.params.phi_normal
-    kw = dict(policy=1.0, speed_gain=0.8, phi_c_min=-PI, phi_c_max=PI, v_ref=v, speed_tau=0.15)
+    kw = dict(
+        policy=1.0,
+        speed_gain=0.8,
+        speed_gain_slow=0.8,
+        phi_c_min=-PI,
+        phi_c_max=PI,
+        v_ref=v,
+        speed_tau=0.15,
+    )
     s, d, t0 = warm.snapshot(np.array([0.0]))
     e = batch.exp_rows(1, onset=float(t0[0]), **kw)
     _, dd, tr = ti_backend.simulate(WALK, s, batch.param_rows(WALK, 1), e, d, 1600, 5e-4,

@@ -223,9 +223,33 @@ def test_resume_key_covers_model_readings_and_kernel_code(monkeypatch):
     # a comment or a docstring does not change the numbers: the dataset stays resumable
     monkeypatch.setattr(Path, "read_text", edited("\n# a comment\n"))
     assert _resume_key(cfg, 5) == key
-    monkeypatch.setattr(Path, "read_text", edited('\ndef f():\n    """doc"""\n'))
-    assert _resume_key(cfg, 5)["code_sha256"] == _resume_key(cfg, 5)["code_sha256"]
+
+    def redoc(p, *a, **k):  # the module's docstring reworded, nothing else
+        text = real(p, *a, **k)
+        return text.replace('"""', '"""Reworded. ', 1) if p.name == "equations.py" else text
+
+    monkeypatch.setattr(Path, "read_text", redoc)
+    assert real(ROOT / "kernels" / "equations.py") != redoc(ROOT / "kernels" / "equations.py")
+    assert _resume_key(cfg, 5)["code_sha256"] == key["code_sha256"]
     monkeypatch.setattr(Path, "read_text", edited("\nTINY = 2e-300\n"))  # code: not resumable
     changed = _resume_key(cfg, 5)
     assert changed != key and changed["code_sha256"] != key["code_sha256"]
     assert {k for k in key if key[k] != changed[k]} == {"code_sha256"}
+
+
+def test_a_new_numeric_module_changes_the_resume_key(tmp_path):
+    """The hashed code is derived (kernels/ and pipeline/ but the listed non-numeric
+    modules): a new module counts without being listed; a new estimator does not."""
+    import shutil
+
+    from pipeline.run import ROOT, code_sha256, numeric_files
+
+    for d in ("kernels", "pipeline"):
+        shutil.copytree(ROOT / d, tmp_path / d, ignore=shutil.ignore_patterns("__pycache__"))
+    key = code_sha256(tmp_path)
+    assert key == code_sha256(ROOT)
+    assert tmp_path / "pipeline" / "scenario.py" in numeric_files(tmp_path)
+    (tmp_path / "pipeline" / "analysis" / "new_estimator.py").write_text("X = 1\n")
+    assert code_sha256(tmp_path) == key
+    (tmp_path / "pipeline" / "new_stage.py").write_text("X = 1\n")
+    assert code_sha256(tmp_path) != key

@@ -7,7 +7,8 @@ import pytest
 
 from kernels import equations as eq
 from kernels.layout import U0
-from kernels.params import PI, load_reading, neural_rest_state, reading_from_dict
+from kernels.neural import initial_state, neural_rest_state
+from kernels.params import PI, load_reading, reading_from_dict
 from pipeline.classify import Thresholds
 from pipeline.run import run_chunk
 from pipeline.simulate import simulate_one
@@ -63,7 +64,7 @@ def test_rest_start_is_the_networks_fixed_point_and_the_literal_reading_falls_ba
     # standing posture, u1 nudged by the listed 0.1 on top of it
     r = load_reading("literal")
     rest = replace(r, start=replace(r.start, neurons="rest"))
-    s0 = rest.initial_state()
+    s0 = initial_state(rest)
     u, v = neural_rest_state(r.params, r.variant, r.weights, list(s0[:6]))
     assert np.allclose(u, -0.9933, atol=1e-4)  # tonic 0.3: every output f(u) is 0 at rest
     du, dv = eq.neurons(list(u), list(v), [0.0] * 16, [0.0] * 16,
@@ -115,13 +116,10 @@ def test_knee_at_bsp_follows_a_change_of_phi_c(ti_backend, phi_m_over_pi):
     """Switch phi_c without a push: from the second BSP in the window on, the knee at BSP
     sits within 0.02 pi of the new phi_c, and it returns to 0.05 pi afterwards."""
     from pipeline.draw import touchdowns
-    from pipeline.simulate import Push
 
     r = load_reading("walking")
-    push = Push(
-        force_N=0.0, onset_s=10.0, duration_s=0.5, phi_m_rad=phi_m_over_pi * PI, window_s=4.0
-    )
-    s, tr = simulate_one(r, ti_backend, t_end=20.0, push=push, transient_s=2.0)
+    walker = {"force_N": 0.0, "push_duration_s": 0.5, "phi_m": phi_m_over_pi * PI, "window_s": 4.0}
+    s, tr = simulate_one(r, ti_backend, t_end=20.0, onset_s=10.0, values=walker, transient_s=2.0)
     assert s["outcome"] == "walking"
     tds = touchdowns(tr, "a")
     knee = np.interp(tds, tr.t_s, tr.knee_a_rad) / PI

@@ -15,6 +15,7 @@ from dataclasses import asdict, dataclass
 import numpy as np
 import pandas as pd
 
+from ..axes import Axis, axis_columns, perturbation_axes
 from .survival import fit_survival
 
 
@@ -32,13 +33,13 @@ class Kind:
         return np.abs(v - self.neutral)
 
 
-KINDS = (
-    Kind("push", "force_N", "N", True, 0.0),
-    Kind("sustained_force", "sustained_force_N", "N", True, 0.0),
-    Kind("ankle_impairment", "ankle_scale", "1", False, 1.0),
-    Kind("slope", "slope_rad", "rad", True, 0.0, ("uphill", "downhill")),
-    Kind("step", "step_height_m", "m", True, 0.0, ("up", "down")),
-)
+def _kind(a: Axis) -> Kind:
+    return Kind(a.perturbation or a.name, a.column, a.unit, bool(a.directions),
+                float(a.default), a.directions or ("forward", "backward"))  # fmt: skip
+
+
+# one kind per perturbation axis of the table (`Axis.perturbation`)
+KINDS = tuple(_kind(a) for a in perturbation_axes())
 
 
 def kind_of(df: pd.DataFrame) -> pd.Series:
@@ -55,17 +56,20 @@ def present_kinds(df: pd.DataFrame) -> list[Kind]:
     return [k for k in KINDS if k.name in kinds]
 
 
-CONDITION = ("phi_m_rad", "window_s", "model", "ankle_side", "push_duration_s",
-             "ankle_duration_s", "phi_c_policy", "speed_gain", "speed_gain_slow", "phi_c_min_rad",
-             "phi_c_max_rad")  # fmt: skip
+def condition_of(df: pd.DataFrame, k: Kind) -> list[str]:
+    """The columns a condition of kind `k` is taken per: every axis column of the dataset
+    (``params.*`` included) but the onset phase, over which survival is a probability, and
+    the size columns of the kinds, its own included. Nothing else is pooled."""
+    sizes = {kk.column for kk in KINDS}
+    return [c for c in axis_columns(df.columns) if c != "onset_phase" and c not in sizes]
 
 
 def size_rows(df: pd.DataFrame, k: Kind):
     """(condition dict, direction, sizes, walked) per condition and direction of kind `k`."""
     kinds = kind_of(df)
     mine = df[(kinds == k.name) | (kinds == "none")]
-    by = [c for c in CONDITION if c in mine
-          and (mine[c].nunique() > 1 or c in ("phi_m_rad", "window_s"))]  # fmt: skip
+    by = [c for c in condition_of(mine, k)
+          if mine[c].nunique(dropna=False) > 1 or c in ("phi_m_rad", "window_s")]  # fmt: skip
     groups = mine.groupby(by, observed=True, sort=True) if by else [((), mine)]
     for key, g in groups:
         key = key if isinstance(key, tuple) else (key,)

@@ -1,0 +1,201 @@
+"""The one scenario: a walker's row of the walker table turned into kernel inputs.
+
+Every tool that runs walkers (`flexwalk sweep`, `simulate`, `replay`, `neutral`,
+`calibrate`, the Fig. 3 walkers) describes them the same way, as values of the axes of
+`pipeline.axes` (any axis, ``params.<name>`` included), and this module is the only place
+where those values become kernel inputs:
+
+- `walker_columns`: every axis a column (an axis the caller leaves out holds its default),
+  and the "follows another axis" rule (`Axis.follows`: an unset slow-side gain is the gain);
+- `kernel_inputs`: the parameter rows (``params.*`` axes override the reading's values) and
+  the experiment rows (each axis's `Axis.exp` input, and `derived_inputs`, the only place
+  where axes combine);
+- `early_exit_inputs`: when a walker may be retired as back on the limit cycle, from the
+  axes' `lasts` and `waits` fields (a perturbation that outlasts the horizon never settles).
+
+The tools differ only in where a walker starts (a warm-up snapshot at its onset phase, or
+t = 0 with an absolute onset) and in what they measure.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from typing import Any
+
+import numpy as np
+
+from kernels import batch
+from kernels.layout import FAR_M, HELD_S, NEVER_S, REST_OF_RUN_S, SETTLE_COORDS, is_held
+from kernels.params import PARAM_INDEX, Reading
+
+from .axes import AXES, AXIS, dataset_axes, get_axis
+from .warmup import Warmup
+
+__all__ = [
+    "FAR_M",
+    "HELD_S",
+    "NEVER_S",
+    "REST_OF_RUN_S",
+    "derived_inputs",
+    "early_exit_inputs",
+    "is_held",
+    "kernel_inputs",
+    "needs_x_onset",
+    "perturbed",
+    "push_summary",
+    "resolve_follows",
+    "start",
+    "walker_columns",
+]
+
+
+def resolve_follows(cols: Mapping[str, np.ndarray]) -> dict[str, np.ndarray]:
+    """`cols` with each unset (NaN) value of an axis that `follows` another replaced by that
+    axis's value (a walker's unset slow-side gain is its own `speed_gain`)."""
+    out = dict(cols)
+    for a in AXES:
+        if a.follows and a.name in out:
+            v = np.asarray(out[a.name], dtype=float)
+            other = np.asarray(out.get(a.follows, AXIS[a.follows].default), dtype=float)
+            out[a.name] = np.where(np.isnan(v), other, v)
+    return out
+
+
+def start(warm: Warmup, cols: Mapping[str, np.ndarray]) -> tuple:
+    """(states, discrete states, onset times in s) of a sweep's walkers: each from the
+    warm-up snapshot at its onset phase, where its perturbation begins."""
+    return warm.snapshot(np.asarray(cols["onset_phase"], dtype=float))
+
+
+def walker_columns(values: Mapping[str, Any], n: int) -> dict[str, np.ndarray]:
+    """One array of length `n` per axis: the given values (scalars are broadcast), every
+    other axis at its default, the follow rule applied. Raises KeyError on an unknown axis."""
+    cols: dict[str, np.ndarray] = {}
+    for name, v in values.items():
+        a = get_axis(name)
+        arr = np.asarray(v, dtype=object if a.is_text else float)
+        cols[name] = np.full(n, arr.item(), dtype=arr.dtype) if arr.ndim == 0 else arr
+    for a in AXES:  # an axis the caller's table lacks holds its neutral default
+        if a.name not in cols:
+            cols[a.name] = np.full(n, a.default, dtype=object if a.is_text else float)
+    return resolve_follows(cols)
+
+
+def needs_x_onset(cols: Mapping[str, np.ndarray]) -> bool:
+    """Whether any walker's terrain is placed from the hip's position at onset."""
+    return bool(np.any(np.asarray(cols["slope_rad"], float) != 0)
+                or np.any(np.asarray(cols["step_height_m"], float) != 0))  # fmt: skip
+
+
+def derived_inputs(
+    cols: Mapping[str, np.ndarray], x_onset: np.ndarray | None, v_steady: float = 0.0
+) -> dict[str, np.ndarray]:
+    """Kernel inputs that combine axes (the only place axes combine): the ankle torque
+    factors of each leg from `ankle_scale` and `ankle_side`; the terrain, placed from the
+    hip's position at onset `x_onset` (m; None: not known yet, the terrain is kept far
+    away, which only a run that stops before onset may use); and the policy with its
+    reference speed (`v_ref_mps` = 0: the steady gait's `v_steady`, m/s)."""
+    scale = np.asarray(cols["ankle_scale"], dtype=float)
+    side = np.asarray(cols["ankle_side"]).astype(str)
+    one = np.ones_like(scale)
+    slope = np.asarray(cols["slope_rad"], dtype=float)
+    h = np.asarray(cols["step_height_m"], dtype=float)
+    far = np.full_like(scale, FAR_M)  # m: no ramp, no step
+    x0 = far if x_onset is None else np.asarray(x_onset, dtype=float)
+    v_ref = np.asarray(cols["v_ref_mps"], dtype=float)
+    policy = (np.asarray(cols["phi_c_policy"]).astype(str) == "speed").astype(float)
+    step_at = x0 + np.asarray(cols["step_distance_m"], dtype=float)
+    return {
+        "policy": policy,
+        "v_ref": np.where(v_ref > 0, v_ref, v_steady),
+        "ankle_a": np.where(np.isin(side, ("A", "both")), scale, one),
+        "ankle_b": np.where(np.isin(side, ("B", "both")), scale, one),
+        "slope_x": np.where(slope != 0, x0, far),
+        "slope_sin": np.sin(slope),
+        "slope_cos": np.cos(slope),
+        "step_h": h,
+        "step_x": np.where(h != 0, step_at, far),
+    }
+
+
+def kernel_inputs(
+    reading: Reading,
+    cols: Mapping[str, np.ndarray],
+    onset: np.ndarray,
+    *,
+    x_onset: np.ndarray | None = None,
+    v_steady: float = 0.0,
+    t_stat: np.ndarray | None = None,
+    **fixed: float | np.ndarray,
+) -> tuple[np.ndarray, np.ndarray]:
+    """(parameter rows, experiment rows) of walkers `cols` (from `walker_columns`) whose
+    perturbation and window begin at `onset` (s). Summaries of the steady part start at
+    `t_stat` (s; default: when the push ends). `fixed`: further experiment inputs by their
+    `kernels.layout.EXP_NAMES` name (step_ref, recover_tol, the early exit's)."""
+    onset = np.asarray(onset, dtype=float)
+    n = len(onset)
+    table = dataset_axes(list(cols))
+    exp: dict[str, Any] = {a.exp: np.asarray(cols[a.name], float) for a in table if a.exp}
+    exp.update(derived_inputs(cols, x_onset, v_steady))
+    exp["onset"] = onset
+    exp["t_stat"] = onset + exp["duration"] if t_stat is None else t_stat
+    exp.update(fixed)
+    e = batch.exp_rows(n, **exp)
+    p = batch.param_rows(reading, n)
+    for a in table:
+        if a.param:
+            p[:, PARAM_INDEX[a.param]] = np.asarray(cols[a.name], dtype=float)
+    return p, e
+
+
+def push_summary(cols: Mapping[str, np.ndarray], onset: float) -> dict:
+    """The first walker's push and controller, as the figures read them (SI units)."""
+    return {
+        "onset_s": onset if onset < HELD_S else None,
+        "force_N": float(cols["force_N"][0]),
+        "duration_s": float(cols["push_duration_s"][0]),
+        "phi_m_rad": float(cols["phi_m"][0]),
+        "window_s": float(cols["window_s"][0]),
+        "phi_c_policy": str(cols["phi_c_policy"][0]),
+    }
+
+
+def perturbed(cols: Mapping[str, np.ndarray], name: str) -> np.ndarray:
+    """Walkers whose perturbation axis `name` is away from its neutral default."""
+    return np.asarray(cols[name], dtype=float) != AXIS[name].default
+
+
+def early_exit_inputs(
+    cols: Mapping[str, np.ndarray],
+    onset: np.ndarray,
+    horizon_s: float,
+    eps: float,
+    strides: int,
+    section: tuple[np.ndarray, np.ndarray],
+) -> dict[str, Any]:
+    """The early exit's experiment inputs: compare leg A touchdowns with the limit cycle's
+    section state `section` (state, 1 / scale of `SETTLE_COORDS`) once every window after
+    onset (`Axis.waits`) and every perturbation that ends (`Axis.lasts`) is over. Under a
+    perturbation that lasts past `horizon_s` the walker never settles (eps 0)."""
+    onset = np.asarray(onset, dtype=float)
+    end = np.zeros_like(onset)
+    forever = np.zeros(len(onset), dtype=bool)
+    for a in AXES:
+        if a.waits:
+            end = np.maximum(end, np.asarray(cols[a.name], dtype=float))
+        if a.perturbation:
+            on = perturbed(cols, a.name)
+            if a.lasts is None:
+                forever |= on
+            else:
+                dur = np.asarray(cols[a.lasts], dtype=float)
+                forever |= on & (dur >= horizon_s)
+                end = np.maximum(end, np.where(on, dur, 0.0))
+    ref, inv = section
+    return {
+        "settle_from": onset + end,
+        "settle_eps": np.where(forever, 0.0, eps),
+        "settle_k": float(strides),
+        **{f"ref_{c}": ref[k] for k, c in enumerate(SETTLE_COORDS)},
+        **{f"inv_{c}": inv[k] for k, c in enumerate(SETTLE_COORDS)},
+    }
