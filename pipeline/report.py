@@ -20,12 +20,19 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from kernels.params import PI
+from kernels.layout import is_held
+from kernels.params import PI, Params
 
 from . import store
 from .analysis.perturbations import best_modulation, kind_of, present_kinds, size_estimates
 from .analysis.survival import curves
-from .analysis.thresholds import PAPER, condition_columns, largest_survived, thresholds_table
+from .analysis.thresholds import (
+    PAPER,
+    boundary_walkers,
+    condition_columns,
+    largest_survived,
+    thresholds_table,
+)
 from .axes import DEFAULTS, PARAM_PREFIX, label, phi_normal_default
 from .classify import OUTCOMES
 
@@ -324,7 +331,8 @@ def fig_paper3(out: Path, traces: pd.DataFrame, model: str, prov: dict) -> list[
 
     plt = _plt()
     p = prov.get("models", {}).get(model, {}).get("params", {})
-    lengths = tuple(p.get(k, d) for k, d in (("l1", 0.4), ("l2", 0.5), ("l3", 0.4), ("l4", 0.5)))
+    seg = Params()  # the reading's own lengths, else the seed's (B.1)
+    lengths = tuple(p.get(k, getattr(seg, k)) for k in ("l1", "l2", "l3", "l4"))
     mine = traces[traces.model == model]
     tag_model = "" if traces.model.nunique() == 1 else f"_{_slug(model)}"
     figs = []
@@ -422,6 +430,11 @@ def threshold_pivot(th: pd.DataFrame, facets: list[str]) -> pd.DataFrame:
                          values="f50 [95 %]", aggfunc="first")  # fmt: skip
 
 
+def replay_command(results: str | Path, walker_id: int) -> str:
+    """The shell command that re-runs one walker of the dataset `results`."""
+    return f"flexwalk replay {results} {int(walker_id)}"
+
+
 def default_report_dir(results: str | Path) -> Path:
     """reports/NAME beside the working directory, NAME the dataset directory's name."""
     return Path("reports") / Path(results).resolve().name
@@ -513,11 +526,15 @@ def write_report(
         pol, pfigs = fig_policy_curves(full, out)
         pol.to_csv(out / "policy_curves.csv", index=False)
         figs += pfigs
+    bw = boundary_walkers(df, th, by)
+    if not bw.empty:
+        bw = bw.assign(replay=[replay_command(results, i) for i in bw.walker_id])
+        bw.to_csv(out / "boundary_walkers.csv", index=False)
     th_out.to_csv(out / "thresholds.csv", index=False)
     cv.to_csv(out / "survival_curves.csv", index=False)
     svgs = {p.name for p in out.glob("*.svg")}
     page = _html(name, full, prov, table, counts, figs, threshold_pivot(th, facets), status,
-                 svgs, pert_html)  # fmt: skip
+                 svgs, pert_html, _boundary_html(bw))  # fmt: skip
     path = out / "index.html"
     path.write_text(page)
     return path
@@ -537,8 +554,8 @@ def _policy_label(cond: dict) -> str:
     phim = cond.get("phi_m_rad", phi_normal_default())
     if np.isclose(phim, phi_normal_default()):
         return "no modulation"
-    w = cond.get("window_s", 2.0)
-    return f"window, φ_m = {_pi(phim)} ({'held' if w >= 1e8 else f'{w:g} s'})"
+    w = cond.get("window_s", DEFAULTS["window_s"])
+    return f"window, φ_m = {_pi(phim)} ({'held' if is_held(w) else f'{w:g} s'})"
 
 
 def fig_policy_curves(df: pd.DataFrame, out: Path) -> tuple[pd.DataFrame, list[tuple[str, str]]]:
@@ -599,7 +616,7 @@ def fig_kinds(est: pd.DataFrame, out: Path) -> list[tuple[str, str]]:
         for key, h in g.groupby(keys, sort=True):
             key = key if isinstance(key, tuple) else (key,)
             h = h.sort_values("phi_m_rad")
-            lab = ", ".join(("window rest of run" if k == "window_s" and v >= 1e8 else
+            lab = ", ".join(("window rest of run" if k == "window_s" and is_held(v) else
                              f"window {v:g} s" if k == "window_s" else str(v))
                             for k, v in zip(keys, key, strict=True) if v != "-")  # fmt: skip
             y = h.s50.where(h.fit != "all_walk", h.s50_ci_low)
@@ -640,13 +657,13 @@ def fig_kind_maps(df: pd.DataFrame, out: Path) -> list[tuple[str, str]]:
                 continue
             fig, ax = plt.subplots(figsize=(7.5, 3.8))
             im = _pwalk_map(ax, g, k.column, "phi_m_over_pi", yfmt=lambda v: f"{v:.2f}")
-            wtxt = "held for the rest of the run" if win >= 1e8 else f"for {win:g} s"
+            wtxt = "held for the rest of the run" if is_held(win) else f"for {win:g} s"
             ax.set_xlabel(f"{k.column} ({k.unit})")
             ax.set_ylabel("φ$_m$ / π")
             ax.set_title(f"P(walk) under {k.name.replace('_', ' ')}, φ$_m$ {wtxt}", fontsize=9)
             fig.colorbar(im, ax=ax, label="P(walk)")
             fig.tight_layout()
-            tag = "held" if win >= 1e8 else f"{win:g}s"
+            tag = "held" if is_held(win) else f"{win:g}s"
             figs.append((_save(fig, out, f"kind_map_{k.name}_{tag}", svg=True)[0],
                          f"P(walk) over {k.name.replace('_', ' ')} size × φ_m, window {wtxt} "
                          f"(over {g.onset_phase.nunique()} onset phases)"))  # fmt: skip
@@ -658,7 +675,7 @@ def _kinds_html(best: pd.DataFrame) -> str:
     if best.empty:
         return ""
     t = best.assign(
-        window=np.where(best.window_s >= 1e8, "rest of run", best.window_s.map("{:g} s".format)),
+        window=np.where(is_held(best.window_s), "rest of run", best.window_s.map("{:g} s".format)),
         best_phi_m=(best.best_phi_m_rad / PI).map("{:.2f}π".format),
         s50_unmod=best.s50_unmodulated.map("{:.3g}".format),
         s50_at_best=[f"{'≥ ' if c else ''}{v:.3g}" for v, c in zip(best.s50_best,
@@ -694,7 +711,33 @@ def _grid_text(f: pd.Series) -> str:
     return f"steps of {', '.join(f'{x:g}' for x in steps[:3])} N" if len(steps) else "one force"
 
 
-def _html(name, df, prov, table, counts, figs, th, status=None, svgs=(), extra="") -> str:
+def _boundary_html(bw: pd.DataFrame, per_condition: int = 4, max_rows: int = 60) -> str:
+    """The walkers nearest each condition's f50, with the command that replays each."""
+    if bw.empty:
+        return ""
+    e = html.escape
+    keys = [c for c in bw.columns if c not in BOUNDARY_FIELDS]
+    rows = bw.groupby(keys, sort=False, dropna=False).head(per_condition).head(max_rows)
+    lines = ["<h2>Boundary walkers</h2><p>Per condition and direction, the walking and the "
+             "fallen walkers whose force lies nearest its f50: the cases on the boundary. Each "
+             "command re-runs that walker bit for bit (<code>--plot FILE.png</code> draws it, "
+             "<code>--trace FILE.parquet</code> keeps its trace). All of them are in "
+             "<a href='boundary_walkers.csv'>boundary_walkers.csv</a>.</p><table><tr>"
+             + "".join(f"<th>{e(label(c))}</th>" for c in keys)
+             + "<th>|F| (N)</th><th>phase</th><th>outcome</th><th>replay</th></tr>"]  # fmt: skip
+    for _, r in rows.iterrows():
+        cells = "".join(f"<td>{e(_val(r[c]))}</td>" for c in keys)
+        lines.append(f"<tr>{cells}<td>{abs(r.force_N):g}</td><td>{r.onset_phase:.3f}</td>"
+                     f"<td>{e(r.outcome)}</td><td><code>{e(r.replay)}</code></td></tr>")  # fmt: skip
+    return "\n".join(lines) + "</table>"
+
+
+BOUNDARY_FIELDS = ("f50_N", "walker_id", "force_N", "onset_phase", "outcome",
+                   "distance_from_f50_N", "replay")  # fmt: skip
+
+
+def _html(name, df, prov, table, counts, figs, th, status=None, svgs=(), extra="",
+          boundary="") -> str:  # fmt: skip
     from kernels.params import is_calibrated
 
     e = html.escape
@@ -762,6 +805,7 @@ def _html(name, df, prov, table, counts, figs, th, status=None, svgs=(), extra="
         "cross-check and the strict threshold, is in <a href='thresholds.csv'>thresholds.csv</a>; "
         "the survival curves in <a href='survival_curves.csv'>survival_curves.csv</a>.</p>",
         th.to_html(escape=True) if not th.empty else "",
+        boundary,
         "<h2>Provenance</h2>",
         f"<pre>{e(json.dumps(prov_short, indent=1))}</pre>",
         "<details><summary>config</summary>",

@@ -201,3 +201,21 @@ def test_a_sweep_without_pushes_gets_its_kinds_report(tmp_path):
     th = pd.read_csv(page.parent / "thresholds.csv")
     s = th[th.perturbation == "sustained_force"].set_index("direction")
     assert s.loc["backward", "size_50"] == 25.0 and s.loc["forward", "size_50"] == 15.0
+
+
+def test_boundary_walkers_are_those_nearest_each_f50_with_their_replay_command(tmp_path):
+    """Sharp limits on a 20 N grid: f50 sits mid-gap, so the nearest walkers are the last
+    force that walks and the first that falls, at every phase."""
+    df = _synthetic(np.arange(-200, 201, 20), [0.0, 0.05], phases=(0.0, 0.5),
+                    limit=lambda pm, ph, s: 100 - 500 * pm * s)  # fmt: skip
+    res = _write(tmp_path, df)
+    page = write_report(res, tmp_path / "rep")
+    bw = pd.read_csv(tmp_path / "rep" / "boundary_walkers.csv")
+    fw0 = bw[(bw.direction == "forward") & np.isclose(bw.phi_m_rad, 0.0)]
+    assert sorted(abs(fw0.force_N).unique()) == [100.0, 120.0] and (fw0.f50_N == 110.0).all()
+    assert set(fw0[fw0.force_N == 100.0].outcome) == {"walking"}
+    assert set(fw0[fw0.force_N == 120.0].outcome) == {"fell_forward"}
+    w = df.set_index("walker_id").loc[fw0.walker_id]  # the ids are the dataset's own rows
+    assert (w.force_N.to_numpy() == fw0.force_N.to_numpy()).all()
+    assert (bw.replay == [f"flexwalk replay {res} {i}" for i in bw.walker_id]).all()
+    assert f"flexwalk replay {res} {int(fw0.walker_id.iloc[0])}" in page.read_text()

@@ -86,3 +86,29 @@ def rescue_forces(th: pd.DataFrame) -> tuple[float, float]:
         f = float(t.largest_survived_N.min()) if len(t) else 150.0
         out.append(sign * (min(150.0, f) if f > 0 else 150.0))
     return out[0], out[1]
+
+
+def boundary_walkers(df: pd.DataFrame, th: pd.DataFrame, by: list[str], k: int = 2) -> pd.DataFrame:
+    """Per condition (`by`) and direction with an f50 in `th`: the `k` walking and the `k`
+    fallen walkers whose |force| lies nearest its f50, the boundary cases a scientist
+    replays (`flexwalk replay`). Columns: `by`, direction, f50_N, walker_id, force_N,
+    onset_phase, outcome, distance_from_f50_N."""
+    rows = []
+    fits = th.set_index([*by, "direction"]) if not th.empty else None
+    for cond, direction, h in by_condition(df, by):
+        key = tuple(cond[c] for c in by) + (direction,)
+        key = key if by else direction
+        if fits is None or key not in fits.index:
+            continue
+        f50 = float(np.atleast_1d(fits.loc[key, "f50_N"])[0])
+        if not np.isfinite(f50):
+            continue
+        h = h.assign(gap=(h.force_abs_N - f50).abs())
+        walked = h.outcome == "walking"
+        near = pd.concat([h[walked].nsmallest(k, "gap"), h[~walked].nsmallest(k, "gap")])
+        for _, w in near.sort_values("gap").iterrows():
+            rows.append({**cond, "direction": direction, "f50_N": f50,
+                         "walker_id": int(w.walker_id), "force_N": float(w.force_N),
+                         "onset_phase": float(w.onset_phase), "outcome": str(w.outcome),
+                         "distance_from_f50_N": float(w.gap)})  # fmt: skip
+    return pd.DataFrame(rows)
