@@ -1,3 +1,3 @@
 """flexwalk's pipeline: config -> warmup -> run -> classify -> store -> report, CLI on top."""
 
-__version__ = "0.1.0"
+__version__ = "0.2.0"

@@ -12,8 +12,14 @@ from dataclasses import dataclass
 import numpy as np
 
 from kernels import batch
-from kernels.layout import SETTLE_COORDS, DiscView, PackedView
+from kernels.layout import SETTLE_COORDS, D, DiscView, PackedView
 from kernels.params import Reading
+
+# The summaries the kernel sums after t_stat (steps, knee angles, contact times). The warm-up
+# sums its own over its second half; a walker started from a snapshot starts them afresh, as
+# a walker integrated from t = 0 with its own t_stat has them: zero until then.
+STEADY_SUMS = ("n_alt", "n_same", "step_sum", "step_sumsq", "knee_n", "knee_sum", "knee_sumsq",
+               "ds_time", "air_time", "stat_time")  # fmt: skip
 
 
 class WarmupError(RuntimeError):
@@ -51,7 +57,9 @@ class Warmup:
             len(self.snapshots) - 1,
         )
         x = PackedView(self.snapshots[k])
-        return x.state.copy(), x.disc.copy(), x.t.copy()
+        disc = x.disc.copy()
+        disc[:, [D[n] for n in STEADY_SUMS]] = 0.0  # a walker's summaries are its own
+        return x.state.copy(), disc, x.t.copy()
 
 
 def run_warmup(reading: Reading, backend, dt: float, warmup_s: float, h_fall: float) -> Warmup:

@@ -283,21 +283,29 @@ def _full_horizon(cfg):
     return replace(cfg, settings=replace(cfg.settings, early_exit=False))
 
 
-def test_smoke_dataset_is_bitwise_the_one_before_the_architecture_work(tmp_path, ti_backend):
+# the columns that the 0.2.0 step-sum fix changes (CHANGELOG.md); all others are d1a7bec's
+STEP_SUMS = ("n_steps", "step_period_s", "knee_at_bsp_mean_rad", "knee_at_bsp_last_rad",
+             "mean_speed_mps")  # fmt: skip
+UNTOUCHED = [c for c in BASELINE_COLUMNS if c not in STEP_SUMS]
+
+
+def test_smoke_dataset_is_bitwise_the_recorded_one(tmp_path, ti_backend):
     cfg = _full_horizon(load_config(ROOT / "configs" / "smoke.toml"))
     run_sweep(cfg, tmp_path / "res", ti_backend, quiet=True)
     got = store.read_dataset(tmp_path / "res")
     assert rows_digest(got, BASELINE_COLUMNS) == DIGESTS["smoke"]
+    assert rows_digest(got, UNTOUCHED) == DIGESTS["untouched_columns"]["smoke"]
 
 
 @pytest.mark.slow
 @pytest.mark.parametrize("name", ["default", "paper"])
-def test_shipped_datasets_are_bitwise_the_ones_before(tmp_path, ti_backend, name):
+def test_shipped_datasets_are_bitwise_the_recorded_ones(tmp_path, ti_backend, name):
     path = {"default": ROOT / "tests" / "data" / "default-d1a7bec.toml"}.get(name)
     cfg = _full_horizon(load_config(path or ROOT / "configs" / f"{name}.toml"))
     run_sweep(cfg, tmp_path / "res", ti_backend, quiet=True)
     got = store.read_dataset(tmp_path / "res")
     assert rows_digest(got, BASELINE_COLUMNS) == DIGESTS[name]
+    assert rows_digest(got, UNTOUCHED) == DIGESTS["untouched_columns"][name]
 
 
 def test_digest_sees_a_last_bit_change():

@@ -308,6 +308,11 @@ def test_replay_json_and_trace(kinds_dataset, tmp_path, capsys):
     assert main(["replay", str(kinds_dataset), "99"]) == 2
 
 
+def _same(a, b) -> bool:
+    """Equal bit for bit, a None (JSON's NaN) equal to NaN."""
+    return (a is None and np.isnan(b)) or a == b
+
+
 def test_simulate_from_t0_is_the_sweeps_walker(kinds_dataset, ti_backend):
     """Cold from t = 0 with the walker's axis values and onset phase, `simulate` reaches the
     dataset's outcome, end time and distance bit for bit, for every kind, the speed policy
@@ -326,6 +331,10 @@ def test_simulate_from_t0_is_the_sweeps_walker(kinds_dataset, ti_backend):
                             full_trace=False)  # fmt: skip
         assert s["outcome"] == row.outcome and s["t_end_s"] == row.t_end_s, row.walker_id
         assert s["distance_m"] == row.distance_m, row.walker_id
+        # the step sums are the walker's own after its push, in both (not the warm-up's)
+        assert s["n_steps"] == row.n_steps and _same(s["step_period_s"], row.step_period_s)
+        assert _same(s["knee_angle_at_bsp_rad"], row.knee_at_bsp_mean_rad)
+        assert _same(s["mean_speed_mps"], row.mean_speed_mps), row.walker_id
 
 
 # -- one owner -------------------------------------------------------------------------------
