@@ -52,6 +52,24 @@ def phi_c(t: Num, e: list, p: ParamView, d: list | None = None) -> Num:
     return select(e[EXP["policy"]] * step(t - on + ONSET_EPS), speed, window)  # from onset
 
 
+def speed_command(x_hip: Num, interval: Num, real: Num, e: list, d: list,
+                  p: ParamView) -> tuple[Num, Num]:  # fmt: skip
+    """The speed policy's phi_c (rad), decided at a touchdown (BSP) `real` (1) that ends a
+    step of `interval` s with the hip at `x_hip` m: (the step's mean hip speed in m/s, the
+    command). v is that speed, or the low-passed hip speed (speed_tau > 0, a leaky-integrator
+    sensor); phi_c = phi_normal - gain (v - v_ref), with speed_gain_slow below v_ref,
+    clamped to [phi_c_min, phi_c_max]. `events` stores it; `phi_c` applies it from onset."""
+    v_new = let((x_hip - d[D["x_last_td"]]) / (interval + (1.0 - real)))
+    v_est = select(step(e[EXP["speed_tau"]]), d[D["v_filt"]], v_new)
+    dv = let(v_est - e[EXP["v_ref"]])
+    gain = select(step(dv), e[EXP["speed_gain"]], e[EXP["speed_gain_slow"]])  # asymmetric
+    cmd = let(p.phi_normal - gain * dv)
+    lo, hi = e[EXP["phi_c_min"]], e[EXP["phi_c_max"]]
+    cmd = let(select(step(lo - cmd), lo, cmd))  # the clamp
+    cmd = let(select(step(cmd - hi), hi, cmd))
+    return v_new, cmd
+
+
 def posture_gates(u: list, k: Kin, t: Num, d: list, p: ParamView, v: Variant,
                   e: list | None = None) -> tuple:  # fmt: skip
     """The gate of Eq. 2 for leg A and leg B (0 or 1)."""

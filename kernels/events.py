@@ -6,6 +6,7 @@ a fallen walker must stop costing time, so the hip height is tested every step).
 from __future__ import annotations
 
 from .body import Kin, terrain
+from .control import speed_command
 from .layout import EXP, SETTLE_COORDS, D, S
 from .neural import HIP_FLEX_A, HIP_FLEX_B
 from .ops import ONSET_EPS, TINY, Num, cosine, let, lets, select, step
@@ -44,18 +45,10 @@ def events(s: list, t: Num, p: ParamView, e: list, d: list, v: Variant) -> list:
         # touchdown bookkeeping
         is_alt = let(step(0.5 - abs(d[D["last_leg"]] - other)))
         interval = let(t - d[D["t_last_td"]])
-        # the speed policy (seed, Discussion): at each BSP, phi_c from the last step's speed
-        # a touchdown with one before it, not in this same step (both feet landing at once)
+        # the speed policy (seed, Discussion): a touchdown with one before it, not in this
+        # same step (both feet landing at once), sets phi_c from the hip speed
         real = let(td * step(d[D["t_last_td"]] + 100.0) * step(interval - TINY))
-        v_new = let((q[0] - d[D["x_last_td"]]) / (interval + (1.0 - real)))
-        # v: the last step's mean, or the low-passed hip speed (a leaky-integrator sensor)
-        v_est = select(step(e[EXP["speed_tau"]]), d[D["v_filt"]], v_new)
-        dv = let(v_est - e[EXP["v_ref"]])
-        gain = select(step(dv), e[EXP["speed_gain"]], e[EXP["speed_gain_slow"]])  # asymmetric
-        cmd = let(p.phi_normal - gain * dv)
-        lo, hi = e[EXP["phi_c_min"]], e[EXP["phi_c_max"]]
-        cmd = let(select(step(lo - cmd), lo, cmd))  # the clamp
-        cmd = let(select(step(cmd - hi), hi, cmd))
+        v_new, cmd = speed_command(q[0], interval, real, e, d, p)
         d[D["v_step"]] = select(real, v_new, d[D["v_step"]])
         d[D["phi_cmd"]] = select(real, cmd, d[D["phi_cmd"]])
         d[D["cmd_set"]] = select(real, 1.0, d[D["cmd_set"]])

@@ -20,14 +20,14 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from kernels import batch
 from kernels import equations as eq
 from kernels.backend import Backend
 from kernels.body import Kin
-from kernels.layout import N_NEURON, N_STATE, PACKED_NAMES, Q_NAMES, PackedView, S
+from kernels.layout import N_NEURON, N_STATE, NEVER_S, PACKED_NAMES, Q_NAMES, PackedView, S
 from kernels.params import Reading
 
 from .analysis.floquet import Multipliers, crossing, fit_multipliers
+from .scenario import kernel_inputs, walker_columns
 from .warmup import run_warmup
 
 PX = {n: k for k, n in enumerate(PACKED_NAMES)}  # column of each name in a packed row
@@ -109,8 +109,7 @@ class ReturnMap:
     def flow(self, rows: np.ndarray) -> np.ndarray:
         """Packed rows at each walker's next section crossing (after half a period)."""
         k, t0 = len(rows), self.period_guess
-        p = batch.param_rows(self.reading, 1)
-        e = batch.exp_rows(1)
+        p, e = kernel_inputs(self.reading, walker_columns({}, 1), np.array([NEVER_S]))
         s, d = rows[:, :N_STATE].copy(), rows[:, N_STATE:].copy()
         n_pre = int(0.75 * t0 / self.dt)  # untraced: the section is later than this
         s, d, _ = self.backend.simulate(

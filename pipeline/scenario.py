@@ -20,7 +20,7 @@ t = 0 with an absolute onset) and in what they measure.
 from __future__ import annotations
 
 from collections.abc import Mapping
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -29,7 +29,9 @@ from kernels.layout import FAR_M, HELD_S, NEVER_S, REST_OF_RUN_S, SETTLE_COORDS,
 from kernels.params import PARAM_INDEX, Reading
 
 from .axes import AXES, AXIS, dataset_axes, get_axis
-from .warmup import Warmup
+
+if TYPE_CHECKING:  # the warm-up runs the unperturbed walker through this module
+    from .warmup import Warmup
 
 __all__ = [
     "FAR_M",

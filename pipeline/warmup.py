@@ -12,8 +12,10 @@ from dataclasses import dataclass
 import numpy as np
 
 from kernels import batch
-from kernels.layout import SETTLE_COORDS, D, DiscView, PackedView
+from kernels.layout import NEVER_S, SETTLE_COORDS, D, DiscView, PackedView
 from kernels.params import Reading
+
+from .scenario import kernel_inputs, walker_columns
 
 # The summaries the kernel sums after t_stat (steps, knee angles, contact times). The warm-up
 # sums its own over its second half; a walker started from a snapshot starts them afresh, as
@@ -65,8 +67,8 @@ class Warmup:
 def run_warmup(reading: Reading, backend, dt: float, warmup_s: float, h_fall: float) -> Warmup:
     """Integrate one unperturbed walker for `warmup_s`, then record one stride of snapshots."""
     s, d = batch.initial(reading, 1)
-    p = batch.param_rows(reading, 1)
-    e = batch.exp_rows(1, t_stat=warmup_s / 2)
+    unperturbed = walker_columns({}, 1)  # every axis at its default, no onset
+    p, e = kernel_inputs(reading, unperturbed, np.array([NEVER_S]), t_stat=np.array([warmup_s / 2]))
     n1 = int(round(warmup_s / dt))
     s, d, _ = backend.simulate(reading, s, p, e, d, n1, dt, h_fall=h_fall)
     dv = DiscView(d[0])
