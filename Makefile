@@ -4,7 +4,7 @@ CORE := .venv/.installed-core
 OUT ?= results/default
 REPORT ?= reports/default
 
-.PHONY: setup setup-core test test-slow lint format sweep report bench clean
+.PHONY: setup setup-core test test-slow mutation lint format sweep report bench clean
 
 setup: $(STAMP)
 
@@ -27,8 +27,15 @@ $(STAMP): pyproject.toml
 test: setup
 	$(PY) -m pytest -q
 
-test-slow: setup
+test-slow: setup mutation
 	$(PY) -m pytest -q -m slow
+
+# mutants of pipeline/classify.py ([tool.mutmut] in pyproject.toml), about a minute;
+# fails below a 90 % score (scripts/mutation_score.py lists the survivors)
+mutation: setup
+	rm -rf mutants
+	$(PY) -m mutmut run --max-children 2 > /dev/null
+	$(PY) scripts/mutation_score.py 0.90
 
 lint: setup
 	$(PY) -m ruff check .
@@ -49,4 +56,4 @@ bench: setup
 	.venv/bin/flexwalk bench --out reports/bench
 
 clean:
-	rm -rf .venv results .pytest_cache
+	rm -rf .venv results .pytest_cache mutants

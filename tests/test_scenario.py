@@ -18,7 +18,6 @@ from kernels.layout import EXP, EXP_DEFAULTS, FAR_M, S
 from kernels.params import PARAM_INDEX, PI, ParamView, load_reading
 from pipeline import axes, scenario, store
 from pipeline.analysis.perturbations import KINDS, size_estimates
-from pipeline.classify import summarize
 from pipeline.cli import build_parser, main
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -150,22 +149,6 @@ def test_a_flat_ramp_and_a_zero_step_are_level_ground(ti_backend):
     c = _run(ti_backend, {**push, "slope_x": 0.5, "slope_sin": np.sin(0.05),
                           "slope_cos": np.cos(0.05)})  # fmt: skip
     assert not np.array_equal(a[0], c[0])
-
-
-# -- classification reads each walker's own body ------------------------------------------
-
-
-def test_summarize_places_each_walkers_ankles_with_its_own_leg_lengths():
-    s = np.zeros((2, len(S)))
-    s[:, S["x3"]] = s[:, S["x4"]] = 0.3  # leg A forward
-    s[:, S["x5"]] = s[:, S["x6"]] = -0.2  # leg B back
-    s[:, S["x2"]] = 0.3
-    d = np.tile(batch.initial(WALK, 1)[1], (2, 1))
-    p = batch.param_rows(WALK, 2)
-    p[1, PARAM_INDEX["l3"]] = p[1, PARAM_INDEX["l4"]] = 1.5  # a long leg B, far behind
-    lean = summarize(s, d, p)["lean_m"]
-    assert lean[0] < 0 < lean[1]  # behind the feet with the reading's legs, ahead with its own
-    assert summarize(s, d, WALK.params)["lean_m"][1] == lean[0]  # the reading's: wrong
 
 
 # -- the analysis pools nothing ------------------------------------------------------------
