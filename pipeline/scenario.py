@@ -20,7 +20,7 @@ t = 0 with an absolute onset) and in what they measure.
 from __future__ import annotations
 
 from collections.abc import Mapping
-from typing import TYPE_CHECKING, Any
+from typing import Any, Protocol
 
 import numpy as np
 
@@ -30,8 +30,13 @@ from kernels.params import PARAM_INDEX, Reading
 
 from .axes import AXES, AXIS, dataset_axes, get_axis
 
-if TYPE_CHECKING:  # the warm-up runs the unperturbed walker through this module
-    from .warmup import Warmup
+
+class Snapshots(Protocol):
+    """What a sweep walker starts from (`pipeline.warmup.Warmup`, which itself runs the
+    unperturbed walker through this module)."""
+
+    def snapshot(self, phase: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]: ...
+
 
 __all__ = [
     "FAR_M",
@@ -63,7 +68,7 @@ def resolve_follows(cols: Mapping[str, np.ndarray]) -> dict[str, np.ndarray]:
     return out
 
 
-def start(warm: Warmup, cols: Mapping[str, np.ndarray]) -> tuple:
+def start(warm: Snapshots, cols: Mapping[str, np.ndarray]) -> tuple:
     """(states, discrete states, onset times in s) of a sweep's walkers: each from the
     warm-up snapshot at its onset phase, where its perturbation begins."""
     return warm.snapshot(np.asarray(cols["onset_phase"], dtype=float))
