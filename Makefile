@@ -4,7 +4,7 @@ CORE := .venv/.installed-core
 OUT ?= results/default
 REPORT ?= reports/default
 
-.PHONY: setup setup-core test test-slow mutation lint format sweep report bench clean
+.PHONY: setup setup-core test test-slow mutation lint format sweep report figures bench clean
 
 setup: $(STAMP)
 
@@ -50,6 +50,10 @@ sweep: setup-core
 
 report: setup-core
 	.venv/bin/flexwalk report $(OUT) --out $(REPORT)
+
+# the figures README.md and docs/ show, from a clean commit, into docs/figures/ (~10 minutes)
+figures: setup-core
+	$(PY) scripts/figures.py
 
 bench: setup
 	$(PY) -c "import numba, scipy, jax" 2>/dev/null || $(PY) -m pip install --quiet -e '.[dev,dask,bench]'
