@@ -27,8 +27,7 @@ def push_force(t: Num, e: list) -> Num:
     sustained force from onset on."""
     on = e[EXP["onset"]]
     after = let(step(t - on + ONSET_EPS))
-    return (e[EXP["force"]] * after * step(on + e[EXP["duration"]] - t)
-            + e[EXP["sustained"]] * after)  # fmt: skip
+    return e[EXP["force"]] * after * step(on + e[EXP["duration"]] - t) + e[EXP["sustained"]] * after
 
 
 def ankle_levels(t: Num, e: list) -> tuple[Num, Num]:
@@ -52,8 +51,9 @@ def phi_c(t: Num, e: list, p: ParamView, d: list | None = None) -> Num:
     return select(e[EXP["policy"]] * step(t - on + ONSET_EPS), speed, window)  # from onset
 
 
-def speed_command(x_hip: Num, interval: Num, real: Num, e: list, d: list,
-                  p: ParamView) -> tuple[Num, Num]:  # fmt: skip
+def speed_command(
+    x_hip: Num, interval: Num, real: Num, e: list, d: list, p: ParamView
+) -> tuple[Num, Num]:
     """The speed policy's phi_c (rad), decided at a touchdown (BSP) `real` (1) that ends a
     step of `interval` s with the hip at `x_hip` m: (the step's mean hip speed in m/s, the
     command). v is that speed, or the low-passed hip speed (speed_tau > 0, a leaky-integrator
@@ -70,8 +70,9 @@ def speed_command(x_hip: Num, interval: Num, real: Num, e: list, d: list,
     return v_new, cmd
 
 
-def posture_gates(u: list, k: Kin, t: Num, d: list, p: ParamView, v: Variant,
-                  e: list | None = None) -> tuple:  # fmt: skip
+def posture_gates(
+    u: list, k: Kin, t: Num, d: list, p: ParamView, v: Variant, e: list | None = None
+) -> tuple:
     """The gate of Eq. 2 for leg A and leg B (0 or 1)."""
     if v.gate == "literal":
         return (
@@ -104,9 +105,15 @@ def posture_torque(phi: Num, dphi: Num, gate: Num, target: Num, p: ParamView, v:
 
 
 def active_torques(
-    q: list, qd: list, y: list, fg: tuple, t_bsp: tuple, p: ParamView, v: Variant,
+    q: list,
+    qd: list,
+    y: list,
+    fg: tuple,
+    t_bsp: tuple,
+    p: ParamView,
+    v: Variant,
     ankle: tuple = (1.0, 1.0),
-) -> tuple:  # fmt: skip
+) -> tuple:
     """T_r1..T_r6 (N m): hips, knees, ankles of legs A and B; `ankle` scales the ankle
     torque levels (`ankle_levels`)."""
     _, _, x3, _, x5, _ = q

@@ -46,9 +46,16 @@ def neurons(u: list, w: list, y: list, fb: list, p: ParamView, v: Variant, weigh
         src, dst = (i, j) if v.weight_direction == "from_i_to_j" else (j, i)
         inputs[dst - 1] = inputs[dst - 1] + wij * y[src - 1]
     # reciprocals of the time constants once, then multiplications only
-    inv = lets([1.0 / p.tau, 1.0 / p.tau_p, 1.0 / (p.tau * p.posture_time_scale),
-                1.0 / (p.tau_p * p.posture_time_scale), 1.0 / (p.tau_14 * p.posture_time_scale),
-                1.0 / (p.tau_p_14 * p.posture_time_scale)])  # fmt: skip
+    inv = lets(
+        [
+            1.0 / p.tau,
+            1.0 / p.tau_p,
+            1.0 / (p.tau * p.posture_time_scale),
+            1.0 / (p.tau_p * p.posture_time_scale),
+            1.0 / (p.tau_14 * p.posture_time_scale),
+            1.0 / (p.tau_p_14 * p.posture_time_scale),
+        ]
+    )
     du, dv = [], []
     for n in range(N_NEURON):
         tonic = p.u0

@@ -334,8 +334,9 @@ def reading_from_dict(data: dict[str, Any], src: str = "<dict>") -> Reading:
         elif k == "neurons":
             sv[k] = string(src, "start.neurons", v, ReadingError)
             if sv[k] not in START_NEURONS:
-                raise err(src, "start.neurons", f"must be one of {START_NEURONS}, got {v!r}",
-                          ReadingError)  # fmt: skip
+                raise err(
+                    src, "start.neurons", f"must be one of {START_NEURONS}, got {v!r}", ReadingError
+                )
         else:
             sv[k] = number(src, f"start.{k}", v, cls=ReadingError)
     weights = _weights(src, data["weights"], SEED_WEIGHTS) if "weights" in data else SEED_WEIGHTS

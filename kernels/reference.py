@@ -40,8 +40,13 @@ def derivative(
     disc: np.ndarray,
 ) -> np.ndarray:
     """ds/dt, shape (N, 44), for states (N, 44) at time t (s)."""
-    c = eq.Ctx(eq.ParamView(_cols(params)), _cols(exp), reading.variant, reading.weights,
-               solve=_dense_solve)  # fmt: skip
+    c = eq.Ctx(
+        eq.ParamView(_cols(params)),
+        _cols(exp),
+        reading.variant,
+        reading.weights,
+        solve=_dense_solve,
+    )
     out = eq.rhs(_cols(states), t, _cols(disc), c)
     n = states.shape[0]
     return np.stack([np.broadcast_to(np.asarray(x, dtype=float), (n,)) for x in out], axis=1)
@@ -113,8 +118,9 @@ class ReferenceBackend:
         trace_every: int = 0,
         n_trace: int = 0,
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
-        return simulate(reading, states, params, exp, disc, n_steps, dt, h_fall,
-                        trace_every, n_trace)  # fmt: skip
+        return simulate(
+            reading, states, params, exp, disc, n_steps, dt, h_fall, trace_every, n_trace
+        )
 
     def derivative(
         self,

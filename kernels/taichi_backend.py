@@ -358,9 +358,19 @@ class TaichiBackend:
         per_item: int | None = None,
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
         return simulate(
-            reading, states, params, exp, disc, n_steps, dt, h_fall=h_fall,
-            trace_every=trace_every, n_trace=n_trace, per_item=per_item, lanes=self.spec.lanes,
-        )  # fmt: skip
+            reading,
+            states,
+            params,
+            exp,
+            disc,
+            n_steps,
+            dt,
+            h_fall=h_fall,
+            trace_every=trace_every,
+            n_trace=n_trace,
+            per_item=per_item,
+            lanes=self.spec.lanes,
+        )
 
     def derivative(
         self,

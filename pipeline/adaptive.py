@@ -35,16 +35,19 @@ def _conditions(cfg: SweepConfig) -> tuple[pd.DataFrame, list[str]]:
     return t, keys
 
 
-def run_adaptive(cfg: SweepConfig, out, backend: Backend, *, overwrite: bool = False,
-                 quiet: bool = False) -> dict:  # fmt: skip
+def run_adaptive(
+    cfg: SweepConfig, out, backend: Backend, *, overwrite: bool = False, quiet: bool = False
+) -> dict:
     """Run the adaptive search of `cfg` into `out` (under the directory's writer lock);
     returns timing and walker counts."""
     out = Path(out)
     store.check_writable(out)
     st = cfg.settings
     t0 = time.perf_counter()
-    warm = {m: run_warmup(load_reading(m), backend, st.dt_s, st.warmup_s, cfg.thresholds.h_fall_m)
-            for m in cfg.models}  # fmt: skip
+    warm = {
+        m: run_warmup(load_reading(m), backend, st.dt_s, st.warmup_s, cfg.thresholds.h_fall_m)
+        for m in cfg.models
+    }
     with store.DirLock(out):
         return _search(cfg, out, backend, warm, overwrite, quiet, t0)
 
@@ -61,8 +64,12 @@ def _search(cfg, out: Path, backend, warm, overwrite: bool, quiet: bool, t0: flo
     groups = [(k if isinstance(k, tuple) else (k,), g) for k, g in base.groupby(keys, sort=True)]
     f_max = {"forward": cfg.force_range[1], "backward": -cfg.force_range[0]}
     # per (condition, direction): the |F| to run next, or None once converged
-    todo = {(ci, d): initial_forces(f_max[d], s) for ci in range(len(groups))
-            for d in DIRECTIONS if f_max[d] > 0}  # fmt: skip
+    todo = {
+        (ci, d): initial_forces(f_max[d], s)
+        for ci in range(len(groups))
+        for d in DIRECTIONS
+        if f_max[d] > 0
+    }
     if f_max["forward"] > 0:  # 0 N is one push, run once (with the forward search)
         for (ci, d), f in todo.items():
             if d == "backward":
@@ -91,8 +98,9 @@ def _search(cfg, out: Path, backend, warm, overwrite: bool, quiet: bool, t0: flo
                 tab = {k: walkers[k].to_numpy()[sel] for k in cfg.axis_names}
                 parts.append((warm[m], tab, ids[sel]))
             ee = EarlyExit.from_settings(st)
-            task = ChunkTask(r, parts, st.horizon_s, cfg.thresholds, str(out), prov, schema,
-                             backend.spec, ee)  # fmt: skip
+            task = ChunkTask(
+                r, parts, st.horizon_s, cfg.thresholds, str(out), prov, schema, backend.spec, ee
+            )
             df = chunk_frame(task, backend)
             store.write_part(out, r, df, prov, schema)
             store.mark_done(out, r)
@@ -123,5 +131,11 @@ def _search(cfg, out: Path, backend, warm, overwrite: bool, quiet: bool, t0: flo
         from .fig3 import record_fig3
 
         record_fig3(out, warm, backend, st.horizon_s, cfg.thresholds, prov)
-    return {"walkers": next_id, "walkers_run": n_run, "rounds": rounds,
-            "wall_s": time.perf_counter() - t0, "chunks": rounds, "chunks_skipped": len(done)}  # fmt: skip
+    return {
+        "walkers": next_id,
+        "walkers_run": n_run,
+        "rounds": rounds,
+        "wall_s": time.perf_counter() - t0,
+        "chunks": rounds,
+        "chunks_skipped": len(done),
+    }

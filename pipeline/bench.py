@@ -82,8 +82,16 @@ SAME_STEP = ("taichi", "taichi-1lane", "numba", "numba-poly", "jax")
 TOL = 1e-8
 
 
-def _worker(tool: str, threads: int, sizes: list[int], secs: float, reps: int,
-            snaps: np.ndarray, ref: tuple, q) -> None:  # fmt: skip
+def _worker(
+    tool: str,
+    threads: int,
+    sizes: list[int],
+    secs: float,
+    reps: int,
+    snaps: np.ndarray,
+    ref: tuple,
+    q,
+) -> None:
     try:
         if tool == "numpy":
             os.environ["OMP_NUM_THREADS"] = str(threads)
@@ -113,10 +121,18 @@ def _worker(tool: str, threads: int, sizes: list[int], secs: float, reps: int,
                 sim(r, s, p, e, d, steps, DT, h_fall=0.5)
                 times.append(time.perf_counter() - t0)
             t = float(np.median(times))
-            out.append({"tool": tool, "N": n, "threads": threads, "steps": steps,
-                        "walker_steps_per_s": n * steps / t, "median_s": t,
-                        "spread": (max(times) - min(times)) / t,
-                        "compile_s": compile_s})  # fmt: skip
+            out.append(
+                {
+                    "tool": tool,
+                    "N": n,
+                    "threads": threads,
+                    "steps": steps,
+                    "walker_steps_per_s": n * steps / t,
+                    "median_s": t,
+                    "spread": (max(times) - min(times)) / t,
+                    "compile_s": compile_s,
+                }
+            )
         extra = {}
         if tool == "taichi":
             extra = _scaling_checks(sim, snaps)
@@ -151,8 +167,12 @@ def _scaling_checks(sim, snaps) -> dict:
 
 
 def _machine() -> dict:
-    info = {"python": platform.python_version(), "machine": platform.machine(),
-            "cpus": os.cpu_count(), "peak_f64_gflops": PEAK_GFLOPS}  # fmt: skip
+    info = {
+        "python": platform.python_version(),
+        "machine": platform.machine(),
+        "cpus": os.cpu_count(),
+        "peak_f64_gflops": PEAK_GFLOPS,
+    }
     try:
         for line in Path("/proc/cpuinfo").read_text().splitlines():
             if line.startswith("model name"):
@@ -221,21 +241,33 @@ def sweep_memory(n: int = 100_000, horizon: float = 1.0, grid: bool = False) -> 
             cfg.write_text(_MEMORY_TOML.format(n=n, horizon=horizon, out=res.as_posix()))
         sweep = [sys.executable, "-m", "pipeline.cli", "sweep", str(cfg), "--quiet"]
         # a fresh parent whose only child is the sweep, so ru_maxrss is the sweep's own
-        probe = ("import resource, subprocess, sys, time; t = time.perf_counter(); "
-                 "subprocess.run(sys.argv[1:], check=True); "
-                 "print(time.perf_counter() - t, "
-                 "resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss)")  # fmt: skip
-        got = subprocess.run([sys.executable, "-c", probe, *sweep], check=False,
-                             capture_output=True, text=True,
-                             cwd=Path(__file__).resolve().parent.parent)  # fmt: skip
+        probe = (
+            "import resource, subprocess, sys, time; t = time.perf_counter(); "
+            "subprocess.run(sys.argv[1:], check=True); "
+            "print(time.perf_counter() - t, "
+            "resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss)"
+        )
+        got = subprocess.run(
+            [sys.executable, "-c", probe, *sweep],
+            check=False,
+            capture_output=True,
+            text=True,
+            cwd=Path(__file__).resolve().parent.parent,
+        )
         if got.returncode:
             raise RuntimeError(got.stderr.strip().splitlines()[-1] if got.stderr else "failed")
         wall, peak_kib = (float(v) for v in got.stdout.split()[-2:])
         import pyarrow.dataset as ds
 
         rows = ds.dataset(res, format="parquet").count_rows()
-    return {"walkers": n, "rows": rows, "horizon_s": horizon, "wall_s": wall,
-            "peak_rss_mib": peak_kib / 1024, "sampling": "grid" if grid else "random"}  # fmt: skip
+    return {
+        "walkers": n,
+        "rows": rows,
+        "horizon_s": horizon,
+        "wall_s": wall,
+        "peak_rss_mib": peak_kib / 1024,
+        "sampling": "grid" if grid else "random",
+    }
 
 
 def sweep_rates(config: str = "configs/default.toml") -> dict:
@@ -247,8 +279,13 @@ def sweep_rates(config: str = "configs/default.toml") -> dict:
 
     root = Path(__file__).resolve().parent.parent
     name = Path(config).stem
-    got = subprocess.run([sys.executable, str(root / "scripts" / "early_exit_agreement.py"), name],
-                         check=False, capture_output=True, text=True, cwd=root)  # fmt: skip
+    got = subprocess.run(
+        [sys.executable, str(root / "scripts" / "early_exit_agreement.py"), name],
+        check=False,
+        capture_output=True,
+        text=True,
+        cwd=root,
+    )
     if got.returncode:
         raise RuntimeError(got.stderr.strip().splitlines()[-1] if got.stderr else "failed")
     return json.loads(got.stdout[got.stdout.index("{") :])[name]
@@ -276,8 +313,9 @@ def run_bench(out: str | Path, quick: bool = False, reps: int = 3, memory: bool 
             tools = [t for t in tools if t not in needs]
     from kernels import taichi_backend
 
-    warm = run_warmup(load_reading("walking"), taichi_backend.TaichiBackend("cpu", threads=2),
-                      DT, 6.0, 0.5)  # fmt: skip
+    warm = run_warmup(
+        load_reading("walking"), taichi_backend.TaichiBackend("cpu", threads=2), DT, 6.0, 0.5
+    )
     snaps = warm.snapshots
     ref = reference.simulate(*_inputs(4, snaps), int(round(1.0 / DT)), DT)
     results, extra, errors, agree = [], {}, [], {}
@@ -288,8 +326,10 @@ def run_bench(out: str | Path, quick: bool = False, reps: int = 3, memory: bool 
             sizes = [n for n in sizes if n <= 512] or sizes[:1]
         for threads in thread_counts:
             q = ctx.Queue()
-            proc = ctx.Process(target=_worker, args=(tool, threads, sizes, secs,
-                               1 if quick else reps, snaps, ref, q))  # fmt: skip
+            proc = ctx.Process(
+                target=_worker,
+                args=(tool, threads, sizes, secs, 1 if quick else reps, snaps, ref, q),
+            )
             proc.start()
             msg = q.get()
             proc.join()
@@ -375,20 +415,28 @@ def _markdown(doc: dict) -> str:
             f"{_spread(r)} | {x_np} | "
             f"{x_nb} | {100 * r['peak_fraction']:.2f} | {r['compile_s']:.2f} |"
         )
-    lines += ["", "spread: (slowest − fastest) / median of the repetitions; a large spread means the "
-              "machine was busy while that row was timed: rerun it before reading a ratio from it."]  # fmt: skip
-    lines += ["", "Agreement with the NumPy reference after 1 s of gait (max |Δstate|; "
-              f"{', '.join(SAME_STEP)} must be < {TOL:g}; scipy integrates with another "
-              "Runge-Kutta scheme, taichi-f32 in float32): "
-              + ", ".join(f"{k} {v:.1e}" for k, v in doc["agreement_with_numpy_after_1s"].items())]  # fmt: skip
+    lines += [
+        "",
+        "spread: (slowest − fastest) / median of the repetitions; a large spread means the "
+        "machine was busy while that row was timed: rerun it before reading a ratio from it.",
+    ]
+    lines += [
+        "",
+        "Agreement with the NumPy reference after 1 s of gait (max |Δstate|; "
+        f"{', '.join(SAME_STEP)} must be < {TOL:g}; scipy integrates with another "
+        "Runge-Kutta scheme, taichi-f32 in float32): "
+        + ", ".join(f"{k} {v:.1e}" for k, v in doc["agreement_with_numpy_after_1s"].items()),
+    ]
     lines += ["", "Targets (same run):"]
     for thr in (1, 2):
         for n in (2048, 8192):
             a, b = _rate(res, "taichi", n, thr), _rate(res, "numba", n, thr)
             c = _rate(res, "numba-poly", n, thr)
             if a and b:
-                lines.append(f"- N = {n}, {thr} thread(s): taichi / numba = {a / b:.2f}"
-                             + (f", taichi / numba-poly = {a / c:.2f}" if c else ""))  # fmt: skip
+                lines.append(
+                    f"- N = {n}, {thr} thread(s): taichi / numba = {a / b:.2f}"
+                    + (f", taichi / numba-poly = {a / c:.2f}" if c else "")
+                )
     a, b = _rate(res, "taichi", 2048, 2), _rate(res, "numpy", 2048, 1)
     if a and b:
         lines.append(f"- N = 2048: taichi (2 threads) / NumPy batched = {a / b:.0f}×")
@@ -404,21 +452,24 @@ def _markdown(doc: dict) -> str:
     for key in ("memory", "memory_1e6"):
         mem = doc.get(key)
         if mem:
-            lines.append(f"- {mem['walkers']:,} walkers ({mem.get('sampling', 'random')}, "
-                         f"{mem['horizon_s']:g} s after onset): peak RSS "
-                         f"{mem['peak_rss_mib']:.0f} MiB, {mem['rows']:,} rows, "
-                         f"{mem['wall_s']:.0f} s wall")  # fmt: skip
+            lines.append(
+                f"- {mem['walkers']:,} walkers ({mem.get('sampling', 'random')}, "
+                f"{mem['horizon_s']:g} s after onset): peak RSS "
+                f"{mem['peak_rss_mib']:.0f} MiB, {mem['rows']:,} rows, "
+                f"{mem['wall_s']:.0f} s wall"
+            )
     sw = doc.get("sweep")
     if sw:
         ee, full = sw["early_exit"], sw["full"]
-        lines.append(f"- default sweep, {sw['walkers']:,} walkers, 2 threads: "
-                     f"{ee['walkers_per_s']:.0f} walkers/s with early exit, "
-                     f"{full['walkers_per_s']:.0f} without ({sw['speedup']:.2f}x; "
-                     f"{100 * sw['outcome_agreement']:.1f} % same outcomes)")  # fmt: skip
+        lines.append(
+            f"- default sweep, {sw['walkers']:,} walkers, 2 threads: "
+            f"{ee['walkers_per_s']:.0f} walkers/s with early exit, "
+            f"{full['walkers_per_s']:.0f} without ({sw['speedup']:.2f}x; "
+            f"{100 * sw['outcome_agreement']:.1f} % same outcomes)"
+        )
     for k, v in doc["scaling"].items():
         lines.append("")
-        lines.append(f"Scaling ({k}, N = 2048): " + ", ".join(
-            f"{a} {b:.3g}" for a, b in v.items()))  # fmt: skip
+        lines.append(f"Scaling ({k}, N = 2048): " + ", ".join(f"{a} {b:.3g}" for a, b in v.items()))
     for tool in ("taichi", "numba"):
         a, b = _rate(res, tool, 8192, 1), _rate(res, tool, 8192, 2)
         if a and b:
@@ -437,12 +488,19 @@ def _plot(doc: dict, path: Path) -> None:
     fig, ax = plt.subplots(figsize=(8.5, 4.8))
     for c, tool in enumerate(sorted({r["tool"] for r in doc["results"]})):
         for threads, ls in ((1, "--"), (2, "-")):
-            rows = sorted((r for r in doc["results"] if r["tool"] == tool and r["threads"] == threads),
-                          key=lambda r: r["N"])  # fmt: skip
+            rows = sorted(
+                (r for r in doc["results"] if r["tool"] == tool and r["threads"] == threads),
+                key=lambda r: r["N"],
+            )
             if rows:
-                ax.loglog([r["N"] for r in rows], [r["walker_steps_per_s"] for r in rows], ls,
-                          color=f"C{c}", marker="o" if threads == 2 else "s",
-                          label=f"{tool}, {threads} thread(s)")  # fmt: skip
+                ax.loglog(
+                    [r["N"] for r in rows],
+                    [r["walker_steps_per_s"] for r in rows],
+                    ls,
+                    color=f"C{c}",
+                    marker="o" if threads == 2 else "s",
+                    label=f"{tool}, {threads} thread(s)",
+                )
     ax.set_xlabel("walkers N")
     ax.set_ylabel("walker-steps per second")
     ax.set_title("Throughput (RK4, dt = 5e-4 s)")

@@ -121,8 +121,12 @@ def load_calibration(path: str | Path) -> Calibration:
         else:
             x = number(src, where, v, integer=isinstance(default, int), cls=ConfigError)
             if x < 0 or (x == 0 and k in _POSITIVE):
-                raise err(src, where, f"must be {'> 0' if k in _POSITIVE else '>= 0'}, got {v!r}",
-                          ConfigError)  # fmt: skip
+                raise err(
+                    src,
+                    where,
+                    f"must be {'> 0' if k in _POSITIVE else '>= 0'}, got {v!r}",
+                    ConfigError,
+                )
             kw[k] = int(x) if isinstance(default, int) else x
     try:
         load_reading(kw.get("model", "walking"))
@@ -135,8 +139,11 @@ def load_calibration(path: str | Path) -> Calibration:
         raise ConfigError(f"{src}: calibrate.phi_c_policy: must be 'window' or 'speed'")
     names, lo, hi, scales, starts = [], [], [], [], []
     for k, p in enumerate(params):
-        if not isinstance(p, dict) or not {"name", "min", "max"} <= set(p) or not set(p) <= {
-            "name", "min", "max", "scale", "start"}:  # fmt: skip
+        if (
+            not isinstance(p, dict)
+            or not {"name", "min", "max"} <= set(p)
+            or not set(p) <= {"name", "min", "max", "scale", "start"}
+        ):
             raise ConfigError(
                 f"{src}: param[{k}]: needs name, min, max (and optionally scale, start)"
             )
@@ -153,8 +160,11 @@ def load_calibration(path: str | Path) -> Calibration:
             need = "0 < min < max" if scale == "log" else "min < max"
             raise ConfigError(f"{src}: param[{k}]: need {need}, got {a:g}, {b:g}")
         scales.append(scale)
-        lims = Params.bounds(p["name"]) if p["name"] in PARAM_INDEX else (
-            AXIS[p["name"]].lo, AXIS[p["name"]].hi, False, False)  # fmt: skip
+        lims = (
+            Params.bounds(p["name"])
+            if p["name"] in PARAM_INDEX
+            else (AXIS[p["name"]].lo, AXIS[p["name"]].hi, False, False)
+        )
         for key, x in (("min", a), ("max", b)):
             bounded(src, f"param[{k}].{key}", x, *lims, cls=ConfigError)
         x0 = number(src, f"param[{k}].start", p["start"], cls=ConfigError) if "start" in p else None
@@ -170,8 +180,13 @@ def load_calibration(path: str | Path) -> Calibration:
     for k, p in enumerate(data.get("push", [])):
         if not isinstance(p, dict):
             raise ConfigError(f"{src}: push[{k}]: must be a table")
-        known_keys(src, f"push[{k}]", p, {"force_N", "phi_m", "phi_m_over_pi", "weight", "expect"},
-                   ConfigError)  # fmt: skip
+        known_keys(
+            src,
+            f"push[{k}]",
+            p,
+            {"force_N", "phi_m", "phi_m_over_pi", "weight", "expect"},
+            ConfigError,
+        )
         if "force_N" not in p:
             raise ConfigError(f"{src}: push[{k}].force_N: missing")
         try:
@@ -179,8 +194,9 @@ def load_calibration(path: str | Path) -> Calibration:
         except ValueError as e:
             raise ConfigError(f"{src}: push[{k}].phi_m: {e}") from None
         if phim is None:
-            over = number(src, f"push[{k}].phi_m_over_pi", p.get("phi_m_over_pi", 0.05),
-                          cls=ConfigError)  # fmt: skip
+            over = number(
+                src, f"push[{k}].phi_m_over_pi", p.get("phi_m_over_pi", 0.05), cls=ConfigError
+            )
             phim = over * PI
         expect = string(src, f"push[{k}].expect", p.get("expect", "survive"), ConfigError)
         if expect not in ("survive", "fall", "knee"):
@@ -194,9 +210,15 @@ def load_calibration(path: str | Path) -> Calibration:
             )
         )
     return Calibration(
-        path=src, names=tuple(names), lower=np.array(lo), upper=np.array(hi),
-        scales=tuple(scales), starts=tuple(starts), pushes=tuple(pushes), **kw,
-    )  # fmt: skip
+        path=src,
+        names=tuple(names),
+        lower=np.array(lo),
+        upper=np.array(hi),
+        scales=tuple(scales),
+        starts=tuple(starts),
+        pushes=tuple(pushes),
+        **kw,
+    )
 
 
 _POSITIVE = {"population", "generations", "t_end_s", "dt_s", "sigma0"}
@@ -247,9 +269,12 @@ def evaluate(
     is_knee = np.tile([c is not None and c.expect == "knee" for c, _ in cases], n_c)
     # the unpushed walker under the speed policy: measured from 2 s after the policy starts
     late = np.tile([c is None and steady_onset < HELD_S for c, _ in cases], n_c)
-    row.update(force_N=np.where(is_knee, 0.0, force), phi_m=phim,
-                  window_s=np.where(is_knee, REST_OF_RUN_S, DEFAULTS["window_s"]),
-                  phi_c_policy=cal.phi_c_policy)  # fmt: skip
+    row.update(
+        force_N=np.where(is_knee, 0.0, force),
+        phi_m=phim,
+        window_s=np.where(is_knee, REST_OF_RUN_S, DEFAULTS["window_s"]),
+        phi_c_policy=cal.phi_c_policy,
+    )
     cols = scenario.walker_columns(row, n_c * k)
     t_stat = np.where(is_knee | late, onset + KNEE_SETTLE_S, cal.t_stat_s)
     prm, e = scenario.kernel_inputs(base, cols, onset, v_steady=v_ref, t_stat=t_stat)
@@ -301,8 +326,11 @@ def evaluate(
     close = closeness(values, cal.names)
     if cal.steady_tol > 0:  # the unpushed gait stays the reading's own
         dv = np.abs(speed / v_ref - 1.0) if v_ref > 0 else np.zeros(n_c)
-        ds = np.abs(np.nan_to_num(walk["step_period_s"], nan=0.0) / step_ref - 1.0) if (
-            step_ref > 0) else np.zeros(n_c)  # fmt: skip
+        ds = (
+            np.abs(np.nan_to_num(walk["step_period_s"], nan=0.0) / step_ref - 1.0)
+            if (step_ref > 0)
+            else np.zeros(n_c)
+        )
         walking_score = (
             walking_score
             + (np.maximum(dv - cal.steady_tol, 0) + np.maximum(ds - cal.steady_tol, 0))
@@ -350,8 +378,12 @@ def run_calibration(
 
     base = load_reading(cal.model)
     starts = cal.starts or (math.nan,) * len(cal.names)
-    x_base = np.array([getattr(base.params, n) if math.isnan(x0) else x0
-                       for n, x0 in zip(cal.names, starts, strict=True)])  # fmt: skip
+    x_base = np.array(
+        [
+            getattr(base.params, n) if math.isnan(x0) else x0
+            for n, x0 in zip(cal.names, starts, strict=True)
+        ]
+    )
     v_ref = step_ref = 0.0
     if cal.phi_c_policy == "speed" or cal.steady_tol > 0:
         warm = run_warmup(base, backend, cal.dt_s, 10.0, Thresholds().h_fall_m)
@@ -361,10 +393,15 @@ def run_calibration(
     to_x, to_value = _coordinates(cal, x_base)
     lo, hi = to_x(cal.lower), to_x(cal.upper)
     es = cma.CMAEvolutionStrategy(
-        np.zeros(len(cal.names)), cal.sigma0,
-        {"bounds": [list(lo), list(hi)], "popsize": cal.population, "seed": cal.seed,
-         "verbose": -9},
-    )  # fmt: skip
+        np.zeros(len(cal.names)),
+        cal.sigma0,
+        {
+            "bounds": [list(lo), list(hi)],
+            "popsize": cal.population,
+            "seed": cal.seed,
+            "verbose": -9,
+        },
+    )
     rows = []
     t0 = time.perf_counter()
     base_score = evaluate(cal, base, x_base[None, :], backend, v_ref, step_ref)

@@ -159,8 +159,13 @@ def _out_dir(path: str, flag: str) -> None:
 
 
 # `simulate`'s axis flags: one per axis of the table, named after it; older short names stay
-SIMULATE_ALIASES = {"force_N": "--force", "push_duration_s": "--push-duration",
-                    "window_s": "--window", "speed_tau_s": "--speed-tau", "v_ref_mps": "--v-ref"}  # fmt: skip
+SIMULATE_ALIASES = {
+    "force_N": "--force",
+    "push_duration_s": "--push-duration",
+    "window_s": "--window",
+    "speed_tau_s": "--speed-tau",
+    "v_ref_mps": "--v-ref",
+}
 
 
 def _axis_flag(name: str) -> str:
@@ -213,8 +218,15 @@ def cmd_simulate(args) -> int:
     backend = _backend(args)
     want = bool(args.trace or args.plot or args.animate)
     try:
-        summary, trace = simulate_one(reading, backend, t_end=args.t_end, dt=args.dt,
-                                      values=values, onset_s=args.onset, full_trace=want)  # fmt: skip
+        summary, trace = simulate_one(
+            reading,
+            backend,
+            t_end=args.t_end,
+            dt=args.dt,
+            values=values,
+            onset_s=args.onset,
+            full_trace=want,
+        )
     except ValueError as e:
         raise UsageError(f"--t-end: {e}") from None
     onset = summary["push"]["onset_s"]
@@ -268,12 +280,19 @@ def cmd_sweep(args) -> int:
         load_reading(args.model)
         walkers = cfg.walkers.with_constant("model", args.model)
         # the override is part of the config text, so its hash and provenance record it
-        cfg = replace(cfg, walkers=walkers, models=(args.model,),
-                      text=cfg.text + f"\n# flexwalk sweep --model {args.model}\n")  # fmt: skip
+        cfg = replace(
+            cfg,
+            walkers=walkers,
+            models=(args.model,),
+            text=cfg.text + f"\n# flexwalk sweep --model {args.model}\n",
+        )
     if args.no_early_exit and cfg.settings.early_exit:
         # part of the config text, so the hash and the provenance record it
-        cfg = replace(cfg, settings=replace(cfg.settings, early_exit=False),
-                      text=cfg.text + "\n# flexwalk sweep --no-early-exit\n")  # fmt: skip
+        cfg = replace(
+            cfg,
+            settings=replace(cfg.settings, early_exit=False),
+            text=cfg.text + "\n# flexwalk sweep --no-early-exit\n",
+        )
     out = args.out or cfg.settings.output
     if not out:
         raise UsageError(f"{args.config}: settings.output: not set; pass --out")
@@ -283,8 +302,10 @@ def cmd_sweep(args) -> int:
         from .store import is_inside
 
         if is_inside(args.report, out):
-            raise UsageError(f"--report {args.report}: inside the dataset {out}; a report "
-                             "there would break pd.read_parquet; write it elsewhere")  # fmt: skip
+            raise UsageError(
+                f"--report {args.report}: inside the dataset {out}; a report "
+                "there would break pd.read_parquet; write it elsewhere"
+            )
     from .store import check_writable
 
     try:
@@ -309,10 +330,17 @@ def cmd_sweep(args) -> int:
         stats = None
     try:
         stats = stats or run_sweep(
-            cfg, out, backend, workers=args.workers, threads=args.threads or 2,
-            overwrite=args.overwrite, quiet=args.quiet, chunk_size=args.chunk_size,
-            executor=args.executor, scheduler=args.scheduler,
-        )  # fmt: skip
+            cfg,
+            out,
+            backend,
+            workers=args.workers,
+            threads=args.threads or 2,
+            overwrite=args.overwrite,
+            quiet=args.quiet,
+            chunk_size=args.chunk_size,
+            executor=args.executor,
+            scheduler=args.scheduler,
+        )
     except (StoreError, WarmupError, DaskUnavailable) as e:
         raise UsageError(str(e)) from None
     report = None
@@ -345,8 +373,10 @@ def _estimate(cfg, threads: int) -> str:
     steps = cfg.n_walkers * st.horizon_s / st.dt_s
     t = steps / (STEPS_PER_S_PER_THREAD * threads)
     text = f"{t:.0f} s" if t < 120 else f"{t / 60:.0f} min" if t < 7200 else f"{t / 3600:.1f} h"
-    return (f"{cfg.name}: {cfg.n_walkers:,} walkers, {st.horizon_s:g} s each after onset; at "
-            f"most about {text} on {threads} thread(s) (early exit shortens it)")  # fmt: skip
+    return (
+        f"{cfg.name}: {cfg.n_walkers:,} walkers, {st.horizon_s:g} s each after onset; at "
+        f"most about {text} on {threads} thread(s) (early exit shortens it)"
+    )
 
 
 def cmd_calibrate(args) -> int:
@@ -368,8 +398,7 @@ def cmd_report(args) -> int:
     out = args.out or default_report_dir(args.results)
     _out_dir(str(out), "--out")
     try:  # write_report refuses a non-dataset, an unfinished one, and --out inside it
-        path = write_report(args.results, out, allow_partial=args.allow_partial,
-                            quiet=args.quiet)  # fmt: skip
+        path = write_report(args.results, out, allow_partial=args.allow_partial, quiet=args.quiet)
     except StoreError as e:
         raise UsageError(str(e)) from None
     print(f"report: {path}")
@@ -383,8 +412,15 @@ def cmd_cycle(args) -> int:
     reading = load_reading(args.model)
     backend = _backend(args)
     try:
-        res = limit_cycle(reading, backend, dt=args.dt, phi_c=args.phi_c, h=args.fd_step,
-                          n_pairs=args.pairs, seed=args.seed)  # fmt: skip
+        res = limit_cycle(
+            reading,
+            backend,
+            dt=args.dt,
+            phi_c=args.phi_c,
+            h=args.fd_step,
+            n_pairs=args.pairs,
+            seed=args.seed,
+        )
     except (CycleError, WarmupError) as e:
         raise UsageError(str(e)) from None
     if args.json:
@@ -414,14 +450,21 @@ def cmd_compare(args) -> int:
     if args.json:
         print(json.dumps(res, default=str))
         return 0
-    print(f"{res['a']} vs {res['b']}: {res['matched']} walkers matched on "
-          f"{', '.join(res['matched_on'])}; {res['outcome_flips']} outcome flips"
-          + "".join(f"\n  {k}: {v}" for k, v in res["flips"].items()))  # fmt: skip
+    print(
+        f"{res['a']} vs {res['b']}: {res['matched']} walkers matched on "
+        f"{', '.join(res['matched_on'])}; {res['outcome_flips']} outcome flips"
+        + "".join(f"\n  {k}: {v}" for k, v in res["flips"].items())
+    )
     for r in res["thresholds"]:
-        cond = ", ".join(f"{k} {_g(v)}" for k, v in r.items()
-                         if k not in ("direction",) and not k.startswith(("f50", "largest", "disjoint")))  # fmt: skip
-        print(f"  {r['direction']}, {cond}: f50 {_g(r['f50_N_a'])} -> {_g(r['f50_N_b'])} N"
-              f"{' (intervals disjoint)' if r['disjoint_intervals'] else ''}")  # fmt: skip
+        cond = ", ".join(
+            f"{k} {_g(v)}"
+            for k, v in r.items()
+            if k not in ("direction",) and not k.startswith(("f50", "largest", "disjoint"))
+        )
+        print(
+            f"  {r['direction']}, {cond}: f50 {_g(r['f50_N_a'])} -> {_g(r['f50_N_b'])} N"
+            f"{' (intervals disjoint)' if r['disjoint_intervals'] else ''}"
+        )
     return 0
 
 
@@ -435,8 +478,15 @@ def cmd_models(args) -> int:
     rows = []
     for name in reading_names():
         r = load_reading(name)
-        rows.append({"name": name, "description": r.description, "gate": r.variant.gate,
-                     "calibrated": is_calibrated(name), "default": name == DEFAULT_READING})  # fmt: skip
+        rows.append(
+            {
+                "name": name,
+                "description": r.description,
+                "gate": r.variant.gate,
+                "calibrated": is_calibrated(name),
+                "default": name == DEFAULT_READING,
+            }
+        )
     if args.json:
         print(json.dumps(rows))
         return 0
@@ -444,8 +494,10 @@ def cmd_models(args) -> int:
     for r in rows:
         mark = "*" if r["default"] else ("!" if r["calibrated"] else " ")
         print(f"{mark} {r['name']:<{w}}  {r['description']}")
-    print("\n* the default reading; ! calibrated to the paper's own push results by CMA-ES "
-          "(its thresholds are fits, not evidence)")  # fmt: skip
+    print(
+        "\n* the default reading; ! calibrated to the paper's own push results by CMA-ES "
+        "(its thresholds are fits, not evidence)"
+    )
     return 0
 
 
@@ -460,12 +512,16 @@ def cmd_info(args) -> int:
         print(json.dumps(info, default=str))
         return 0
     print(f"{info['path']}: sweep {info['sweep_name']!r} ({info['config_path']})")
-    print(f"  complete: {info['complete']} ({info['chunks_done']}/{info['n_chunks']} chunks, "
-          f"{info['walkers_done']}/{info['n_walkers']} walkers)")  # fmt: skip
+    print(
+        f"  complete: {info['complete']} ({info['chunks_done']}/{info['n_chunks']} chunks, "
+        f"{info['walkers_done']}/{info['n_walkers']} walkers)"
+    )
     print(f"  models: {', '.join(info['models'])}; axes: {', '.join(info['axes'])}")
     print("  outcomes: " + ", ".join(f"{k} {v}" for k, v in info["outcomes"].items()))
-    print(f"  written by flexwalk {info['flexwalk_version']} (dt {info['dt_s']} s, horizon "
-          f"{info['horizon_s']} s, early exit {info['early_exit']}, backend {info['backend']})")  # fmt: skip
+    print(
+        f"  written by flexwalk {info['flexwalk_version']} (dt {info['dt_s']} s, horizon "
+        f"{info['horizon_s']} s, early exit {info['early_exit']}, backend {info['backend']})"
+    )
     return 0
 
 
@@ -500,9 +556,11 @@ def cmd_neutral(args) -> int:
     if args.json:
         print(json.dumps(res))
         return 0
-    print(f"{res['model']}: walking band of constant φ_c under {args.kind} ({res['unit']}); "
-          f"normal φ_c {res['phi_normal_over_pi']:.3f}π; resolution "
-          f"{res['resolution_over_pi']:.1e}π")  # fmt: skip
+    print(
+        f"{res['model']}: walking band of constant φ_c under {args.kind} ({res['unit']}); "
+        f"normal φ_c {res['phi_normal_over_pi']:.3f}π; resolution "
+        f"{res['resolution_over_pi']:.1e}π"
+    )
     for r in res["bands"]:
         lo = "open" if r["band_open_below"] else _fmt(r["phi_b_over_pi"])
         hi = "open" if r["band_open_above"] else _fmt(r["phi_f_over_pi"])
@@ -527,17 +585,21 @@ def cmd_replay(args) -> int:
         require_dataset(args.results, allow_partial=True)
         row = walker_row(args.results, args.walker_id)
         want = bool(args.trace or args.plot or args.animate)
-        df, warm = replay(args.results, args.walker_id, _backend(args),
-                          trace_dt=0.005 if want else None)  # fmt: skip
+        df, warm = replay(
+            args.results, args.walker_id, _backend(args), trace_dt=0.005 if want else None
+        )
     except (ReplayError, StoreError) as e:
         raise UsageError(str(e)) from None
     diff = differences(df, row)
     out = {c: _plain(df[c].iloc[0]) for c in df.columns}
     if want:
         cols = {a.name: df[a.column].to_numpy() for a in _axes_of(df)}
-        summary = {"model": str(out["model"]), "outcome": str(out["outcome"]),
-                   "push": push_summary(cols, float(out["onset_s"])),
-                   "phi_normal_rad": warm.reading.params.phi_normal}  # fmt: skip
+        summary = {
+            "model": str(out["model"]),
+            "outcome": str(out["outcome"]),
+            "push": push_summary(cols, float(out["onset_s"])),
+            "phi_normal_rad": warm.reading.params.phi_normal,
+        }
         trace = df.attrs["trace"]
         if args.trace:
             write_trace(trace, {**summary, "walker_id": args.walker_id}, args.trace)
@@ -552,10 +614,15 @@ def cmd_replay(args) -> int:
     if args.json:
         print(json.dumps({**out, "matches_dataset": not diff, "differences": diff}))
     else:
-        print(f"walker {args.walker_id} ({out['model']}): {out['outcome']}, t_end "
-              f"{out['t_end_s']:.3f} s, distance {out['distance_m']:.3f} m; "
-              + ("the dataset's row, bit for bit" if not diff
-                 else "DIFFERS from the dataset: " + "; ".join(diff)))  # fmt: skip
+        print(
+            f"walker {args.walker_id} ({out['model']}): {out['outcome']}, t_end "
+            f"{out['t_end_s']:.3f} s, distance {out['distance_m']:.3f} m; "
+            + (
+                "the dataset's row, bit for bit"
+                if not diff
+                else "DIFFERS from the dataset: " + "; ".join(diff)
+            )
+        )
     return 0 if not diff else 1
 
 
@@ -607,8 +674,11 @@ def build_parser() -> argparse.ArgumentParser:
         p.add_argument("--quiet", action="store_true", help="no progress output")
 
     def model_arg(p):
-        p.add_argument("--model", default=DEFAULT_READING,
-                       help="a reading (see `flexwalk models`) or a path to its .toml")  # fmt: skip
+        p.add_argument(
+            "--model",
+            default=DEFAULT_READING,
+            help="a reading (see `flexwalk models`) or a path to its .toml",
+        )
 
     p = command("simulate", "run one walker and summarize its gait")
     common(p)
@@ -618,18 +688,33 @@ def build_parser() -> argparse.ArgumentParser:
     for a in AXES:  # every axis of the table is a flag named after it
         if a.name == "model":
             continue
-        names = [_axis_flag(a.name)] + ([SIMULATE_ALIASES[a.name]] if a.name in SIMULATE_ALIASES
-                                        else [])  # fmt: skip
-        default = ("the reading's phi_c" if a.name == "phi_m" else
-                   "at leg A's touchdown when an experiment is set" if a.name == "onset_phase"
-                   else a.default)  # fmt: skip
+        names = [_axis_flag(a.name)] + (
+            [SIMULATE_ALIASES[a.name]] if a.name in SIMULATE_ALIASES else []
+        )
+        default = (
+            "the reading's phi_c"
+            if a.name == "phi_m"
+            else "at leg A's touchdown when an experiment is set"
+            if a.name == "onset_phase"
+            else a.default
+        )
         kw = {"choices": a.choices} if a.kind == "choice" else {"type": _axis(a.name)}
-        p.add_argument(*names, dest=f"ax_{a.name}", default=argparse.SUPPRESS,
-                       metavar=a.unit or "VALUE",
-                       help=f"{a.doc} [{a.unit or a.kind}; default: {default}]", **kw)  # fmt: skip
-    p.add_argument("--param", type=_param_value, action="append", metavar="NAME=VALUE",
-                   help="set any model parameter (kernels/params.py), from the onset on as a "
-                        "sweep's params.NAME axis (from t = 0 without one); repeatable")  # fmt: skip
+        p.add_argument(
+            *names,
+            dest=f"ax_{a.name}",
+            default=argparse.SUPPRESS,
+            metavar=a.unit or "VALUE",
+            help=f"{a.doc} [{a.unit or a.kind}; default: {default}]",
+            **kw,
+        )
+    p.add_argument(
+        "--param",
+        type=_param_value,
+        action="append",
+        metavar="NAME=VALUE",
+        help="set any model parameter (kernels/params.py), from the onset on as a "
+        "sweep's params.NAME axis (from t = 0 without one); repeatable",
+    )
     p.add_argument("--dt", type=_dt, default=Settings().dt_s, help="RK4 step (s)")
     p.add_argument("--json", action="store_true", help="print one JSON object on stdout")
     p.add_argument("--trace", default=None, help="write the down-sampled trace (.parquet)")
@@ -651,10 +736,17 @@ def build_parser() -> argparse.ArgumentParser:
         help="local processes, or dask.distributed tasks (pip install 'flexwalk[dask]')",
     )
     p.add_argument("--scheduler", default=None, help="dask scheduler address, e.g. tcp://HOST:8786")
-    p.add_argument("--chunk-size", type=_posint, default=None,
-                   help="walkers per kernel call (default: settings.chunk_size)")  # fmt: skip
-    p.add_argument("--overwrite", action="store_true",
-                   help="replace the results flexwalk wrote there for another config")  # fmt: skip
+    p.add_argument(
+        "--chunk-size",
+        type=_posint,
+        default=None,
+        help="walkers per kernel call (default: settings.chunk_size)",
+    )
+    p.add_argument(
+        "--overwrite",
+        action="store_true",
+        help="replace the results flexwalk wrote there for another config",
+    )
     p.add_argument("--report", default=None, help="also write the HTML report here")
     p.add_argument("--model", default=None, help="run every walker on this model reading")
     p.add_argument(
@@ -662,8 +754,12 @@ def build_parser() -> argparse.ArgumentParser:
         action="store_true",
         help="integrate every walker to the horizon (the reference for early exit)",
     )
-    p.add_argument("--backend", choices=BACKENDS, default="taichi",
-                   help="taichi kernel, or the NumPy reference (slow; for checking)")  # fmt: skip
+    p.add_argument(
+        "--backend",
+        choices=BACKENDS,
+        default="taichi",
+        help="taichi kernel, or the NumPy reference (slow; for checking)",
+    )
     p.set_defaults(func=cmd_sweep)
 
     p = command("calibrate", "search model readings with CMA-ES on the batched kernel")
@@ -676,8 +772,11 @@ def build_parser() -> argparse.ArgumentParser:
     p = command("report", "draw the HTML report of a results directory (only reads)")
     p.add_argument("results", help="a dataset directory written by `flexwalk sweep`")
     p.add_argument("--out", default=None, help="report directory (default reports/NAME)")
-    p.add_argument("--allow-partial", action="store_true",
-                   help="report an unfinished sweep, every page labelled partial")  # fmt: skip
+    p.add_argument(
+        "--allow-partial",
+        action="store_true",
+        help="report an unfinished sweep, every page labelled partial",
+    )
     p.add_argument("--quiet", action="store_true", help="no progress output")
     p.set_defaults(func=cmd_report)
 
@@ -700,25 +799,45 @@ def build_parser() -> argparse.ArgumentParser:
     p = command("cycle", "the gait's limit cycle and its Floquet multipliers")
     common(p)
     model_arg(p)
-    p.add_argument("--phi-c", type=_angle, default=None,
-                   help="hold phi_c at this angle from t = 0 (rad, or e.g. 0.06pi)")  # fmt: skip
+    p.add_argument(
+        "--phi-c",
+        type=_angle,
+        default=None,
+        help="hold phi_c at this angle from t = 0 (rad, or e.g. 0.06pi)",
+    )
     p.add_argument("--dt", type=_dt, default=DT_CYCLE_S, help="RK4 step (s)")
-    p.add_argument("--fd-step", type=_pos, default=FD_STEP,
-                   help="finite-difference step, in units of each coordinate's range")  # fmt: skip
-    p.add_argument("--pairs", type=_posint, default=None,
-                   help="random +/- direction pairs (default: 10 per dimension)")  # fmt: skip
+    p.add_argument(
+        "--fd-step",
+        type=_pos,
+        default=FD_STEP,
+        help="finite-difference step, in units of each coordinate's range",
+    )
+    p.add_argument(
+        "--pairs",
+        type=_posint,
+        default=None,
+        help="random +/- direction pairs (default: 10 per dimension)",
+    )
     p.add_argument("--seed", type=_nonneg_int, default=0, help="seed of the random directions")
     p.add_argument("--json", action="store_true", help="print one JSON object on stdout")
     p.set_defaults(func=cmd_cycle)
 
-    p = command("neutral", "the walking band [phi_b, phi_f] of constant phi_c under a "
-                "sustained perturbation")  # fmt: skip
+    p = command(
+        "neutral",
+        "the walking band [phi_b, phi_f] of constant phi_c under a sustained perturbation",
+    )
     common(p)
     model_arg(p)
-    p.add_argument("--kind", default="sustained_force_N",
-                   help=", ".join(f"{k} ({u})" for k, (u, _) in NEUTRAL_KINDS.items()))  # fmt: skip
-    p.add_argument("--sizes", default="-40,-20,0,20,40",
-                   help="comma-separated sizes of the perturbation, in its unit")  # fmt: skip
+    p.add_argument(
+        "--kind",
+        default="sustained_force_N",
+        help=", ".join(f"{k} ({u})" for k, (u, _) in NEUTRAL_KINDS.items()),
+    )
+    p.add_argument(
+        "--sizes",
+        default="-40,-20,0,20,40",
+        help="comma-separated sizes of the perturbation, in its unit",
+    )
     p.add_argument("--dt", type=_dt, default=Settings().dt_s, help="RK4 step (s)")
     p.add_argument("--figure", default=None, help="also draw the band against the size")
     p.add_argument("--json", action="store_true", help="print one JSON object on stdout")
@@ -738,8 +857,9 @@ def build_parser() -> argparse.ArgumentParser:
     common(p)
     p.add_argument("--out", default="reports/bench", help="output directory")
     p.add_argument("--quick", action="store_true", help="small sizes only")
-    p.add_argument("--no-memory", action="store_true",
-                   help="skip the peak-memory sweeps (a few minutes)")  # fmt: skip
+    p.add_argument(
+        "--no-memory", action="store_true", help="skip the peak-memory sweeps (a few minutes)"
+    )
     p.set_defaults(func=cmd_bench)
     return ap
 

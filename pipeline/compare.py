@@ -27,12 +27,16 @@ def compare(a: str | Path, b: str | Path, figure: str | Path | None = None) -> d
     m = da[keys + ["outcome"]].merge(db[keys + ["outcome"]], on=keys, suffixes=("_a", "_b"))
     m["outcome_a"], m["outcome_b"] = m.outcome_a.astype(str), m.outcome_b.astype(str)
     flips = m[m.outcome_a != m.outcome_b]
-    by = [c for c in condition_columns(da) if c in keys and (da[c].nunique() > 1
-                                                          or db[c].nunique() > 1)]  # fmt: skip
+    by = [
+        c
+        for c in condition_columns(da)
+        if c in keys and (da[c].nunique() > 1 or db[c].nunique() > 1)
+    ]
     ta, tb = thresholds_table(da, by), thresholds_table(db, by)
     cols = ["f50_N", "f50_ci_low_N", "f50_ci_high_N", "largest_survived_N"]
-    th = ta[[*by, "direction", *cols]].merge(tb[[*by, "direction", *cols]],
-                                             on=[*by, "direction"], suffixes=("_a", "_b"))  # fmt: skip
+    th = ta[[*by, "direction", *cols]].merge(
+        tb[[*by, "direction", *cols]], on=[*by, "direction"], suffixes=("_a", "_b")
+    )
     th["f50_change_N"] = th.f50_N_b - th.f50_N_a
     th["disjoint_intervals"] = (th.f50_ci_low_N_b > th.f50_ci_high_N_a) | (
         th.f50_ci_high_N_b < th.f50_ci_low_N_a
@@ -68,10 +72,18 @@ def _figure(th: pd.DataFrame, path: str | Path) -> None:
             g = g[g[c] == g[c].iloc[0]] if len(g) else g
         g = g.sort_values("phi_m_rad")
         for tag, style in (("a", "o-"), ("b", "s--")):
-            ax.errorbar(g.phi_m_rad / PI, g[f"f50_N_{tag}"],
-                        yerr=[(g[f"f50_N_{tag}"] - g[f"f50_ci_low_N_{tag}"]).clip(lower=0),
-                              (g[f"f50_ci_high_N_{tag}"] - g[f"f50_N_{tag}"]).clip(lower=0)],
-                        fmt=style, ms=3, capsize=2, label=tag.upper())  # fmt: skip
+            ax.errorbar(
+                g.phi_m_rad / PI,
+                g[f"f50_N_{tag}"],
+                yerr=[
+                    (g[f"f50_N_{tag}"] - g[f"f50_ci_low_N_{tag}"]).clip(lower=0),
+                    (g[f"f50_ci_high_N_{tag}"] - g[f"f50_N_{tag}"]).clip(lower=0),
+                ],
+                fmt=style,
+                ms=3,
+                capsize=2,
+                label=tag.upper(),
+            )
         ax.set_title(direction, fontsize=10)
         ax.set_xlabel("φ$_m$ / π")
     axes[0].set_ylabel("f50 (N), 95 % interval")

@@ -96,8 +96,9 @@ class WalkerTable(Mapping):
     memory, not the table's; list and random samples are stored as columns. Row order is
     C order over the axes (the last axis fastest), as `itertools.product` gives it."""
 
-    def __init__(self, columns: dict[str, np.ndarray] | None = None,
-                 grid: dict[str, list] | None = None):  # fmt: skip
+    def __init__(
+        self, columns: dict[str, np.ndarray] | None = None, grid: dict[str, list] | None = None
+    ):
         self._parts: list[WalkerTable] | None = None
         self._cols = columns
         self._grid = None if grid is None else {k: _column(k, v) for k, v in grid.items()}
@@ -153,8 +154,9 @@ class WalkerTable(Mapping):
         ids = np.asarray(ids, dtype=np.int64)
         if self._parts is not None:
             part = np.searchsorted(self._offsets, ids, side="right") - 1
-            out = {k: np.empty(len(ids), dtype=object if get_axis(k).is_text else float)
-                   for k in names}  # fmt: skip
+            out = {
+                k: np.empty(len(ids), dtype=object if get_axis(k).is_text else float) for k in names
+            }
             for j in np.unique(part):
                 sel = part == j
                 got = self._parts[j]._take(ids[sel] - self._offsets[j], names)
@@ -181,8 +183,12 @@ class WalkerTable(Mapping):
         if self._grid is None:
             col = np.full(self.n, value, dtype=self._cols[name].dtype)
             return WalkerTable(columns={**self._cols, name: col})
-        return WalkerTable(grid={**{k: list(v) for k, v in self._grid.items()},
-                                 name: [value] * len(self._grid[name])})  # fmt: skip
+        return WalkerTable(
+            grid={
+                **{k: list(v) for k, v in self._grid.items()},
+                name: [value] * len(self._grid[name]),
+            }
+        )
 
 
 def _memory_available() -> int | None:
@@ -236,8 +242,9 @@ def _number(src: str, where: str, v: Any, *, integer: bool = False) -> float:
     return number(src, where, v, integer=integer, cls=ConfigError)
 
 
-def _axis_values(src: str, ax: Axis, spec: Any, sampling: str, key: str | None = None,
-                 prefix: str = "axes") -> list:  # fmt: skip
+def _axis_values(
+    src: str, ax: Axis, spec: Any, sampling: str, key: str | None = None, prefix: str = "axes"
+) -> list:
     """The values of one axis from its spec: a list, a scalar, {start, stop, step} or (random
     sampling) {min, max}. `key` is the config key (an angle's ``*_over_pi`` alias); `prefix`
     the table it is in (for messages)."""
@@ -286,8 +293,12 @@ def _axis_values(src: str, ax: Axis, spec: Any, sampling: str, key: str | None =
                 raise _err(src, f"{where}.max", f"must be >= min ({lo}), got {hi}")
             return [("uniform", lo, hi)]
         else:
-            raise _err(src, where, "a range needs exactly {start, stop, step}, {count}, "
-                       "{random, seed} (or, for random sampling, {min, max})")  # fmt: skip
+            raise _err(
+                src,
+                where,
+                "a range needs exactly {start, stop, step}, {count}, "
+                "{random, seed} (or, for random sampling, {min, max})",
+            )
     elif isinstance(spec, list):
         if not spec:
             raise _err(src, where, "must not be empty")
@@ -330,8 +341,9 @@ def _bounded_samples(src: str, where: str, ax: Axis, spec: dict) -> list[float]:
     return [float(v) for v in vals]
 
 
-def _check_axis(src: str, ax: Axis, vals: list, where: str | None = None,
-                prefix: str = "axes") -> None:  # fmt: skip
+def _check_axis(
+    src: str, ax: Axis, vals: list, where: str | None = None, prefix: str = "axes"
+) -> None:
     """Every value (or random range end) of `vals` within the axis's bounds."""
     for k, v in enumerate(vals):
         items = [v[1], v[2]] if isinstance(v, tuple) else [v]
@@ -345,8 +357,10 @@ def _check_axis(src: str, ax: Axis, vals: list, where: str | None = None,
 
 
 def _scaled(vals: list, factor: float) -> list:
-    return [("uniform", v[1] * factor, v[2] * factor) if isinstance(v, tuple) else v * factor
-            for v in vals]  # fmt: skip
+    return [
+        ("uniform", v[1] * factor, v[2] * factor) if isinstance(v, tuple) else v * factor
+        for v in vals
+    ]
 
 
 def _param_axes(src: str, table_: dict, where: str) -> dict[str, Any]:
@@ -422,8 +436,11 @@ def config_from_dict(data: dict, src: str = "<config>", text: str = "") -> Sweep
     known_keys(src, "sweep", sw, {"name", "model", "sampling", "n", "seed"}, ConfigError)
     sampling = sw.get("sampling", "grid")
     if sampling not in ("grid", "list", "random", "adaptive"):
-        raise _err(src, "sweep.sampling",
-                   f"must be 'grid', 'list', 'random' or 'adaptive', got {sampling!r}")  # fmt: skip
+        raise _err(
+            src,
+            "sweep.sampling",
+            f"must be 'grid', 'list', 'random' or 'adaptive', got {sampling!r}",
+        )
     adaptive = _adaptive(src, data, sampling)
     name = string(src, "sweep.name", sw.get("name", Path(src).stem), ConfigError)
     base_model = sw.get("model", AXIS["model"].default)
@@ -456,8 +473,12 @@ def config_from_dict(data: dict, src: str = "<config>", text: str = "") -> Sweep
             first = first or sub
             if set(sub) != set(first):
                 miss = sorted(set(first) ^ set(sub))
-                raise _err(src, f"grids[{k}]", f"every grid needs the same params.* axes: "
-                           f"{', '.join(miss)} is given in one grid and not in another")  # fmt: skip
+                raise _err(
+                    src,
+                    f"grids[{k}]",
+                    f"every grid needs the same params.* axes: "
+                    f"{', '.join(miss)} is given in one grid and not in another",
+                )
             parts.append(_sample(src, data, "grid", sw, sub, check_walkers=False))
         walkers = WalkerTable.union(parts)
         return _finish(src, text, name, sampling, walkers, settings, thresholds, None, None)
@@ -471,12 +492,12 @@ def config_from_dict(data: dict, src: str = "<config>", text: str = "") -> Sweep
             raise _err(src, "axes.force_N", "the range must contain 0 N (min <= 0 <= max)")
         axes["force_N"] = [0.0]
     walkers = _sample(src, data, "grid" if adaptive else sampling, sw, axes)
-    return _finish(src, text, name, sampling, walkers, settings, thresholds, adaptive,
-                   force_range)  # fmt: skip
+    return _finish(src, text, name, sampling, walkers, settings, thresholds, adaptive, force_range)
 
 
-def _finish(src, text, name, sampling, walkers, settings, thresholds, adaptive,
-            force_range) -> SweepConfig:  # fmt: skip
+def _finish(
+    src, text, name, sampling, walkers, settings, thresholds, adaptive, force_range
+) -> SweepConfig:
     for m in walkers.unique("model"):
         try:
             load_reading(m)
@@ -548,8 +569,9 @@ def _adaptive(src: str, data: dict, sampling: str) -> AdaptiveSettings | None:
     return AdaptiveSettings(**kw)
 
 
-def _sample(src: str, data: dict, sampling: str, sw: dict, axes: dict,
-            check_walkers: bool = True) -> WalkerTable:  # fmt: skip
+def _sample(
+    src: str, data: dict, sampling: str, sw: dict, axes: dict, check_walkers: bool = True
+) -> WalkerTable:
     names = list(axes)
     if sampling == "grid":
         for a in names:
@@ -578,10 +600,14 @@ def _sample(src: str, data: dict, sampling: str, sw: dict, axes: dict,
         need = n * len(names) * 8 * 2  # B: the columns, and one draw in flight
         avail = _memory_available()
         if avail is not None and need > avail // 2:
-            raise _err(src, "sweep.n", f"{n:.3g} random walkers need about {need / 2**30:.1f} "
-                       f"GiB for the walker table; this machine has {avail / 2**30:.1f} GiB "
-                       f"available, enough for about {avail // 2 // (len(names) * 16):.2g} "
-                       "walkers (a grid needs no table: it is expanded chunk by chunk)")  # fmt: skip
+            raise _err(
+                src,
+                "sweep.n",
+                f"{n:.3g} random walkers need about {need / 2**30:.1f} "
+                f"GiB for the walker table; this machine has {avail / 2**30:.1f} GiB "
+                f"available, enough for about {avail // 2 // (len(names) * 16):.2g} "
+                "walkers (a grid needs no table: it is expanded chunk by chunk)",
+            )
         rng = np.random.default_rng(seed)
         cols = []
         for a in names:

@@ -120,8 +120,18 @@ class ReturnMap:
         n_win = max(2, int(self.window * t0 / self.dt))
         prev = None  # the previous window: a crossing may straddle two
         for _ in range(int(1.0 / self.window) + 1):
-            s, d, tr = self.backend.simulate(self.reading, s, p, e, d, n_win, self.dt,
-                                             h_fall=self.h_fall, trace_every=1, n_trace=k)  # fmt: skip
+            s, d, tr = self.backend.simulate(
+                self.reading,
+                s,
+                p,
+                e,
+                d,
+                n_win,
+                self.dt,
+                h_fall=self.h_fall,
+                trace_every=1,
+                n_trace=k,
+            )
             full = tr if prev is None else np.concatenate([prev, tr], axis=1)
             for j in np.flatnonzero(todo):
                 row = _section_row(full[j], self.reading, self.dt, 0)
@@ -197,8 +207,7 @@ def limit_cycle(
 
     grad = _section_gradient(fmap, z)[sub]
     pairs = n_pairs or PAIRS_PER_DIM * (len(sub) - 1)
-    mult = fit_multipliers(f_active, z[sub], scale[sub], grad=grad, h=h, n_pairs=pairs,
-                           seed=seed)  # fmt: skip
+    mult = fit_multipliers(f_active, z[sub], scale[sub], grad=grad, h=h, n_pairs=pairs, seed=seed)
     return _summary(reading, dt, period, stride, z, res, inert, mult, phi_c)
 
 

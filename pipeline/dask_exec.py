@@ -46,9 +46,11 @@ def run_tasks(
         client = Client(scheduler)
     else:
         cluster = LocalCluster(
-            n_workers=max(1, workers), threads_per_worker=1, processes=True,
+            n_workers=max(1, workers),
+            threads_per_worker=1,
+            processes=True,
             dashboard_address=None,
-        )  # fmt: skip
+        )
         client = Client(cluster)
     try:
         futs = [

@@ -55,8 +55,10 @@ def draw_sticks(
     for i in idx:
         r = trace.iloc[i]
         hip = np.array([r.x1, r.x2])
-        legs = ((r.x3, r.x4, lengths[0], lengths[1], "tab:blue"),
-                (r.x5, r.x6, lengths[2], lengths[3], "tab:orange"))  # fmt: skip
+        legs = (
+            (r.x3, r.x4, lengths[0], lengths[1], "tab:blue"),
+            (r.x5, r.x6, lengths[2], lengths[3], "tab:orange"),
+        )
         for th, sh, lt, ls, col in legs:
             knee = hip + lt * np.array([np.sin(th), -np.cos(th)])
             ank = knee + ls * np.array([np.sin(sh), -np.cos(sh)])
@@ -108,15 +110,23 @@ def walker_summary(g: pd.DataFrame) -> dict:
     return {
         "outcome": r.outcome,
         "phi_normal_rad": float(r.phi_normal_rad),
-        "push": {"onset_s": float(r.onset_s), "duration_s": float(r.push_duration_s),
-                 "window_s": float(r.window_s), "phi_m_rad": float(r.phi_m_rad)},
-    }  # fmt: skip
+        "push": {
+            "onset_s": float(r.onset_s),
+            "duration_s": float(r.push_duration_s),
+            "window_s": float(r.window_s),
+            "phi_m_rad": float(r.phi_m_rad),
+        },
+    }
 
 
 def animate_walker(
-    trace: pd.DataFrame, summary: dict, path: str, reading=None, fps: int = 25,
+    trace: pd.DataFrame,
+    summary: dict,
+    path: str,
+    reading=None,
+    fps: int = 25,
     max_s: float = 30.0,
-) -> None:  # fmt: skip
+) -> None:
     """A stick-figure animation (GIF, matplotlib.animation with Pillow) of the first `max_s`
     s of the trace, in real time at `fps` frames per second; the camera follows the hip."""
     import matplotlib
@@ -143,8 +153,10 @@ def animate_walker(
     def draw(i: int):
         r = trace.iloc[i]
         hip = np.array([r.x1, r.x2])
-        for line, th, sh, lt, ls in ((leg_a, r.x3, r.x4, *lengths[:2]),
-                                     (leg_b, r.x5, r.x6, *lengths[2:])):  # fmt: skip
+        for line, th, sh, lt, ls in (
+            (leg_a, r.x3, r.x4, *lengths[:2]),
+            (leg_b, r.x5, r.x6, *lengths[2:]),
+        ):
             knee = hip + lt * np.array([np.sin(th), -np.cos(th)])
             ank = knee + ls * np.array([np.sin(sh), -np.cos(sh)])
             line.set_data(*np.c_[hip, knee, ank])

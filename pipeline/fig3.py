@@ -53,15 +53,27 @@ def record_fig3(
         for (panel, _, phim), force in zip(PANELS, forces, strict=True):
             for modulated, pm in ((False, w.reading.params.phi_normal), (True, phim)):
                 summ, tr = simulate_one(
-                    w.reading, backend, t_end=onset + horizon_s, dt=w.dt, onset_s=onset,
-                    values={"force_N": force, "phi_m": pm}, transient_s=2.0,
+                    w.reading,
+                    backend,
+                    t_end=onset + horizon_s,
+                    dt=w.dt,
+                    onset_s=onset,
+                    values={"force_N": force, "phi_m": pm},
+                    transient_s=2.0,
                     thresholds=thresholds,
-                )  # fmt: skip
-                tr = tr.assign(model=model, panel=panel, modulated=modulated, force_N=force,
-                               phi_m_rad=pm, onset_s=onset, push_duration_s=DEFAULTS[
-                                   "push_duration_s"], window_s=DEFAULTS["window_s"],
-                               outcome=summ["outcome"],
-                               phi_normal_rad=w.reading.params.phi_normal)  # fmt: skip
+                )
+                tr = tr.assign(
+                    model=model,
+                    panel=panel,
+                    modulated=modulated,
+                    force_N=force,
+                    phi_m_rad=pm,
+                    onset_s=onset,
+                    push_duration_s=DEFAULTS["push_duration_s"],
+                    window_s=DEFAULTS["window_s"],
+                    outcome=summ["outcome"],
+                    phi_normal_rad=w.reading.params.phi_normal,
+                )
                 rows.append(tr)
     traces = pd.concat(rows, ignore_index=True)
     traces["outcome"] = traces.outcome.astype(str)

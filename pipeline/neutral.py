@@ -48,9 +48,16 @@ class NeutralSettings:
     dt: float = 5e-4  # s
 
 
-def _walks(reading: Reading, backend: Backend, kind: str, sizes: np.ndarray, phis: np.ndarray,
-           st: NeutralSettings, phi_m: np.ndarray | None = None,
-           window: np.ndarray | None = None) -> np.ndarray:  # fmt: skip
+def _walks(
+    reading: Reading,
+    backend: Backend,
+    kind: str,
+    sizes: np.ndarray,
+    phis: np.ndarray,
+    st: NeutralSettings,
+    phi_m: np.ndarray | None = None,
+    window: np.ndarray | None = None,
+) -> np.ndarray:
     """Walking (bool) of walkers with constant phi_c `phis` (rad) under `kind` of `sizes`;
     with `phi_m`, phi_c switches to it at onset for `window` s (the rescue test)."""
     n = len(phis)
@@ -124,15 +131,28 @@ def band_figure(results: list[dict], path) -> None:
     fig, axes = plt.subplots(1, len(results), figsize=(4.2 * len(results), 3.6), squeeze=False)
     for ax, r in zip(axes[0], results, strict=True):
         x = np.array([b["size"] for b in r["bands"]])
-        lo = np.array([np.nan if b["phi_b_over_pi"] is None and not b["band_open_below"]
-                       else (r["protocol"]["phi_lo"] if b["band_open_below"]
-                             else b["phi_b_over_pi"]) for b in r["bands"]], dtype=float)  # fmt: skip
-        hi = np.array([np.nan if b["phi_f_over_pi"] is None else b["phi_f_over_pi"]
-                       for b in r["bands"]], dtype=float)  # fmt: skip
+        lo = np.array(
+            [
+                np.nan
+                if b["phi_b_over_pi"] is None and not b["band_open_below"]
+                else (r["protocol"]["phi_lo"] if b["band_open_below"] else b["phi_b_over_pi"])
+                for b in r["bands"]
+            ],
+            dtype=float,
+        )
+        hi = np.array(
+            [np.nan if b["phi_f_over_pi"] is None else b["phi_f_over_pi"] for b in r["bands"]],
+            dtype=float,
+        )
         ax.fill_between(x, lo, hi, color="tab:green", alpha=0.3, label="walks (constant φ_c)")
         ax.plot(x, hi, "g^-", ms=4, label="φ_f")
-        ax.plot(x, np.where([b["band_open_below"] for b in r["bands"]], np.nan, lo), "gv-",
-                ms=4, label="φ_b")  # fmt: skip
+        ax.plot(
+            x,
+            np.where([b["band_open_below"] for b in r["bands"]], np.nan, lo),
+            "gv-",
+            ms=4,
+            label="φ_b",
+        )
         ax.axhline(r["phi_normal_over_pi"], color="k", ls=":", label="normal φ_c")
         for b in r["bands"]:
             if b.get("rescue_rest_of_run", {}).get("walks"):
@@ -217,7 +237,7 @@ def neutral_band(
                 e is not None
                 and lo_in[k] <= normal <= hi_in[k]
                 and ok[k][np.argmin(abs(grid - normal))]
-            ),  # fmt: skip
+            ),
         }
         rows.append(row)
     # the rescue: where the normal phi_c falls, switch to the middle of the shifted band
@@ -226,8 +246,16 @@ def neutral_band(
         mids = np.array([(lo_in[k] + hi_in[k]) / 2 for k in need])
         sz = sizes[need]
         for label, win in (("rescue_2s", 2.0), ("rescue_rest_of_run", REST_OF_RUN_S)):
-            w = _walks(reading, backend, kind, sz, np.full(len(need), normal), st,
-                       phi_m=mids, window=np.full(len(need), win))  # fmt: skip
+            w = _walks(
+                reading,
+                backend,
+                kind,
+                sz,
+                np.full(len(need), normal),
+                st,
+                phi_m=mids,
+                window=np.full(len(need), win),
+            )
             for k, m, wk in zip(need, mids, w, strict=True):
                 rows[k][label] = {"phi_m_over_pi": float(m / PI), "walks": bool(wk)}
     return {
@@ -240,7 +268,7 @@ def neutral_band(
             "phi_lo": st.phi_lo / PI,
             "phi_hi": st.phi_hi / PI,
             "phi_c": "constant from t = 0; the perturbation from onset_s",
-        },  # fmt: skip
+        },
         "phi_normal_over_pi": normal / PI,
         "resolution_over_pi": float((grid[1] - grid[0]) / PI / 2**st.n_bisect),
         "bands": rows,

@@ -69,9 +69,17 @@ def replay(
     ee = prov.get("early_exit", {})
     early = EarlyExit(float(ee["eps"]), int(ee["strides"])) if ee.get("on") else EarlyExit()
     every = max(1, int(round(trace_dt / dt))) if trace_dt else 0
-    df = run_chunk(warm, values, np.array([0]), horizon, th, backend,
-                   walker_ids=np.array([int(walker_id)]), early_exit=early,
-                   trace_every=every)  # fmt: skip
+    df = run_chunk(
+        warm,
+        values,
+        np.array([0]),
+        horizon,
+        th,
+        backend,
+        walker_ids=np.array([int(walker_id)]),
+        early_exit=early,
+        trace_every=every,
+    )
     if every:
         df.attrs["trace"] = trace_frame(df.attrs["trace"], reading)
     return df, warm

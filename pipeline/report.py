@@ -74,8 +74,15 @@ def _heat(ax, g: pd.DataFrame, xcol: str, ycol: str, xfmt=None, yfmt=None):
     for (yv, xv), o in mode.items():
         grid[np.searchsorted(ys, yv), np.searchsorted(xs, xv)] = code[o]
     cmap = ListedColormap([COLORS[o] for o in OUTCOMES])
-    ax.imshow(grid, origin="lower", aspect="auto", cmap=cmap, vmin=-0.5, vmax=len(OUTCOMES) - 0.5,
-              interpolation="nearest")  # fmt: skip
+    ax.imshow(
+        grid,
+        origin="lower",
+        aspect="auto",
+        cmap=cmap,
+        vmin=-0.5,
+        vmax=len(OUTCOMES) - 0.5,
+        interpolation="nearest",
+    )
     _ticks(ax.set_xticks, ax.set_xticklabels, xs, xfmt)
     _ticks(ax.set_yticks, ax.set_yticklabels, ys, yfmt)
 
@@ -90,8 +97,13 @@ def _ticks(set_ticks, set_labels, vals, fmt, max_ticks=9):
 def _legend(fig):
     from matplotlib.patches import Patch
 
-    fig.legend(handles=[Patch(color=COLORS[o], label=o.replace("_", " ")) for o in OUTCOMES],
-               loc="lower center", ncol=5, fontsize=8, frameon=False)  # fmt: skip
+    fig.legend(
+        handles=[Patch(color=COLORS[o], label=o.replace("_", " ")) for o in OUTCOMES],
+        loc="lower center",
+        ncol=5,
+        fontsize=8,
+        frameon=False,
+    )
 
 
 def _save(fig, out: Path, name: str, svg: bool = False) -> list[str]:
@@ -111,8 +123,15 @@ def _pwalk_map(ax, g: pd.DataFrame, xcol: str, ycol: str, yfmt=None):
     grid = np.full((len(ys), len(xs)), np.nan)
     for (yv, xv), v in frac.items():
         grid[np.searchsorted(ys, yv), np.searchsorted(xs, xv)] = v
-    im = ax.imshow(grid, origin="lower", aspect="auto", cmap="viridis", vmin=0.0, vmax=1.0,
-                   interpolation="nearest")  # fmt: skip
+    im = ax.imshow(
+        grid,
+        origin="lower",
+        aspect="auto",
+        cmap="viridis",
+        vmin=0.0,
+        vmax=1.0,
+        interpolation="nearest",
+    )
     _ticks(ax.set_xticks, ax.set_xticklabels, xs, None)
     _ticks(ax.set_yticks, ax.set_yticklabels, ys, yfmt)
     return im
@@ -133,13 +152,18 @@ def fig_pwalk_maps(
         im = _pwalk_map(ax, g, "force_N", "phi_m_over_pi", yfmt=lambda v: f"{v:.2f}")
         ax.set_xlabel("push force (N), forward positive")
         ax.set_ylabel("φ$_m$ / π")
-        ax.set_title(f"P(walk), {dur:g} s push: fraction of {n_ph} onset phases still walking",
-                     fontsize=10)  # fmt: skip
+        ax.set_title(
+            f"P(walk), {dur:g} s push: fraction of {n_ph} onset phases still walking", fontsize=10
+        )
         fig.colorbar(im, ax=ax, label="P(walk)")
         fig.tight_layout()
         name = f"pwalk_force_phim_dur{dur:g}{tag}"
-        figs.append((_save(fig, out, name, svg=True)[0],
-                     f"P(walk) over force × φ_m, {dur:g} s push (over {n_ph} onset phases){title}"))  # fmt: skip
+        figs.append(
+            (
+                _save(fig, out, name, svg=True)[0],
+                f"P(walk) over force × φ_m, {dur:g} s push (over {n_ph} onset phases){title}",
+            )
+        )
     return figs
 
 
@@ -179,8 +203,7 @@ def fig_survival(
         k = c[sel].sort_values("force_N")
         fit = t[(t.direction == direction) & np.isclose(t.phi_m_rad, phim)].iloc[0]
         ax.fill_between(k.force_N, k.p_low, k.p_high, color=col, alpha=0.2, lw=0)
-        ax.plot(k.force_N, k.p_walk, "o", ms=2.5, color=col,
-                label=f"{lab}: f50 = {_f50_text(fit)}")  # fmt: skip
+        ax.plot(k.force_N, k.p_walk, "o", ms=2.5, color=col, label=f"{lab}: f50 = {_f50_text(fit)}")
         if fit.fit == "logit":
             f = np.linspace(k.force_N.min(), k.force_N.max(), 400)
             ax.plot(f, 1 / (1 + np.exp(-fit.slope_per_N * (f - fit.f50_N))), "-", color=col, lw=1)
@@ -188,12 +211,19 @@ def fig_survival(
     ax.set_xlabel("push force |F| (N)")
     ax.set_ylabel("P(walk)")
     ax.set_ylim(-0.03, 1.03)
-    ax.set_title(f"Survival curves, {dur:g} s push (points: fraction over onset phases; band: "
-                 "Wilson 95 %; line: logistic fit)", fontsize=9)  # fmt: skip
+    ax.set_title(
+        f"Survival curves, {dur:g} s push (points: fraction over onset phases; band: "
+        "Wilson 95 %; line: logistic fit)",
+        fontsize=9,
+    )
     ax.legend(fontsize=7, loc="upper right")
     fig.tight_layout()
-    return [(_save(fig, out, f"survival{tag}", svg=True)[0],
-             f"Survival curves for the paper's conditions{title}")]  # fmt: skip
+    return [
+        (
+            _save(fig, out, f"survival{tag}", svg=True)[0],
+            f"Survival curves for the paper's conditions{title}",
+        )
+    ]
 
 
 def fig_f50(th: pd.DataFrame, out: Path, tag: str = "", title: str = "") -> list[tuple[str, str]]:
@@ -218,21 +248,40 @@ def fig_f50(th: pd.DataFrame, out: Path, tag: str = "", title: str = "") -> list
         hi = np.where(np.isfinite(hi), hi, np.nan)
         ax.fill_between(x, g.f90_N, g.f10_N, color=col, alpha=0.15, lw=0)
         yerr = [np.maximum(np.nan_to_num(f50 - lo), 0), np.maximum(np.nan_to_num(hi - f50), 0)]
-        ax.errorbar(x, f50, yerr=yerr, fmt="-o",
-                    ms=3, color=col, capsize=2, label=f"{direction}: f50, 95 % interval")  # fmt: skip
+        ax.errorbar(
+            x,
+            f50,
+            yerr=yerr,
+            fmt="-o",
+            ms=3,
+            color=col,
+            capsize=2,
+            label=f"{direction}: f50, 95 % interval",
+        )
         cens = g.fit == "all_walk"
         if cens.any():
-            ax.plot(x[cens], g.f50_ci_low_N[cens], "^", color=col, ms=6,
-                    label=f"{direction}: all survived (f50 above)")  # fmt: skip
+            ax.plot(
+                x[cens],
+                g.f50_ci_low_N[cens],
+                "^",
+                color=col,
+                ms=6,
+                label=f"{direction}: all survived (f50 above)",
+            )
     for lab, direction, phim, f, _ in PAPER:
         if f is None:
             continue
         col = COLORS["fell_forward"] if direction == "forward" else COLORS["fell_backward"]
         ax.plot([phim], [f], marker="*", ms=13, ls="none", color=col, markeredgecolor="k")
         right = phim > 0.06  # labels near the right edge go to the left of their star
-        ax.annotate(f"Ohgane et al. 2005: {lab}", (phim, f), fontsize=7,
-                    xytext=(-6 if right else 4, 4), textcoords="offset points",
-                    ha="right" if right else "left")  # fmt: skip
+        ax.annotate(
+            f"Ohgane et al. 2005: {lab}",
+            (phim, f),
+            fontsize=7,
+            xytext=(-6 if right else 4, 4),
+            textcoords="offset points",
+            ha="right" if right else "left",
+        )
     ax.set_xlabel("φ$_m$ / π")
     ax.set_ylabel("f50: force that half the onset phases survive (N)")
     ax.set_title(f"Robustness against φ$_m$, {dur:g} s push (band: f90 to f10)", fontsize=10)
@@ -241,8 +290,10 @@ def fig_f50(th: pd.DataFrame, out: Path, tag: str = "", title: str = "") -> list
     cap = f"f50 against φ_m{title}"
     unpushed = t[(t.f50_N <= 0) | (t.fit == "all_fall")]
     if not unpushed.empty:  # f50 = 0: the walker falls without a push (outside the band)
-        cap += (f" (f50 = 0 N at φ_m = {', '.join(_pi(v) for v in sorted(set(unpushed.phi_m_rad)))}: "
-                "there even unpushed walkers fall, φ_m being beyond the walking band)")  # fmt: skip
+        cap += (
+            f" (f50 = 0 N at φ_m = {', '.join(_pi(v) for v in sorted(set(unpushed.phi_m_rad)))}: "
+            "there even unpushed walkers fall, φ_m being beyond the walking band)"
+        )
     return [(_save(fig, out, f"f50{tag}", svg=True)[0], cap)]
 
 
@@ -280,8 +331,12 @@ def fig_phase(
         ax.set_ylabel("onset phase (cycle)")
     _legend(fig)
     fig.tight_layout(rect=(0, 0.08, 1, 1))
-    return [(_save(fig, out, f"force_phase{tag}")[0],
-             f"Where in the gait cycle a push is most dangerous{title}")]  # fmt: skip
+    return [
+        (
+            _save(fig, out, f"force_phase{tag}")[0],
+            f"Where in the gait cycle a push is most dangerous{title}",
+        )
+    ]
 
 
 def fig_duration(
@@ -347,8 +402,11 @@ def fig_paper3(out: Path, traces: pd.DataFrame, model: str, prov: dict) -> list[
             tr = panel[panel.modulated == modulated]
             summ = walker_summary(tr)
             on, pm = summ["push"]["onset_s"], summ["push"]["phi_m_rad"]
-            lab = (f"φ_m = {_pi(pm)} for {summ['push']['window_s']:g} s" if modulated
-                   else f"φ_c = {_pi(summ['phi_normal_rad'])} throughout")  # fmt: skip
+            lab = (
+                f"φ_m = {_pi(pm)} for {summ['push']['window_s']:g} s"
+                if modulated
+                else f"φ_c = {_pi(summ['phi_normal_rad'])} throughout"
+            )
             seg = tr[(tr.t_s >= on - 1.0) & (tr.t_s <= on + 4.0)]
             draw_sticks(ax, seg, summ, every_s=0.08, lengths=lengths)
             dur = summ["push"]["duration_s"]
@@ -360,15 +418,24 @@ def fig_paper3(out: Path, traces: pd.DataFrame, model: str, prov: dict) -> list[
         )
         from matplotlib.lines import Line2D
 
-        axes[0].legend(handles=[Line2D([], [], color="tab:blue", label="leg A"),
-                                Line2D([], [], color="tab:orange", label="leg B"),
-                                Line2D([], [], color="k", label="push onset")],
-                       fontsize=7, loc="upper left")  # fmt: skip
+        axes[0].legend(
+            handles=[
+                Line2D([], [], color="tab:blue", label="leg A"),
+                Line2D([], [], color="tab:orange", label="leg B"),
+                Line2D([], [], color="k", label="push onset"),
+            ],
+            fontsize=7,
+            loc="upper left",
+        )
         fig.tight_layout()
-        figs.append((_save(fig, out, f"fig3{tag}{tag_model}")[0],
-                     f"Fig. 3{tag.replace('_', '–')} ({model}): {force:+.0f} N push, unmodulated vs "
-                     f"φ_m = {_pi(phim)}; the force is the paper's 150 N, or less: the largest the "
-                     "modulated walker survived in this sweep at the first onset phase, 0.5 s push"))  # fmt: skip
+        figs.append(
+            (
+                _save(fig, out, f"fig3{tag}{tag_model}")[0],
+                f"Fig. 3{tag.replace('_', '–')} ({model}): {force:+.0f} N push, unmodulated vs "
+                f"φ_m = {_pi(phim)}; the force is the paper's 150 N, or less: the largest the "
+                "modulated walker survived in this sweep at the first onset phase, 0.5 s push",
+            )
+        )
     return figs
 
 
@@ -390,8 +457,10 @@ def facet_columns(df: pd.DataFrame) -> list[str]:
 def _facet_groups(df: pd.DataFrame, facets: list[str]) -> list[tuple[dict, pd.DataFrame]]:
     if not facets:
         return [({}, df)]
-    return [(dict(zip(facets, k if isinstance(k, tuple) else (k,), strict=True)), g)
-            for k, g in df.groupby(facets, observed=True, sort=True)]  # fmt: skip
+    return [
+        (dict(zip(facets, k if isinstance(k, tuple) else (k,), strict=True)), g)
+        for k, g in df.groupby(facets, observed=True, sort=True)
+    ]
 
 
 def summary_table(th: pd.DataFrame, facets: list[str] | None = None) -> pd.DataFrame:
@@ -403,8 +472,11 @@ def summary_table(th: pd.DataFrame, facets: list[str] | None = None) -> pd.DataF
     dur = _default_duration(th)
     for key, tg in _facet_groups(th, facets or []):
         for label_, direction, phim, f, note in PAPER:
-            t = tg[(tg.direction == direction) & np.isclose(tg.phi_m_rad, phim * PI)
-                   & (tg.push_duration_s == dur)]  # fmt: skip
+            t = tg[
+                (tg.direction == direction)
+                & np.isclose(tg.phi_m_rad, phim * PI)
+                & (tg.push_duration_s == dur)
+            ]
             paper = f"< {f:g} N ({note})" if f is not None else note
             if t.empty:
                 ours, strict = "not in this sweep", ""
@@ -413,9 +485,15 @@ def summary_table(th: pd.DataFrame, facets: list[str] | None = None) -> pd.DataF
                 ours = _f50_text(r)
                 cens = "≥ " if r.censored else ""
                 strict = f"{cens}{r.largest_survived_N:g} N (upper edge {r.upper_edge_N:g} N)"
-            rows.append({**{label(c): _val(v) for c, v in key.items()}, "condition": label_,
-                         "paper (largest survived)": paper, "flexwalk f50 [95 % interval]": ours,
-                         "flexwalk strict threshold": strict})  # fmt: skip
+            rows.append(
+                {
+                    **{label(c): _val(v) for c, v in key.items()},
+                    "condition": label_,
+                    "paper (largest survived)": paper,
+                    "flexwalk f50 [95 % interval]": ours,
+                    "flexwalk strict threshold": strict,
+                }
+            )
     return pd.DataFrame(rows)
 
 
@@ -423,11 +501,16 @@ def threshold_pivot(th: pd.DataFrame, facets: list[str]) -> pd.DataFrame:
     """f50 [interval] per phi_m (rows) and direction x push duration (columns)."""
     if th.empty:
         return th
-    t = th.assign(**{"φ_m / π": (th.phi_m_rad / PI).round(3),
-                     "f50 [95 %]": [_f50_text(r) for r in th.itertuples()]})  # fmt: skip
+    t = th.assign(
+        **{
+            "φ_m / π": (th.phi_m_rad / PI).round(3),
+            "f50 [95 %]": [_f50_text(r) for r in th.itertuples()],
+        }
+    )
     cols = [*facets, "φ_m / π"]
-    return t.pivot_table(index=cols, columns=["direction", "push_duration_s"],
-                         values="f50 [95 %]", aggfunc="first")  # fmt: skip
+    return t.pivot_table(
+        index=cols, columns=["direction", "push_duration_s"], values="f50 [95 %]", aggfunc="first"
+    )
 
 
 def replay_command(results: str | Path, walker_id: int) -> str:
@@ -504,9 +587,13 @@ def write_report(
     table = summary_table(th, facets)
     counts = df.outcome.value_counts().reindex(list(OUTCOMES), fill_value=0)
     pert_html = ""
-    th_out = th.assign(perturbation="push", size_unit="N", size_50=th.get("f50_N"),
-                       size_50_ci_low=th.get("f50_ci_low_N"),
-                       size_50_ci_high=th.get("f50_ci_high_N"))  # fmt: skip
+    th_out = th.assign(
+        perturbation="push",
+        size_unit="N",
+        size_50=th.get("f50_N"),
+        size_50_ci_low=th.get("f50_ci_low_N"),
+        size_50_ci_high=th.get("f50_ci_high_N"),
+    )
     if other:
         est = size_estimates(full)
         best = best_modulation(est, phi_normal_default())
@@ -533,8 +620,19 @@ def write_report(
     th_out.to_csv(out / "thresholds.csv", index=False)
     cv.to_csv(out / "survival_curves.csv", index=False)
     svgs = {p.name for p in out.glob("*.svg")}
-    page = _html(name, full, prov, table, counts, figs, threshold_pivot(th, facets), status,
-                 svgs, pert_html, _boundary_html(bw))  # fmt: skip
+    page = _html(
+        name,
+        full,
+        prov,
+        table,
+        counts,
+        figs,
+        threshold_pivot(th, facets),
+        status,
+        svgs,
+        pert_html,
+        _boundary_html(bw),
+    )
     path = out / "index.html"
     path.write_text(page)
     return path
@@ -576,9 +674,21 @@ def fig_policy_curves(df: pd.DataFrame, out: Path) -> tuple[pd.DataFrame, list[t
             lo, hi = wilson(c["sum"].to_numpy(), c["count"].to_numpy())
             lab = _policy_label(cond)
             for s, kk, n, a, b in zip(c["size"], c["sum"], c["count"], lo, hi, strict=True):
-                rows.append({"perturbation": k.name, "direction": direction, "size_unit": k.unit,
-                             "condition": lab, **cond, "size": s, "n": int(n), "walked": int(kk),
-                             "p_walk": kk / n, "ci_low": a, "ci_high": b})  # fmt: skip
+                rows.append(
+                    {
+                        "perturbation": k.name,
+                        "direction": direction,
+                        "size_unit": k.unit,
+                        "condition": lab,
+                        **cond,
+                        "size": s,
+                        "n": int(n),
+                        "walked": int(kk),
+                        "p_walk": kk / n,
+                        "ci_low": a,
+                        "ci_high": b,
+                    }
+                )
             curves_k.append((direction, lab, c["size"].to_numpy(), c["sum"] / c["count"], lo, hi))
         dirs = sorted({d for d, *_ in curves_k})
         if not dirs:
@@ -596,12 +706,19 @@ def fig_policy_curves(df: pd.DataFrame, out: Path) -> tuple[pd.DataFrame, list[t
             ax.set_ylabel("fraction of onset phases walking")
             ax.set_ylim(-0.03, 1.03)
             ax.legend(fontsize=7)
-        fig.suptitle(f"{k.name.replace('_', ' ')}: survival by controller policy "
-                     "(band: 95 % Wilson interval)", fontsize=9)  # fmt: skip
+        fig.suptitle(
+            f"{k.name.replace('_', ' ')}: survival by controller policy "
+            "(band: 95 % Wilson interval)",
+            fontsize=9,
+        )
         fig.tight_layout()
-        figs.append((_save(fig, out, f"policy_{k.name}", svg=True)[0],
-                     f"{k.name.replace('_', ' ')}: survival curves of no modulation, the "
-                     "window policy and the speed policy"))  # fmt: skip
+        figs.append(
+            (
+                _save(fig, out, f"policy_{k.name}", svg=True)[0],
+                f"{k.name.replace('_', ' ')}: survival curves of no modulation, the "
+                "window policy and the speed policy",
+            )
+        )
     return pd.DataFrame(rows), figs
 
 
@@ -616,9 +733,17 @@ def fig_kinds(est: pd.DataFrame, out: Path) -> list[tuple[str, str]]:
         for key, h in g.groupby(keys, sort=True):
             key = key if isinstance(key, tuple) else (key,)
             h = h.sort_values("phi_m_rad")
-            lab = ", ".join(("window rest of run" if k == "window_s" and is_held(v) else
-                             f"window {v:g} s" if k == "window_s" else str(v))
-                            for k, v in zip(keys, key, strict=True) if v != "-")  # fmt: skip
+            lab = ", ".join(
+                (
+                    "window rest of run"
+                    if k == "window_s" and is_held(v)
+                    else f"window {v:g} s"
+                    if k == "window_s"
+                    else str(v)
+                )
+                for k, v in zip(keys, key, strict=True)
+                if v != "-"
+            )
             y = h.s50.where(h.fit != "all_walk", h.s50_ci_low)
             lo = (y - h.s50_ci_low).clip(lower=0).fillna(0)
             hi = (h.s50_ci_high - y).clip(lower=0).replace(np.inf, 0).fillna(0)
@@ -629,13 +754,20 @@ def fig_kinds(est: pd.DataFrame, out: Path) -> list[tuple[str, str]]:
         unit = g.size_unit.iloc[0]
         ax.set_xlabel("φ$_m$ / π (held from onset for the window)")
         ax.set_ylabel(f"s50: size half the onset phases survive ({unit})")
-        ax.set_title(f"{kind.replace('_', ' ')}: tolerated size against φ$_m$ (▲: every size "
-                     "survived)", fontsize=9)  # fmt: skip
+        ax.set_title(
+            f"{kind.replace('_', ' ')}: tolerated size against φ$_m$ (▲: every size survived)",
+            fontsize=9,
+        )
         ax.legend(fontsize=7)
         fig.tight_layout()
-        figs.append((_save(fig, out, f"kind_{kind}", svg=True)[0],
-                     f"{kind.replace('_', ' ')}: s50 against φ_m (size in {unit}: "
-                     + ("|F|" if unit == "N" else "1 − ankle scale") + ")"))  # fmt: skip
+        figs.append(
+            (
+                _save(fig, out, f"kind_{kind}", svg=True)[0],
+                f"{kind.replace('_', ' ')}: s50 against φ_m (size in {unit}: "
+                + ("|F|" if unit == "N" else "1 − ankle scale")
+                + ")",
+            )
+        )
     return figs
 
 
@@ -664,9 +796,13 @@ def fig_kind_maps(df: pd.DataFrame, out: Path) -> list[tuple[str, str]]:
             fig.colorbar(im, ax=ax, label="P(walk)")
             fig.tight_layout()
             tag = "held" if is_held(win) else f"{win:g}s"
-            figs.append((_save(fig, out, f"kind_map_{k.name}_{tag}", svg=True)[0],
-                         f"P(walk) over {k.name.replace('_', ' ')} size × φ_m, window {wtxt} "
-                         f"(over {g.onset_phase.nunique()} onset phases)"))  # fmt: skip
+            figs.append(
+                (
+                    _save(fig, out, f"kind_map_{k.name}_{tag}", svg=True)[0],
+                    f"P(walk) over {k.name.replace('_', ' ')} size × φ_m, window {wtxt} "
+                    f"(over {g.onset_phase.nunique()} onset phases)",
+                )
+            )
     return figs
 
 
@@ -678,11 +814,27 @@ def _kinds_html(best: pd.DataFrame) -> str:
         window=np.where(is_held(best.window_s), "rest of run", best.window_s.map("{:g} s".format)),
         best_phi_m=(best.best_phi_m_rad / PI).map("{:.2f}π".format),
         s50_unmod=best.s50_unmodulated.map("{:.3g}".format),
-        s50_at_best=[f"{'≥ ' if c else ''}{v:.3g}" for v, c in zip(best.s50_best,
-                                                                   best.best_censored, strict=True)],
-        modulation=best.modulation_sign.map({1: "more flexed", -1: "more extended", 0: "none helps"}),
-    )[["perturbation", "direction", "window", "size_unit", "s50_unmod", "best_phi_m",
-       "s50_at_best", "gain", "disjoint", "modulation"]]  # fmt: skip
+        s50_at_best=[
+            f"{'≥ ' if c else ''}{v:.3g}"
+            for v, c in zip(best.s50_best, best.best_censored, strict=True)
+        ],
+        modulation=best.modulation_sign.map(
+            {1: "more flexed", -1: "more extended", 0: "none helps"}
+        ),
+    )[
+        [
+            "perturbation",
+            "direction",
+            "window",
+            "size_unit",
+            "s50_unmod",
+            "best_phi_m",
+            "s50_at_best",
+            "gain",
+            "disjoint",
+            "modulation",
+        ]
+    ]
     return (
         "<h2>One strategy against several perturbations</h2><p>Per perturbation kind, "
         "direction and φ_m window: the tolerated size s50 unmodulated and at the best φ_m, "
@@ -718,39 +870,55 @@ def _boundary_html(bw: pd.DataFrame, per_condition: int = 4, max_rows: int = 60)
     e = html.escape
     keys = [c for c in bw.columns if c not in BOUNDARY_FIELDS]
     rows = bw.groupby(keys, sort=False, dropna=False).head(per_condition).head(max_rows)
-    lines = ["<h2>Boundary walkers</h2><p>Per condition and direction, the walking and the "
-             "fallen walkers whose force lies nearest its f50: the cases on the boundary. Each "
-             "command re-runs that walker bit for bit (<code>--plot FILE.png</code> draws it, "
-             "<code>--trace FILE.parquet</code> keeps its trace). All of them are in "
-             "<a href='boundary_walkers.csv'>boundary_walkers.csv</a>.</p><table><tr>"
-             + "".join(f"<th>{e(label(c))}</th>" for c in keys)
-             + "<th>|F| (N)</th><th>phase</th><th>outcome</th><th>replay</th></tr>"]  # fmt: skip
+    lines = [
+        "<h2>Boundary walkers</h2><p>Per condition and direction, the walking and the "
+        "fallen walkers whose force lies nearest its f50: the cases on the boundary. Each "
+        "command re-runs that walker bit for bit (<code>--plot FILE.png</code> draws it, "
+        "<code>--trace FILE.parquet</code> keeps its trace). All of them are in "
+        "<a href='boundary_walkers.csv'>boundary_walkers.csv</a>.</p><table><tr>"
+        + "".join(f"<th>{e(label(c))}</th>" for c in keys)
+        + "<th>|F| (N)</th><th>phase</th><th>outcome</th><th>replay</th></tr>"
+    ]
     for _, r in rows.iterrows():
         cells = "".join(f"<td>{e(_val(r[c]))}</td>" for c in keys)
-        lines.append(f"<tr>{cells}<td>{abs(r.force_N):g}</td><td>{r.onset_phase:.3f}</td>"
-                     f"<td>{e(r.outcome)}</td><td><code>{e(r.replay)}</code></td></tr>")  # fmt: skip
+        lines.append(
+            f"<tr>{cells}<td>{abs(r.force_N):g}</td><td>{r.onset_phase:.3f}</td>"
+            f"<td>{e(r.outcome)}</td><td><code>{e(r.replay)}</code></td></tr>"
+        )
     return "\n".join(lines) + "</table>"
 
 
-BOUNDARY_FIELDS = ("f50_N", "walker_id", "force_N", "onset_phase", "outcome",
-                   "distance_from_f50_N", "replay")  # fmt: skip
+BOUNDARY_FIELDS = (
+    "f50_N",
+    "walker_id",
+    "force_N",
+    "onset_phase",
+    "outcome",
+    "distance_from_f50_N",
+    "replay",
+)
 
 
-def _html(name, df, prov, table, counts, figs, th, status=None, svgs=(), extra="",
-          boundary="") -> str:  # fmt: skip
+def _html(
+    name, df, prov, table, counts, figs, th, status=None, svgs=(), extra="", boundary=""
+) -> str:
     from kernels.params import is_calibrated
 
     e = html.escape
     banner = []
     if status is not None and not status["complete"]:
-        banner.append(f"<p style='background:#fdd;padding:.5em'><b>partial: "
-                      f"{status['walkers_done']} of {status['n_walkers']} walkers</b> (the sweep "
-                      "has not finished; every estimate below is over the walkers done)</p>")  # fmt: skip
+        banner.append(
+            f"<p style='background:#fdd;padding:.5em'><b>partial: "
+            f"{status['walkers_done']} of {status['n_walkers']} walkers</b> (the sweep "
+            "has not finished; every estimate below is over the walkers done)</p>"
+        )
     cal = [m for m in sorted(df.model.unique()) if is_calibrated(m)]
     if cal:
-        banner.append(f"<p style='background:#ffe9b3;padding:.5em'>⚠ <b>{e(', '.join(cal))}</b>: "
-                      "calibrated by CMA-ES to the paper's own push results, so its thresholds "
-                      "are fits, not evidence for the paper.</p>")  # fmt: skip
+        banner.append(
+            f"<p style='background:#ffe9b3;padding:.5em'>⚠ <b>{e(', '.join(cal))}</b>: "
+            "calibrated by CMA-ES to the paper's own push results, so its thresholds "
+            "are fits, not evidence for the paper.</p>"
+        )
     keys = (
         "flexwalk_version",
         "git_commit",

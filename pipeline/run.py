@@ -69,13 +69,27 @@ def run_chunk(
     s, d, onset = scenario.start(warm, cols)
     fixed: dict = {"step_ref": warm.step_s, "recover_tol": thresholds.recover_tol}
     if early_exit.eps > 0:
-        fixed.update(scenario.early_exit_inputs(cols, onset, horizon_s, early_exit.eps,
-                                                early_exit.strides, warm.section()))  # fmt: skip
-    p, e = scenario.kernel_inputs(r, cols, onset, x_onset=s[:, S["x1"]], v_steady=warm.speed,
-                                  **fixed)  # fmt: skip
+        fixed.update(
+            scenario.early_exit_inputs(
+                cols, onset, horizon_s, early_exit.eps, early_exit.strides, warm.section()
+            )
+        )
+    p, e = scenario.kernel_inputs(
+        r, cols, onset, x_onset=s[:, S["x1"]], v_steady=warm.speed, **fixed
+    )
     n_steps = int(round(horizon_s / warm.dt))
-    s, d, tr = backend.simulate(r, s, p, e, d, n_steps, warm.dt, h_fall=thresholds.h_fall_m,
-                                trace_every=trace_every, n_trace=1 if trace_every else 0)  # fmt: skip
+    s, d, tr = backend.simulate(
+        r,
+        s,
+        p,
+        e,
+        d,
+        n_steps,
+        warm.dt,
+        h_fall=thresholds.h_fall_m,
+        trace_every=trace_every,
+        n_trace=1 if trace_every else 0,
+    )
     m = summarize(s, d, p)
     rec, t_rec = recovered(m, onset, warm.step_s, thresholds)
     out = outcome(m, thresholds)
@@ -122,10 +136,21 @@ def _git_commit() -> str | None:
 
     root = Path(__file__).resolve().parent.parent
     try:
-        sha = subprocess.run(["git", "rev-parse", "HEAD"], cwd=root, capture_output=True,
-                             text=True, timeout=5, check=True).stdout.strip()  # fmt: skip
-        dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"],
-                               cwd=root, capture_output=True, text=True, timeout=5).stdout  # fmt: skip
+        sha = subprocess.run(
+            ["git", "rev-parse", "HEAD"],
+            cwd=root,
+            capture_output=True,
+            text=True,
+            timeout=5,
+            check=True,
+        ).stdout.strip()
+        dirty = subprocess.run(
+            ["git", "status", "--porcelain", "--untracked-files=no"],
+            cwd=root,
+            capture_output=True,
+            text=True,
+            timeout=5,
+        ).stdout
     except (OSError, subprocess.SubprocessError):
         return None
     return sha + ("-dirty" if dirty.strip() else "")
@@ -159,7 +184,7 @@ def _provenance(cfg: SweepConfig, warm: dict[str, Warmup], spec: BackendSpec) ->
             "on": cfg.settings.early_exit,
             "eps": cfg.settings.early_exit_eps,
             "strides": cfg.settings.early_exit_strides,
-        },  # fmt: skip
+        },
         "backend": {"kind": spec.kind, "arch": spec.arch},
         "taichi_version": ".".join(map(str, taichi.__version__)),
         "numpy_version": numpy.__version__,
@@ -209,7 +234,7 @@ def chunk_frame(task: ChunkTask, backend: Backend) -> pd.DataFrame:
             backend,
             ids,
             task.early_exit,
-        )  # fmt: skip
+        )
         for w, table, ids in task.parts
     ]
     return pd.concat(dfs).sort_values("walker_id", kind="stable").reset_index(drop=True)
@@ -228,10 +253,19 @@ def _worker_chunk(task: ChunkTask) -> int:
 # (a new module counts without being listed) but these, which never shape a row: the tools
 # beside the sweep, the estimators and the report over finished datasets, the peers.
 NOT_NUMERIC = (
-    "kernels/peers/*.py", "kernels/derive.py", "pipeline/analysis/*.py", "pipeline/bench.py",
-    "pipeline/calibrate.py", "pipeline/cli.py", "pipeline/compare.py", "pipeline/cycle.py",
-    "pipeline/draw.py", "pipeline/neutral.py", "pipeline/replay.py", "pipeline/report.py",
-)  # fmt: skip
+    "kernels/peers/*.py",
+    "kernels/derive.py",
+    "pipeline/analysis/*.py",
+    "pipeline/bench.py",
+    "pipeline/calibrate.py",
+    "pipeline/cli.py",
+    "pipeline/compare.py",
+    "pipeline/cycle.py",
+    "pipeline/draw.py",
+    "pipeline/neutral.py",
+    "pipeline/replay.py",
+    "pipeline/report.py",
+)
 ROOT = Path(__file__).resolve().parent.parent
 
 
@@ -250,9 +284,13 @@ def code_sha256(root: Path = ROOT) -> str:
         tree = ast.parse(f.read_text())
         for node in ast.walk(tree):
             body = getattr(node, "body", None)
-            if (isinstance(body, list) and body and isinstance(body[0], ast.Expr)
-                    and isinstance(getattr(body[0], "value", None), ast.Constant)
-                    and isinstance(body[0].value.value, str)):  # fmt: skip
+            if (
+                isinstance(body, list)
+                and body
+                and isinstance(body[0], ast.Expr)
+                and isinstance(getattr(body[0], "value", None), ast.Constant)
+                and isinstance(body[0].value.value, str)
+            ):
                 node.body = body[1:] or [ast.Pass()]
         h.update(str(f.relative_to(root)).encode() + ast.dump(tree).encode())
     return h.hexdigest()
@@ -266,8 +304,12 @@ def _resume_key(cfg: SweepConfig, chunk: int) -> dict:
         h.update(
             json.dumps(kparams.load_reading(m).to_dict(), sort_keys=True, default=str).encode()
         )
-    return {"config_sha256": cfg.sha256, "chunking": {"chunk_size": chunk},
-            "models_sha256": h.hexdigest(), "code_sha256": code_sha256()}  # fmt: skip
+    return {
+        "config_sha256": cfg.sha256,
+        "chunking": {"chunk_size": chunk},
+        "models_sha256": h.hexdigest(),
+        "code_sha256": code_sha256(),
+    }
 
 
 def run_sweep(
@@ -307,15 +349,17 @@ def run_sweep(
     for m in cfg.models:  # before anything is written: a reading that does not walk leaves no trace
         if not quiet:
             print(f"{cfg.name}: warm-up of {m!r} ({st.warmup_s:g} s of gait)", file=sys.stderr)
-        warm[m] = run_warmup(kparams.load_reading(m), backend, st.dt_s, st.warmup_s,
-                             cfg.thresholds.h_fall_m)  # fmt: skip
+        warm[m] = run_warmup(
+            kparams.load_reading(m), backend, st.dt_s, st.warmup_s, cfg.thresholds.h_fall_m
+        )
     with store.DirLock(out):
         # the key covers the chunking, the model readings and the code too, so a resume
         # never mixes chunkings, readings or code versions
         done = store.prepare(out, _resume_key(cfg, chunk), n_chunks, overwrite, n)
         prov = _provenance(cfg, warm, backend.spec)  # once: it runs git
-        n_run, t_sweep = _run_chunks(cfg, out, backend, warm, prov, done, chunk, workers,
-                                     threads, quiet, executor, scheduler)  # fmt: skip
+        n_run, t_sweep = _run_chunks(
+            cfg, out, backend, warm, prov, done, chunk, workers, threads, quiet, executor, scheduler
+        )
         t_sweep -= t0
         if st.fig3_traces and not store.has_fig3(out):
             from .fig3 import record_fig3
@@ -332,8 +376,9 @@ def run_sweep(
     }
 
 
-def _run_chunks(cfg, out, backend, warm, prov, done, chunk, workers, threads, quiet,
-                executor, scheduler) -> tuple[int, float]:  # fmt: skip
+def _run_chunks(
+    cfg, out, backend, warm, prov, done, chunk, workers, threads, quiet, executor, scheduler
+) -> tuple[int, float]:
     """Run the chunks not `done`; returns (walkers run, perf_counter at the end). Ctrl-C
     stops every worker, keeps the chunks that finished, and re-raises KeyboardInterrupt
     with `store.Interrupted.last` set to a one-line account."""
@@ -355,8 +400,9 @@ def _run_chunks(cfg, out, backend, warm, prov, done, chunk, workers, threads, qu
         for m in sorted(set(models)):  # one kernel call per model reading in the chunk
             sel = models == m
             parts.append((warm[m], {k: v[sel] for k, v in table.items()}, ids[sel]))
-        return ChunkTask(c, parts, st.horizon_s, cfg.thresholds, str(out), prov, schema,
-                         worker_spec, early_exit)  # fmt: skip
+        return ChunkTask(
+            c, parts, st.horizon_s, cfg.thresholds, str(out), prov, schema, worker_spec, early_exit
+        )
 
     todo = [c for c in range(n_chunks) if c not in done]
     size = {c: min((c + 1) * chunk, n) - c * chunk for c in range(n_chunks)}
@@ -373,8 +419,13 @@ def _run_chunks(cfg, out, backend, warm, prov, done, chunk, workers, threads, qu
         if executor == "dask":
             from .dask_exec import run_tasks
 
-            run_tasks({c: task(c) for c in todo}, _worker_chunk, finished, scheduler=scheduler,
-                      workers=workers)  # fmt: skip
+            run_tasks(
+                {c: task(c) for c in todo},
+                _worker_chunk,
+                finished,
+                scheduler=scheduler,
+                workers=workers,
+            )
         elif workers <= 1:
             for c in todo:
                 store.write_part(out, c, chunk_frame(task(c), backend), prov, schema)
@@ -383,8 +434,9 @@ def _run_chunks(cfg, out, backend, warm, prov, done, chunk, workers, threads, qu
             _run_pool(todo, task, workers, finished)
     except KeyboardInterrupt:
         k = len(store.read_manifest(out)["done"])
-        store.Interrupted.last = (f"interrupted: {k}/{n_chunks} chunks done; run the same "
-                                  "command again to resume")  # fmt: skip
+        store.Interrupted.last = (
+            f"interrupted: {k}/{n_chunks} chunks done; run the same command again to resume"
+        )
         progress.close()
         if progress.bar:
             print("", file=sys.stderr)
@@ -431,8 +483,7 @@ class _Progress:
         if not quiet and sys.stderr.isatty():
             from tqdm import tqdm
 
-            self.bar = tqdm(total=total, initial=initial, unit="walker", desc=name,
-                            smoothing=0.1)  # fmt: skip
+            self.bar = tqdm(total=total, initial=initial, unit="walker", desc=name, smoothing=0.1)
 
     def update(self, k: int) -> None:
         import sys
@@ -445,8 +496,11 @@ class _Progress:
             pct = 100 * self.done // max(1, self.total)
             if pct >= self.next_pct or self.done == self.total:
                 stamp = time.strftime("%H:%M:%S")
-                print(f"{stamp} {self.name}: {self.done}/{self.total} walkers ({pct}%)",
-                      file=sys.stderr, flush=True)  # fmt: skip
+                print(
+                    f"{stamp} {self.name}: {self.done}/{self.total} walkers ({pct}%)",
+                    file=sys.stderr,
+                    flush=True,
+                )
                 self.next_pct = 10 * (pct // 10 + 1)
 
     def close(self) -> None:

@@ -90,8 +90,10 @@ def walker_columns(values: Mapping[str, Any], n: int) -> dict[str, np.ndarray]:
 
 def needs_x_onset(cols: Mapping[str, np.ndarray]) -> bool:
     """Whether any walker's terrain is placed from the hip's position at onset."""
-    return bool(np.any(np.asarray(cols["slope_rad"], float) != 0)
-                or np.any(np.asarray(cols["step_height_m"], float) != 0))  # fmt: skip
+    return bool(
+        np.any(np.asarray(cols["slope_rad"], float) != 0)
+        or np.any(np.asarray(cols["step_height_m"], float) != 0)
+    )
 
 
 def derived_inputs(

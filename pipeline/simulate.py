@@ -96,14 +96,33 @@ def simulate_one(
         # act (the terrain placed under the hip there), the run continued bit for bit
         own = scenario.walker_columns({"phi_m": cols["phi_m"]}, 1)
         p0, e0 = scenario.kernel_inputs(reading, own, on, t_stat=ts)
-        s, d, tr0 = backend.simulate(reading, s, p0, e0, d, k_on, dt, h_fall=thresholds.h_fall_m,
-                                     trace_every=every, n_trace=1)  # fmt: skip
+        s, d, tr0 = backend.simulate(
+            reading,
+            s,
+            p0,
+            e0,
+            d,
+            k_on,
+            dt,
+            h_fall=thresholds.h_fall_m,
+            trace_every=every,
+            n_trace=1,
+        )
         parts.append(tr0[0])
         x_onset = s[:, S["x1"]] if x_onset is None else x_onset
-    p, e = scenario.kernel_inputs(reading, cols, on, x_onset=x_onset, v_steady=v_steady,
-                                  t_stat=ts)  # fmt: skip
-    s1, d1, tr = backend.simulate(reading, s, p, e, d, n_steps - k_on, dt,
-                                  h_fall=thresholds.h_fall_m, trace_every=every, n_trace=1)  # fmt: skip
+    p, e = scenario.kernel_inputs(reading, cols, on, x_onset=x_onset, v_steady=v_steady, t_stat=ts)
+    s1, d1, tr = backend.simulate(
+        reading,
+        s,
+        p,
+        e,
+        d,
+        n_steps - k_on,
+        dt,
+        h_fall=thresholds.h_fall_m,
+        trace_every=every,
+        n_trace=1,
+    )
     parts.append(tr[0])
     trace = trace_frame(np.concatenate(parts), reading)
     summary = _summary(reading, summarize(s1, d1, p), thresholds, trace, t_stat, dt)
@@ -121,9 +140,11 @@ def _trace_every(n_steps: int, dt: float, t_end: float, trace_dt: float, full: b
         return max(every, -(-n_steps // COARSE_SAMPLES))
     need = -(-n_steps // every) * NX * 8 * 3  # the kernel's rows, the frame, a copy
     if need > MAX_TRACE_BYTES:
-        raise ValueError(f"a trace of {t_end:g} s every {trace_dt:g} s needs about "
-                         f"{need / 2**30:.1f} GiB (limit {MAX_TRACE_BYTES / 2**30:.0f} "
-                         "GiB); shorten --t-end")  # fmt: skip
+        raise ValueError(
+            f"a trace of {t_end:g} s every {trace_dt:g} s needs about "
+            f"{need / 2**30:.1f} GiB (limit {MAX_TRACE_BYTES / 2**30:.0f} "
+            "GiB); shorten --t-end"
+        )
     return every
 
 
@@ -137,15 +158,21 @@ def _stats_window(
         return t_stat, th, None
     t_stat = base + 0.5 * (t_end - base)
     k = max(1, min(th.min_steps, int((t_end - t_stat) / 0.5)))
-    note = (f"a short run: gait statistics over {t_stat:.2f}-{t_end:g} s (normally from "
-            f"{transient_s:g} s after the {'push' if pushed else 'start'})"
-            + (f", walking needs {k} alternating step(s) there instead of "
-               f"{th.min_steps}" if k < th.min_steps else ""))  # fmt: skip
+    note = (
+        f"a short run: gait statistics over {t_stat:.2f}-{t_end:g} s (normally from "
+        f"{transient_s:g} s after the {'push' if pushed else 'start'})"
+        + (
+            f", walking needs {k} alternating step(s) there instead of {th.min_steps}"
+            if k < th.min_steps
+            else ""
+        )
+    )
     return t_stat, replace(th, min_steps=k), note
 
 
-def _summary(reading: Reading, m: dict, th: Thresholds, trace: pd.DataFrame, t_stat: float,
-             dt: float) -> dict:  # fmt: skip
+def _summary(
+    reading: Reading, m: dict, th: Thresholds, trace: pd.DataFrame, t_stat: float, dt: float
+) -> dict:
     """The gait summary `flexwalk simulate --json` prints (SI units)."""
     steady = trace[trace.t_s >= t_stat]
     step = float(m["step_period_s"][0])

@@ -114,8 +114,9 @@ def read_manifest(out: Path) -> dict | None:
         if not isinstance(man, dict) or not isinstance(man.get("done"), list):
             raise ValueError("no 'done' list")
     except (ValueError, UnicodeDecodeError) as e:
-        raise StoreError(f"{p}: corrupt manifest ({e}); move the directory away or remove "
-                         "it to start afresh") from None  # fmt: skip
+        raise StoreError(
+            f"{p}: corrupt manifest ({e}); move the directory away or remove it to start afresh"
+        ) from None
     return man
 
 
@@ -159,16 +160,20 @@ def _lock_holder(out: Path) -> dict | None:
 
 
 def _busy(out: Path, holder: dict) -> StoreError:
-    return StoreError(f"{out}: already being written by PID {holder.get('pid')} on "
-                      f"{holder.get('host')} since {holder.get('since')}")  # fmt: skip
+    return StoreError(
+        f"{out}: already being written by PID {holder.get('pid')} on "
+        f"{holder.get('host')} since {holder.get('since')}"
+    )
 
 
 def _refuse_foreign(out: Path) -> None:
     foreign = _foreign(out)
     if foreign:
-        raise StoreError(f"{out}: holds files flexwalk did not write ({foreign[0].name}"
-                         f"{f' and {len(foreign) - 1} more' if len(foreign) > 1 else ''}); "
-                         "choose another --out")  # fmt: skip
+        raise StoreError(
+            f"{out}: holds files flexwalk did not write ({foreign[0].name}"
+            f"{f' and {len(foreign) - 1} more' if len(foreign) > 1 else ''}); "
+            "choose another --out"
+        )
 
 
 def check_writable(out: str | Path) -> None:
@@ -199,8 +204,11 @@ class DirLock:
         if not self.out.exists():
             self.out.mkdir(parents=True)
             self.created_dir = True
-        info = {"pid": os.getpid(), "host": socket.gethostname(),
-                "since": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())}  # fmt: skip
+        info = {
+            "pid": os.getpid(),
+            "host": socket.gethostname(),
+            "since": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
+        }
         p = self.out / LOCK
         for _ in range(2):
             try:
@@ -350,24 +358,39 @@ def require_dataset(results: str | Path, *, allow_partial: bool = False) -> dict
     if not parts:
         raise StoreError(f"{r}: no part files yet (the sweep has not finished a chunk)")
     if man is None:
-        return {"complete": None, "n_chunks": len(parts), "chunks_done": len(parts),
-                "n_walkers": None, "walkers_done": None}  # fmt: skip
+        return {
+            "complete": None,
+            "n_chunks": len(parts),
+            "chunks_done": len(parts),
+            "n_walkers": None,
+            "walkers_done": None,
+        }
     n_chunks = man.get("chunking", {}).get("n_chunks", man.get("n_chunks"))
     rows = man.get("parts", {})
     if rows:
         walkers_done = sum(v["rows"] for v in rows.values())
     else:  # a manifest from before the checksums: count the parts' rows
-        walkers_done = sum(pq.read_metadata(r / part_name(c)).num_rows for c in man["done"]
-                           if (r / part_name(c)).is_file())  # fmt: skip
+        walkers_done = sum(
+            pq.read_metadata(r / part_name(c)).num_rows
+            for c in man["done"]
+            if (r / part_name(c)).is_file()
+        )
     complete = len(man["done"]) >= n_chunks
     n_walkers = man.get("n_walkers") or (walkers_done if complete else None)
-    st = {"complete": complete, "n_chunks": n_chunks, "chunks_done": len(man["done"]),
-          "n_walkers": n_walkers, "walkers_done": walkers_done}  # fmt: skip
+    st = {
+        "complete": complete,
+        "n_chunks": n_chunks,
+        "chunks_done": len(man["done"]),
+        "n_walkers": n_walkers,
+        "walkers_done": walkers_done,
+    }
     if man.get("adaptive"):
         st["complete"] = True  # an adaptive search ends when it converges
     if not st["complete"] and not allow_partial:
-        raise StoreError(f"{r}: incomplete: {st['chunks_done']} of {n_chunks} chunks done; run "
-                         "the sweep again to finish it, or pass --allow-partial")  # fmt: skip
+        raise StoreError(
+            f"{r}: incomplete: {st['chunks_done']} of {n_chunks} chunks done; run "
+            "the sweep again to finish it, or pass --allow-partial"
+        )
     return st
 
 

@@ -20,8 +20,18 @@ from .scenario import kernel_inputs, walker_columns
 # The summaries the kernel sums after t_stat (steps, knee angles, contact times). The warm-up
 # sums its own over its second half; a walker started from a snapshot starts them afresh, as
 # a walker integrated from t = 0 with its own t_stat has them: zero until then.
-STEADY_SUMS = ("n_alt", "n_same", "step_sum", "step_sumsq", "knee_n", "knee_sum", "knee_sumsq",
-               "ds_time", "air_time", "stat_time")  # fmt: skip
+STEADY_SUMS = (
+    "n_alt",
+    "n_same",
+    "step_sum",
+    "step_sumsq",
+    "knee_n",
+    "knee_sum",
+    "knee_sumsq",
+    "ds_time",
+    "air_time",
+    "stat_time",
+)
 
 
 class WarmupError(RuntimeError):

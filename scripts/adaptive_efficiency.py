@@ -44,8 +44,13 @@ def synthetic() -> dict:
             fit, f, _, _ = search(evaluate, 200.0, AdaptiveSettings(target_halfwidth_N=hw))
             ratios.append(len(grid) * 48 / len(f))
             covered.append(bool(fit.f50_ci_low_N <= f50 <= fit.f50_ci_high_N))
-    return {"searches": len(ratios), "ratio_min": min(ratios), "ratio_median": float(np.median(ratios)),
-            "ratio_max": max(ratios), "truth_covered": float(np.mean(covered))}  # fmt: skip
+    return {
+        "searches": len(ratios),
+        "ratio_min": min(ratios),
+        "ratio_median": float(np.median(ratios)),
+        "ratio_max": max(ratios),
+        "truth_covered": float(np.mean(covered)),
+    }
 
 
 def walker(dense_dir: Path) -> list[dict]:
@@ -64,10 +69,12 @@ def walker(dense_dir: Path) -> list[dict]:
     for r in dense.itertuples():
         hw = (r.f50_ci_high_N - r.f50_ci_low_N) / 2
         sign = "max = 200.0, min = 0.0" if r.direction == "forward" else "min = -200.0, max = 0.0"
-        text = (f'[sweep]\nname = "adaptive-check"\nsampling = "adaptive"\n[axes]\n'
-                f"force_N = {{ {sign} }}\nonset_phase = {{ count = 48 }}\n"
-                f'phi_m = ["{r.phi_m_rad / PI:.4f}pi"]\n[adaptive]\ntarget_halfwidth_N = {hw:.6f}\n'
-                "[settings]\nfig3_traces = false\n")  # fmt: skip
+        text = (
+            f'[sweep]\nname = "adaptive-check"\nsampling = "adaptive"\n[axes]\n'
+            f"force_N = {{ {sign} }}\nonset_phase = {{ count = 48 }}\n"
+            f'phi_m = ["{r.phi_m_rad / PI:.4f}pi"]\n[adaptive]\ntarget_halfwidth_N = {hw:.6f}\n'
+            "[settings]\nfig3_traces = false\n"
+        )
         with tempfile.TemporaryDirectory() as tmp:
             cfg_path = Path(tmp) / "a.toml"
             cfg_path.write_text(text)
@@ -76,15 +83,26 @@ def walker(dense_dir: Path) -> list[dict]:
             a["outcome"] = a.outcome.astype(str)
             fit = thresholds_table(a, ["phi_m_rad"])
             fit = fit[fit.direction == r.direction].iloc[0]
-        dense_n = int(((np.sign(df.force_N) == (1 if r.direction == "forward" else -1))
-                       | (df.force_N == 0))[np.isclose(df.phi_m_rad, r.phi_m_rad)].sum())  # fmt: skip
-        rows.append({"phi_m_over_pi": round(r.phi_m_rad / PI, 3), "direction": r.direction,
-                     "dense_walkers": dense_n, "dense_f50_N": r.f50_N, "dense_halfwidth_N": hw,
-                     "dense_f50_iso_N": r.f50_iso_N,
-                     "adaptive_walkers": stats["walkers"], "adaptive_rounds": stats["rounds"],
-                     "adaptive_f50_N": fit.f50_N,
-                     "adaptive_halfwidth_N": (fit.f50_ci_high_N - fit.f50_ci_low_N) / 2,
-                     "ratio": dense_n / stats["walkers"]})  # fmt: skip
+        dense_n = int(
+            ((np.sign(df.force_N) == (1 if r.direction == "forward" else -1)) | (df.force_N == 0))[
+                np.isclose(df.phi_m_rad, r.phi_m_rad)
+            ].sum()
+        )
+        rows.append(
+            {
+                "phi_m_over_pi": round(r.phi_m_rad / PI, 3),
+                "direction": r.direction,
+                "dense_walkers": dense_n,
+                "dense_f50_N": r.f50_N,
+                "dense_halfwidth_N": hw,
+                "dense_f50_iso_N": r.f50_iso_N,
+                "adaptive_walkers": stats["walkers"],
+                "adaptive_rounds": stats["rounds"],
+                "adaptive_f50_N": fit.f50_N,
+                "adaptive_halfwidth_N": (fit.f50_ci_high_N - fit.f50_ci_low_N) / 2,
+                "ratio": dense_n / stats["walkers"],
+            }
+        )
     return rows
 
 

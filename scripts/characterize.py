@@ -53,24 +53,38 @@ def ablations(walk, seed: Params, t_end=20.0, dt=5e-4):
     cases = {
         "none (walking reading)": walk,
         "D1 neural time constants as printed": with_params(
-            walk, tau=seed.tau, tau_p=seed.tau_p, tau_14=seed.tau_14, tau_p_14=seed.tau_p_14,
+            walk,
+            tau=seed.tau,
+            tau_p=seed.tau_p,
+            tau_14=seed.tau_14,
+            tau_p_14=seed.tau_p_14,
             posture_time_scale=1.0,
         ),
         "D1 only tau' as printed (10/3)": with_params(walk, tau_p=seed.tau_p),
-        "D2 literal gate g(g(u13)-g(u14))": replace(walk, variant=replace(walk.variant, gate="literal")),
-        "D2 swapped gate (15/16 gate leg A)": replace(walk, variant=replace(walk.variant, gate="swap")),
+        "D2 literal gate g(g(u13)-g(u14))": replace(
+            walk, variant=replace(walk.variant, gate="literal")
+        ),
+        "D2 swapped gate (15/16 gate leg A)": replace(
+            walk, variant=replace(walk.variant, gate="swap")
+        ),
         "D2 contact gate": replace(walk, variant=replace(walk.variant, gate="contact")),
-        "D2 neural gate (hip flexor offset)": replace(walk, variant=replace(walk.variant, gate="flexor_offset")),
+        "D2 neural gate (hip flexor offset)": replace(
+            walk, variant=replace(walk.variant, gate="flexor_offset")
+        ),
         "D3 no knee-flexion stop": with_params(walk, k_kf=0.0, b_kf=0.0),
-        "D4 joint gains as printed": with_params(walk, p1=seed.p1, p2=seed.p2, p3=seed.p3, p4=seed.p4),
+        "D4 joint gains as printed": with_params(
+            walk, p1=seed.p1, p2=seed.p2, p3=seed.p3, p4=seed.p4
+        ),
         "D4 hip limit as printed": with_params(walk, pe=seed.pe, pv=seed.pv, x0=seed.x0),
         "D4 joint viscosity b as printed": with_params(walk, b=seed.b),
         "D5 u0 as printed (0.3)": with_params(walk, u0=seed.u0),
         "D5 feedback gain 1": with_params(walk, fb_gain=1.0),
         "D5 posture spring as printed (400, 40)": with_params(walk, pb1=seed.pb1, pb2=seed.pb2),
-        "D6 standing start (Appendix B.3)": replace(walk, start=replace(load_reading("literal").start)),
+        "D6 standing start (Appendix B.3)": replace(
+            walk, start=replace(load_reading("literal").start)
+        ),
         "inertia m l^2/12 (rod)": replace(walk, variant=replace(walk.variant, inertia="rod")),
-    }  # fmt: skip
+    }
     out = {}
     for name, r in cases.items():
         s, d, _ = run(r, int(t_end / dt), dt, exp=batch.exp_rows(1, t_stat=5.0))

@@ -48,10 +48,16 @@ def main() -> int:
     walk = load_reading("walking")
     for dt, h in CONVERGENCE:  # the multipliers against the step and the difference length
         c = limit_cycle(walk, be, dt=dt, h=h)
-        res["convergence"].append({"dt_s": dt, "fd_step": h, "period_s": c["period_s"],
-                                   "max_abs_multiplier": c["max_abs_multiplier"],
-                                   "ci95": c["max_abs_multiplier_ci95"],
-                                   "residual": max(c["shooting_residual"])})  # fmt: skip
+        res["convergence"].append(
+            {
+                "dt_s": dt,
+                "fd_step": h,
+                "period_s": c["period_s"],
+                "max_abs_multiplier": c["max_abs_multiplier"],
+                "ci95": c["max_abs_multiplier_ci95"],
+                "residual": max(c["shooting_residual"]),
+            }
+        )
     for ph in PHI_C_OVER_PI:
         try:
             res["band"][f"{ph:g}"] = limit_cycle(walk, be, phi_c=ph * PI)
@@ -66,8 +72,9 @@ def main() -> int:
         ax.plot(np.cos(t), np.sin(t), "k-", lw=0.8)
         ax.plot(mu[:, 0], mu[:, 1], "o", ms=4)
         lo, hi = c["max_abs_multiplier_ci95"]
-        ax.set_title(f"{name}: max |μ| {c['max_abs_multiplier']:.2f} [{lo:.2f}, {hi:.2f}]",
-                     fontsize=9)  # fmt: skip
+        ax.set_title(
+            f"{name}: max |μ| {c['max_abs_multiplier']:.2f} [{lo:.2f}, {hi:.2f}]", fontsize=9
+        )
         ax.set_aspect("equal")
         ax.set_xlabel("Re μ")
         ax.set_ylabel("Im μ")
@@ -89,8 +96,16 @@ def main() -> int:
     ax.set_title("walking: stability of the gait across the band (red: no gait)", fontsize=9)
     fig.tight_layout()
     fig.savefig(out / "band.png", dpi=120)
-    print(json.dumps({k: (v.get("max_abs_multiplier"), v.get("period_s")) if "no_gait" not in v
-                      else "no gait" for k, v in res["band"].items()}))  # fmt: skip
+    print(
+        json.dumps(
+            {
+                k: (v.get("max_abs_multiplier"), v.get("period_s"))
+                if "no_gait" not in v
+                else "no gait"
+                for k, v in res["band"].items()
+            }
+        )
+    )
     print(json.dumps(res["convergence"]))
     return 0
 

@@ -77,8 +77,15 @@ def check(r, cands: list[Params], backend) -> list[dict]:
     n = len(cands) * k
     prm = np.repeat(np.array([c.vector() for c in cands]), k, axis=0)
     cs = np.array(cases * len(cands))
-    e = batch.exp_rows(n, force=cs[:, 0], onset=cs[:, 1], duration=0.5, phi_m=cs[:, 2],
-                       window=cs[:, 3], t_stat=cs[:, 4])  # fmt: skip
+    e = batch.exp_rows(
+        n,
+        force=cs[:, 0],
+        onset=cs[:, 1],
+        duration=0.5,
+        phi_m=cs[:, 2],
+        window=cs[:, 3],
+        t_stat=cs[:, 4],
+    )
     s, d = batch.initial(r, n)
     s, d, _ = backend.simulate(r, s, prm, e, d, int(20.0 / DT), DT, h_fall=Thresholds().h_fall_m)
     m = summarize(s, d, r.params)
@@ -90,17 +97,24 @@ def check(r, cands: list[Params], backend) -> list[dict]:
         walk = walk and m["step_period_cv"][b] < 0.02
         knees = [float(m["knee_at_bsp_mean_rad"][b + 1 + j]) for j in range(len(KNEE_PHIS))]
         knee_ok = all(
-            alive[b + 1 + j] and abs(knees[j] - f * PI) < 0.015 * PI for j, f in enumerate(KNEE_PHIS)
-        )  # fmt: skip
+            alive[b + 1 + j] and abs(knees[j] - f * PI) < 0.015 * PI
+            for j, f in enumerate(KNEE_PHIS)
+        )
         g = [int(alive[b + 4 + 4 * j : b + 8 + 4 * j].sum()) for j in range(4)]
         fwd = g[1] >= 3 and g[1] > g[0]
         bwd = g[3] > g[2]
-        out.append({
-            "walks": walk, "knee_ok": bool(knee_ok), "forward_rescue": bool(fwd),
-            "backward_rescue": bool(bwd), "speed_mps": float(m["mean_speed_mps"][b]),
-            "knee_over_pi": [x / PI for x in knees], "survived_of_4": g,
-            "holds": bool(walk and knee_ok and fwd and bwd),
-        })  # fmt: skip
+        out.append(
+            {
+                "walks": walk,
+                "knee_ok": bool(knee_ok),
+                "forward_rescue": bool(fwd),
+                "backward_rescue": bool(bwd),
+                "speed_mps": float(m["mean_speed_mps"][b]),
+                "knee_over_pi": [x / PI for x in knees],
+                "survived_of_4": g,
+                "holds": bool(walk and knee_ok and fwd and bwd),
+            }
+        )
     return out
 
 
@@ -121,12 +135,22 @@ def main() -> None:
 
     base = check(r, [r.params], backend)[0]
     p = r.params
-    rows = [{"step": "start", "param": "", "value": None, "printed": None,
-             "closeness": closeness(p, deps), "effective_closeness": closeness(p, live),
-             **base}]  # fmt: skip
-    print(f"{a.model}: {len(deps)} departures, closeness {rows[0]['closeness']:.2f}; "
-          f"no effect on the body: {', '.join(inert) or 'none'}; effective "
-          f"{rows[0]['effective_closeness']:.2f}; holds at the start: {base['holds']}")  # fmt: skip
+    rows = [
+        {
+            "step": "start",
+            "param": "",
+            "value": None,
+            "printed": None,
+            "closeness": closeness(p, deps),
+            "effective_closeness": closeness(p, live),
+            **base,
+        }
+    ]
+    print(
+        f"{a.model}: {len(deps)} departures, closeness {rows[0]['closeness']:.2f}; "
+        f"no effect on the body: {', '.join(inert) or 'none'}; effective "
+        f"{rows[0]['effective_closeness']:.2f}; holds at the start: {base['holds']}"
+    )
     for sweep in range(a.passes):
         for n in sorted(live, key=lambda n: -term(p, n)):
             if term(p, n) == 0:
@@ -144,16 +168,31 @@ def main() -> None:
                 continue
             j = ok[0]
             p = cands[j]
-            rows.append({"step": f"pass {sweep + 1}", "param": n, "value": getattr(p, n),
-                         "printed": seed, "fraction": FRACTIONS[j],
-                         "closeness": closeness(p, deps),
-                         "effective_closeness": closeness(p, live), **res[j]})  # fmt: skip
-            print(f"  pass {sweep + 1}: {n} {now:.4g} -> {getattr(p, n):.4g} (printed {seed:.4g},"
-                  f" {FRACTIONS[j]:.0%} of the way): closeness {rows[-1]['closeness']:.2f},"
-                  f" effective {rows[-1]['effective_closeness']:.2f}, "
-                  f"{res[j]['speed_mps']:.3f} m/s")  # fmt: skip
-    out = {"model": a.model, "departures": deps, "no_effect": inert, "steps": rows,
-           "final": {n: getattr(p, n) for n in deps}}  # fmt: skip
+            rows.append(
+                {
+                    "step": f"pass {sweep + 1}",
+                    "param": n,
+                    "value": getattr(p, n),
+                    "printed": seed,
+                    "fraction": FRACTIONS[j],
+                    "closeness": closeness(p, deps),
+                    "effective_closeness": closeness(p, live),
+                    **res[j],
+                }
+            )
+            print(
+                f"  pass {sweep + 1}: {n} {now:.4g} -> {getattr(p, n):.4g} (printed {seed:.4g},"
+                f" {FRACTIONS[j]:.0%} of the way): closeness {rows[-1]['closeness']:.2f},"
+                f" effective {rows[-1]['effective_closeness']:.2f}, "
+                f"{res[j]['speed_mps']:.3f} m/s"
+            )
+    out = {
+        "model": a.model,
+        "departures": deps,
+        "no_effect": inert,
+        "steps": rows,
+        "final": {n: getattr(p, n) for n in deps},
+    }
     path = Path(f"reports/departures-{r.name}.json")
     path.parent.mkdir(parents=True, exist_ok=True)
     path.write_text(json.dumps(out, indent=1, default=float) + "\n")

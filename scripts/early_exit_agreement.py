@@ -33,8 +33,11 @@ def main() -> int:
         r: dict = {}
         with tempfile.TemporaryDirectory() as tmp:
             for tag, on in (("early_exit", True), ("full", False)):
-                c = replace(cfg, settings=replace(cfg.settings, early_exit=on, fig3_traces=False),
-                            text=cfg.text + tag)  # fmt: skip
+                c = replace(
+                    cfg,
+                    settings=replace(cfg.settings, early_exit=on, fig3_traces=False),
+                    text=cfg.text + tag,
+                )
                 st = run_sweep(c, Path(tmp) / tag, backend, quiet=True)
                 r[tag] = {"sweep_s": st["sweep_s"], "walkers_per_s": st["walkers"] / st["sweep_s"]}
             a, b = read_dataset(Path(tmp) / "early_exit"), read_dataset(Path(tmp) / "full")

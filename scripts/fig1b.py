@@ -55,12 +55,18 @@ def steps(tr, t_from: float, t_to: float) -> list[dict]:
         seg = slice(i0, ih + 1)
         k = i0 + int(np.argmin(vx[seg]))
         knee = tr[f"knee_{leg}_rad"].to_numpy()[i0]
-        out.append({
-            "t_td_s": float(t0), "leg": leg, "v_td": float(vx[i0]),
-            "decel_mps": float(vx[i0] - vx[k]), "t_decel_s": float(t[k] - t0),
-            "decel_impulse_mps": float(-np.sum(np.minimum(acc[seg], 0.0)) * DT),
-            "v_step": float(np.mean(vx[i0:i1])), "knee_bsp_over_pi": float(knee / PI),
-        })  # fmt: skip
+        out.append(
+            {
+                "t_td_s": float(t0),
+                "leg": leg,
+                "v_td": float(vx[i0]),
+                "decel_mps": float(vx[i0] - vx[k]),
+                "t_decel_s": float(t[k] - t0),
+                "decel_impulse_mps": float(-np.sum(np.minimum(acc[seg], 0.0)) * DT),
+                "v_step": float(np.mean(vx[i0:i1])),
+                "knee_bsp_over_pi": float(knee / PI),
+            }
+        )
     return out
 
 
@@ -87,8 +93,9 @@ def main() -> None:
     n = len(phis)
     s, d = batch.initial(r, n)
     e = batch.exp_rows(n, onset=5.0, window=1e9, phi_m=np.array(phis) * PI, t_stat=5.0)
-    _, _, trace = tb.simulate(r, s, batch.param_rows(r, n), e, d, int(20.0 / DT), DT,
-                              trace_every=1, n_trace=n)  # fmt: skip
+    _, _, trace = tb.simulate(
+        r, s, batch.param_rows(r, n), e, d, int(20.0 / DT), DT, trace_every=1, n_trace=n
+    )
     for j, phi in enumerate(phis):
         rows = steps(trace_frame(trace[j], r), 10.0, 20.0)
         res["unpushed"][f"{phi:g}pi"] = {k: mean_sd(rows, k) for k in KEYS} | {"n": len(rows)}
@@ -99,10 +106,12 @@ def main() -> None:
     for phim in (0.05, 0.0):
         m = len(onsets)
         s, d = batch.initial(r, m)
-        e = batch.exp_rows(m, force=80.0, onset=onsets, duration=0.5, phi_m=phim * PI,
-                           window=2.0, t_stat=5.0)  # fmt: skip
-        _, dd, trace = tb.simulate(r, s, batch.param_rows(r, m), e, d, int(16.0 / DT), DT,
-                                   trace_every=1, n_trace=m)  # fmt: skip
+        e = batch.exp_rows(
+            m, force=80.0, onset=onsets, duration=0.5, phi_m=phim * PI, window=2.0, t_stat=5.0
+        )
+        _, dd, trace = tb.simulate(
+            r, s, batch.param_rows(r, m), e, d, int(16.0 / DT), DT, trace_every=1, n_trace=m
+        )
         per_step: dict[int, list] = {}
         v06 = []
         for j in range(m):
@@ -132,8 +141,10 @@ def show(res: dict) -> None:
     for k, v in res["unpushed"].items():
         print(f"{k:7s} " + "  ".join(f"{v[key][0]:.4f}" for key in KEYS))
     for k, v in res["pushed"].items():
-        print(f"+80 N, phi_m {k}: fell {v['fell']}/8, hip 0.6 s after onset "
-              f"{v['hip_speed_0.6s_after_onset'][0]:.3f} m/s")  # fmt: skip
+        print(
+            f"+80 N, phi_m {k}: fell {v['fell']}/8, hip 0.6 s after onset "
+            f"{v['hip_speed_0.6s_after_onset'][0]:.3f} m/s"
+        )
         for i, st in enumerate(v["steps_after_onset"][:6]):
             print(f"  step {i} (n={st['n']}) " + "  ".join(f"{st[key][0]:.4f}" for key in KEYS))
 

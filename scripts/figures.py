@@ -26,8 +26,18 @@ FW = [sys.executable, "-m", "pipeline.cli"]
 
 
 def _sweep(config: str, name: str, *extra: str) -> list[str]:
-    return [*FW, "sweep", config, "--out", f"results/{name}", "--report", f"reports/{name}",
-            "--quiet", "--overwrite", *extra]  # fmt: skip
+    return [
+        *FW,
+        "sweep",
+        config,
+        "--out",
+        f"results/{name}",
+        "--report",
+        f"reports/{name}",
+        "--quiet",
+        "--overwrite",
+        *extra,
+    ]
 
 
 # name in docs/figures -> (the command, the file it writes, relative to the repository)
@@ -65,7 +75,7 @@ FIGURES: dict[str, tuple[list[str], str]] = {
             "docs/figures/knee_speed_policy.png",
         ],
         "docs/figures/knee_speed_policy.png",
-    ),  # fmt: skip
+    ),
     "knee_neural_speed.png": (
         [
             *FW,
@@ -82,7 +92,7 @@ FIGURES: dict[str, tuple[list[str], str]] = {
             "docs/figures/knee_neural_speed.png",
         ],
         "docs/figures/knee_neural_speed.png",
-    ),  # fmt: skip
+    ),
     "neutral_bands.png": (
         [sys.executable, "scripts/neutral_bands.py"],
         "reports/neutral/bands.png",
@@ -93,13 +103,21 @@ FIGURES: dict[str, tuple[list[str], str]] = {
 
 def git_commit(allow_dirty: bool) -> str:
     """The checkout's commit; a tree with uncommitted changes is refused (exit 2)."""
-    sha = subprocess.run(["git", "rev-parse", "HEAD"], cwd=ROOT, capture_output=True,
-                         text=True, check=True).stdout.strip()  # fmt: skip
-    dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"], cwd=ROOT,
-                           capture_output=True, text=True, check=True).stdout.strip()  # fmt: skip
+    sha = subprocess.run(
+        ["git", "rev-parse", "HEAD"], cwd=ROOT, capture_output=True, text=True, check=True
+    ).stdout.strip()
+    dirty = subprocess.run(
+        ["git", "status", "--porcelain", "--untracked-files=no"],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        check=True,
+    ).stdout.strip()
     if dirty and not allow_dirty:
-        sys.exit("figures: the tree has uncommitted changes; commit them first (the figures "
-                 "record the commit that drew them), or pass --allow-dirty")  # fmt: skip
+        sys.exit(
+            "figures: the tree has uncommitted changes; commit them first (the figures "
+            "record the commit that drew them), or pass --allow-dirty"
+        )
     return sha + ("-dirty" if dirty else "")
 
 
@@ -129,8 +147,12 @@ def main(argv: list[str] | None = None) -> int:
         shown = [
             "flexwalk" if a == "pipeline.cli" else a for a in run if a not in (sys.executable, "-m")
         ]
-        meta[name] = {"commit": commit, "command": " ".join(shown), "written": made,
-                      "date": dt.datetime.now(dt.UTC).strftime("%Y-%m-%dT%H:%M:%SZ")}  # fmt: skip
+        meta[name] = {
+            "commit": commit,
+            "command": " ".join(shown),
+            "written": made,
+            "date": dt.datetime.now(dt.UTC).strftime("%Y-%m-%dT%H:%M:%SZ"),
+        }
     index.write_text(json.dumps(meta, indent=1, sort_keys=True) + "\n")
     return 0
 

@@ -54,11 +54,28 @@ def score(r, backend) -> dict:
         cases += [(force, t, phim, 5.0) for t in ONSETS]
     c = np.array(cases)
     n = len(c)
-    e = batch.exp_rows(n, force=c[:, 0], onset=c[:, 1], duration=0.5, phi_m=c[:, 2],
-                       window=np.where(c[:, 0] == 0, 1e9, 2.0), t_stat=c[:, 3])  # fmt: skip
+    e = batch.exp_rows(
+        n,
+        force=c[:, 0],
+        onset=c[:, 1],
+        duration=0.5,
+        phi_m=c[:, 2],
+        window=np.where(c[:, 0] == 0, 1e9, 2.0),
+        t_stat=c[:, 3],
+    )
     s, d = batch.initial(r, n)
-    s, d, tr = backend.simulate(r, s, batch.param_rows(r, n), e, d, int(20.0 / DT), DT,
-                                h_fall=Thresholds().h_fall_m, trace_every=2, n_trace=1)  # fmt: skip
+    s, d, tr = backend.simulate(
+        r,
+        s,
+        batch.param_rows(r, n),
+        e,
+        d,
+        int(20.0 / DT),
+        DT,
+        h_fall=Thresholds().h_fall_m,
+        trace_every=2,
+        n_trace=1,
+    )
     m = summarize(s, d, r.params)
     alive = ~(np.asarray(m["fallen"]) | np.asarray(m["diverged"]))
     f = trace_frame(tr[0], r)
@@ -69,13 +86,16 @@ def score(r, backend) -> dict:
     surv = [int(alive[k + 16 * j : k + 16 * (j + 1)].sum()) for j in range(4)]
     return {
         "walks": bool(alive[0] and m["n_same_leg"][0] == 0 and m["n_steps"][0] > 20),
-        "speed_mps": float(m["mean_speed_mps"][0]), "gate_duty": float(gate),
+        "speed_mps": float(m["mean_speed_mps"][0]),
+        "gate_duty": float(gate),
         "knee_at_0_over_pi": float(m["knee_at_bsp_mean_rad"][1] / PI),
         "knee_at_0.08_over_pi": float(m["knee_at_bsp_mean_rad"][2] / PI),
-        "fwd30_unmod_of16": surv[0], "fwd120_phim0_of16": surv[1],
-        "bwd125_unmod_of16": surv[2], "bwd125_phim008_of16": surv[3],
+        "fwd30_unmod_of16": surv[0],
+        "fwd120_phim0_of16": surv[1],
+        "bwd125_unmod_of16": surv[2],
+        "bwd125_phim008_of16": surv[3],
         "fell_at_s": float(d[0, D["t_fall"]]) if not alive[0] else None,
-    }  # fmt: skip
+    }
 
 
 def main() -> None:
@@ -91,15 +111,18 @@ def main() -> None:
             r = replace(base, weights=wiring(base.weights, src, sign * a.weight))
             row = {"drive": f"{src}->14", "weight": sign * a.weight, **score(r, backend)}
             rows.append(row)
-            print(f"{row['drive']:>6} {row['weight']:+.2f}: walks {row['walks']!s:5} "
-                  f"{row['speed_mps']:.3f} m/s, gate {row['gate_duty']:.2f}, knee "
-                  f"{row['knee_at_0_over_pi']:.3f}/{row['knee_at_0.08_over_pi']:.3f} pi, fwd "
-                  f"{row['fwd30_unmod_of16']}/16 -> {row['fwd120_phim0_of16']}/16, bwd "
-                  f"{row['bwd125_unmod_of16']}/16 -> {row['bwd125_phim008_of16']}/16",
-                  flush=True)  # fmt: skip
+            print(
+                f"{row['drive']:>6} {row['weight']:+.2f}: walks {row['walks']!s:5} "
+                f"{row['speed_mps']:.3f} m/s, gate {row['gate_duty']:.2f}, knee "
+                f"{row['knee_at_0_over_pi']:.3f}/{row['knee_at_0.08_over_pi']:.3f} pi, fwd "
+                f"{row['fwd30_unmod_of16']}/16 -> {row['fwd120_phim0_of16']}/16, bwd "
+                f"{row['bwd125_unmod_of16']}/16 -> {row['bwd125_phim008_of16']}/16",
+                flush=True,
+            )
     out = Path("reports/posture_wiring.json")
-    out.write_text(json.dumps({"weight": a.weight, "onsets_s": ONSETS.tolist(), "rows": rows},
-                              indent=1) + "\n")  # fmt: skip
+    out.write_text(
+        json.dumps({"weight": a.weight, "onsets_s": ONSETS.tolist(), "rows": rows}, indent=1) + "\n"
+    )
     print(f"-> {out}")
 
 

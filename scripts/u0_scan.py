@@ -44,17 +44,32 @@ def main() -> int:
         on = burst_onsets(ts, u[:, 0], 4.0)
         s, _ = simulate_one(rr, backend, t_end=20.0)
         s0, d0 = batch.initial(rr, 1)
-        _, _, tr = backend.simulate(rr, s0, batch.param_rows(rr, 1), batch.exp_rows(1), d0,
-                                    8000, 5e-4, trace_every=2, n_trace=1)  # fmt: skip
+        _, _, tr = backend.simulate(
+            rr,
+            s0,
+            batch.param_rows(rr, 1),
+            batch.exp_rows(1),
+            d0,
+            8000,
+            5e-4,
+            trace_every=2,
+            n_trace=1,
+        )
         f = trace_frame(tr[0], rr)
         t = f.t_s.to_numpy()
         x3_on = np.interp(burst_onsets(t, f.u1.to_numpy(), 0.0), t, f.x3.to_numpy())
         tds = sorted(set(f.t_td_a[f.t_td_a > 0]) | set(f.t_td_b[f.t_td_b > 0]))
         steps = np.diff(np.interp(tds, t, f.x1.to_numpy()))
-        out["scan"].append({"u0": u0, "cpg_alone_period_s": float(np.diff(on).mean()),
-                            "walker": s["outcome"], "t_fall_s": s["t_fall_s"],
-                            "thigh_a_at_flexor_onsets_rad": [round(float(x), 3) for x in x3_on],
-                            "step_lengths_m": [round(float(x), 3) for x in steps]})  # fmt: skip
+        out["scan"].append(
+            {
+                "u0": u0,
+                "cpg_alone_period_s": float(np.diff(on).mean()),
+                "walker": s["outcome"],
+                "t_fall_s": s["t_fall_s"],
+                "thigh_a_at_flexor_onsets_rad": [round(float(x), 3) for x in x3_on],
+                "step_lengths_m": [round(float(x), 3) for x in steps],
+            }
+        )
     print(json.dumps(out, indent=1))
     return 0
 

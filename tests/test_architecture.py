@@ -99,9 +99,13 @@ def test_weights_table_overrides_and_removes_connections():
 
 @pytest.mark.parametrize(
     "params, field",
-    [({"m1": -48.0}, "params.m1: must be > 0"), ({"l2": 0.0}, "params.l2: must be > 0"),
-     ({"tau": 0.0}, "params.tau: must be > 0"), ({"alpha_l": -1.0}, "params.alpha_l: must be >= 0")],
-)  # fmt: skip
+    [
+        ({"m1": -48.0}, "params.m1: must be > 0"),
+        ({"l2": 0.0}, "params.l2: must be > 0"),
+        ({"tau": 0.0}, "params.tau: must be > 0"),
+        ({"alpha_l": -1.0}, "params.alpha_l: must be >= 0"),
+    ],
+)
 def test_impossible_physics_in_a_reading_names_file_and_field(params, field, tmp_path):
     f = tmp_path / "bad.toml"
     f.write_text("\n".join(["[params]", *(f"{k} = {v}" for k, v in params.items())]))
@@ -120,13 +124,31 @@ def test_readings_are_package_data_found_from_any_directory(tmp_path):
 @pytest.mark.slow
 def test_non_editable_install_works_from_any_directory(tmp_path):
     target = tmp_path / "site"
-    p = subprocess.run([sys.executable, "-m", "pip", "install", "--quiet", "--no-deps",
-                        "--target", str(target), str(ROOT)],
-                       capture_output=True, text=True, timeout=600)  # fmt: skip
+    p = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "pip",
+            "install",
+            "--quiet",
+            "--no-deps",
+            "--target",
+            str(target),
+            str(ROOT),
+        ],
+        capture_output=True,
+        text=True,
+        timeout=600,
+    )
     assert p.returncode == 0, p.stderr[-2000:]
     code = "import kernels.params as k; print(k.__file__); print(k.load_reading('walking').name)"
-    p = subprocess.run([sys.executable, "-c", code], cwd=tmp_path, capture_output=True, text=True,
-                       env={"PYTHONPATH": str(target), "PATH": "/usr/bin:/bin"})  # fmt: skip
+    p = subprocess.run(
+        [sys.executable, "-c", code],
+        cwd=tmp_path,
+        capture_output=True,
+        text=True,
+        env={"PYTHONPATH": str(target), "PATH": "/usr/bin:/bin"},
+    )
     assert p.returncode == 0, p.stderr
     assert str(target) in p.stdout and p.stdout.strip().endswith("walking")
 
@@ -151,8 +173,7 @@ def test_reference_traces_like_the_kernel(ti_backend):
     e = batch.exp_rows(3, force=[0.0, 900.0, 0.0], onset=0.05, duration=0.5)
     p = batch.param_rows(r, 3)
     a = ti_backend.simulate(r, s, p, e, d, 1200, 5e-4, trace_every=50, n_trace=2)
-    b = reference.ReferenceBackend().simulate(r, s, p, e, d, 1200, 5e-4, trace_every=50,
-                                              n_trace=2)  # fmt: skip
+    b = reference.ReferenceBackend().simulate(r, s, p, e, d, 1200, 5e-4, trace_every=50, n_trace=2)
     assert a[2].shape == b[2].shape == (2, 24, layout.NX)
     assert np.array_equal(np.isnan(a[2]), np.isnan(b[2]))
     assert np.isnan(a[2][1]).any() and not np.isnan(a[2][0]).any()  # walker 1 fell
@@ -163,9 +184,14 @@ def test_reference_traces_like_the_kernel(ti_backend):
 def test_reference_backend_gives_the_kernel_outcomes(ti_backend):
     """A small sweep chunk on the NumPy oracle and on the Taichi kernel: same outcomes."""
     cfg = config_from_dict(
-        {"axes": {"force_N": [-200.0, 0.0, 60.0, 200.0], "onset_phase": [0.0, 0.5],
-                  "phi_m_over_pi": [0.0, 0.05]}}
-    )  # fmt: skip
+        {
+            "axes": {
+                "force_N": [-200.0, 0.0, 60.0, 200.0],
+                "onset_phase": [0.0, 0.5],
+                "phi_m_over_pi": [0.0, 0.05],
+            }
+        }
+    )
     warm = run_warmup(load_reading("walking"), ti_backend, 5e-4, 4.0, 0.5)
     ids = np.arange(cfg.n_walkers)
     a = run_chunk(warm, cfg.walkers, ids, 1.2, cfg.thresholds, ti_backend)
@@ -178,8 +204,10 @@ def test_reference_backend_gives_the_kernel_outcomes(ti_backend):
 @pytest.mark.slow
 def test_numpy_backend_runs_a_sweep_from_the_cli(tmp_path):
     cfg = tmp_path / "tiny.toml"
-    cfg.write_text('[axes]\nforce_N = [0.0, 200.0]\n[settings]\nhorizon_s = 0.3\nwarmup_s = 3.0\n'
-                   "fig3_traces = false\n")  # fmt: skip
+    cfg.write_text(
+        "[axes]\nforce_N = [0.0, 200.0]\n[settings]\nhorizon_s = 0.3\nwarmup_s = 3.0\n"
+        "fig3_traces = false\n"
+    )
     out = tmp_path / "res"
     assert main(["sweep", str(cfg), "--out", str(out), "--quiet", "--backend", "numpy"]) == 0
     df = store.read_dataset(out)
@@ -199,8 +227,12 @@ def test_every_axis_is_declared_once_with_its_column_and_bounds():
 
 
 def test_parts_carry_the_explicit_schema_with_units(tmp_path, ti_backend):
-    cfg = config_from_dict({"axes": {"force_N": [0.0, 50.0], "params": {"fb_gain": [2.0, 2.95]}},
-                            "settings": {"horizon_s": 1.0, "warmup_s": 4.0}})  # fmt: skip
+    cfg = config_from_dict(
+        {
+            "axes": {"force_N": [0.0, 50.0], "params": {"fb_gain": [2.0, 2.95]}},
+            "settings": {"horizon_s": 1.0, "warmup_s": 4.0},
+        }
+    )
     run_sweep(cfg, tmp_path / "res", ti_backend, quiet=True)
     got = pq.read_schema(next((tmp_path / "res").glob("part-*.parquet")))
     want = axes.schema(cfg.axis_names)
@@ -213,8 +245,12 @@ def test_parts_carry_the_explicit_schema_with_units(tmp_path, ti_backend):
 def test_a_params_axis_reaches_the_kernel(tmp_path, ti_backend):
     """params.<name> overrides the walker's parameter: a weak ankle (alpha) walks slower,
     and no ankle torque at all stops the walker."""
-    cfg = config_from_dict({"axes": {"params.alpha_l": [0.0, 1.0], "params": {"alpha_r": [0.0, 1.0]}},
-                            "settings": {"horizon_s": 4.0, "warmup_s": 4.0}})  # fmt: skip
+    cfg = config_from_dict(
+        {
+            "axes": {"params.alpha_l": [0.0, 1.0], "params": {"alpha_r": [0.0, 1.0]}},
+            "settings": {"horizon_s": 4.0, "warmup_s": 4.0},
+        }
+    )
     run_sweep(cfg, tmp_path / "res", ti_backend, quiet=True)
     df = store.read_dataset(tmp_path / "res")
     assert {"params.alpha_l", "params.alpha_r"} <= set(df.columns) and len(df) == 4
@@ -239,13 +275,23 @@ def test_bad_params_axes_name_the_field(data, msg):
 
 
 def test_list_sampling_takes_params_per_walker():
-    cfg = config_from_dict({"sweep": {"sampling": "list"},
-                            "walkers": [{"force_N": 10, "params": {"fb_gain": 2.0}},
-                                        {"force_N": 20, "params.fb_gain": 3.0}]})  # fmt: skip
+    cfg = config_from_dict(
+        {
+            "sweep": {"sampling": "list"},
+            "walkers": [
+                {"force_N": 10, "params": {"fb_gain": 2.0}},
+                {"force_N": 20, "params.fb_gain": 3.0},
+            ],
+        }
+    )
     assert cfg.walkers["params.fb_gain"].tolist() == [2.0, 3.0]
     with pytest.raises(ConfigError, match="walkers.params.fb_gain: give it on every walker"):
-        config_from_dict({"sweep": {"sampling": "list"},
-                          "walkers": [{"force_N": 10, "params": {"fb_gain": 2.0}}, {}]})  # fmt: skip
+        config_from_dict(
+            {
+                "sweep": {"sampling": "list"},
+                "walkers": [{"force_N": 10, "params": {"fb_gain": 2.0}}, {}],
+            }
+        )
 
 
 def test_schema_doc_lists_every_column():
@@ -260,13 +306,19 @@ def test_schema_doc_lists_every_column():
 
 @pytest.mark.parametrize(
     "body, msg",
-    [('[[param]]\nname = "pb1"\nmin = "low"\nmax = 2.0', "param[0].min: must be a number"),
-     ('[[param]]\nname = "pb1"\nmin = 1.0\nmax = 2.0\n[calibrate]\npopulation = "many"',
-      "calibrate.population: must be a number"),
-     ('[[param]]\nname = "m1"\nmin = 1.0\nmax = 2.0\n[[push]]\nforce_N = "x"',
-      "push[0].force_N: must be a number"),
-     ('[[param]]\nname = "pb1"\nmin = 1.0\nmax = 2.0\n[junk]', "junk: unknown key")],
-)  # fmt: skip
+    [
+        ('[[param]]\nname = "pb1"\nmin = "low"\nmax = 2.0', "param[0].min: must be a number"),
+        (
+            '[[param]]\nname = "pb1"\nmin = 1.0\nmax = 2.0\n[calibrate]\npopulation = "many"',
+            "calibrate.population: must be a number",
+        ),
+        (
+            '[[param]]\nname = "m1"\nmin = 1.0\nmax = 2.0\n[[push]]\nforce_N = "x"',
+            "push[0].force_N: must be a number",
+        ),
+        ('[[param]]\nname = "pb1"\nmin = 1.0\nmax = 2.0\n[junk]', "junk: unknown key"),
+    ],
+)
 def test_bad_calibration_files_name_the_field(tmp_path, body, msg):
     f = tmp_path / "cal.toml"
     f.write_text(body)
@@ -284,8 +336,13 @@ def _full_horizon(cfg):
 
 
 # the columns that the 0.2.0 step-sum fix changes (CHANGELOG.md); all others are d1a7bec's
-STEP_SUMS = ("n_steps", "step_period_s", "knee_at_bsp_mean_rad", "knee_at_bsp_last_rad",
-             "mean_speed_mps")  # fmt: skip
+STEP_SUMS = (
+    "n_steps",
+    "step_period_s",
+    "knee_at_bsp_mean_rad",
+    "knee_at_bsp_last_rad",
+    "mean_speed_mps",
+)
 UNTOUCHED = [c for c in BASELINE_COLUMNS if c not in STEP_SUMS]
 
 

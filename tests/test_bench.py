@@ -13,8 +13,14 @@ from tests.conftest import bench_peer
 
 
 def _row(tool, n, threads, rate):
-    return {"tool": tool, "N": n, "threads": threads, "walker_steps_per_s": rate,
-            "compile_s": 0.1, "peak_fraction": rate * 4000 / 166e9}  # fmt: skip
+    return {
+        "tool": tool,
+        "N": n,
+        "threads": threads,
+        "walker_steps_per_s": rate,
+        "compile_s": 0.1,
+        "peak_fraction": rate * 4000 / 166e9,
+    }
 
 
 def test_markdown_reports_the_target_ratios():
@@ -27,7 +33,7 @@ def test_markdown_reports_the_target_ratios():
             _row("taichi-f32", 2048, 1, 1.0e6),
             _row("taichi", 8192, 1, 6.0e6),
             _row("taichi-1lane", 8192, 1, 2.0e6),
-        ],  # fmt: skip
+        ],
         "machine": {"cpu": "test", "cpus": 2},
         "flops_per_walker_step": 4000,
         "sincos_per_walker_step": 40,
@@ -39,7 +45,7 @@ def test_markdown_reports_the_target_ratios():
             "horizon_s": 1.0,
             "wall_s": 60.0,
             "peak_rss_mib": 500.0,
-        },  # fmt: skip
+        },
         "sweep": {
             "walkers": 21648,
             "speedup": 2.5,

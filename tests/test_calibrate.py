@@ -16,10 +16,19 @@ def test_calibration_improves_on_a_detuned_reading(ti_backend, tmp_path: Path):
     model = tmp_path / "detuned.toml"
     model.write_text(re.sub(r"^p1 = .*$", "p1 = 25.0", text, flags=re.M))
     cal = Calibration(
-        path="<test>", model=str(model), names=("p1", "p2"), lower=np.array([10.0, 10.0]),
-        upper=np.array([100.0, 80.0]), population=8, generations=4, seed=2, sigma0=0.5,
-        t_end_s=4.0, t_stat_s=2.0, closeness_weight=0.0,
-    )  # fmt: skip
+        path="<test>",
+        model=str(model),
+        names=("p1", "p2"),
+        lower=np.array([10.0, 10.0]),
+        upper=np.array([100.0, 80.0]),
+        population=8,
+        generations=4,
+        seed=2,
+        sigma0=0.5,
+        t_end_s=4.0,
+        t_stat_s=2.0,
+        closeness_weight=0.0,
+    )
     base = load_reading(model)
     bad = evaluate(cal, base, np.array([[25.0, 27.0]]), ti_backend).fitness.iloc[0]
     good = evaluate(cal, base, np.array([[45.0, 27.0]]), ti_backend).fitness.iloc[0]
@@ -35,9 +44,13 @@ def test_linear_parameters_search_signed_values_and_knee_cases_score_the_knee(ti
     from pipeline.config import ConfigError
 
     cal = Calibration(
-        path="<test>", model="walking-neural", names=("u0_14", "pb1"),
-        lower=np.array([-2.0, 300.0]), upper=np.array([-0.6, 1500.0]), scales=("linear", "log"),
-    )  # fmt: skip
+        path="<test>",
+        model="walking-neural",
+        names=("u0_14", "pb1"),
+        lower=np.array([-2.0, 300.0]),
+        upper=np.array([-0.6, 1500.0]),
+        scales=("linear", "log"),
+    )
     base = np.array([-1.16, 619.0])
     to_x, to_value = _coordinates(cal, base)
     assert np.allclose(to_x(base), 0.0)
@@ -45,17 +58,26 @@ def test_linear_parameters_search_signed_values_and_knee_cases_score_the_knee(ti
     assert np.allclose(to_value(to_x(v)), v)
     assert to_x(np.array([-2.0, 619.0]))[0] == (-2.0 + 1.16) / 1.4  # linear in the range
     f = tmp_path / "c.toml"
-    f.write_text('[calibrate]\nmodel = "walking-neural"\n'
-                 '[[param]]\nname = "u0_14"\nmin = -2.0\nmax = -0.6\nscale = "cubic"\n')  # fmt: skip
+    f.write_text(
+        '[calibrate]\nmodel = "walking-neural"\n'
+        '[[param]]\nname = "u0_14"\nmin = -2.0\nmax = -0.6\nscale = "cubic"\n'
+    )
     with pytest.raises(ConfigError, match=r"param\[0\]\.scale"):
         load_calibration(f)
     # a knee case: phi_c switched to 0.08 pi and held, scored by the knee's distance to it
     r = load_reading("walking")
     k = Calibration(
-        path="<test>", model="walking", names=("pb1",), lower=np.array([100.0]),
-        upper=np.array([2000.0]), t_end_s=10.0, t_stat_s=3.0, push_onset_s=4.0,
-        closeness_weight=0.0, pushes=(PushCase(0.0, 0.08 * PI, expect="knee"),),
-    )  # fmt: skip
+        path="<test>",
+        model="walking",
+        names=("pb1",),
+        lower=np.array([100.0]),
+        upper=np.array([2000.0]),
+        t_end_s=10.0,
+        t_stat_s=3.0,
+        push_onset_s=4.0,
+        closeness_weight=0.0,
+        pushes=(PushCase(0.0, 0.08 * PI, expect="knee"),),
+    )
     df = evaluate(k, r, np.array([[619.0], [50.0 + 100.0]]), ti_backend)
     assert df.push_score.iloc[0] < df.push_score.iloc[1]  # a weak spring misses phi_c
     assert df.push_score.iloc[0] < 1.0  # walking's knee reaches 0.09 pi: within 0.01 pi
@@ -66,8 +88,10 @@ def test_calibration_can_search_the_speed_policys_inputs(ti_backend, tmp_path):
     from pipeline.config import ConfigError
 
     f = tmp_path / "c.toml"
-    f.write_text('[calibrate]\nphi_c_policy = "speed"\n'
-                 '[[param]]\nname = "speed_gain"\nmin = 0.0\nmax = 5.0\nscale = "linear"\n')  # fmt: skip
+    f.write_text(
+        '[calibrate]\nphi_c_policy = "speed"\n'
+        '[[param]]\nname = "speed_gain"\nmin = 0.0\nmax = 5.0\nscale = "linear"\n'
+    )
     with pytest.raises(ConfigError, match=r"param\[0\]\.start"):  # an input has no reading value
         load_calibration(f)
     f.write_text(f.read_text() + "start = 9.0\n")
@@ -76,11 +100,20 @@ def test_calibration_can_search_the_speed_policys_inputs(ti_backend, tmp_path):
     # a +50 N push topples the unmodulated walker (f50 38 N); the speed policy's gain 1.2
     # (its f50 63 N) carries it, and gain 0 is the unmodulated walker
     cal = Calibration(
-        path="<test>", model="walking", names=("speed_gain",), lower=np.array([0.0]),
-        upper=np.array([5.0]), scales=("linear",), starts=(0.0,), phi_c_policy="speed",
-        t_end_s=9.0, t_stat_s=3.0, push_onsets_s=(5.0, 5.16, 5.32), closeness_weight=0.0,
+        path="<test>",
+        model="walking",
+        names=("speed_gain",),
+        lower=np.array([0.0]),
+        upper=np.array([5.0]),
+        scales=("linear",),
+        starts=(0.0,),
+        phi_c_policy="speed",
+        t_end_s=9.0,
+        t_stat_s=3.0,
+        push_onsets_s=(5.0, 5.16, 5.32),
+        closeness_weight=0.0,
         pushes=(PushCase(50.0, 0.05 * PI),),
-    )  # fmt: skip
+    )
     df = evaluate(cal, load_reading("walking"), np.array([[0.0], [1.2]]), ti_backend, 1.186)
     assert df.push_score.iloc[1] < df.push_score.iloc[0]
     assert (df.closeness == 0).all()  # a controller input is not part of the model

@@ -133,8 +133,13 @@ def test_the_boundaries_of_each_predicate():
 
 def test_the_predicates_take_the_kernels_float_flags():
     """The kernel's flags are floats 0.0/1.0 (discrete-state slots): read as booleans."""
-    m = _m(fallen=[1.0, 0.0, 0.0], diverged=[0.0, 1.0, 0.0], lean_m=[0.2, 0.0, 0.0],
-           mean_speed_mps=[1.0, 1.0, 1.0], n_steps=[9, 9, 9])  # fmt: skip
+    m = _m(
+        fallen=[1.0, 0.0, 0.0],
+        diverged=[0.0, 1.0, 0.0],
+        lean_m=[0.2, 0.0, 0.0],
+        mean_speed_mps=[1.0, 1.0, 1.0],
+        n_steps=[9, 9, 9],
+    )
     m = {k: np.broadcast_to(v, (3,)) for k, v in m.items()}
     assert c.outcome(m, TH).tolist() == ["fell_forward", "diverged", "walking"]
     m["settled"] = np.array([0.0, 0.0, 1.0])
@@ -149,11 +154,28 @@ def test_summarize_reads_every_summary_slot():
     s = np.zeros((1, N_STATE))
     s[0, S["x1"]], s[0, S["x2"]], s[0, S["dx1"]] = 12.0, 0.8, 1.3
     d = initial_discrete(2.0, 0.0)[None, :].copy()
-    vals = {"t": 20.0, "t_stat_reached": 10.0, "x_stat": 0.5, "stat_time": 10.0,
-            "n_alt": 4.0, "n_same": 1.0, "step_sum": 1.2, "step_sumsq": 0.3604,
-            "knee_n": 5.0, "knee_sum": 0.5, "knee_last": 0.12, "hip_min": 0.61,
-            "ds_time": 2.0, "air_time": 0.5, "t_last_bad": 14.0, "t_last_td": 19.7,
-            "settled": 1.0, "last_dist": 0.01, "fallen": 0.0, "t_fall": -1.0}  # fmt: skip
+    vals = {
+        "t": 20.0,
+        "t_stat_reached": 10.0,
+        "x_stat": 0.5,
+        "stat_time": 10.0,
+        "n_alt": 4.0,
+        "n_same": 1.0,
+        "step_sum": 1.2,
+        "step_sumsq": 0.3604,
+        "knee_n": 5.0,
+        "knee_sum": 0.5,
+        "knee_last": 0.12,
+        "hip_min": 0.61,
+        "ds_time": 2.0,
+        "air_time": 0.5,
+        "t_last_bad": 14.0,
+        "t_last_td": 19.7,
+        "settled": 1.0,
+        "last_dist": 0.01,
+        "fallen": 0.0,
+        "t_fall": -1.0,
+    }
     for k, v in vals.items():
         d[0, D[k]] = v
     from kernels.params import Params
@@ -191,9 +213,19 @@ def test_summarize_at_the_edges_of_its_sums():
     s = np.zeros((2, N_STATE))
     s[:, S["x1"]] = 3.0
     d = np.tile(initial_discrete(2.0, 0.0), (2, 1))
-    for k, v in {"t": 10.5, "t_stat_reached": 10.0, "x_stat": 2.5, "stat_time": 0.5,
-                 "n_alt": 1.0, "step_sum": 0.31, "step_sumsq": 0.0961, "knee_n": 1.0,
-                 "knee_sum": 0.2, "knee_last": 0.2, "ds_time": 0.1}.items():  # fmt: skip
+    for k, v in {
+        "t": 10.5,
+        "t_stat_reached": 10.0,
+        "x_stat": 2.5,
+        "stat_time": 0.5,
+        "n_alt": 1.0,
+        "step_sum": 0.31,
+        "step_sumsq": 0.0961,
+        "knee_n": 1.0,
+        "knee_sum": 0.2,
+        "knee_last": 0.2,
+        "ds_time": 0.1,
+    }.items():
         d[:, D[k]] = v
     d[1, D["n_alt"]], d[1, D["step_sum"]], d[1, D["step_sumsq"]] = 2.0, 0.6, 0.1802
     d[1, D["diverged"]] = 1.0

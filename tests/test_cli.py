@@ -18,8 +18,15 @@ def test_simulate_json_trace_and_plot(ti_backend, tmp_path, capsys):
     argv = ["simulate", "--t-end", "12", "--json", "--trace", str(tr), "--plot", str(png)]
     assert main(argv) == 0
     s = json.loads(capsys.readouterr().out)
-    for k in ("outcome", "t_fall_s", "mean_speed_mps", "step_period_s", "stride_length_m",
-              "n_steps", "knee_angle_at_bsp_rad"):  # fmt: skip
+    for k in (
+        "outcome",
+        "t_fall_s",
+        "mean_speed_mps",
+        "step_period_s",
+        "stride_length_m",
+        "n_steps",
+        "knee_angle_at_bsp_rad",
+    ):
         assert k in s
     assert s["outcome"] == "walking" and s["t_fall_s"] is None
     df = pd.read_parquet(tr)
@@ -28,8 +35,18 @@ def test_simulate_json_trace_and_plot(ti_backend, tmp_path, capsys):
 
 
 def test_simulate_push_by_phase_and_pi_angle(ti_backend, capsys):
-    argv = ["simulate", "--t-end", "18", "--force", "150", "--onset-phase", "0.25",
-            "--phi-m", "0.05pi", "--json"]  # fmt: skip
+    argv = [
+        "simulate",
+        "--t-end",
+        "18",
+        "--force",
+        "150",
+        "--onset-phase",
+        "0.25",
+        "--phi-m",
+        "0.05pi",
+        "--json",
+    ]
     assert main(argv) == 0
     s = json.loads(capsys.readouterr().out)
     assert s["outcome"] == "fell_forward" and s["t_fall_s"] > s["push"]["onset_s"]
@@ -49,10 +66,14 @@ def test_bad_input_exits_2_with_a_message(ti_backend, argv, msg, capsys):
 
 
 def test_argument_errors_exit_2():
-    for argv in (["simulate", "--dt", "-1"], ["simulate", "--onset-phase", "1.5"],
-                 ["simulate", "--phi-m", "fastpi"]):  # fmt: skip
-        p = subprocess.run([sys.executable, "-m", "pipeline.cli", *argv], cwd=ROOT,
-                           capture_output=True, text=True)  # fmt: skip
+    for argv in (
+        ["simulate", "--dt", "-1"],
+        ["simulate", "--onset-phase", "1.5"],
+        ["simulate", "--phi-m", "fastpi"],
+    ):
+        p = subprocess.run(
+            [sys.executable, "-m", "pipeline.cli", *argv], cwd=ROOT, capture_output=True, text=True
+        )
         assert p.returncode == 2, p.stderr
         assert "error" in p.stderr
 
@@ -65,8 +86,12 @@ def test_unavailable_arch_is_a_clear_error():
     if p.returncode != 0:
         assert p.returncode == 2 and "--arch cuda" in p.stderr
         assert "Traceback" not in p.stderr
-    p = subprocess.run([sys.executable, "-m", "pipeline.cli", "simulate", "--arch", "tpu"],
-                       cwd=ROOT, capture_output=True, text=True)  # fmt: skip
+    p = subprocess.run(
+        [sys.executable, "-m", "pipeline.cli", "simulate", "--arch", "tpu"],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+    )
     assert p.returncode == 2 and "invalid choice: 'tpu'" in p.stderr
 
 
@@ -77,9 +102,23 @@ def test_kernel_compiles_or_the_arch_is_refused_cleanly(arch):
     What it tests on a CPU-only machine (CI): the CPU kernel compiles and runs, and each GPU
     arch is refused with exit 2 and a one-line message. It cannot catch a GPU compile failure
     there; that needs a machine with the GPU (docs/PERFORMANCE.md)."""
-    p = subprocess.run([sys.executable, "-m", "pipeline.cli", "simulate", "--arch", arch,
-                        "--t-end", "0.5", "--json"], cwd=ROOT, capture_output=True, text=True,
-                       timeout=300)  # fmt: skip
+    p = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "pipeline.cli",
+            "simulate",
+            "--arch",
+            arch,
+            "--t-end",
+            "0.5",
+            "--json",
+        ],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
     if p.returncode == 0:
         assert json.loads(p.stdout.strip().splitlines()[-1])["t_end_s"] == pytest.approx(0.5)
     else:

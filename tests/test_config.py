@@ -22,7 +22,7 @@ ROOT = Path(__file__).resolve().parent.parent
         ("paper", 41 * 4 * 3),
         ("smoke", 12),
         ("survival", 201 * 48 * 3),
-    ],  # fmt: skip
+    ],
 )
 def test_shipped_configs_load_with_their_grid_sizes(name, n):
     cfg = load_config(ROOT / "configs" / f"{name}.toml")
@@ -34,9 +34,14 @@ def test_shipped_configs_load_with_their_grid_sizes(name, n):
 
 def test_grid_is_the_full_product():
     cfg = config_from_dict(
-        {"axes": {"force_N": {"start": 0, "stop": 20, "step": 10}, "onset_phase": [0, 0.5],
-                  "phi_m_over_pi": [0, 0.05]}}
-    )  # fmt: skip
+        {
+            "axes": {
+                "force_N": {"start": 0, "stop": 20, "step": 10},
+                "onset_phase": [0, 0.5],
+                "phi_m_over_pi": [0, 0.05],
+            }
+        }
+    )
     assert cfg.n_walkers == 3 * 2 * 2
     assert sorted(set(cfg.walkers["force_N"])) == [0.0, 10.0, 20.0]
     assert np.allclose(sorted(set(cfg.walkers["phi_m"])), [0, 0.05 * math.pi])
@@ -44,19 +49,25 @@ def test_grid_is_the_full_product():
 
 def test_random_and_list_sampling():
     cfg = config_from_dict(
-        {"sweep": {"sampling": "random", "n": 50, "seed": 3},
-         "axes": {"force_N": {"min": -100, "max": 100}, "onset_phase": [0.0, 0.5]}}
-    )  # fmt: skip
+        {
+            "sweep": {"sampling": "random", "n": 50, "seed": 3},
+            "axes": {"force_N": {"min": -100, "max": 100}, "onset_phase": [0.0, 0.5]},
+        }
+    )
     assert cfg.n_walkers == 50 and cfg.walkers["force_N"].min() >= -100
     again = config_from_dict(
-        {"sweep": {"sampling": "random", "n": 50, "seed": 3},
-         "axes": {"force_N": {"min": -100, "max": 100}, "onset_phase": [0.0, 0.5]}}
-    )  # fmt: skip
+        {
+            "sweep": {"sampling": "random", "n": 50, "seed": 3},
+            "axes": {"force_N": {"min": -100, "max": 100}, "onset_phase": [0.0, 0.5]},
+        }
+    )
     assert np.array_equal(cfg.walkers["force_N"], again.walkers["force_N"])
     cfg = config_from_dict(
-        {"sweep": {"sampling": "list"},
-         "walkers": [{"force_N": 150, "phi_m": "0pi"}, {"force_N": -150, "phi_m_over_pi": 0.08}]}
-    )  # fmt: skip
+        {
+            "sweep": {"sampling": "list"},
+            "walkers": [{"force_N": 150, "phi_m": "0pi"}, {"force_N": -150, "phi_m_over_pi": 0.08}],
+        }
+    )
     assert cfg.n_walkers == 2
     assert cfg.walkers["phi_m"][1] == pytest.approx(0.08 * math.pi)
 
@@ -88,7 +99,7 @@ BAD = [
     (
         {"grids": [{"params": {"pb1": [600.0]}}, {"force_N": [10.0]}]},
         "grids[1]: every grid needs the same params.* axes: params.pb1",
-    ),  # fmt: skip
+    ),
 ]
 
 
@@ -153,12 +164,31 @@ values = st.one_of(
 tables = st.dictionaries(
     st.sampled_from(["sweep", "axes", "settings", "classify", "junk"]),
     st.dictionaries(
-        st.sampled_from(["force_N", "onset_phase", "push_duration_s", "phi_m", "window_s",
-                         "phi_m_over_pi", "dt_s", "horizon_s", "chunk_size", "sampling", "n",
-                         "seed", "model", "h_fall_m", "min_steps", "bogus"]),
-        values, max_size=4),
+        st.sampled_from(
+            [
+                "force_N",
+                "onset_phase",
+                "push_duration_s",
+                "phi_m",
+                "window_s",
+                "phi_m_over_pi",
+                "dt_s",
+                "horizon_s",
+                "chunk_size",
+                "sampling",
+                "n",
+                "seed",
+                "model",
+                "h_fall_m",
+                "min_steps",
+                "bogus",
+            ]
+        ),
+        values,
+        max_size=4,
+    ),
     max_size=4,
-)  # fmt: skip
+)
 
 
 @settings(max_examples=300, deadline=None, suppress_health_check=[HealthCheck.too_slow])
@@ -189,8 +219,15 @@ def test_every_shipped_sweep_config_loads():
 
 
 def test_a_grids_params_add_to_the_axes_params_axis_by_axis():
-    cfg = config_from_dict({"axes": {"params": {"v_post": [1.3]}}, "grids": [
-        {"params": {"fb_speed_14": [-1.0]}}, {"params": {"fb_speed_14": [0.0], "v_post": [1.2]}}]})  # fmt: skip
+    cfg = config_from_dict(
+        {
+            "axes": {"params": {"v_post": [1.3]}},
+            "grids": [
+                {"params": {"fb_speed_14": [-1.0]}},
+                {"params": {"fb_speed_14": [0.0], "v_post": [1.2]}},
+            ],
+        }
+    )
     t = cfg.walkers.take(np.arange(cfg.n_walkers))
     assert t["params.v_post"].tolist() == [1.3, 1.2]
     assert t["params.fb_speed_14"].tolist() == [-1.0, 0.0]
@@ -200,10 +237,16 @@ def test_an_unset_slow_gain_follows_each_walkers_gain_in_grids_and_unions():
     cfg = config_from_dict({"axes": {"phi_c_policy": "speed", "speed_gain": [0.1, 1.2]}})
     t = cfg.walkers.take(np.arange(cfg.n_walkers))
     assert t["speed_gain_slow"].tolist() == t["speed_gain"].tolist()
-    assert cfg.walkers.take(np.arange(cfg.n_walkers), ("speed_gain_slow",))[
-        "speed_gain_slow"].tolist() == t["speed_gain"].tolist()  # fmt: skip
-    both = config_from_dict({"axes": {"phi_c_policy": "speed"}, "grids": [
-        {"speed_gain": [0.5]}, {"speed_gain": [2.0], "speed_gain_slow": [4.0]}]})  # fmt: skip
+    assert (
+        cfg.walkers.take(np.arange(cfg.n_walkers), ("speed_gain_slow",))["speed_gain_slow"].tolist()
+        == t["speed_gain"].tolist()
+    )
+    both = config_from_dict(
+        {
+            "axes": {"phi_c_policy": "speed"},
+            "grids": [{"speed_gain": [0.5]}, {"speed_gain": [2.0], "speed_gain_slow": [4.0]}],
+        }
+    )
     u = both.walkers.take(np.arange(both.n_walkers))
     pairs = zip(u["speed_gain"], u["speed_gain_slow"], strict=True)
     assert sorted(pairs) == [(0.5, 0.5), (2.0, 4.0)]

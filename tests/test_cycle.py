@@ -56,8 +56,9 @@ def _planar_return(z: np.ndarray, dt: float = 1e-3) -> np.ndarray:
 
 def test_planar_limit_cycle_multiplier():
     z0 = np.array([-1.0, 0.0])  # on the cycle and on the section
-    m = fit_multipliers(_planar_return, z0, np.ones(2), grad=np.array([0.0, 1.0]), h=1e-3,
-                        n_pairs=8, n_boot=50)  # fmt: skip
+    m = fit_multipliers(
+        _planar_return, z0, np.ones(2), grad=np.array([0.0, 1.0]), h=1e-3, n_pairs=8, n_boot=50
+    )
     assert m.multipliers.shape == (1,)  # the flow direction is not a multiplier
     assert m.max_abs == pytest.approx(np.exp(-A_RATE * 2 * np.pi / OMEGA), rel=1e-4)
 
@@ -165,8 +166,13 @@ def test_cycle_cli_json(capsys):
     rc = main(["cycle", "--threads", "2", "--pairs", "60", "--json"])
     assert rc == 0
     res = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
-    for key in ("period_s", "stride_length_m", "floquet_multipliers", "max_abs_multiplier",
-                "section_state"):  # fmt: skip
+    for key in (
+        "period_s",
+        "stride_length_m",
+        "floquet_multipliers",
+        "max_abs_multiplier",
+        "section_state",
+    ):
         assert key in res
     assert all(len(m) == 2 for m in res["floquet_multipliers"])
     assert res["max_abs_multiplier"] < 1.0

@@ -20,8 +20,19 @@ SMOKE = ROOT / "configs" / "smoke.toml"
 
 def test_local_cluster_sweep_equals_local_sweep(ti_backend, tmp_path):
     assert main(["sweep", str(SMOKE), "--out", str(tmp_path / "local"), "--quiet"]) == 0
-    argv = ["sweep", str(SMOKE), "--out", str(tmp_path / "dask"), "--quiet", "--executor",
-            "dask", "--workers", "2", "--threads", "2"]  # fmt: skip
+    argv = [
+        "sweep",
+        str(SMOKE),
+        "--out",
+        str(tmp_path / "dask"),
+        "--quiet",
+        "--executor",
+        "dask",
+        "--workers",
+        "2",
+        "--threads",
+        "2",
+    ]
     assert main(argv) == 0
     pd.testing.assert_frame_equal(
         store.read_dataset(tmp_path / "local"),
@@ -43,8 +54,12 @@ def test_killed_worker_chunk_is_retried(ti_backend, tmp_path):
     cfg = load_config(cfg_path)
     out = tmp_path / "killed"
     dask.config.set({"distributed.worker.multiprocessing-method": "spawn"})
-    with LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
-                      dashboard_address=None) as cluster, Client(cluster) as client:  # fmt: skip
+    with (
+        LocalCluster(
+            n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None
+        ) as cluster,
+        Client(cluster) as client,
+    ):
         pids = list(client.run(os.getpid).values())
         killed: list[int] = []  # chunks done when the worker was killed
 
@@ -60,8 +75,7 @@ def test_killed_worker_chunk_is_retried(ti_backend, tmp_path):
 
         th = threading.Thread(target=killer, daemon=True)
         th.start()
-        run_sweep(cfg, out, ti_backend, quiet=True, executor="dask",
-                  scheduler=client)  # fmt: skip
+        run_sweep(cfg, out, ti_backend, quiet=True, executor="dask", scheduler=client)
         th.join(timeout=1)
     assert killed and killed[0] < cfg.n_walkers, f"the kill did not land mid-sweep: {killed}"
     man = store.read_manifest(out)
@@ -89,13 +103,34 @@ def test_real_scheduler_and_workers_with_one_killed(ti_backend, tmp_path):
     text = SMOKE.read_text().replace("chunk_size = 5", "chunk_size = 1")
     cfg.write_text(text.replace("horizon_s = 3.0", "horizon_s = 6.0"))
     sched_file = tmp_path / "scheduler.json"
-    env = {**os.environ, "DASK_DISTRIBUTED__WORKER__MULTIPROCESSING_METHOD": "spawn",
-           "PYTHONPATH": str(ROOT)}  # fmt: skip
-    common = {"cwd": ROOT, "env": env, "start_new_session": True,
-              "stdout": subprocess.DEVNULL, "stderr": subprocess.DEVNULL}  # fmt: skip
-    procs = [subprocess.Popen([dask_cli, "scheduler", "--host", "127.0.0.1", "--port", "0",
-                               "--no-dashboard", "--scheduler-file", str(sched_file)],
-                              **common)]  # fmt: skip
+    env = {
+        **os.environ,
+        "DASK_DISTRIBUTED__WORKER__MULTIPROCESSING_METHOD": "spawn",
+        "PYTHONPATH": str(ROOT),
+    }
+    common = {
+        "cwd": ROOT,
+        "env": env,
+        "start_new_session": True,
+        "stdout": subprocess.DEVNULL,
+        "stderr": subprocess.DEVNULL,
+    }
+    procs = [
+        subprocess.Popen(
+            [
+                dask_cli,
+                "scheduler",
+                "--host",
+                "127.0.0.1",
+                "--port",
+                "0",
+                "--no-dashboard",
+                "--scheduler-file",
+                str(sched_file),
+            ],
+            **common,
+        )
+    ]
     try:
         deadline = time.time() + 60
         while not sched_file.exists() and time.time() < deadline:
@@ -103,8 +138,21 @@ def test_real_scheduler_and_workers_with_one_killed(ti_backend, tmp_path):
         time.sleep(0.3)
         address = json.loads(sched_file.read_text())["address"]
         for _ in range(2):
-            procs.append(subprocess.Popen([dask_cli, "worker", address, "--nworkers", "1",
-                                           "--nthreads", "1", "--no-dashboard"], **common))  # fmt: skip
+            procs.append(
+                subprocess.Popen(
+                    [
+                        dask_cli,
+                        "worker",
+                        address,
+                        "--nworkers",
+                        "1",
+                        "--nthreads",
+                        "1",
+                        "--no-dashboard",
+                    ],
+                    **common,
+                )
+            )
         out = tmp_path / "real"
         at_kill: list[int] = []
 
@@ -119,8 +167,17 @@ def test_real_scheduler_and_workers_with_one_killed(ti_backend, tmp_path):
 
         th = threading.Thread(target=killer, daemon=True)
         th.start()
-        argv = ["sweep", str(cfg), "--out", str(out), "--quiet", "--executor", "dask",
-                "--scheduler", address]  # fmt: skip
+        argv = [
+            "sweep",
+            str(cfg),
+            "--out",
+            str(out),
+            "--quiet",
+            "--executor",
+            "dask",
+            "--scheduler",
+            address,
+        ]
         assert main(argv) == 0
         th.join(timeout=1)
         assert at_kill and at_kill[0] < 12, f"the kill did not land mid-sweep: {at_kill}"
@@ -132,5 +189,6 @@ def test_real_scheduler_and_workers_with_one_killed(ti_backend, tmp_path):
             except ProcessLookupError:
                 pass
     assert main(["sweep", str(cfg), "--out", str(tmp_path / "local"), "--quiet"]) == 0
-    pd.testing.assert_frame_equal(store.read_dataset(out), store.read_dataset(tmp_path / "local"),
-                                  check_exact=True)  # fmt: skip
+    pd.testing.assert_frame_equal(
+        store.read_dataset(out), store.read_dataset(tmp_path / "local"), check_exact=True
+    )

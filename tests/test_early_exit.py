@@ -14,10 +14,13 @@ from pipeline.run import run_sweep
 from pipeline.warmup import run_warmup
 
 SMALL = {
-    "axes": {"force_N": [-150.0, -60.0, 0.0, 30.0, 45.0, 90.0], "onset_phase": {"count": 4},
-             "phi_m_over_pi": [0.0, 0.05, 0.08]},
+    "axes": {
+        "force_N": [-150.0, -60.0, 0.0, 30.0, 45.0, 90.0],
+        "onset_phase": {"count": 4},
+        "phi_m_over_pi": [0.0, 0.05, 0.08],
+    },
     "settings": {"horizon_s": 8.0, "warmup_s": 6.0, "fig3_traces": False},
-}  # fmt: skip
+}
 
 
 def test_early_exit_agrees_with_the_full_horizon(tmp_path, ti_backend):
@@ -46,8 +49,14 @@ def test_settling_needs_the_cycle_and_k_close_strides(ti_backend):
     s, d, onset = w.snapshot(np.zeros(2))
     good = {f"ref_{n}": ref[k] for k, n in enumerate(SETTLE_COORDS)}
     bad = {**good, "ref_x2": ref[0] + 0.05}  # 5 cm off in hip height: far in scaled units
-    e = batch.exp_rows(2, onset=onset, settle_from=onset[0] + 0.1, settle_eps=0.05, settle_k=3.0,
-                       **{f"inv_{n}": inv[k] for k, n in enumerate(SETTLE_COORDS)})  # fmt: skip
+    e = batch.exp_rows(
+        2,
+        onset=onset,
+        settle_from=onset[0] + 0.1,
+        settle_eps=0.05,
+        settle_k=3.0,
+        **{f"inv_{n}": inv[k] for k, n in enumerate(SETTLE_COORDS)},
+    )
     for n in SETTLE_COORDS:
         e[0, batch.layout.EXP[f"ref_{n}"]] = good[f"ref_{n}"]
         e[1, batch.layout.EXP[f"ref_{n}"]] = bad[f"ref_{n}"]

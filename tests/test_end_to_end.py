@@ -67,8 +67,22 @@ def test_an_adaptive_sweep_runs_rounds_and_resumes_bit_for_bit(tmp_path, capsys)
 
 def test_the_fig3_walkers_reach_the_report(tmp_path):
     out, rep = tmp_path / "o", tmp_path / "r"
-    assert main(["sweep", str(ROOT / "configs" / "smoke.toml"), "--out", str(out), "--quiet",
-                 "--threads", "2", "--report", str(rep)]) == 0  # fmt: skip
+    assert (
+        main(
+            [
+                "sweep",
+                str(ROOT / "configs" / "smoke.toml"),
+                "--out",
+                str(out),
+                "--quiet",
+                "--threads",
+                "2",
+                "--report",
+                str(rep),
+            ]
+        )
+        == 0
+    )
     tr = store.read_fig3(out)
     assert tr is not None
     walkers = tr.groupby(["panel", "modulated"]).size()

@@ -144,8 +144,20 @@ def test_ctrl_c_stops_the_workers_and_the_sweep_resumes(tmp_path):
     text = SMOKE.read_text().replace("chunk_size = 5", "chunk_size = 1")
     cfg.write_text(text.replace("horizon_s = 3.0", "horizon_s = 6.0"))
     out = tmp_path / "int"
-    cmd = [sys.executable, "-m", "pipeline.cli", "sweep", str(cfg), "--out", str(out),
-           "--workers", "2", "--threads", "2", "--quiet"]  # fmt: skip
+    cmd = [
+        sys.executable,
+        "-m",
+        "pipeline.cli",
+        "sweep",
+        str(cfg),
+        "--out",
+        str(out),
+        "--workers",
+        "2",
+        "--threads",
+        "2",
+        "--quiet",
+    ]
     proc = subprocess.Popen(cmd, cwd=ROOT, stderr=subprocess.PIPE, text=True)
     deadline = time.time() + 180
     while time.time() < deadline:
@@ -235,9 +247,24 @@ def test_version_and_usage(capsys):
 
 def test_json_stdout_is_only_json_and_a_short_run_is_walking(tmp_path):
     gif = tmp_path / "w.gif"
-    p = subprocess.run([sys.executable, "-m", "pipeline.cli", "simulate", "--t-end", "3",
-                        "--json", "--threads", "2", "--animate", str(gif)],
-                       cwd=ROOT, capture_output=True, text=True)  # fmt: skip
+    p = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "pipeline.cli",
+            "simulate",
+            "--t-end",
+            "3",
+            "--json",
+            "--threads",
+            "2",
+            "--animate",
+            str(gif),
+        ],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+    )
     assert p.returncode == 0, p.stderr
     d = json.loads(p.stdout)  # the Taichi banner went to stderr
     assert "[Taichi]" in p.stderr
@@ -269,9 +296,22 @@ def test_models_and_info(done, capsys):
 
 
 def test_progress_lines_when_not_a_terminal(tmp_path):
-    p = subprocess.run([sys.executable, "-m", "pipeline.cli", "sweep", str(SMOKE), "--out",
-                        str(tmp_path / "o"), "--threads", "2"],
-                       cwd=ROOT, capture_output=True, text=True)  # fmt: skip
+    p = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "pipeline.cli",
+            "sweep",
+            str(SMOKE),
+            "--out",
+            str(tmp_path / "o"),
+            "--threads",
+            "2",
+        ],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+    )
     assert p.returncode == 0, p.stderr
     lines = [x for x in p.stderr.splitlines() if "walkers (" in x]
     assert lines and lines[-1].endswith("12/12 walkers (100%)")
@@ -282,8 +322,9 @@ def test_progress_lines_when_not_a_terminal(tmp_path):
 
 
 def test_a_grid_is_expanded_only_for_the_rows_asked_for():
-    small = config_from_dict({"axes": {"force_N": [0.0, 10.0, 20.0], "onset_phase": [0.0, 0.5],
-                                       "phi_m": [0.1, 0.2]}})  # fmt: skip
+    small = config_from_dict(
+        {"axes": {"force_N": [0.0, 10.0, 20.0], "onset_phase": [0.0, 0.5], "phi_m": [0.1, 0.2]}}
+    )
     w = small.walkers
     combos = list(itertools.product([0.0, 10.0, 20.0], [0.0, 0.5]))
     assert w.n == 12
@@ -291,8 +332,14 @@ def test_a_grid_is_expanded_only_for_the_rows_asked_for():
     assert got == combos
     ids = np.array([11, 3, 7])
     assert w.take(ids)["phi_m"].tolist() == [w["phi_m"][i] for i in ids]
-    big = config_from_dict({"axes": {"force_N": {"start": 0.0, "stop": 9999.0, "step": 1.0},
-                                     "onset_phase": {"count": 1000}}})  # fmt: skip
+    big = config_from_dict(
+        {
+            "axes": {
+                "force_N": {"start": 0.0, "stop": 9999.0, "step": 1.0},
+                "onset_phase": {"count": 1000},
+            }
+        }
+    )
     assert big.n_walkers == 10**7
     assert big.walkers.take(np.array([10**7 - 1]))["force_N"].tolist() == [9999.0]
     # nothing was expanded: the table holds the axes' values only (was 2 GB as columns)

@@ -94,8 +94,9 @@ def test_lane_groups_equal_one_walker_at_a_time(ti_backend):
     s = s + np.random.default_rng(5).normal(0, 0.02, s.shape)
     s[5, 8] = np.nan  # diverges at once, beside live lanes
     force = np.array([0, 400, -400, 60, 0, 0, 250, -120, 0, 500, 30, -500, 0.0])
-    e = batch.exp_rows(n, force=force, onset=0.3 + 0.04 * np.arange(n), duration=0.4,
-                       phi_m=0.0, window=0.8)  # fmt: skip
+    e = batch.exp_rows(
+        n, force=force, onset=0.3 + 0.04 * np.arange(n), duration=0.4, phi_m=0.0, window=0.8
+    )
     p = batch.param_rows(r, n)
     out = {}
     for lanes, per_item in ((1, 1), (taichi_backend.LANES, None), (taichi_backend.LANES, n)):

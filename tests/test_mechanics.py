@@ -14,10 +14,21 @@ CONSTS = Params()
 def _consts(p: Params, v: Variant):
     f = v.inertia_factor
     return (
-        p.m1, p.m2, p.m3, p.m4, p.m5, p.l1, p.l2, p.l3, p.l4,
-        f * p.m2 * p.l1**2, f * p.m3 * p.l2**2, f * p.m4 * p.l3**2, f * p.m5 * p.l4**2,
+        p.m1,
+        p.m2,
+        p.m3,
+        p.m4,
+        p.m5,
+        p.l1,
+        p.l2,
+        p.l3,
+        p.l4,
+        f * p.m2 * p.l1**2,
+        f * p.m3 * p.l2**2,
+        f * p.m4 * p.l3**2,
+        f * p.m5 * p.l4**2,
         p.grav,
-    )  # fmt: skip
+    )
 
 
 @pytest.fixture(scope="module")

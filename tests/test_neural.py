@@ -100,8 +100,15 @@ def test_the_speed_sense_alone_rescues_a_forward_push_with_phi_c_constant(ti_bac
         r = load_reading(name)
         w = run_warmup(r, ti_backend, 5e-4, 10.0, 0.5)
         s, d, t0 = w.snapshot(np.arange(4) / 4)
-        e = batch.exp_rows(4, force=80.0, onset=t0, duration=0.5, phi_m=r.params.phi_normal,
-                           window=2.0, t_stat=t0 + 0.5)  # fmt: skip
+        e = batch.exp_rows(
+            4,
+            force=80.0,
+            onset=t0,
+            duration=0.5,
+            phi_m=r.params.phi_normal,
+            window=2.0,
+            t_stat=t0 + 0.5,
+        )
         s, d, _ = ti_backend.simulate(r, s, batch.param_rows(r, 4), e, d, 12000, 5e-4)
         out[name] = int((~summarize(s, d, r.params)["fallen"]).sum())
     assert out["walking-neural"] == 0 and out["walking-neural-speed"] >= 3

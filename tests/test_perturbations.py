@@ -62,8 +62,10 @@ def test_bad_perturbation_axes_name_the_field(axes, msg):
 
 def test_perturbation_axes_reach_the_dataset(ti_backend, tmp_path):
     cfg = tmp_path / "p.toml"
-    cfg.write_text('[axes]\nsustained_force_N = [0.0, 60.0]\nankle_side = ["A", "both"]\n'
-                   "[settings]\nhorizon_s = 3.0\nwarmup_s = 6.0\n")  # fmt: skip
+    cfg.write_text(
+        '[axes]\nsustained_force_N = [0.0, 60.0]\nankle_side = ["A", "both"]\n'
+        "[settings]\nhorizon_s = 3.0\nwarmup_s = 6.0\n"
+    )
     assert main(["sweep", str(cfg), "--out", str(tmp_path / "o"), "--quiet"]) == 0
     import pandas as pd
 
@@ -105,9 +107,12 @@ def test_neutral_cli(capsys):
 
 
 def test_a_union_of_grids_is_each_grid_in_turn():
-    cfg = config_from_dict({"axes": {"onset_phase": [0.0, 0.5], "phi_m_over_pi": [0.0, 0.05]},
-                            "grids": [{"sustained_force_N": [10.0, 20.0]},
-                                      {"ankle_scale": [0.5], "phi_m": [0.1]}]})  # fmt: skip
+    cfg = config_from_dict(
+        {
+            "axes": {"onset_phase": [0.0, 0.5], "phi_m_over_pi": [0.0, 0.05]},
+            "grids": [{"sustained_force_N": [10.0, 20.0]}, {"ankle_scale": [0.5], "phi_m": [0.1]}],
+        }
+    )
     w = cfg.walkers
     assert w.n == 2 * 2 * 2 + 1 * 2 * 1
     assert w["sustained_force_N"].tolist() == [10.0, 20.0] * 4 + [0.0] * 2  # last axis fastest
@@ -128,14 +133,31 @@ def _synthetic_kinds():
         for ph in np.linspace(0, 1, 8, endpoint=False):
             for f in (-40, -30, -20, -10, 0, 10, 20, 30, 40):
                 lim = 20 + (200 * (0.05 - pm) if f > 0 else 200 * (pm - 0.05)) + 5 * ph
-                rows.append({"force_N": 0.0, "sustained_force_N": float(f), "ankle_scale": 1.0,
-                             "phi_m_rad": pm * PI, "window_s": 1e9, "onset_phase": ph,
-                             "outcome": "walking" if abs(f) < lim else "fell_forward"})  # fmt: skip
+                rows.append(
+                    {
+                        "force_N": 0.0,
+                        "sustained_force_N": float(f),
+                        "ankle_scale": 1.0,
+                        "phi_m_rad": pm * PI,
+                        "window_s": 1e9,
+                        "onset_phase": ph,
+                        "outcome": "walking" if abs(f) < lim else "fell_forward",
+                    }
+                )
             for a in (1.0, 0.8, 0.6, 0.4, 0.2):
-                rows.append({"force_N": 0.0, "sustained_force_N": 0.0, "ankle_scale": a,
-                             "phi_m_rad": pm * PI, "window_s": 1e9, "onset_phase": ph,
-                             "outcome": "walking" if 1 - a < 0.3 + 2 * pm + 0.05 * ph
-                             else "fell_backward"})  # fmt: skip
+                rows.append(
+                    {
+                        "force_N": 0.0,
+                        "sustained_force_N": 0.0,
+                        "ankle_scale": a,
+                        "phi_m_rad": pm * PI,
+                        "window_s": 1e9,
+                        "onset_phase": ph,
+                        "outcome": "walking"
+                        if 1 - a < 0.3 + 2 * pm + 0.05 * ph
+                        else "fell_backward",
+                    }
+                )
     return pd.DataFrame(rows)
 
 
@@ -157,8 +179,13 @@ def test_best_modulation_finds_the_sign_of_the_strategy():
 def test_report_has_a_section_per_kind(tmp_path):
     from pipeline.report import write_report
 
-    df = _synthetic_kinds().assign(push_duration_s=0.5, model="walking", ankle_side="both",
-                                   ankle_duration_s=1e9, walker_id=lambda d: range(len(d)))  # fmt: skip
+    df = _synthetic_kinds().assign(
+        push_duration_s=0.5,
+        model="walking",
+        ankle_side="both",
+        ankle_duration_s=1e9,
+        walker_id=lambda d: range(len(d)),
+    )
     df["t_fall_s"] = np.where(df.outcome == "walking", np.nan, 12.0)
     df["onset_s"] = 10.0
     res = tmp_path / "res"
@@ -186,8 +213,7 @@ def _foot_on_ramp(theta: float, along: float, into: float):
     from kernels.body import Kin, terrain
     from kernels.layout import EXP, D, initial_discrete
 
-    e = list(batch.exp_rows(1, slope_x=1.0, slope_sin=np.sin(theta),
-                            slope_cos=np.cos(theta))[0])  # fmt: skip
+    e = list(batch.exp_rows(1, slope_x=1.0, slope_sin=np.sin(theta), slope_cos=np.cos(theta))[0])
     p = eq.ParamView(list(WALK.params.vector()))
     ax = 2.0
     ay = terrain(ax, e)
@@ -195,8 +221,14 @@ def _foot_on_ramp(theta: float, along: float, into: float):
     foot = np.array([ax, ay]) + along * t - into * n
     # legs straight down to the foot: thigh and shank at the same angle
     x3 = 0.1
-    q = [foot[0] - (p.l1 + p.l2) * np.sin(x3), foot[1] + (p.l1 + p.l2) * np.cos(x3), x3, x3,
-         -0.2, -0.2]  # fmt: skip
+    q = [
+        foot[0] - (p.l1 + p.l2) * np.sin(x3),
+        foot[1] + (p.l1 + p.l2) * np.cos(x3),
+        x3,
+        x3,
+        -0.2,
+        -0.2,
+    ]
     d = list(initial_discrete(q[0]))
     d[D["contact_a"]], d[D["ax_a"]], d[D["ay_a"]] = 1.0, ax, ay
     k = Kin(q, [0.0] * 6, p)
@@ -242,8 +274,9 @@ def test_seed_contact_rule_pushes_as_soon_as_the_ankle_is_below_the_ground():
 
 def test_slopes_and_steps_reach_the_dataset_and_the_walker(ti_backend, tmp_path):
     cfg = tmp_path / "t.toml"
-    cfg.write_text("[axes]\nslope_rad = [-0.1, 0.0, 0.05]\n"
-                   "[settings]\nhorizon_s = 8.0\nwarmup_s = 6.0\n")  # fmt: skip
+    cfg.write_text(
+        "[axes]\nslope_rad = [-0.1, 0.0, 0.05]\n[settings]\nhorizon_s = 8.0\nwarmup_s = 6.0\n"
+    )
     assert main(["sweep", str(cfg), "--out", str(tmp_path / "o"), "--quiet"]) == 0
     import pandas as pd
 

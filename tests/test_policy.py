@@ -28,8 +28,19 @@ def _from(warm, backend, n_steps=4000, **exp):
 def test_zero_gain_is_the_window_policy_at_phi_normal_bitwise(warm, ti_backend):
     pn = WALK.params.phi_normal
     a = _from(warm, ti_backend, force=60.0, duration=0.5, phi_m=pn, window=2.0)
-    b = _from(warm, ti_backend, force=60.0, duration=0.5, phi_m=0.0, window=2.0, policy=1.0,
-              speed_gain=0.0, v_ref=1.2, phi_c_min=-0.1 * PI, phi_c_max=0.085 * PI)  # fmt: skip
+    b = _from(
+        warm,
+        ti_backend,
+        force=60.0,
+        duration=0.5,
+        phi_m=0.0,
+        window=2.0,
+        policy=1.0,
+        speed_gain=0.0,
+        v_ref=1.2,
+        phi_c_min=-0.1 * PI,
+        phi_c_max=0.085 * PI,
+    )
     assert np.array_equal(a[0], b[0])
 
 
@@ -62,8 +73,9 @@ def test_an_asymmetric_gain_acts_on_its_own_side_of_v_ref(warm, ti_backend):
     # unnamed, the slow side's gain is the walker's own gain: one rule, in the scenario
     from pipeline.scenario import kernel_inputs, walker_columns
 
-    cols = walker_columns({"speed_gain": np.array([0.7, 0.7]),
-                           "speed_gain_slow": np.array([np.nan, 0.1])}, 2)  # fmt: skip
+    cols = walker_columns(
+        {"speed_gain": np.array([0.7, 0.7]), "speed_gain_slow": np.array([np.nan, 0.1])}, 2
+    )
     assert cols["speed_gain_slow"].tolist() == [0.7, 0.1]
     e = kernel_inputs(WALK, cols, np.zeros(2))[1]
     assert e[:, EXP["speed_gain_slow"]].tolist() == [0.7, 0.1]
@@ -76,8 +88,10 @@ def test_the_policy_axes_reach_the_kernel(ti_backend, tmp_path):
     from pipeline.cli import main
 
     cfg = tmp_path / "p.toml"
-    cfg.write_text('[axes]\nphi_c_policy = ["window", "speed"]\nspeed_gain = [0.0, 0.3]\n'
-                   "force_N = [90.0]\n[settings]\nhorizon_s = 6.0\nwarmup_s = 6.0\n")  # fmt: skip
+    cfg.write_text(
+        '[axes]\nphi_c_policy = ["window", "speed"]\nspeed_gain = [0.0, 0.3]\n'
+        "force_N = [90.0]\n[settings]\nhorizon_s = 6.0\nwarmup_s = 6.0\n"
+    )
     assert main(["sweep", str(cfg), "--out", str(tmp_path / "o"), "--quiet"]) == 0
     df = pd.read_parquet(tmp_path / "o").sort_values("walker_id")
     assert df.phi_c_policy.tolist() == ["window", "window", "speed", "speed"]
@@ -94,8 +108,9 @@ def test_simulate_with_the_speed_policy(ti_backend, tmp_path):
     from pipeline.simulate import simulate_one
 
     def run(**values):
-        return simulate_one(WALK, ti_backend, t_end=14.0, onset_s=10.3,
-                            values={"force_N": 50.0, **values})  # fmt: skip
+        return simulate_one(
+            WALK, ti_backend, t_end=14.0, onset_s=10.3, values={"force_N": 50.0, **values}
+        )
 
     a = run()[0]
     b, tr = run(phi_c_policy="speed", speed_gain=0.0)
@@ -107,8 +122,26 @@ def test_simulate_with_the_speed_policy(ti_backend, tmp_path):
     from pipeline.cli import main
 
     png = tmp_path / "k.png"
-    assert main(["simulate", "--t-end", "12", "--force", "50", "--onset", "10.3",
-                 "--phi-c-policy", "speed", "--speed-gain", "1.2", "--plot", str(png)]) == 0  # fmt: skip
+    assert (
+        main(
+            [
+                "simulate",
+                "--t-end",
+                "12",
+                "--force",
+                "50",
+                "--onset",
+                "10.3",
+                "--phi-c-policy",
+                "speed",
+                "--speed-gain",
+                "1.2",
+                "--plot",
+                str(png),
+            ]
+        )
+        == 0
+    )
     assert png.read_bytes()[:4] == b"\x89PNG"
 
 
@@ -127,15 +160,17 @@ def test_a_filtered_speed_estimate_sets_phi_c_from_the_low_passed_hip_speed(warm
     )
     s, d, t0 = warm.snapshot(np.array([0.0]))
     e = batch.exp_rows(1, onset=float(t0[0]), **kw)
-    _, dd, tr = ti_backend.simulate(WALK, s, batch.param_rows(WALK, 1), e, d, 1600, 5e-4,
-                                    trace_every=1, n_trace=1)  # fmt: skip
+    _, dd, tr = ti_backend.simulate(
+        WALK, s, batch.param_rows(WALK, 1), e, d, 1600, 5e-4, trace_every=1, n_trace=1
+    )
     pv = PackedView(tr[0])
     # the low-pass: tau dv/dt = vx - v, one implicit Euler step per RK4 step, from the hip
     # speed at the step's start
     k = 500
     a = 5e-4 / (0.15 + 5e-4)
-    assert pv.v_filt[k] == pytest.approx(pv.v_filt[k - 1] + a * (pv.dx1[k - 1] - pv.v_filt[k - 1]),
-                                         abs=1e-6)  # fmt: skip
+    assert pv.v_filt[k] == pytest.approx(
+        pv.v_filt[k - 1] + a * (pv.dx1[k - 1] - pv.v_filt[k - 1]), abs=1e-6
+    )
     # each touchdown's phi_c comes from the estimate the step began with
     new = np.flatnonzero(np.diff(pv.phi_cmd) != 0) + 1
     assert len(new) >= 2

@@ -24,10 +24,21 @@ def _synthetic(forces, phims, phases=(0.0, 0.5), durs=(0.5,), limit=lambda pm, p
                     sgn = 1 if f >= 0 else -1
                     ok = abs(f) <= limit(pm, ph, sgn)
                     out = "walking" if ok else ("fell_forward" if f > 0 else "fell_backward")
-                    rows.append({"walker_id": wid, "force_N": float(f), "onset_phase": ph,
-                                 "push_duration_s": d, "phi_m_rad": pm * PI, "phi_m_over_pi": pm,
-                                 "window_s": 2.0, "model": "walking", "onset_s": 10.0 + ph,
-                                 "outcome": out, "t_fall_s": np.nan if ok else 12.0})  # fmt: skip
+                    rows.append(
+                        {
+                            "walker_id": wid,
+                            "force_N": float(f),
+                            "onset_phase": ph,
+                            "push_duration_s": d,
+                            "phi_m_rad": pm * PI,
+                            "phi_m_over_pi": pm,
+                            "window_s": 2.0,
+                            "model": "walking",
+                            "onset_s": 10.0 + ph,
+                            "outcome": out,
+                            "t_fall_s": np.nan if ok else 12.0,
+                        }
+                    )
                     wid += 1
     return pd.DataFrame(rows)
 
@@ -66,8 +77,13 @@ def _write(tmp_path, df):
 
 
 def test_report_files_exist_and_are_referenced(tmp_path):
-    df = _synthetic(np.arange(-200, 201, 20), [0.0, 0.02, 0.05, 0.08], phases=(0.0, 0.25, 0.5),
-                    durs=(0.4, 0.5), limit=lambda pm, ph, s: 100 - 500 * pm * s)  # fmt: skip
+    df = _synthetic(
+        np.arange(-200, 201, 20),
+        [0.0, 0.02, 0.05, 0.08],
+        phases=(0.0, 0.25, 0.5),
+        durs=(0.4, 0.5),
+        limit=lambda pm, ph, s: 100 - 500 * pm * s,
+    )
     page = write_report(_write(tmp_path, df), tmp_path / "rep")
     html = page.read_text()
     refs = re.findall(r"src='([^']+)'", html)
@@ -77,9 +93,11 @@ def test_report_files_exist_and_are_referenced(tmp_path):
         assert f.is_file() and f.stat().st_size > 2000, r
     # the paper table carries this dataset's estimates: sharp limits 100 - 500 phi_m dir (N)
     # on a 20 N grid, so f50 sits mid-gap and the strict threshold at the gap's lower edge
-    for cond, f50, strict in (("forward, unmodulated", "70.0 N [60.0, 80.0, sharp]", "60 N"),
-                              ("forward, φ_m = 0", "110.0 N [100.0, 120.0, sharp]", "100 N"),
-                              ("backward, φ_m = 0.08π", "150.0 N [140.0, 160.0, sharp]", "140 N")):  # fmt: skip
+    for cond, f50, strict in (
+        ("forward, unmodulated", "70.0 N [60.0, 80.0, sharp]", "60 N"),
+        ("forward, φ_m = 0", "110.0 N [100.0, 120.0, sharp]", "100 N"),
+        ("backward, φ_m = 0.08π", "150.0 N [140.0, 160.0, sharp]", "140 N"),
+    ):
         cell = r"\s*<td>([^<]*)</td>"
         row = re.search(rf"<td>{re.escape(cond)}</td>{cell}{cell}{cell}", html)
         assert row and row.group(2) == f50 and row.group(3).startswith(strict), (cond, row)
@@ -116,30 +134,41 @@ def test_report_loads_in_headless_chromium(tmp_path):
     page = write_report(_write(tmp_path, df), tmp_path / "rep")
     # every <img> must have loaded with a non-zero natural size
     probe = page.parent / "probe.html"
-    probe.write_text(page.read_text().replace(
-        "</body>",
-        "<script>window.onload=()=>{const bad=[...document.images].filter(i=>!i.complete||i.naturalWidth==0);"
-        "document.title=bad.length?'BROKEN:'+bad.map(i=>i.src).join(','):'IMAGES-OK:'+document.images.length;}</script></body>",
-    ))  # fmt: skip
+    probe.write_text(
+        page.read_text().replace(
+            "</body>",
+            "<script>window.onload=()=>{const bad=[...document.images].filter(i=>!i.complete||i.naturalWidth==0);"
+            "document.title=bad.length?'BROKEN:'+bad.map(i=>i.src).join(','):'IMAGES-OK:'+document.images.length;}</script></body>",
+        )
+    )
     shot = tmp_path / "shot.png"
     args = ["--headless", "--no-sandbox", "--disable-gpu", "--allow-file-access-from-files"]
-    p = subprocess.run([browser, *args, "--dump-dom", probe.as_uri()], capture_output=True,
-                       text=True, timeout=120)  # fmt: skip
+    p = subprocess.run(
+        [browser, *args, "--dump-dom", probe.as_uri()], capture_output=True, text=True, timeout=120
+    )
     assert "IMAGES-OK" in p.stdout, p.stdout[-2000:] + p.stderr[-2000:]
-    subprocess.run([browser, *args, f"--screenshot={shot}", "--window-size=1200,2000", page.as_uri()],
-                   capture_output=True, timeout=120)  # fmt: skip
+    subprocess.run(
+        [browser, *args, f"--screenshot={shot}", "--window-size=1200,2000", page.as_uri()],
+        capture_output=True,
+        timeout=120,
+    )
     assert shot.is_file() and shot.stat().st_size > 10_000
 
 
 def test_report_never_pools_models_or_windows(tmp_path):
     """Two model readings and two windows with different limits: one threshold per
     (model, window), one paper-table row per combination, figures drawn apart."""
-    lims = {("walking", 2.0): 40.0, ("walking", 1.0): 60.0, ("other", 2.0): 80.0,
-            ("other", 1.0): 100.0}  # fmt: skip
+    lims = {
+        ("walking", 2.0): 40.0,
+        ("walking", 1.0): 60.0,
+        ("other", 2.0): 80.0,
+        ("other", 1.0): 100.0,
+    }
     parts = []
     for (model, win), lim in lims.items():
-        d = _synthetic(np.arange(-120, 121, 20), [0.0, 0.05], phases=(0.0, 0.5),
-                       limit=lambda *a, lim=lim: lim)  # fmt: skip
+        d = _synthetic(
+            np.arange(-120, 121, 20), [0.0, 0.05], phases=(0.0, 0.5), limit=lambda *a, lim=lim: lim
+        )
         parts.append(d.assign(model=model, window_s=win))
     df = pd.concat(parts, ignore_index=True).assign(walker_id=lambda x: np.arange(len(x)))
     page = write_report(_write(tmp_path, df), tmp_path / "rep")
@@ -148,8 +177,9 @@ def test_report_never_pools_models_or_windows(tmp_path):
         got = th[(th.model == model) & (th.window_s == win)].largest_survived_N
         assert len(got) and (got == lim).all(), (model, win, got.tolist())
     by = ["model", "window_s", "push_duration_s", "phi_m_rad"]
-    table = summary_table(thresholds_table(df.assign(outcome=df.outcome.astype(str)), by),
-                          ["model", "window_s"])  # fmt: skip
+    table = summary_table(
+        thresholds_table(df.assign(outcome=df.outcome.astype(str)), by), ["model", "window_s"]
+    )
     assert len(table) == 4 * len(lims)  # the paper's conditions and the backward baseline
     names = {p.name for p in page.parent.iterdir()}
     assert {
@@ -165,14 +195,26 @@ def test_policy_curves_count_each_policys_survivors_per_size(tmp_path):
     rows = []
     for f in range(0, 121, 10):
         for k, ph in enumerate((0.0, 0.25, 0.5, 0.75)):
-            for pol, gain, ok in (("window", 0.0, f <= 50),
-                                  ("speed", 1.2, f <= 80 and not (f == 20 and k == 0))):  # fmt: skip
-                rows.append({"walker_id": len(rows), "force_N": float(-f), "onset_phase": ph,
-                             "push_duration_s": 0.5, "phi_m_rad": 0.05 * PI, "window_s": 2.0,
-                             "phi_c_policy": pol, "speed_gain": gain, "model": "walking",
-                             "onset_s": 10.0 + ph,
-                             "outcome": "walking" if ok else "fell_backward",
-                             "t_fall_s": np.nan if ok else 12.0})  # fmt: skip
+            for pol, gain, ok in (
+                ("window", 0.0, f <= 50),
+                ("speed", 1.2, f <= 80 and not (f == 20 and k == 0)),
+            ):
+                rows.append(
+                    {
+                        "walker_id": len(rows),
+                        "force_N": float(-f),
+                        "onset_phase": ph,
+                        "push_duration_s": 0.5,
+                        "phi_m_rad": 0.05 * PI,
+                        "window_s": 2.0,
+                        "phi_c_policy": pol,
+                        "speed_gain": gain,
+                        "model": "walking",
+                        "onset_s": 10.0 + ph,
+                        "outcome": "walking" if ok else "fell_backward",
+                        "t_fall_s": np.nan if ok else 12.0,
+                    }
+                )
     page = write_report(_write(tmp_path, pd.DataFrame(rows)), tmp_path / "rep")
     pc = pd.read_csv(page.parent / "policy_curves.csv")
     assert set(pc.condition) == {"no modulation", "speed policy, gain 1.2 rad/(m/s)"}
@@ -192,11 +234,22 @@ def test_a_sweep_without_pushes_gets_its_kinds_report(tmp_path):
     for f in range(-60, 41, 10):
         for ph in (0.0, 0.5):
             ok = -30 < f < 20
-            rows.append({"walker_id": len(rows), "force_N": 0.0, "sustained_force_N": float(f),
-                         "onset_phase": ph, "push_duration_s": 0.5, "phi_m_rad": 0.05 * PI,
-                         "phi_m_over_pi": 0.05, "window_s": 2.0, "model": "walking",
-                         "onset_s": 10.0 + ph, "outcome": "walking" if ok else "fell_forward",
-                         "t_fall_s": np.nan if ok else 12.0})  # fmt: skip
+            rows.append(
+                {
+                    "walker_id": len(rows),
+                    "force_N": 0.0,
+                    "sustained_force_N": float(f),
+                    "onset_phase": ph,
+                    "push_duration_s": 0.5,
+                    "phi_m_rad": 0.05 * PI,
+                    "phi_m_over_pi": 0.05,
+                    "window_s": 2.0,
+                    "model": "walking",
+                    "onset_s": 10.0 + ph,
+                    "outcome": "walking" if ok else "fell_forward",
+                    "t_fall_s": np.nan if ok else 12.0,
+                }
+            )
     page = write_report(_write(tmp_path, pd.DataFrame(rows)), tmp_path / "rep")
     th = pd.read_csv(page.parent / "thresholds.csv")
     s = th[th.perturbation == "sustained_force"].set_index("direction")
@@ -206,8 +259,12 @@ def test_a_sweep_without_pushes_gets_its_kinds_report(tmp_path):
 def test_boundary_walkers_are_those_nearest_each_f50_with_their_replay_command(tmp_path):
     """Sharp limits on a 20 N grid: f50 sits mid-gap, so the nearest walkers are the last
     force that walks and the first that falls, at every phase."""
-    df = _synthetic(np.arange(-200, 201, 20), [0.0, 0.05], phases=(0.0, 0.5),
-                    limit=lambda pm, ph, s: 100 - 500 * pm * s)  # fmt: skip
+    df = _synthetic(
+        np.arange(-200, 201, 20),
+        [0.0, 0.05],
+        phases=(0.0, 0.5),
+        limit=lambda pm, ph, s: 100 - 500 * pm * s,
+    )
     res = _write(tmp_path, df)
     page = write_report(res, tmp_path / "rep")
     bw = pd.read_csv(tmp_path / "rep" / "boundary_walkers.csv")

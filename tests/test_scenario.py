@@ -40,8 +40,11 @@ def test_every_axis_at_its_default_is_the_kernels_unperturbed_walker():
 def test_each_axis_reaches_its_kernel_input():
     """Every `Axis.exp` gets the walker's value; params.* axes override their parameter."""
     n = 2
-    values = {a.name: np.array([a.lo if np.isfinite(a.lo) else -0.3, 0.2]) for a in axes.AXES
-              if a.exp and a.kind != "model"}  # fmt: skip
+    values = {
+        a.name: np.array([a.lo if np.isfinite(a.lo) else -0.3, 0.2])
+        for a in axes.AXES
+        if a.exp and a.kind != "model"
+    }
     values["speed_gain_slow"] = np.array([0.4, 0.1])
     values["params.fb_gain"] = np.array([1.5, 2.0])
     cols = scenario.walker_columns(values, n)
@@ -60,10 +63,15 @@ def test_the_follow_rule_is_one_axis_field():
 
 
 def test_derived_inputs_place_the_ankles_and_the_terrain():
-    cols = scenario.walker_columns({"ankle_scale": [0.5, 0.5, 0.5],
-                                    "ankle_side": np.array(["A", "B", "both"], dtype=object),
-                                    "slope_rad": [0.0, 0.1, 0.0],
-                                    "step_height_m": [0.0, 0.0, 0.02]}, 3)  # fmt: skip
+    cols = scenario.walker_columns(
+        {
+            "ankle_scale": [0.5, 0.5, 0.5],
+            "ankle_side": np.array(["A", "B", "both"], dtype=object),
+            "slope_rad": [0.0, 0.1, 0.0],
+            "step_height_m": [0.0, 0.0, 0.02],
+        },
+        3,
+    )
     got = scenario.derived_inputs(cols, np.array([3.0, 4.0, 5.0]))
     assert got["ankle_a"].tolist() == [0.5, 1.0, 0.5]
     assert got["ankle_b"].tolist() == [1.0, 0.5, 0.5]
@@ -74,14 +82,17 @@ def test_derived_inputs_place_the_ankles_and_the_terrain():
 
 
 def test_early_exit_waits_for_every_window_and_never_settles_under_a_lasting_kind():
-    cols = scenario.walker_columns({
-        "force_N": [40.0, 0.0, 0.0, 0.0, 0.0, 40.0],
-        "window_s": [2.0, 2.0, 0.5, 0.5, 0.5, 0.5],
-        "ankle_scale": [1.0, 0.5, 0.5, 1.0, 1.0, 1.0],
-        "ankle_duration_s": [9.0, 3.0, 50.0, 9.0, 9.0, 9.0],
-        "sustained_force_N": [0.0, 0.0, 0.0, 10.0, 0.0, 0.0],
-        "push_duration_s": [0.5, 0.5, 0.5, 0.5, 0.5, 30.0],
-    }, 6)  # fmt: skip
+    cols = scenario.walker_columns(
+        {
+            "force_N": [40.0, 0.0, 0.0, 0.0, 0.0, 40.0],
+            "window_s": [2.0, 2.0, 0.5, 0.5, 0.5, 0.5],
+            "ankle_scale": [1.0, 0.5, 0.5, 1.0, 1.0, 1.0],
+            "ankle_duration_s": [9.0, 3.0, 50.0, 9.0, 9.0, 9.0],
+            "sustained_force_N": [0.0, 0.0, 0.0, 10.0, 0.0, 0.0],
+            "push_duration_s": [0.5, 0.5, 0.5, 0.5, 0.5, 30.0],
+        },
+        6,
+    )
     ref = (np.zeros(len(scenario.SETTLE_COORDS)), np.ones(len(scenario.SETTLE_COORDS)))
     x = scenario.early_exit_inputs(cols, np.full(6, 1.0), 20.0, 0.05, 3, ref)
     assert x["settle_from"].tolist() == [3.0, 4.0, 51.0, 1.5, 1.5, 31.0]
@@ -146,8 +157,9 @@ def test_a_flat_ramp_and_a_zero_step_are_level_ground(ti_backend):
     assert not np.array_equal(batch.exp_rows(1, **push), batch.exp_rows(1, **flat))
     a, b = _run(ti_backend, push), _run(ti_backend, flat)
     assert np.array_equal(a[0], b[0]) and np.array_equal(a[1], b[1])
-    c = _run(ti_backend, {**push, "slope_x": 0.5, "slope_sin": np.sin(0.05),
-                          "slope_cos": np.cos(0.05)})  # fmt: skip
+    c = _run(
+        ti_backend, {**push, "slope_x": 0.5, "slope_sin": np.sin(0.05), "slope_cos": np.cos(0.05)}
+    )
     assert not np.array_equal(a[0], c[0])
 
 
@@ -169,15 +181,32 @@ def test_a_params_axis_and_a_time_constant_are_conditions_not_pooled():
             for f in (0.0, 10.0, 20.0, 40.0, -10.0, -20.0, -40.0):
                 for ph in (0.0, 0.25, 0.5, 0.75):
                     walks = abs(f) < 15 * gain + 10 * tau + 5 * ph
-                    rows.append({"force_N": 0.0, "onset_phase": ph, "push_duration_s": 0.5,
-                                 "phi_m_rad": 0.05 * PI, "window_s": 2.0, "model": "walking",
-                                 "sustained_force_N": f, "ankle_scale": 1.0, "ankle_side": "both",
-                                 "ankle_duration_s": 1e9, "slope_rad": 0.0, "step_height_m": 0.0,
-                                 "step_distance_m": 0.5, "phi_c_policy": "window",
-                                 "speed_gain": 0.0, "speed_gain_slow": 0.0, "speed_tau_s": tau,
-                                 "v_ref_mps": 0.0, "phi_c_min_rad": -0.1 * PI,
-                                 "phi_c_max_rad": 0.085 * PI, "params.fb_gain": gain,
-                                 "outcome": "walking" if walks else "fell_forward"})  # fmt: skip
+                    rows.append(
+                        {
+                            "force_N": 0.0,
+                            "onset_phase": ph,
+                            "push_duration_s": 0.5,
+                            "phi_m_rad": 0.05 * PI,
+                            "window_s": 2.0,
+                            "model": "walking",
+                            "sustained_force_N": f,
+                            "ankle_scale": 1.0,
+                            "ankle_side": "both",
+                            "ankle_duration_s": 1e9,
+                            "slope_rad": 0.0,
+                            "step_height_m": 0.0,
+                            "step_distance_m": 0.5,
+                            "phi_c_policy": "window",
+                            "speed_gain": 0.0,
+                            "speed_gain_slow": 0.0,
+                            "speed_tau_s": tau,
+                            "v_ref_mps": 0.0,
+                            "phi_c_min_rad": -0.1 * PI,
+                            "phi_c_max_rad": 0.085 * PI,
+                            "params.fb_gain": gain,
+                            "outcome": "walking" if walks else "fell_forward",
+                        }
+                    )
     est = size_estimates(pd.DataFrame(rows))
     est = est[est.perturbation == "sustained_force"]
     assert len(est) == 8  # 2 gains x 2 taus x 2 directions
@@ -261,8 +290,10 @@ fig3_traces = false
 def kinds_dataset(tmp_path_factory):
     d = tmp_path_factory.mktemp("kinds")
     (d / "kinds.toml").write_text(KINDS_TOML)
-    assert main(["sweep", str(d / "kinds.toml"), "--out", str(d / "o"), "--quiet",
-                 "--threads", "2"]) == 0  # fmt: skip
+    assert (
+        main(["sweep", str(d / "kinds.toml"), "--out", str(d / "o"), "--quiet", "--threads", "2"])
+        == 0
+    )
     return d / "o"
 
 
@@ -280,8 +311,10 @@ def test_every_walker_of_every_kind_replays_bit_for_bit(kinds_dataset, ti_backen
 
 
 def test_replay_json_and_trace(kinds_dataset, tmp_path, capsys):
-    assert main(["replay", str(kinds_dataset), "5", "--json", "--trace",
-                 str(tmp_path / "t.parquet")]) == 0  # fmt: skip
+    assert (
+        main(["replay", str(kinds_dataset), "5", "--json", "--trace", str(tmp_path / "t.parquet")])
+        == 0
+    )
     out = json.loads(capsys.readouterr().out)
     row = pd.read_parquet(kinds_dataset).set_index("walker_id").loc[5]
     assert out["matches_dataset"] and out["distance_m"] == row.distance_m
@@ -309,9 +342,15 @@ def test_simulate_from_t0_is_the_sweeps_walker(kinds_dataset, ti_backend):
         if row.settled:  # retired early by the sweep; simulate runs to the end
             continue
         values = {k: v[0] for k, v in walker_values(row).items() if k != "model"}
-        s, _ = simulate_one(WALK, ti_backend, t_end=row.onset_s + prov["horizon_s"],
-                            values=values, transient_s=0.0, warmup_s=prov["warmup_s"],
-                            full_trace=False)  # fmt: skip
+        s, _ = simulate_one(
+            WALK,
+            ti_backend,
+            t_end=row.onset_s + prov["horizon_s"],
+            values=values,
+            transient_s=0.0,
+            warmup_s=prov["warmup_s"],
+            full_trace=False,
+        )
         assert s["outcome"] == row.outcome and s["t_end_s"] == row.t_end_s, row.walker_id
         assert s["distance_m"] == row.distance_m, row.walker_id
         # the step sums are the walker's own after its push, in both (not the warm-up's)
@@ -336,8 +375,9 @@ def axis_literals() -> dict[str, int]:
         if rel in OWNERS:
             continue
         tree = ast.parse(f.read_text())
-        n = sum(1 for node in ast.walk(tree)
-                if isinstance(node, ast.Constant) and node.value in names)  # fmt: skip
+        n = sum(
+            1 for node in ast.walk(tree) if isinstance(node, ast.Constant) and node.value in names
+        )
         if n:
             out[rel] = n
     return out

@@ -68,8 +68,11 @@ def test_monotone_fits_cope_with_non_monotone_data():
 def test_sharp_boundary_and_censored_cases():
     f = np.repeat(np.arange(0, 101, 10.0), 8)
     sharp = fit_survival(f, f <= 60)
-    assert sharp.fit == "separated" and sharp.f50_N == 65 and (sharp.f50_ci_low_N,
-                                                                sharp.f50_ci_high_N) == (60, 70)  # fmt: skip
+    assert (
+        sharp.fit == "separated"
+        and sharp.f50_N == 65
+        and (sharp.f50_ci_low_N, sharp.f50_ci_high_N) == (60, 70)
+    )
     allw = fit_survival(f, np.ones(len(f), bool))
     assert allw.fit == "all_walk" and allw.f50_ci_low_N == 100 and allw.f50_ci_high_N == math.inf
     allf = fit_survival(f[f > 0], np.zeros((f > 0).sum(), bool))
@@ -82,8 +85,11 @@ def test_estimates_per_condition_and_direction_count_0N_for_both():
     for pm, lim in ((0.0, 80.0), (0.1, 40.0)):
         f, w = _draws(rng, np.arange(-120, 121, 4), 16, lim, 2.0)
         w = np.where(f < 0, rng.random(len(f)) < 1 / (1 + np.exp((-f - 100) / 2)), w)
-        rows.append(pd.DataFrame({"force_N": f, "phi_m_rad": pm,
-                                  "outcome": np.where(w, "walking", "fell_forward")}))  # fmt: skip
+        rows.append(
+            pd.DataFrame(
+                {"force_N": f, "phi_m_rad": pm, "outcome": np.where(w, "walking", "fell_forward")}
+            )
+        )
     est = survival_estimates(pd.concat(rows), ["phi_m_rad"])
     assert len(est) == 4 and set(est.direction) == {"forward", "backward"}
     fw = est.set_index(["phi_m_rad", "direction"]).f50_N
@@ -131,16 +137,26 @@ def test_adaptive_search_finds_a_synthetic_boundary(f50, scale):
 
 
 def test_adaptive_config_validates():
-    cfg = config_from_dict({"sweep": {"sampling": "adaptive"},
-                            "axes": {"force_N": {"min": -100, "max": 100}, "onset_phase": {"count": 8}},
-                            "adaptive": {"target_halfwidth_N": 0.5}})  # fmt: skip
+    cfg = config_from_dict(
+        {
+            "sweep": {"sampling": "adaptive"},
+            "axes": {"force_N": {"min": -100, "max": 100}, "onset_phase": {"count": 8}},
+            "adaptive": {"target_halfwidth_N": 0.5},
+        }
+    )
     assert cfg.adaptive.target_halfwidth_N == 0.5 and cfg.force_range == (-100, 100)
     assert cfg.n_walkers == 8 and (cfg.walkers["force_N"] == 0).all()
     for data, msg in (
         ({"sweep": {"sampling": "adaptive"}, "axes": {"force_N": [10.0]}}, "needs a range"),
         ({"axes": {"force_N": [1.0]}, "adaptive": {}}, "needs sampling = 'adaptive'"),
-        ({"sweep": {"sampling": "adaptive"}, "axes": {"force_N": {"min": 0, "max": 9}},
-          "adaptive": {"forces_per_round": 0}}, "adaptive.forces_per_round: must be > 0"),
-    ):  # fmt: skip
+        (
+            {
+                "sweep": {"sampling": "adaptive"},
+                "axes": {"force_N": {"min": 0, "max": 9}},
+                "adaptive": {"forces_per_round": 0},
+            },
+            "adaptive.forces_per_round: must be > 0",
+        ),
+    ):
         with pytest.raises(ConfigError, match=msg):
             config_from_dict(data, "x.toml")

@@ -24,8 +24,16 @@ from pipeline.warmup import run_warmup
 
 ROOT = Path(__file__).resolve().parent.parent
 SMOKE = ROOT / "configs" / "smoke.toml"
-REQUIRED = ["walker_id", "force_N", "onset_phase", "push_duration_s", "phi_m_rad", "window_s",
-            "outcome", "t_fall_s"]  # fmt: skip
+REQUIRED = [
+    "walker_id",
+    "force_N",
+    "onset_phase",
+    "push_duration_s",
+    "phi_m_rad",
+    "window_s",
+    "outcome",
+    "t_fall_s",
+]
 
 
 @pytest.fixture(scope="module")
@@ -146,8 +154,18 @@ def test_resume_after_kill_equals_uninterrupted(tmp_path, ti_backend):
     cfg.write_text(text.replace("horizon_s = 3.0", "horizon_s = 8.0"))
     out = tmp_path / "killed"
     env = {**os.environ, "PYTHONUNBUFFERED": "1"}
-    cmd = [sys.executable, "-m", "pipeline.cli", "sweep", str(cfg), "--out", str(out), "--quiet",
-           "--threads", "1"]  # fmt: skip
+    cmd = [
+        sys.executable,
+        "-m",
+        "pipeline.cli",
+        "sweep",
+        str(cfg),
+        "--out",
+        str(out),
+        "--quiet",
+        "--threads",
+        "1",
+    ]
     proc = subprocess.Popen(cmd, cwd=ROOT, env=env)
     deadline = time.time() + 240
     while time.time() < deadline:

@@ -42,9 +42,13 @@ def test_default_reading_walks_60s_at_both_dt(ti_backend):
 
 @pytest.mark.parametrize(
     "model, min_step",
-    [("walking-near-seed", 0.3), ("walking-paper", 0.3), ("walking-contrast", 0.3),
-     ("walking-robust", 0.25)],  # robust: 0.28 s steps, below the plausible 0.3 s (documented)
-)  # fmt: skip
+    [
+        ("walking-near-seed", 0.3),
+        ("walking-paper", 0.3),
+        ("walking-contrast", 0.3),
+        ("walking-robust", 0.25),
+    ],  # robust: 0.28 s steps, below the plausible 0.3 s (documented)
+)
 def test_other_shipped_readings_walk(ti_backend, model, min_step):
     s, _ = simulate_one(load_reading(model), ti_backend, t_end=20.0, transient_s=5.0)
     assert s["outcome"] == "walking" and s["n_same_leg_steps"] == 0
@@ -67,8 +71,15 @@ def test_rest_start_is_the_networks_fixed_point_and_the_literal_reading_falls_ba
     s0 = initial_state(rest)
     u, v = neural_rest_state(r.params, r.variant, r.weights, list(s0[:6]))
     assert np.allclose(u, -0.9933, atol=1e-4)  # tonic 0.3: every output f(u) is 0 at rest
-    du, dv = eq.neurons(list(u), list(v), [0.0] * 16, [0.0] * 16,
-                        eq.ParamView(r.params.vector()), r.variant, r.weights)  # fmt: skip
+    du, dv = eq.neurons(
+        list(u),
+        list(v),
+        [0.0] * 16,
+        [0.0] * 16,
+        eq.ParamView(r.params.vector()),
+        r.variant,
+        r.weights,
+    )
     assert max(map(abs, du + dv)) < 1e-8
     assert s0[U0] == u[0] + 0.1 and np.array_equal(s0[U0 + 1 : U0 + 16], u[1:])
     assert reading_from_dict(rest.to_dict()) == rest
@@ -81,9 +92,12 @@ def pushed(ti_backend):
     r = load_reading("walking")
     warm = run_warmup(r, ti_backend, 5e-4, 10.0, 0.5)
     cases = [
-        (150.0, 0.05), (70.0, 0.05), (70.0, 0.0),  # forward: unmodulated vs phi_m = 0
-        (-120.0, 0.05), (-120.0, 0.08),  # backward: unmodulated vs phi_m = 0.08 pi
-    ]  # fmt: skip
+        (150.0, 0.05),
+        (70.0, 0.05),
+        (70.0, 0.0),  # forward: unmodulated vs phi_m = 0
+        (-120.0, 0.05),
+        (-120.0, 0.08),  # backward: unmodulated vs phi_m = 0.08 pi
+    ]
     n = len(cases)
     walkers = {
         "force_N": np.array([f for f, _ in cases]),

@@ -38,8 +38,10 @@ def build(reading: Reading):
         p = eq.ParamView([prm[:, k] for k in range(prm.shape[1])])
         e = [ex[:, k] for k in range(ex.shape[1])]
         s, d = eq.full_step(s, d, dt, eq.Ctx(p, e, v, w), h_fall)
-        new = jnp.stack([jnp.broadcast_to(jnp.asarray(a, dtype=jnp.float64), (n,))
-                         for a in list(s) + list(d)], axis=1)  # fmt: skip
+        new = jnp.stack(
+            [jnp.broadcast_to(jnp.asarray(a, dtype=jnp.float64), (n,)) for a in list(s) + list(d)],
+            axis=1,
+        )
         done = (xs[:, fallen] + xs[:, diverged] > 0.5)[:, None]
         return jnp.where(done, xs, new)
 
@@ -57,7 +59,13 @@ def simulate(reading, states, params, exp, disc, n_steps, dt, h_fall=0.5):
 
     run = build(reading)
     xs = jnp.asarray(np.concatenate([states, disc], axis=1), dtype=jnp.float64)
-    out = run(xs, jnp.asarray(params, dtype=jnp.float64), jnp.asarray(exp, dtype=jnp.float64),
-              int(n_steps), float(dt), float(h_fall))  # fmt: skip
+    out = run(
+        xs,
+        jnp.asarray(params, dtype=jnp.float64),
+        jnp.asarray(exp, dtype=jnp.float64),
+        int(n_steps),
+        float(dt),
+        float(h_fall),
+    )
     out = np.asarray(out.block_until_ready())
     return out[:, :N_STATE].copy(), out[:, N_STATE:].copy(), None

@@ -34,8 +34,14 @@ class Kind:
 
 
 def _kind(a: Axis) -> Kind:
-    return Kind(a.perturbation or a.name, a.column, a.unit, bool(a.directions),
-                float(a.default), a.directions or ("forward", "backward"))  # fmt: skip
+    return Kind(
+        a.perturbation or a.name,
+        a.column,
+        a.unit,
+        bool(a.directions),
+        float(a.default),
+        a.directions or ("forward", "backward"),
+    )
 
 
 # one kind per perturbation axis of the table (`Axis.perturbation`)
@@ -44,8 +50,10 @@ KINDS = tuple(_kind(a) for a in perturbation_axes())
 
 def kind_of(df: pd.DataFrame) -> pd.Series:
     """Each walker's perturbation kind ('none' unperturbed, 'combined' for several)."""
-    hit = pd.DataFrame({k.name: (df[k.column] != k.neutral) if k.column in df else False
-                        for k in KINDS}, index=df.index)  # fmt: skip
+    hit = pd.DataFrame(
+        {k.name: (df[k.column] != k.neutral) if k.column in df else False for k in KINDS},
+        index=df.index,
+    )
     n = hit.sum(axis=1)
     out = hit.idxmax(axis=1).where(n == 1, "none")
     return out.where(n <= 1, "combined")
@@ -68,8 +76,11 @@ def size_rows(df: pd.DataFrame, k: Kind):
     """(condition dict, direction, sizes, walked) per condition and direction of kind `k`."""
     kinds = kind_of(df)
     mine = df[(kinds == k.name) | (kinds == "none")]
-    by = [c for c in condition_of(mine, k)
-          if mine[c].nunique(dropna=False) > 1 or c in ("phi_m_rad", "window_s")]  # fmt: skip
+    by = [
+        c
+        for c in condition_of(mine, k)
+        if mine[c].nunique(dropna=False) > 1 or c in ("phi_m_rad", "window_s")
+    ]
     groups = mine.groupby(by, observed=True, sort=True) if by else [((), mine)]
     for key, g in groups:
         key = key if isinstance(key, tuple) else (key,)
@@ -92,10 +103,20 @@ def size_estimates(df: pd.DataFrame) -> pd.DataFrame:
         for cond, direction, size, walked in size_rows(df, k):
             fit = fit_survival(np.asarray(size), np.asarray(walked))
             f = asdict(fit)
-            out.append({"perturbation": k.name, "size_unit": k.unit, "direction": direction,
-                        **cond, "s50": f["f50_N"], "s50_ci_low": f["f50_ci_low_N"],
-                        "s50_ci_high": f["f50_ci_high_N"], "fit": f["fit"],
-                        "n_walkers": f["n_walkers"], "n_sizes": f["n_forces"]})  # fmt: skip
+            out.append(
+                {
+                    "perturbation": k.name,
+                    "size_unit": k.unit,
+                    "direction": direction,
+                    **cond,
+                    "s50": f["f50_N"],
+                    "s50_ci_low": f["f50_ci_low_N"],
+                    "s50_ci_high": f["f50_ci_high_N"],
+                    "fit": f["fit"],
+                    "n_walkers": f["n_walkers"],
+                    "n_sizes": f["n_forces"],
+                }
+            )
     return pd.DataFrame(out)
 
 
@@ -105,8 +126,7 @@ def best_modulation(est: pd.DataFrame, phi_normal: float) -> pd.DataFrame:
     sign of the modulation (+1: a more flexed knee, -1: a more extended one)."""
     if est.empty or "phi_m_rad" not in est:
         return pd.DataFrame()
-    keys = [c for c in ("perturbation", "direction", "window_s", "model", "ankle_side")
-            if c in est]  # fmt: skip
+    keys = [c for c in ("perturbation", "direction", "window_s", "model", "ankle_side") if c in est]
     rows = []
     for key, g in est.groupby(keys, sort=True):
         key = key if isinstance(key, tuple) else (key,)
@@ -114,18 +134,26 @@ def best_modulation(est: pd.DataFrame, phi_normal: float) -> pd.DataFrame:
         if base.empty:
             continue
         # an all-walk fit is censored: s50 lies above every size tried (its lower bound)
-        rank = np.where(np.isfinite(g.s50), g.s50,
-                        np.where(g.fit == "all_walk", g.s50_ci_low, -np.inf))  # fmt: skip
+        rank = np.where(
+            np.isfinite(g.s50), g.s50, np.where(g.fit == "all_walk", g.s50_ci_low, -np.inf)
+        )
         b_rank = float(rank[np.flatnonzero(np.isclose(g.phi_m_rad, phi_normal))[0]])
         best = g.iloc[int(np.argmax(rank))]
         gain = float(np.max(rank)) - b_rank
         if not gain > 0:  # no phi_m beats the unmodulated walker
             best, gain = base.iloc[0], 0.0
         b = base.iloc[0]
-        rows.append({**dict(zip(keys, key, strict=True)), "size_unit": b.size_unit,
-                     "s50_unmodulated": b_rank, "best_phi_m_rad": best.phi_m_rad,
-                     "s50_best": b_rank + gain, "best_censored": best.fit == "all_walk",
-                     "gain": gain, "disjoint": bool(best.s50_ci_low > b.s50_ci_high),
-                     "modulation_sign": int(np.sign(round((best.phi_m_rad - phi_normal)
-                                                          / np.pi, 6)))})  # fmt: skip
+        rows.append(
+            {
+                **dict(zip(keys, key, strict=True)),
+                "size_unit": b.size_unit,
+                "s50_unmodulated": b_rank,
+                "best_phi_m_rad": best.phi_m_rad,
+                "s50_best": b_rank + gain,
+                "best_censored": best.fit == "all_walk",
+                "gain": gain,
+                "disjoint": bool(best.s50_ci_low > b.s50_ci_high),
+                "modulation_sign": int(np.sign(round((best.phi_m_rad - phi_normal) / np.pi, 6))),
+            }
+        )
     return pd.DataFrame(rows)

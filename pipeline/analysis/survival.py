@@ -52,9 +52,16 @@ def survival_curve(forces: np.ndarray, walk: np.ndarray) -> pd.DataFrame:
     """P(walk) per distinct force with its Wilson interval: force_N, n, walking, p, lo, hi."""
     g = pd.DataFrame({"f": forces, "w": walk.astype(int)}).groupby("f").w.agg(["size", "sum"])
     lo, hi = wilson(g["sum"].to_numpy(), g["size"].to_numpy())
-    return pd.DataFrame({"force_N": g.index.to_numpy(dtype=float), "n": g["size"].to_numpy(),
-                         "walking": g["sum"].to_numpy(), "p_walk": (g["sum"] / g["size"]).to_numpy(),
-                         "p_low": lo, "p_high": hi})  # fmt: skip
+    return pd.DataFrame(
+        {
+            "force_N": g.index.to_numpy(dtype=float),
+            "n": g["size"].to_numpy(),
+            "walking": g["sum"].to_numpy(),
+            "p_walk": (g["sum"] / g["size"]).to_numpy(),
+            "p_low": lo,
+            "p_high": hi,
+        }
+    )
 
 
 @dataclass(frozen=True)
@@ -122,9 +129,18 @@ def fit_survival(forces: np.ndarray, walk: np.ndarray, level: float = LEVEL) -> 
     if n == 0 or y.all() or not y.any():
         kind = "all_walk" if n and y.all() else "all_fall"
         edge = f.max() if kind == "all_walk" else f.min() if n else nan
-        return SurvivalFit(nan, edge if kind == "all_walk" else -math.inf,
-                           math.inf if kind == "all_walk" else edge, nan, nan, iso, nan, kind,
-                           n, nf)  # fmt: skip
+        return SurvivalFit(
+            nan,
+            edge if kind == "all_walk" else -math.inf,
+            math.inf if kind == "all_walk" else edge,
+            nan,
+            nan,
+            iso,
+            nan,
+            kind,
+            n,
+            nf,
+        )
     if f[y == 1].max() < f[y == 0].min():  # perfect separation: a sharp boundary
         lo, hi = f[y == 1].max(), f[y == 0].min()
         return SurvivalFit((lo + hi) / 2, lo, hi, nan, nan, iso, -math.inf, "separated", n, nf)

@@ -47,9 +47,16 @@ def largest_survived(df: pd.DataFrame, by: list[str]) -> pd.DataFrame:
         okv = ok.to_numpy()
         upper = float(fs[okv].max()) if okv.any() else 0.0
         holes = int((~okv[fs < upper]).sum())
-        rows.append({**cond, "direction": direction,
-                     "largest_survived_N": float(best), "censored": bool(censored),
-                     "upper_edge_N": upper, "isolated_falls": holes})  # fmt: skip
+        rows.append(
+            {
+                **cond,
+                "direction": direction,
+                "largest_survived_N": float(best),
+                "censored": bool(censored),
+                "upper_edge_N": upper,
+                "isolated_falls": holes,
+            }
+        )
     return pd.DataFrame(rows)
 
 
@@ -107,8 +114,16 @@ def boundary_walkers(df: pd.DataFrame, th: pd.DataFrame, by: list[str], k: int =
         walked = h.outcome == "walking"
         near = pd.concat([h[walked].nsmallest(k, "gap"), h[~walked].nsmallest(k, "gap")])
         for _, w in near.sort_values("gap").iterrows():
-            rows.append({**cond, "direction": direction, "f50_N": f50,
-                         "walker_id": int(w.walker_id), "force_N": float(w.force_N),
-                         "onset_phase": float(w.onset_phase), "outcome": str(w.outcome),
-                         "distance_from_f50_N": float(w.gap)})  # fmt: skip
+            rows.append(
+                {
+                    **cond,
+                    "direction": direction,
+                    "f50_N": f50,
+                    "walker_id": int(w.walker_id),
+                    "force_N": float(w.force_N),
+                    "onset_phase": float(w.onset_phase),
+                    "outcome": str(w.outcome),
+                    "distance_from_f50_N": float(w.gap),
+                }
+            )
     return pd.DataFrame(rows)
