@@ -145,8 +145,11 @@ def main(argv: list[str] | None = None) -> int:
             c for c, m in FIGURES.values() if c and Path(m).parent == Path(made).parent
         )
         shown = [
-            "flexwalk" if a == "pipeline.cli" else a for a in run if a not in (sys.executable, "-m")
+            "flexwalk" if a == "pipeline.cli" else "python" if a == sys.executable else a
+            for a in run
+            if a != "-m"
         ]
+        shown = shown[1:] if shown[:2] == ["python", "flexwalk"] else shown
         meta[name] = {
             "commit": commit,
             "command": " ".join(shown),
