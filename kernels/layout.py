@@ -42,6 +42,7 @@ NEVER_S = 1e9  # s: an onset (or an early-exit start) that never comes
 REST_OF_RUN_S = 1e9  # s: a duration or a window that outlasts any horizon
 FAR_M = 1e9  # m: a terrain feature (ramp, step) that no walker reaches
 HELD_S = 1e8  # s: a duration at or above this is 'the rest of the run' (report text)
+MAX_STEPS = 2**31 - 1  # RK4 steps one kernel call may take (the kernel counts in int32)
 
 
 def is_held(x: Any) -> Any:

@@ -18,7 +18,7 @@ import numpy as np
 
 from . import equations as eq
 from .backend import BackendSpec
-from .layout import EXP_NAMES, N_DISC, N_STATE, NX, D
+from .layout import EXP_NAMES, MAX_STEPS, N_DISC, N_STATE, NX, D
 from .params import PARAM_NAMES, Reading, Variant
 
 NP = len(PARAM_NAMES)
@@ -246,6 +246,8 @@ def simulate(
     `per_item` (walkers per parallel work item) and `lanes` (walkers per SIMD group, default
     `default_lanes`) only schedule the work; the results do not depend on them, bit for bit.
     """
+    if not 0 <= n_steps <= MAX_STEPS:  # the kernel counts steps in int32
+        raise ValueError(f"n_steps: must be in [0, {MAX_STEPS}], got {n_steps}")
     if _state["arch"] is None:
         init()
     lanes = _lanes(lanes)

@@ -54,6 +54,13 @@ def _angle(v: str) -> float:
     return x
 
 
+def _nonneg(v: str) -> float:
+    x = _number(v)
+    if not x >= 0:
+        raise argparse.ArgumentTypeError(f"must be >= 0, got {v}")
+    return x
+
+
 def _pos(v: str) -> float:
     x = _number(v)
     if not x > 0:
@@ -204,6 +211,7 @@ def _simulate_values(args) -> dict:
 def cmd_simulate(args) -> int:
     from .draw import plot_walker
     from .simulate import simulate_one
+    from .warmup import WarmupError
 
     _out_file(args.trace, "--trace", (".parquet",))
     _out_file(args.plot, "--plot", PLOT_FORMATS)
@@ -215,6 +223,13 @@ def cmd_simulate(args) -> int:
     wants_onset = any(not k.startswith("params.") for k in values)
     if args.onset is None and "onset_phase" not in values and wants_onset:
         values["onset_phase"] = 0.0  # an experiment without an onset: at leg A's touchdown
+    from kernels.layout import MAX_STEPS
+
+    if round(args.t_end / args.dt) > MAX_STEPS:
+        raise UsageError(
+            f"--t-end: at most {MAX_STEPS * args.dt:.4g} s at --dt {args.dt:g} "
+            f"({MAX_STEPS} RK4 steps), got {args.t_end:g}"
+        )
     backend = _backend(args)
     want = bool(args.trace or args.plot or args.animate)
     try:
@@ -227,6 +242,11 @@ def cmd_simulate(args) -> int:
             onset_s=args.onset,
             full_trace=want,
         )
+    except WarmupError as e:  # an onset phase needs a steady gait to take it from
+        raise UsageError(
+            f"--onset-phase: {e}; an onset phase needs a steady gait, so give an "
+            "absolute --onset SECONDS instead"
+        ) from None
     except ValueError as e:
         raise UsageError(f"--t-end: {e}") from None
     onset = summary["push"]["onset_s"]
@@ -249,11 +269,12 @@ def cmd_simulate(args) -> int:
         print(json.dumps(summary))
     else:
         s = summary
+        fall = "" if s["t_fall_s"] is None else f"; fell at {s['t_fall_s']:.3f} s"
         print(
-            f"{s['model']}: {s['outcome']} over {s['t_end_s']:.1f} s; speed "
+            f"model {s['model']}: {s['outcome']} over {s['t_end_s']:.1f} s{fall}; speed "
             f"{_fmt(s['mean_speed_mps'])} m/s, step {_fmt(s['step_period_s'])} s, "
             f"stride {_fmt(s['stride_length_m'])} m, knee at BSP "
-            f"{_fmt(s['knee_angle_at_bsp_over_pi'])}π rad, t_fall {_fmt(s['t_fall_s'])} s"
+            f"{_fmt(s['knee_angle_at_bsp_over_pi'])}π rad"
         )
         if s.get("note"):
             print(f"note: {s['note']}")
@@ -684,7 +705,7 @@ def build_parser() -> argparse.ArgumentParser:
     common(p)
     model_arg(p)
     p.add_argument("--t-end", type=_pos, default=30.0, help="simulated time (s)")
-    p.add_argument("--onset", type=_pos, default=None, help="push onset time (s)")
+    p.add_argument("--onset", type=_nonneg, default=None, help="push onset time (s), >= 0")
     for a in AXES:  # every axis of the table is a flag named after it
         if a.name == "model":
             continue

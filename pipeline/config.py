@@ -30,6 +30,7 @@ from typing import Any
 
 import numpy as np
 
+from kernels.layout import MAX_STEPS
 from kernels.params import MODEL_DIR, PARAM_FIELDS, PI, ReadingError, load_reading
 from kernels.validate import InputError, err, known_keys, load_toml, number, string, table
 
@@ -415,6 +416,15 @@ def _settings(src: str, st: dict) -> Settings:
         raise _err(
             src, "settings.dt_s", f"must be <= {DT_MAX_S:g} s for a stable RK4, got {settings.dt_s}"
         )
+    for name in ("horizon_s", "warmup_s"):  # one kernel call counts its steps in int32
+        if round(getattr(settings, name) / settings.dt_s) > MAX_STEPS:
+            limit = MAX_STEPS * settings.dt_s
+            raise _err(
+                src,
+                f"settings.{name}",
+                f"must be <= {limit:.4g} s at dt_s = "
+                f"{settings.dt_s:g} s ({MAX_STEPS} steps), got {getattr(settings, name):g}",
+            )
     return settings
 
 

@@ -1,0 +1,59 @@
+"""The faults a new user hit (shared/findings/newcomer.md), each a clear one-line error or a
+right answer now: exit 2 naming the flag or field, no traceback, nothing half-done."""
+
+from __future__ import annotations
+
+import pytest
+
+from kernels.layout import MAX_STEPS
+from kernels.validate import InputError
+from pipeline.cli import main
+from pipeline.config import config_from_dict
+
+
+def test_a_horizon_beyond_the_kernels_step_count_is_refused_before_anything_runs(capsys):
+    """N3: 1.08e6 s at dt 5e-4 is more steps than the kernel's int32 counter holds; it used
+    to come back as 'stopped' at t_end 0."""
+    assert main(["simulate", "--t-end", "1.08e6", "--json"]) == 2
+    err = capsys.readouterr().err
+    assert "--t-end: at most 1.074e+06 s at --dt 0.0005" in err and "Traceback" not in err
+
+
+@pytest.mark.parametrize("field", ["horizon_s", "warmup_s"])
+def test_a_config_horizon_beyond_the_step_count_names_its_field(field):
+    """N3b: a sweep config's horizon or warm-up (no simulate flag is named)."""
+    with pytest.raises(InputError, match=rf"settings\.{field}: must be <= 1\.074e\+06 s"):
+        config_from_dict({"settings": {field: 2.1475e6}})
+    assert config_from_dict({"settings": {field: MAX_STEPS * 5e-4 * 0.99}})
+
+
+def test_the_backend_refuses_a_step_count_it_cannot_count(ti_backend):
+    from kernels import batch
+    from kernels.params import load_reading
+
+    r = load_reading("walking")
+    s, d = batch.initial(r, 1)
+    with pytest.raises(ValueError, match="n_steps: must be in"):
+        ti_backend.simulate(r, s, batch.param_rows(r, 1), batch.exp_rows(1), d, 2**31, 5e-4)
+
+
+def test_an_onset_at_t0_is_an_onset(capsys):
+    assert main(["simulate", "--t-end", "0.5", "--onset", "0", "--force", "20", "--json"]) == 0
+    assert '"onset_s": 0.0' in capsys.readouterr().out
+    assert main(["simulate", "--onset", "-1"]) == 2
+
+
+def test_an_onset_phase_on_a_reading_that_does_not_walk_says_what_to_do(capsys):
+    """The literal reading falls at 1.1 s: no steady gait to take a phase from."""
+    assert main(["simulate", "--model", "literal", "--phi-m", "0pi", "--t-end", "12"]) == 2
+    err = capsys.readouterr().err
+    assert "does not walk steadily" in err and "--onset SECONDS" in err
+    assert "Traceback" not in err and err.count("\n") == 1
+
+
+def test_the_summary_line_says_model_and_fall(capsys):
+    assert main(["simulate", "--t-end", "3"]) == 0
+    out = capsys.readouterr().out
+    assert out.startswith("model walking: walking over 3.0 s; speed") and "n/a s" not in out
+    assert main(["simulate", "--model", "literal", "--t-end", "3"]) == 0
+    assert "; fell at 1.1" in capsys.readouterr().out
