@@ -471,6 +471,8 @@ def cmd_compare(args) -> int:
     if args.json:
         print(json.dumps(res, default=str))
         return 0
+    for w in res["warnings"]:
+        print(f"warning: {w}", file=sys.stderr)
     print(
         f"{res['a']} vs {res['b']}: {res['matched']} walkers matched on "
         f"{', '.join(res['matched_on'])}; {res['outcome_flips']} outcome flips"

@@ -21,7 +21,7 @@ from .axes import axis_columns
 def compare(a: str | Path, b: str | Path, figure: str | Path | None = None) -> dict:
     """What differs between datasets `a` and `b` (both complete); JSON-ready."""
     for r in (a, b):
-        store.require_dataset(r)
+        store.require_dataset(r, partial_flag=None)  # compare reads finished datasets
     da, db = store.read_dataset(a), store.read_dataset(b)
     keys = [c for c in axis_columns(da.columns) if c in db.columns]
     m = da[keys + ["outcome"]].merge(db[keys + ["outcome"]], on=keys, suffixes=("_a", "_b"))
@@ -45,6 +45,7 @@ def compare(a: str | Path, b: str | Path, figure: str | Path | None = None) -> d
         _figure(th, figure)
     flip_counts = flips.groupby(["outcome_a", "outcome_b"]).size()
     return {
+        "warnings": differences(store.provenance(a), store.provenance(b), da, db),
         "a": str(a),
         "b": str(b),
         "walkers_a": len(da),
@@ -55,6 +56,33 @@ def compare(a: str | Path, b: str | Path, figure: str | Path | None = None) -> d
         "flips": {f"{i} -> {j}": int(n) for (i, j), n in flip_counts.items()},
         "thresholds": th.replace({np.nan: None}).to_dict(orient="records"),
     }
+
+
+# the protocol a dataset's rows depend on besides its axes: (provenance key, what it is)
+PROTOCOL = (
+    ("dt_s", "dt"),
+    ("horizon_s", "horizon"),
+    ("warmup_s", "warm-up"),
+    ("thresholds", "classifier thresholds"),
+    ("early_exit", "early exit"),
+)
+
+
+def differences(pa: dict, pb: dict, da: pd.DataFrame, db: pd.DataFrame) -> list[str]:
+    """Why walkers matched on their axes may still not be the same experiment: a different
+    dt, horizon, warm-up, classification or early exit, or a different force grid."""
+    out = [
+        f"the {what} differs: {pa.get(k)!r} against {pb.get(k)!r}"
+        for k, what in PROTOCOL
+        if pa.get(k) != pb.get(k)
+    ]
+    fa, fb = np.unique(da.force_N), np.unique(db.force_N)
+    if not np.array_equal(fa, fb):
+        out.append(
+            f"the force grid differs: {len(fa)} forces in {fa.min():g}..{fa.max():g} N "
+            f"against {len(fb)} in {fb.min():g}..{fb.max():g} N (f50s from other grids)"
+        )
+    return out
 
 
 def _figure(th: pd.DataFrame, path: str | Path) -> None:

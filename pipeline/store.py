@@ -345,7 +345,12 @@ def is_inside(a: str | Path, b: str | Path) -> bool:
     return pa == pb or pb in pa.parents
 
 
-def require_dataset(results: str | Path, *, allow_partial: bool = False) -> dict:
+def require_dataset(
+    results: str | Path,
+    *,
+    allow_partial: bool = False,
+    partial_flag: str | None = "--allow-partial",
+) -> dict:
     """Check that `results` is a dataset to read: its completeness as a dict (complete is
     None when there is no manifest to say). Raises StoreError with what is wrong."""
     r = Path(results)
@@ -387,9 +392,10 @@ def require_dataset(results: str | Path, *, allow_partial: bool = False) -> dict
     if man.get("adaptive"):
         st["complete"] = True  # an adaptive search ends when it converges
     if not st["complete"] and not allow_partial:
+        also = f", or pass {partial_flag}" if partial_flag else ""
         raise StoreError(
             f"{r}: incomplete: {st['chunks_done']} of {n_chunks} chunks done; run "
-            "the sweep again to finish it, or pass --allow-partial"
+            f"the sweep again to finish it{also}"
         )
     return st
 

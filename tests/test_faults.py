@@ -57,3 +57,34 @@ def test_the_summary_line_says_model_and_fall(capsys):
     assert out.startswith("model walking: walking over 3.0 s; speed") and "n/a s" not in out
     assert main(["simulate", "--model", "literal", "--t-end", "3"]) == 0
     assert "; fell at 1.1" in capsys.readouterr().out
+
+
+def test_compare_warns_when_the_two_are_not_the_same_experiment(tmp_path, capsys):
+    """N7: walkers matched on their axes, but a different horizon and force grid; N6: an
+    unfinished dataset is refused without naming an option compare does not have."""
+    import json
+
+    import numpy as np
+
+    from pipeline import store
+    from tests.test_report import _synthetic
+
+    df = _synthetic(np.arange(-100, 101, 20), [0.05])
+    a, b, c = (tmp_path / n for n in "abc")
+    for d, prov, frame in ((a, {"horizon_s": 10.0, "dt_s": 5e-4}, df),
+                           (b, {"horizon_s": 3.0, "dt_s": 5e-4}, df[df.force_N.abs() <= 60])):  # fmt: skip
+        d.mkdir()
+        store.write_part(d, 0, frame, prov)
+    assert main(["compare", str(a), str(b), "--json"]) == 0
+    warn = json.loads(capsys.readouterr().out)["warnings"]
+    assert any("horizon differs: 10.0 against 3.0" in w for w in warn)
+    assert any("force grid differs: 11 forces" in w for w in warn)
+    assert not any("dt differs" in w for w in warn)
+    assert main(["compare", str(a), str(a)]) == 0
+    assert "warning" not in capsys.readouterr().err
+    c.mkdir()
+    store.write_part(c, 0, df, {})
+    (c / "_manifest.json").write_text(json.dumps({"done": [0], "n_chunks": 2}))
+    assert main(["compare", str(a), str(c)]) == 2
+    err = capsys.readouterr().err
+    assert "incomplete" in err and "--allow-partial" not in err
