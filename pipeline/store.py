@@ -105,6 +105,11 @@ def _foreign(out: Path) -> list[Path]:
     return sorted(p for p in out.iterdir() if not _is_ours(p)) if out.is_dir() else []
 
 
+# The dataset format this flexwalk writes; a manifest without one is format 1 (flexwalk
+# 0.1: its step sums included the warm-up's, CHANGELOG.md). Newer formats are refused.
+FORMAT_VERSION = 2
+
+
 def read_manifest(out: Path) -> dict | None:
     p = Path(out) / MANIFEST
     if not p.is_file():
@@ -117,6 +122,12 @@ def read_manifest(out: Path) -> dict | None:
         raise StoreError(
             f"{p}: corrupt manifest ({e}); move the directory away or remove it to start afresh"
         ) from None
+    fmt = man.get("format_version", 1)
+    if not isinstance(fmt, int) or fmt > FORMAT_VERSION:
+        raise StoreError(
+            f"{p}: format_version {fmt!r}, written by a newer flexwalk (this one reads up to "
+            f"{FORMAT_VERSION}); upgrade flexwalk to read it"
+        )
     return man
 
 
@@ -249,8 +260,9 @@ KEY_WHAT = {  # manifest key -> what it means and how to proceed
 
 
 def _differences(man: dict, key: dict) -> list[str]:
-    if "code_sha256" not in man:  # written by flexwalk before 0.2
-        return ["the dataset's format (written by an older flexwalk)"]
+    if "code_sha256" not in man or man.get("format_version", 1) != FORMAT_VERSION:
+        return [f"the dataset's format (format_version {man.get('format_version', 1)}, written "
+                f"by an older flexwalk; this one writes {FORMAT_VERSION})"]  # fmt: skip
     return [KEY_WHAT[k] for k in KEY_WHAT if man.get(k) != key.get(k)]
 
 
@@ -282,7 +294,8 @@ def prepare(out: Path, key: dict, n_chunks: int, overwrite: bool, n_walkers: int
         for f in out.iterdir():
             if f.name != LOCK and _is_ours(f):
                 f.unlink()
-        man = {**key, "n_walkers": n_walkers, "done": [], "parts": {}}
+        man = {**key, "format_version": FORMAT_VERSION, "n_walkers": n_walkers, "done": [],
+               "parts": {}}  # fmt: skip
         write_manifest(out, man)
     for f in out.glob(".*.tmp-*"):  # left by a writer killed mid-write
         f.unlink()
@@ -420,6 +433,7 @@ def dataset_info(results: str | Path) -> dict:
         "axes": prov.get("axes", []),
         "outcomes": outcome_counts(results),
         "flexwalk_version": prov.get("flexwalk_version"),
+        "format_version": (read_manifest(Path(results)) or {}).get("format_version", 1),
         "git_commit": prov.get("git_commit"),
         "run_started_utc": prov.get("run_started_utc"),
         "dt_s": prov.get("dt_s"),

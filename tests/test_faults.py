@@ -88,3 +88,39 @@ def test_compare_warns_when_the_two_are_not_the_same_experiment(tmp_path, capsys
     assert main(["compare", str(a), str(c)]) == 2
     err = capsys.readouterr().err
     assert "incomplete" in err and "--allow-partial" not in err
+
+
+def test_the_dataset_format_is_versioned_and_checked_on_read(tmp_path, capsys):
+    """A manifest records its format_version; a newer one is refused with what to do, an
+    older one (0.1's, without the key) is readable but not resumed into."""
+    import json
+    from pathlib import Path
+
+    import numpy as np
+
+    from pipeline import store
+    from pipeline.config import load_config
+    from pipeline.run import _resume_key
+    from tests.test_report import _synthetic
+
+    out = tmp_path / "d"
+    out.mkdir()
+    df = _synthetic(np.arange(-40, 41, 20), [0.05])
+    key = _resume_key(load_config(Path(__file__).parent.parent / "configs" / "smoke.toml"), 5)
+    store.prepare(out, key, 1, overwrite=False)
+    store.write_part(out, 0, df, {"dt_s": 5e-4})
+    store.mark_done(out, 0)
+    man = json.loads((out / "_manifest.json").read_text())
+    assert man["format_version"] == store.FORMAT_VERSION == 2
+    assert main(["info", str(out), "--json"]) == 0
+    assert json.loads(capsys.readouterr().out)["format_version"] == 2
+    (out / "_manifest.json").write_text(json.dumps({**man, "format_version": 99}))
+    assert main(["info", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert "format_version 99, written by a newer flexwalk" in err and "Traceback" not in err
+    old = {k: v for k, v in man.items() if k != "format_version"}
+    (out / "_manifest.json").write_text(json.dumps(old))
+    assert main(["info", str(out), "--json"]) == 0
+    assert json.loads(capsys.readouterr().out)["format_version"] == 1
+    with pytest.raises(store.StoreError, match="format_version 1, written by an older"):
+        store.prepare(out, key, 1, overwrite=False)
