@@ -638,7 +638,7 @@ def cmd_replay(args) -> int:
         print(json.dumps({**out, "matches_dataset": not diff, "differences": diff}))
     else:
         print(
-            f"walker {args.walker_id} ({out['model']}): {out['outcome']}, t_end "
+            f"walker {args.walker_id} (model {out['model']}): {out['outcome']}, t_end "
             f"{out['t_end_s']:.3f} s, distance {out['distance_m']:.3f} m; "
             + (
                 "the dataset's row, bit for bit"
