@@ -131,7 +131,7 @@ def run_chunk(
 _RUN_STARTED = time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())  # this process's start
 
 
-def _git_commit() -> str | None:
+def git_commit() -> str | None:
     """The checkout's commit (with "-dirty" for uncommitted changes), or None outside git."""
 
     root = Path(__file__).resolve().parent.parent
@@ -190,7 +190,7 @@ def _provenance(cfg: SweepConfig, warm: dict[str, Warmup], spec: BackendSpec) ->
         "numpy_version": numpy.__version__,
         "pandas_version": pd.__version__,
         "pyarrow_version": pa.__version__,
-        "git_commit": _git_commit(),
+        "git_commit": git_commit(),
         "run_started_utc": _RUN_STARTED,
         "python_version": platform.python_version(),
     }

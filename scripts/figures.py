@@ -21,6 +21,7 @@ import sys
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT))  # run as a script from any directory
 OUT = ROOT / "docs" / "figures"
 FW = [sys.executable, "-m", "pipeline.cli"]
 
@@ -101,24 +102,20 @@ FIGURES: dict[str, tuple[list[str], str]] = {
 }
 
 
-def git_commit(allow_dirty: bool) -> str:
-    """The checkout's commit; a tree with uncommitted changes is refused (exit 2)."""
-    sha = subprocess.run(
-        ["git", "rev-parse", "HEAD"], cwd=ROOT, capture_output=True, text=True, check=True
-    ).stdout.strip()
-    dirty = subprocess.run(
-        ["git", "status", "--porcelain", "--untracked-files=no"],
-        cwd=ROOT,
-        capture_output=True,
-        text=True,
-        check=True,
-    ).stdout.strip()
-    if dirty and not allow_dirty:
+def checked_commit(allow_dirty: bool) -> str:
+    """The checkout's commit (`pipeline.run.git_commit`, as every dataset records it); a tree
+    with uncommitted changes is refused (exit 1) unless `allow_dirty`."""
+    from pipeline.run import git_commit
+
+    commit = git_commit()
+    if commit is None:
+        sys.exit("figures: not a git checkout; the figures record the commit that drew them")
+    if commit.endswith("-dirty") and not allow_dirty:
         sys.exit(
             "figures: the tree has uncommitted changes; commit them first (the figures "
             "record the commit that drew them), or pass --allow-dirty"
         )
-    return sha + ("-dirty" if dirty else "")
+    return commit
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -126,7 +123,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--allow-dirty", action="store_true", help="record a -dirty commit")
     ap.add_argument("--only", nargs="*", default=None, help="these figures only")
     args = ap.parse_args(argv)
-    commit = git_commit(args.allow_dirty)
+    commit = checked_commit(args.allow_dirty)
     OUT.mkdir(parents=True, exist_ok=True)
     index = OUT / "figures.json"
     meta = json.loads(index.read_text()) if index.is_file() else {}
