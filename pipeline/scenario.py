@@ -47,7 +47,6 @@ __all__ = [
     "early_exit_inputs",
     "is_held",
     "kernel_inputs",
-    "needs_x_onset",
     "perturbed",
     "push_summary",
     "resolve_follows",
@@ -81,19 +80,13 @@ def walker_columns(values: Mapping[str, Any], n: int) -> dict[str, np.ndarray]:
     for name, v in values.items():
         a = get_axis(name)
         arr = np.asarray(v, dtype=object if a.is_text else float)
+        if arr.ndim and arr.shape != (n,):
+            raise ValueError(f"{name}: {arr.shape[0]} values for {n} walkers")
         cols[name] = np.full(n, arr.item(), dtype=arr.dtype) if arr.ndim == 0 else arr
     for a in AXES:  # an axis the caller's table lacks holds its neutral default
         if a.name not in cols:
             cols[a.name] = np.full(n, a.default, dtype=object if a.is_text else float)
     return resolve_follows(cols)
-
-
-def needs_x_onset(cols: Mapping[str, np.ndarray]) -> bool:
-    """Whether any walker's terrain is placed from the hip's position at onset."""
-    return bool(
-        np.any(np.asarray(cols["slope_rad"], float) != 0)
-        or np.any(np.asarray(cols["step_height_m"], float) != 0)
-    )
 
 
 def derived_inputs(
