@@ -112,3 +112,14 @@ def test_the_speed_sense_alone_rescues_a_forward_push_with_phi_c_constant(ti_bac
         s, d, _ = ti_backend.simulate(r, s, batch.param_rows(r, 4), e, d, 12000, 5e-4)
         out[name] = int((~summarize(s, d, r.params)["fallen"]).sum())
     assert out["walking-neural"] == 0 and out["walking-neural-speed"] >= 3
+
+
+def test_each_shipped_description_is_its_own():
+    """A derived reading names its parent; it does not carry the parent's description."""
+    from kernels.params import reading_names
+
+    desc = {n: load_reading(n).description for n in reading_names()}
+    for n, d in desc.items():
+        assert d, n
+        for m, e in desc.items():
+            assert m == n or e not in d, (n, m)
