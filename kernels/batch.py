@@ -12,7 +12,7 @@ from .params import Reading
 def exp_rows(n: int, **values: float | np.ndarray) -> np.ndarray:
     """Experiment inputs, shape (n, len(EXP_NAMES)); unnamed inputs mean 'no push'. Walkers
     of a sweep's axes get theirs from `pipeline.scenario`, which owns the axis rules."""
-    defaults = dict(layout.EXP_DEFAULTS)
+    defaults: dict[str, float | np.ndarray] = dict(layout.EXP_DEFAULTS)
     unknown = set(values) - set(defaults)
     if unknown:
         raise KeyError(f"unknown experiment inputs {sorted(unknown)}")

@@ -85,7 +85,7 @@ class Sym:
     def __ge__(self, o):
         return self.tape.emit(f"1.0 if {self.name} >= {_s(o)} else 0.0", "cmp")
 
-    def __eq__(self, o):  # type: ignore[override]
+    def __eq__(self, o):
         return self.tape.emit(f"1.0 if {self.name} == {_s(o)} else 0.0", "cmp")
 
     def __or__(self, o):

@@ -73,7 +73,7 @@ def speed_command(
 def posture_gates(
     u: list, k: Kin, t: Num, d: list, p: ParamView, v: Variant, e: list | None = None
 ) -> tuple:
-    """The gate of Eq. 2 for leg A and leg B (0 or 1)."""
+    """The gate of Eq. 2 for leg A and leg B (0 or 1); the contact gate needs `e`."""
     if v.gate == "literal":
         return (
             step(step(u[POSTURE_13]) - step(u[POSTURE_14])),
@@ -85,6 +85,7 @@ def posture_gates(
             step(step(u[POSTURE_13]) - step(u[POSTURE_14])),
         )
     if v.gate == "contact":
+        assert e is not None, "the contact gate reads the terrain from the experiment row"
         return (
             d[D["contact_a"]] * step(terrain(k.xa, e) - k.ya),
             d[D["contact_b"]] * step(terrain(k.xb, e) - k.yb),
@@ -112,7 +113,7 @@ def active_torques(
     t_bsp: tuple,
     p: ParamView,
     v: Variant,
-    ankle: tuple = (1.0, 1.0),
+    ankle: tuple | list = (1.0, 1.0),
 ) -> tuple:
     """T_r1..T_r6 (N m): hips, knees, ankles of legs A and B; `ankle` scales the ankle
     torque levels (`ankle_levels`)."""

@@ -51,7 +51,7 @@ def is_held(x: Any) -> Any:
 
 
 # Experiment inputs per walker
-EXP_NAMES = (
+EXP_NAMES: tuple[str, ...] = (
     "force",  # N, horizontal push on the hip, forward positive
     "onset",  # s, push onset (also the start of the phi_m window)
     "duration",  # s, push duration

@@ -126,6 +126,7 @@ def let(x: Num) -> Num:
 
 
 def lets(xs) -> list:
+    """Each of `xs` held in its own variable."""
     return [let(x) for x in xs]
 
 

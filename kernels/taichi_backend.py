@@ -12,7 +12,7 @@ and `TaichiBackend` carries it (the `kernels.backend.Backend` contract).
 """
 
 import warnings
-from typing import Any
+from typing import Any, no_type_check
 
 import numpy as np
 
@@ -125,7 +125,9 @@ def _build(variant: Variant, weights, lanes: int):
     nd3 = ti.types.ndarray(dtype=fp, ndim=3)
     W = lanes
 
+    # Taichi DSL: its annotations are Taichi types, its body is not Python's semantics
     @ti.kernel
+    @no_type_check
     def run(
         xs: nd2,
         prm: nd2,
@@ -298,6 +300,7 @@ def derivative(
             return eq.rhs(s, t, dv, eq.Ctx(eq.ParamView(pv), ev, variant, weights))
 
         @ti.kernel
+        @no_type_check
         def rhs_k(xs: nd2, prm: nd2, ex: nd2, dd: nd2, out: nd2, t: ti.f64):
             for i in range(xs.shape[0]):
                 r = ti.Vector(

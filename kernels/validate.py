@@ -10,14 +10,17 @@ from __future__ import annotations
 import math
 import tomllib
 from pathlib import Path
-from typing import Any
+from typing import Any, TypeVar
 
 
 class InputError(ValueError):
     """A bad input file or value; the message reads ``file: field: problem``."""
 
 
-def err(src: str, where: str, msg: str, cls: type[InputError] = InputError) -> InputError:
+E = TypeVar("E", bound="InputError")
+
+
+def err(src: str, where: str, msg: str, cls: type[E] = InputError) -> E:  # type: ignore[assignment]
     """An error naming the file `src` and the field `where` (empty: the file itself)."""
     return cls(f"{src}: {where}: {msg}" if where else f"{src}: {msg}")
 

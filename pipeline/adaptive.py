@@ -64,7 +64,7 @@ def _search(cfg, out: Path, backend, warm, overwrite: bool, quiet: bool, t0: flo
     groups = [(k if isinstance(k, tuple) else (k,), g) for k, g in base.groupby(keys, sort=True)]
     f_max = {"forward": cfg.force_range[1], "backward": -cfg.force_range[0]}
     # per (condition, direction): the |F| to run next, or None once converged
-    todo = {
+    todo: dict[tuple[int, str], np.ndarray | None] = {
         (ci, d): initial_forces(f_max[d], s)
         for ci in range(len(groups))
         for d in DIRECTIONS
@@ -72,7 +72,7 @@ def _search(cfg, out: Path, backend, warm, overwrite: bool, quiet: bool, t0: flo
     }
     if f_max["forward"] > 0:  # 0 N is one push, run once (with the forward search)
         for (ci, d), f in todo.items():
-            if d == "backward":
+            if d == "backward" and f is not None:
                 todo[ci, d] = f[f > 0]
     rows: list[pd.DataFrame] = []
     next_id, n_run, rounds = 0, 0, 0

@@ -317,7 +317,8 @@ def run_bench(out: str | Path, quick: bool = False, reps: int = 3, memory: bool 
         load_reading("walking"), taichi_backend.TaichiBackend("cpu", threads=2), DT, 6.0, 0.5
     )
     snaps = warm.snapshots
-    ref = reference.simulate(*_inputs(4, snaps), int(round(1.0 / DT)), DT)
+    r4, s4, p4, e4, d4 = _inputs(4, snaps)
+    ref = reference.simulate(r4, s4, p4, e4, d4, int(round(1.0 / DT)), DT)
     results, extra, errors, agree = [], {}, [], {}
     ctx = mp.get_context("spawn")
     for tool in tools:

@@ -315,6 +315,7 @@ def evaluate(
     push_score = np.zeros(n_c)
     knee_all = np.asarray(m["knee_at_bsp_mean_rad"]).reshape(n_c, k)
     for j, (c, _) in enumerate(cases[1:]):
+        assert c is not None, "every case after the steady one is a push"
         if c.expect == "knee":
             off = np.abs(np.nan_to_num(knee_all[:, j + 1], nan=1.0) - c.phi_m_rad) / (0.01 * PI)
             bad = np.minimum(off, 5.0) + 10 * (1.0 - survive[:, j + 1])

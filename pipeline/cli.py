@@ -8,6 +8,7 @@ import math
 import os
 import sys
 from dataclasses import replace
+from typing import Any
 
 from kernels.backend import Backend
 from kernels.params import DEFAULT_READING, load_reading
@@ -498,14 +499,14 @@ def _g(v) -> str:
 def cmd_models(args) -> int:
     from kernels.params import is_calibrated, reading_names
 
-    rows = []
+    rows: list[dict[str, Any]] = []
     for name in reading_names():
-        r = load_reading(name)
+        reading = load_reading(name)
         rows.append(
             {
                 "name": name,
-                "description": r.description,
-                "gate": r.variant.gate,
+                "description": reading.description,
+                "gate": reading.variant.gate,
                 "calibrated": is_calibrated(name),
                 "default": name == DEFAULT_READING,
             }

@@ -101,9 +101,18 @@ class WalkerTable(Mapping):
         self, columns: dict[str, np.ndarray] | None = None, grid: dict[str, list] | None = None
     ):
         self._parts: list[WalkerTable] | None = None
+        self._offsets = np.zeros(1, dtype=np.int64)  # first walker id of each part
         self._cols = columns
         self._grid = None if grid is None else {k: _column(k, v) for k, v in grid.items()}
-        self._shape = None if grid is None else tuple(len(v) for v in self._grid.values())
+        self._shape: tuple[int, ...] = () if self._grid is None else self._grid_shape(self._grid)
+
+    @staticmethod
+    def _grid_shape(grid: dict[str, np.ndarray]) -> tuple[int, ...]:
+        return tuple(len(v) for v in grid.values())
+
+    def _columns(self) -> dict[str, np.ndarray]:
+        assert self._cols is not None, "a grid or a union has no stored columns"
+        return self._cols
 
     @classmethod
     def union(cls, parts: list[WalkerTable]) -> WalkerTable:
@@ -123,17 +132,17 @@ class WalkerTable(Mapping):
     def n(self) -> int:
         if self._parts is not None:
             return int(self._offsets[-1])
-        return math.prod(self._shape) if self._grid is not None else len(self._cols["force_N"])
+        return math.prod(self._shape) if self._grid is not None else len(self._columns()["force_N"])
 
     def __getitem__(self, name: str) -> np.ndarray:
         if self._grid is None and self._parts is None:
-            return self._cols[name]
+            return self._columns()[name]
         return self.take(np.arange(self.n), (name,))[name]
 
     def _names(self):
         if self._parts is not None:
             return self._parts[0]._names()
-        return self._grid if self._grid is not None else self._cols
+        return self._grid if self._grid is not None else self._columns()
 
     def __iter__(self):
         return iter(self._names())
@@ -165,7 +174,8 @@ class WalkerTable(Mapping):
                     out[k][sel] = got[k]
             return out
         if self._grid is None:
-            return {k: self._cols[k][ids] for k in names}
+            cols = self._columns()
+            return {k: cols[k][ids] for k in names}
         idx = np.unravel_index(ids, self._shape)
         pos = {k: i for i, k in enumerate(self._grid)}
         return {k: self._grid[k][idx[pos[k]]] for k in names}
@@ -174,7 +184,7 @@ class WalkerTable(Mapping):
         """The distinct values of column `name`, sorted (without expanding a grid)."""
         if self._parts is not None:
             return sorted({v for p in self._parts for v in p.unique(name)})
-        col = self._grid[name] if self._grid is not None else self._cols[name]
+        col = self._grid[name] if self._grid is not None else self._columns()[name]
         return sorted(set(col.tolist()))
 
     def with_constant(self, name: str, value: Any) -> WalkerTable:
@@ -182,8 +192,9 @@ class WalkerTable(Mapping):
         if self._parts is not None:
             return WalkerTable.union([p.with_constant(name, value) for p in self._parts])
         if self._grid is None:
-            col = np.full(self.n, value, dtype=self._cols[name].dtype)
-            return WalkerTable(columns={**self._cols, name: col})
+            cols = self._columns()
+            col = np.full(self.n, value, dtype=cols[name].dtype)
+            return WalkerTable(columns={**cols, name: col})
         return WalkerTable(
             grid={
                 **{k: list(v) for k, v in self._grid.items()},
@@ -596,10 +607,10 @@ def _sample(
             raise _err(src, "axes", "the sweep has no walkers")
         return WalkerTable(grid={a: axes[a] for a in names})
     elif sampling == "random":
-        n = sw.get("n")
-        if n is None:
+        n_given = sw.get("n")
+        if n_given is None:
             raise _err(src, "sweep.n", "random sampling needs n")
-        n = int(_number(src, "sweep.n", n, integer=True))
+        n = int(_number(src, "sweep.n", n_given, integer=True))
         if n <= 0:
             raise _err(src, "sweep.n", f"must be > 0, got {n}")
         if n > MAX_WALKERS:
@@ -619,7 +630,7 @@ def _sample(
                 "walkers (a grid needs no table: it is expanded chunk by chunk)",
             )
         rng = np.random.default_rng(seed)
-        cols = []
+        cols: list[Any] = []
         for a in names:
             vals = axes[a]
             if len(vals) == 1 and isinstance(vals[0], tuple):

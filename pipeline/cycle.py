@@ -132,6 +132,7 @@ class ReturnMap:
                 trace_every=1,
                 n_trace=k,
             )
+            assert tr is not None, "a traced run returns its trace"
             full = tr if prev is None else np.concatenate([prev, tr], axis=1)
             for j in np.flatnonzero(todo):
                 row = _section_row(full[j], self.reading, self.dt, 0)

@@ -13,6 +13,7 @@ step run in one batched kernel call.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -190,7 +191,7 @@ def neutral_band(
     reading: Reading,
     backend: Backend,
     kind: str,
-    sizes: list[float],
+    sizes: list[float] | np.ndarray,
     st: NeutralSettings = NeutralSettings(),
 ) -> dict:
     """phi_b and phi_f (rad) for each size of `kind`, the scan, and whether the normal phi_c
@@ -223,7 +224,7 @@ def neutral_band(
         lo_out = np.where(np.isfinite(mid_lo) & ~wl, mid_lo, lo_out)
         hi_in = np.where(np.isfinite(mid_hi) & wh, mid_hi, hi_in)
         hi_out = np.where(np.isfinite(mid_hi) & ~wh, mid_hi, hi_out)
-    rows = []
+    rows: list[dict[str, Any]] = []
     for k, size in enumerate(sizes):
         e = edges[k]
         row = {

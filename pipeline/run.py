@@ -120,6 +120,7 @@ def run_chunk(
     data.update(metrics)
     df = pd.DataFrame(data)
     if trace_every:
+        assert tr is not None, "a traced run returns its trace"
         df.attrs["trace"] = tr[0]
     return df
 
@@ -283,12 +284,15 @@ def code_sha256(root: Path = ROOT) -> str:
     for f in numeric_files(root):
         tree = ast.parse(f.read_text())
         for node in ast.walk(tree):
-            body = getattr(node, "body", None)
+            if not isinstance(
+                node, ast.Module | ast.FunctionDef | ast.AsyncFunctionDef | ast.ClassDef
+            ):
+                continue  # only these hold docstrings
+            body = node.body
             if (
-                isinstance(body, list)
-                and body
+                body
                 and isinstance(body[0], ast.Expr)
-                and isinstance(getattr(body[0], "value", None), ast.Constant)
+                and isinstance(body[0].value, ast.Constant)
                 and isinstance(body[0].value.value, str)
             ):
                 node.body = body[1:] or [ast.Pass()]
@@ -433,7 +437,7 @@ def _run_chunks(
         else:
             _run_pool(todo, task, workers, finished)
     except KeyboardInterrupt:
-        k = len(store.read_manifest(out)["done"])
+        k = len((store.read_manifest(out) or {}).get("done", []))
         store.Interrupted.last = (
             f"interrupted: {k}/{n_chunks} chunks done; run the same command again to resume"
         )

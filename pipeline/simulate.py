@@ -108,6 +108,7 @@ def simulate_one(
             trace_every=every,
             n_trace=1,
         )
+        assert tr0 is not None, "a traced run returns its trace"
         parts.append(tr0[0])
         x_onset = s[:, S["x1"]] if x_onset is None else x_onset
     p, e = scenario.kernel_inputs(reading, cols, on, x_onset=x_onset, v_steady=v_steady, t_stat=ts)
@@ -123,6 +124,7 @@ def simulate_one(
         trace_every=every,
         n_trace=1,
     )
+    assert tr is not None, "a traced run returns its trace"
     parts.append(tr[0])
     trace = trace_frame(np.concatenate(parts), reading)
     summary = _summary(reading, summarize(s1, d1, p), thresholds, trace, t_stat, dt)

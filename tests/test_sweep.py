@@ -185,26 +185,24 @@ def test_resume_after_kill_equals_uninterrupted(tmp_path, ti_backend):
 
 
 def test_dataset_reads_with_pyarrow_dataset_polars_and_duckdb(smoke_run):
+    """The dataset is plain Parquet: three other readers (the dev extra installs polars and
+    duckdb) see the same walkers, forces and outcomes as pandas."""
+    import duckdb
+    import polars as pl
     import pyarrow.dataset as ds
 
-    assert ds.dataset(smoke_run, format="parquet").count_rows() == 12
-    try:
-        import polars as pl
-    except ImportError:
-        pl = None
-    if pl is not None:
-        assert pl.read_parquet(str(smoke_run / "*.parquet")).height == 12
-    try:
-        import duckdb
-    except ImportError:
-        duckdb = None
-    if duckdb is not None:
-        n = duckdb.sql(f"select count(*) from read_parquet('{smoke_run}/*.parquet')").fetchall()[0][
-            0
-        ]
-        assert n == 12
-    if pl is None and duckdb is None:
-        pytest.skip("polars and duckdb are not installed; pyarrow.dataset read it")
+    want = store.read_dataset(smoke_run).sort_values("walker_id")
+    cols = ["walker_id", "force_N", "outcome", "t_end_s"]
+    got_ds = ds.dataset(smoke_run, format="parquet").to_table(columns=cols).to_pandas()
+    got_pl = pl.read_parquet(str(smoke_run / "part-*.parquet"), columns=cols).to_pandas()
+    got_db = duckdb.sql(
+        f"select {', '.join(cols)} from read_parquet('{smoke_run}/part-*.parquet')"
+    ).df()
+    want = want[cols].reset_index(drop=True).astype({"outcome": str})
+    for got in (got_ds, got_pl, got_db):
+        got = got.sort_values("walker_id").reset_index(drop=True).astype({"outcome": str})
+        assert len(got) == 12
+        pd.testing.assert_frame_equal(got, want, check_dtype=False, check_exact=True)
 
 
 def test_model_axis_mixes_readings_in_one_chunk(ti_backend, tmp_path):

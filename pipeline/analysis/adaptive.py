@@ -97,8 +97,9 @@ def search(
     """Run one condition's search. `evaluate(forces)` runs every onset phase at each |F| and
     returns (|F| per walker, walked per walker). Returns (final fit, |F|, walked, rounds)."""
     forces = initial_forces(f_max, s)
+    if s.max_rounds < 1:
+        raise ValueError(f"max_rounds must be >= 1, got {s.max_rounds}")
     all_f, all_w = np.zeros(0), np.zeros(0, dtype=bool)
-    fit = None
     for r in range(s.max_rounds):
         f, w = evaluate(forces)
         all_f, all_w = np.r_[all_f, f], np.r_[all_w, w]
@@ -108,4 +109,4 @@ def search(
         forces = next_forces(all_f, fit, f_max, s)
         if len(forces) == 0:
             return fit, all_f, all_w, r + 1
-    return fit, all_f, all_w, s.max_rounds
+    raise AssertionError("unreachable: the last round returns")

@@ -26,7 +26,7 @@ class Kind:
     unit: str
     directional: bool  # forces have a direction; an impairment does not
     neutral: float  # the column's value of no perturbation
-    directions: tuple[str, str] = ("forward", "backward")  # names of the + and - sides
+    directions: tuple[str, ...] = ("forward", "backward")  # names of the + and - sides
 
     def size(self, v: np.ndarray) -> np.ndarray:
         """The size (kind's unit, >= 0) of column values `v`."""
