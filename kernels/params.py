@@ -242,6 +242,9 @@ class Reading:
 
     name: str = "literal"
     description: str = ""
+    # "live": a subject of today's configs and docs; "history": kept so that the docs'
+    # earlier results can be rerun, used by no shipped sweep (`flexwalk models` shows it)
+    status: str = "live"
     variant: Variant = Variant()
     params: Params = Params()
     weights: tuple[tuple[int, int, float], ...] = SEED_WEIGHTS
@@ -264,6 +267,9 @@ def _model_dir() -> Path:
 
 
 MODEL_DIR = _model_dir()
+
+
+READING_STATUS = ("live", "history")
 
 
 class ReadingError(InputError):
@@ -305,7 +311,7 @@ def _weights(src: str, spec: Any, base: tuple) -> tuple[tuple[int, int, float], 
 def reading_from_dict(data: dict[str, Any], src: str = "<dict>") -> Reading:
     """Build a `Reading` from parsed TOML (or `Reading.to_dict()`); numbers may be given as
     ``{pi = 0.05}``. Every parameter is checked against its physical bounds."""
-    allowed = {"name", "description", "variant", "params", "start", "weights"}
+    allowed = {"name", "description", "status", "variant", "params", "start", "weights"}
     known_keys(src, "model", data, allowed, ReadingError)
     var = table(src, data, "variant", ReadingError)
     known_keys(src, "variant", var, {f.name for f in fields(Variant)}, ReadingError)
@@ -341,9 +347,13 @@ def reading_from_dict(data: dict[str, Any], src: str = "<dict>") -> Reading:
             sv[k] = number(src, f"start.{k}", v, cls=ReadingError)
     weights = _weights(src, data["weights"], SEED_WEIGHTS) if "weights" in data else SEED_WEIGHTS
     name = data.get("name", Path(src).stem)
+    status = string(src, "status", data.get("status", "live"), ReadingError)
+    if status not in READING_STATUS:
+        raise err(src, "status", f"must be one of {READING_STATUS}, got {status!r}", ReadingError)
     return Reading(
         name=string(src, "name", name, ReadingError),
         description=string(src, "description", data.get("description", ""), ReadingError),
+        status=status,
         variant=variant,
         params=Params(**vals),
         weights=weights,

@@ -17,6 +17,7 @@ from kernels.validate import InputError
 
 EXIT_USAGE = 2
 EXIT_INTERRUPTED = 130  # 128 + SIGINT, as a shell reports it
+EXIT_FAILURE = 1  # the inputs were right, but the machine could not do it (disk full)
 
 
 class _HelpFormatter(argparse.ArgumentDefaultsHelpFormatter):
@@ -288,7 +289,7 @@ def _fmt(x) -> str:
 
 def cmd_sweep(args) -> int:
     from .config import load_config
-    from .dask_exec import DaskUnavailable
+    from .dask_exec import DaskNoWorkers, DaskUnavailable
     from .run import run_sweep
     from .store import StoreError
     from .warmup import WarmupError
@@ -296,6 +297,8 @@ def cmd_sweep(args) -> int:
     cfg = load_config(args.config)
     if args.scheduler and args.executor != "dask":
         raise UsageError("--scheduler: needs --executor dask")
+    if args.dask_worker_timeout is not None and args.executor != "dask":
+        raise UsageError("--dask-worker-timeout: needs --executor dask")
     if args.workers < 1:
         raise UsageError(f"--workers: must be >= 1, got {args.workers}")
     if args.model:
@@ -321,12 +324,18 @@ def cmd_sweep(args) -> int:
     _out_dir(out, "--out")
     if args.report:
         _out_dir(args.report, "--report")
-        from .store import is_inside
+        from .store import dataset_holding, is_inside
 
         if is_inside(args.report, out):
             raise UsageError(
                 f"--report {args.report}: inside the dataset {out}; a report "
                 "there would break pd.read_parquet; write it elsewhere"
+            )
+        held = dataset_holding(args.report)
+        if held is not None:
+            raise UsageError(
+                f"--report {args.report}: inside another flexwalk dataset ({held}); "
+                "a report there would break that dataset's readers; write it elsewhere"
             )
     from .store import check_writable
 
@@ -362,9 +371,13 @@ def cmd_sweep(args) -> int:
             chunk_size=args.chunk_size,
             executor=args.executor,
             scheduler=args.scheduler,
+            dask_worker_timeout_s=args.dask_worker_timeout,
         )
     except (StoreError, WarmupError, DaskUnavailable) as e:
         raise UsageError(str(e)) from None
+    except DaskNoWorkers as e:
+        print(f"flexwalk: error: {e}", file=sys.stderr)
+        return EXIT_FAILURE
     report = None
     if args.report:
         from .report import write_report
@@ -506,6 +519,7 @@ def cmd_models(args) -> int:
             {
                 "name": name,
                 "description": reading.description,
+                "status": reading.status,
                 "gate": reading.variant.gate,
                 "calibrated": is_calibrated(name),
                 "default": name == DEFAULT_READING,
@@ -517,10 +531,12 @@ def cmd_models(args) -> int:
     w = max(len(r["name"]) for r in rows)
     for r in rows:
         mark = "*" if r["default"] else ("!" if r["calibrated"] else " ")
-        print(f"{mark} {r['name']:<{w}}  {r['description']}")
+        print(f"{mark} {r['name']:<{w}}  {r['status']:<7}  {r['description']}")
     print(
         "\n* the default reading; ! calibrated to the paper's own push results by CMA-ES "
-        "(its thresholds are fits, not evidence)"
+        "(its thresholds are fits, not evidence)\n"
+        "live: used by today's configs and docs; history: kept so the docs' earlier results "
+        "rerun, used by no shipped sweep"
     )
     return 0
 
@@ -761,6 +777,14 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument("--scheduler", default=None, help="dask scheduler address, e.g. tcp://HOST:8786")
     p.add_argument(
+        "--dask-worker-timeout",
+        type=_pos,
+        default=None,
+        metavar="SECONDS",
+        help="give up (exit 1, finished chunks kept) after this long with no Dask worker "
+        "(default: 300)",
+    )
+    p.add_argument(
         "--chunk-size",
         type=_posint,
         default=None,
@@ -888,6 +912,20 @@ def build_parser() -> argparse.ArgumentParser:
     return ap
 
 
+def _os_error(e: OSError) -> str:
+    """One line for an OS error, with what is safe to do next."""
+    import errno
+
+    where = f"writing {e.filename}" if e.filename else "input/output"
+    why = e.strerror or str(e)
+    if e.errno in (errno.ENOSPC, errno.EFBIG, errno.EDQUOT):
+        return (
+            f"{where}: {why}; the chunks already written are kept (the manifest lists them): "
+            "free space or raise the limit, then run the same command again to resume"
+        )
+    return f"{where}: {why}"
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = build_parser()
     try:
@@ -905,6 +943,9 @@ def main(argv: list[str] | None = None) -> int:
     except FileNotFoundError as e:
         print(f"flexwalk: error: {e}", file=sys.stderr)
         return EXIT_USAGE
+    except OSError as e:  # a full disk, a file-size limit, a read-only or lost filesystem
+        print(f"flexwalk: error: {_os_error(e)}", file=sys.stderr)
+        return EXIT_FAILURE
     except KeyboardInterrupt:
         from .store import Interrupted
 

@@ -16,6 +16,15 @@ class DaskUnavailable(RuntimeError):
     """dask.distributed is not installed."""
 
 
+class DaskNoWorkers(RuntimeError):
+    """The cluster has had no worker for longer than the sweep is willing to wait."""
+
+
+# how long a sweep waits on a cluster with no worker at all before it gives up (s); the
+# chunks already done are kept, and the same command resumes
+NO_WORKER_TIMEOUT_S = 300.0
+
+
 def run_tasks(
     tasks: dict[int, Any],
     fn: Callable[[Any], int],
@@ -24,14 +33,18 @@ def run_tasks(
     scheduler=None,
     workers: int = 1,
     retries: int = 3,
+    no_worker_timeout_s: float = NO_WORKER_TIMEOUT_S,
+    poll_s: float = 1.0,
 ) -> None:
     """Submit fn(task) for every task; call finished(chunk) as each completes.
 
     `scheduler` is an address (tcp://HOST:8786), an existing distributed.Client (left open),
-    or None for a LocalCluster of `workers` single-threaded processes."""
+    or None for a LocalCluster of `workers` single-threaded processes. A cluster left with no
+    worker for `no_worker_timeout_s` (every worker killed or pre-empted) raises
+    DaskNoWorkers instead of waiting for ever."""
     try:
         import dask
-        from distributed import Client, LocalCluster, as_completed
+        from distributed import Client, LocalCluster
     except ImportError:
         raise DaskUnavailable(
             "--executor dask needs dask.distributed: pip install 'flexwalk[dask]'"
@@ -57,10 +70,41 @@ def run_tasks(
             client.submit(fn, t, key=f"flexwalk-chunk-{c}", retries=retries, pure=False)
             for c, t in tasks.items()
         ]
-        for f in as_completed(futs):
-            finished(f.result())
+        _collect(client, futs, finished, no_worker_timeout_s, poll_s)
     finally:
         if own:
             client.close()
         if cluster is not None:
             cluster.close()
+
+
+def _collect(client, futs: list, finished, no_worker_timeout_s: float, poll_s: float) -> None:
+    """Hand each finished future's chunk to `finished`, watching that some worker is left."""
+    import time
+
+    from distributed import wait
+
+    pending = set(futs)
+    alone_since = None  # when the cluster was last seen with no worker
+    while pending:
+        try:
+            done = wait(list(pending), timeout=poll_s, return_when="FIRST_COMPLETED").done
+        except TimeoutError:
+            done = set()
+        for f in done:
+            finished(f.result())
+        pending -= set(done)
+        if not pending or done:
+            alone_since = None
+            continue
+        if client.scheduler_info().get("workers"):
+            alone_since = None
+        elif alone_since is None:
+            alone_since = time.monotonic()
+        elif time.monotonic() - alone_since > no_worker_timeout_s:
+            raise DaskNoWorkers(
+                f"the Dask scheduler {client.scheduler.address} has had no worker for "
+                f"{no_worker_timeout_s:.0f} s; {len(pending)} of {len(futs)} chunks are not "
+                "done (the finished ones are kept): start workers and run the same command "
+                "again to resume"
+            )

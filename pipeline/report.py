@@ -541,6 +541,12 @@ def write_report(
     out = Path(out or default_report_dir(results))
     if store.is_inside(out, results):
         raise store.StoreError(f"{out}: inside the dataset {results}; write the report elsewhere")
+    held = store.dataset_holding(out)
+    if held is not None:
+        raise store.StoreError(
+            f"{out}: inside another flexwalk dataset ({held}); a report there would break "
+            "that dataset's readers; write the report elsewhere"
+        )
     out.mkdir(parents=True, exist_ok=True)
     if not quiet:
         print(f"report: {len(df)} walkers -> {out}", file=sys.stderr)

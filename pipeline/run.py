@@ -328,6 +328,7 @@ def run_sweep(
     chunk_size: int | None = None,
     executor: str = "local",
     scheduler: str | None = None,
+    dask_worker_timeout_s: float | None = None,
 ) -> dict:
     """Run every missing chunk of `cfg` into directory `out`. Returns timing figures.
 
@@ -335,8 +336,10 @@ def run_sweep(
     walker table, the dataset schema and the backend's spec), then the Fig. 3 traces.
     executor "local": in this process (`workers` = 1) or `workers` spawned processes;
     "dask": one task per chunk on a dask.distributed cluster (`scheduler` address, or a
-    LocalCluster of `workers` processes). Every path writes the same part files, and every
-    worker rebuilds the same backend (arch and lanes included) from its spec."""
+    LocalCluster of `workers` processes; `dask_worker_timeout_s` bounds a wait on a cluster
+    with no worker). Every path writes the same part files, and every worker rebuilds the
+    same backend (arch and lanes included) from its spec. `out` is resolved here, so that a
+    worker in another directory writes to the same place."""
 
     from .warmup import run_warmup
 
@@ -362,7 +365,19 @@ def run_sweep(
         done = store.prepare(out, _resume_key(cfg, chunk), n_chunks, overwrite, n)
         prov = _provenance(cfg, warm, backend.spec)  # once: it runs git
         n_run, t_sweep = _run_chunks(
-            cfg, out, backend, warm, prov, done, chunk, workers, threads, quiet, executor, scheduler
+            cfg,
+            out,
+            backend,
+            warm,
+            prov,
+            done,
+            chunk,
+            workers,
+            threads,
+            quiet,
+            executor,
+            scheduler,
+            dask_worker_timeout_s=dask_worker_timeout_s,
         )
         t_sweep -= t0
         if st.fig3_traces and not store.has_fig3(out):
@@ -381,7 +396,20 @@ def run_sweep(
 
 
 def _run_chunks(
-    cfg, out, backend, warm, prov, done, chunk, workers, threads, quiet, executor, scheduler
+    cfg,
+    out,
+    backend,
+    warm,
+    prov,
+    done,
+    chunk,
+    workers,
+    threads,
+    quiet,
+    executor,
+    scheduler,
+    *,
+    dask_worker_timeout_s: float | None = None,
 ) -> tuple[int, float]:
     """Run the chunks not `done`; returns (walkers run, perf_counter at the end). Ctrl-C
     stops every worker, keeps the chunks that finished, and re-raises KeyboardInterrupt
@@ -405,7 +433,15 @@ def _run_chunks(
             sel = models == m
             parts.append((warm[m], {k: v[sel] for k, v in table.items()}, ids[sel]))
         return ChunkTask(
-            c, parts, st.horizon_s, cfg.thresholds, str(out), prov, schema, worker_spec, early_exit
+            c,
+            parts,
+            st.horizon_s,
+            cfg.thresholds,
+            str(out.resolve()),
+            prov,
+            schema,
+            worker_spec,
+            early_exit,
         )
 
     todo = [c for c in range(n_chunks) if c not in done]
@@ -421,7 +457,7 @@ def _run_chunks(
 
     try:
         if executor == "dask":
-            from .dask_exec import run_tasks
+            from .dask_exec import NO_WORKER_TIMEOUT_S, run_tasks
 
             run_tasks(
                 {c: task(c) for c in todo},
@@ -429,6 +465,7 @@ def _run_chunks(
                 finished,
                 scheduler=scheduler,
                 workers=workers,
+                no_worker_timeout_s=dask_worker_timeout_s or NO_WORKER_TIMEOUT_S,
             )
         elif workers <= 1:
             for c in todo:

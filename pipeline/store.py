@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import json
 import os
+import re
 from pathlib import Path
 
 import pandas as pd
@@ -31,13 +32,21 @@ def part_name(chunk: int) -> str:
     return f"part-{chunk:05d}.parquet"
 
 
+def _tmp_name(path: Path) -> Path:
+    return path.with_name(f".{path.name}.tmp-{os.getpid()}")
+
+
 def _atomic_write_bytes(path: Path, data: bytes) -> None:
-    tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
-    with open(tmp, "wb") as f:
-        f.write(data)
-        f.flush()
-        os.fsync(f.fileno())
-    os.replace(tmp, path)
+    tmp = _tmp_name(path)
+    try:
+        with open(tmp, "wb") as f:
+            f.write(data)
+            f.flush()
+            os.fsync(f.fileno())
+        os.replace(tmp, path)
+    except OSError:
+        tmp.unlink(missing_ok=True)  # a full disk or a file-size limit leaves nothing half-made
+        raise
 
 
 def _write_table(path: Path, table: pa.Table, provenance: dict) -> Path:
@@ -45,11 +54,17 @@ def _write_table(path: Path, table: pa.Table, provenance: dict) -> Path:
     meta = dict(table.schema.metadata or {})
     meta[b"flexwalk"] = json.dumps(provenance, sort_keys=True).encode()
     table = table.replace_schema_metadata(meta)
-    tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
-    pq.write_table(table, tmp)
-    with open(tmp, "rb") as f:
-        os.fsync(f.fileno())
-    os.replace(tmp, path)
+    tmp = _tmp_name(path)
+    try:
+        pq.write_table(table, tmp)
+        with open(tmp, "rb") as f:
+            os.fsync(f.fileno())
+        os.replace(tmp, path)
+    except OSError as e:  # pyarrow's carry no errno or file name: give them back
+        tmp.unlink(missing_ok=True)
+        m = re.search(r"\[Errno (\d+)\] ([^.:\n]+)", str(e))
+        code = e.errno or (int(m.group(1)) if m else None)
+        raise OSError(code, e.strerror or (m.group(2) if m else str(e)), str(path)) from e
     return path
 
 
@@ -171,10 +186,18 @@ def _lock_holder(out: Path) -> dict | None:
 
 
 def _busy(out: Path, holder: dict) -> StoreError:
-    return StoreError(
+    import socket
+
+    msg = (
         f"{out}: already being written by PID {holder.get('pid')} on "
         f"{holder.get('host')} since {holder.get('since')}"
     )
+    if holder.get("host") != socket.gethostname():  # this host cannot see whether it lives
+        msg += (
+            f"; if that process is gone (a batch system's kill, a lost node), delete "
+            f"{out / LOCK} and run the same command again to resume"
+        )
+    return StoreError(msg)
 
 
 def _refuse_foreign(out: Path) -> None:
@@ -352,6 +375,38 @@ def mark_done(out: Path, chunk: int) -> None:
     write_manifest(out, man)
 
 
+def is_dataset(d: str | Path) -> bool:
+    """Does directory `d` hold a flexwalk dataset (a manifest or part files)?"""
+    d = Path(d)
+    return d.is_dir() and ((d / MANIFEST).is_file() or any(d.glob("part-*.parquet")))
+
+
+def dataset_holding(d: str | Path) -> Path | None:
+    """The flexwalk dataset at `d` or at a folder above it, or None: a report written there
+    would be read as part of that dataset (pyarrow reads subfolders too)."""
+    p = Path(d).resolve()
+    for q in (p, *p.parents):
+        if is_dataset(q):
+            return q
+    return None
+
+
+def verify_parts(results: str | Path, man: dict) -> None:
+    """Check every done part against the manifest's size and sha256 before it is read, so
+    that a damaged part is named, not read as changed numbers. Raises StoreError."""
+    r = Path(results)
+    recs = man.get("parts", {})
+    if not recs:
+        return  # a manifest from before the checksums: nothing to check against
+    for c in man["done"]:
+        problem = _part_problem(r, c, recs.get(str(c)))
+        if problem is not None:
+            raise StoreError(
+                f"{r / part_name(c)}: {problem}; run the sweep again with the same --out "
+                "to recompute it"
+            )
+
+
 def is_inside(a: str | Path, b: str | Path) -> bool:
     """Is `a` equal to or inside directory `b`?"""
     pa, pb = Path(a).resolve(), Path(b).resolve()
@@ -383,6 +438,7 @@ def require_dataset(
             "n_walkers": None,
             "walkers_done": None,
         }
+    verify_parts(r, man)
     n_chunks = man.get("chunking", {}).get("n_chunks", man.get("n_chunks"))
     rows = man.get("parts", {})
     if rows:

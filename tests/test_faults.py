@@ -3,6 +3,8 @@ right answer now: exit 2 naming the flag or field, no traceback, nothing half-do
 
 from __future__ import annotations
 
+import os
+
 import pytest
 
 from kernels.layout import MAX_STEPS
@@ -124,3 +126,214 @@ def test_the_dataset_format_is_versioned_and_checked_on_read(tmp_path, capsys):
     assert json.loads(capsys.readouterr().out)["format_version"] == 1
     with pytest.raises(store.StoreError, match="format_version 1, written by an older"):
         store.prepare(out, key, 1, overwrite=False)
+
+
+# --- the dataset's files: N1, N2, N4, N5, N9, N10 (a 12-walker sweep in 3 parts) -----------
+
+SMALL = (
+    '[sweep]\nname = "faults"\nmodel = "walking"\n'
+    '[axes]\nforce_N = [-150.0, 0.0, 150.0]\nonset_phase = [0.0, 0.5]\nphi_m = ["0.05pi", "0pi"]\n'
+    "[settings]\nhorizon_s = 1.0\nwarmup_s = 6.0\nchunk_size = 5\nfig3_traces = false\n"
+)
+
+
+def _files(d):
+    return {p.name: p.read_bytes() for p in sorted(d.iterdir()) if p.is_file()}
+
+
+@pytest.fixture(scope="module")
+def small(tmp_path_factory, ti_backend):
+    """(config path, a finished dataset) of the 12-walker sweep."""
+    root = tmp_path_factory.mktemp("faults")
+    cfg = root / "small.toml"
+    cfg.write_text(SMALL)
+    out = root / "ref"
+    assert main(["sweep", str(cfg), "--out", str(out), "--quiet"]) == 0
+    return cfg, out
+
+
+def _copy(src, dst):
+    import shutil
+
+    shutil.copytree(src, dst)
+    return dst
+
+
+@pytest.mark.parametrize("where", ["", "sub/report"])
+def test_a_report_into_another_dataset_is_refused_and_leaves_it_intact(
+    small, tmp_path, capsys, where
+):
+    """N1: `report A --out B` with B (or a folder in it) another dataset used to write the
+    report among B's parts, after which B no longer read."""
+    import pandas as pd
+
+    cfg, ref = small
+    other = _copy(ref, tmp_path / "other")
+    before = _files(other)
+    target = other / where if where else other
+    assert main(["report", str(ref), "--out", str(target), "--quiet"]) == 2
+    err = capsys.readouterr().err
+    assert "inside another flexwalk dataset" in err and "Traceback" not in err
+    assert _files(other) == before and not (other / "sub").exists()
+    assert len(pd.read_parquet(other)) == 12
+    # and the sweep's --report is held to the same rule
+    assert main(["sweep", str(cfg), "--out", str(tmp_path / "new"), "--report", str(other)]) == 2
+    assert "inside another flexwalk dataset" in capsys.readouterr().err
+    assert _files(other) == before and not (tmp_path / "new").exists()
+
+
+@pytest.mark.parametrize("flip", ["byte", "bit"])
+def test_a_damaged_part_is_named_by_info_report_and_compare(small, tmp_path, capsys, flip):
+    """N2: a flipped byte gave a pyarrow traceback; a flipped bit (41 of 204 offsets tried)
+    gave silently changed data and duplicate walker_ids. The manifest's sha256 catches
+    both before anything is read."""
+    _, ref = small
+    bad = _copy(ref, tmp_path / "bad")
+    part = bad / "part-00001.parquet"
+    data = bytearray(part.read_bytes())
+    k = 297 if flip == "bit" else len(data) // 2
+    data[k] ^= 0x01 if flip == "bit" else 0xFF
+    part.write_bytes(bytes(data))
+    for argv in (
+        ["info", str(bad)],
+        ["report", str(bad), "--out", str(tmp_path / "rep"), "--quiet"],
+        ["compare", str(ref), str(bad)],
+    ):
+        assert main(argv) == 2, argv
+        err = capsys.readouterr().err
+        assert "part-00001.parquet: corrupt (its sha256 differs" in err, argv
+        assert "run the sweep again" in err and "Traceback" not in err
+        assert err.count("\n") == 1
+    assert not (tmp_path / "rep").exists()
+    assert main(["info", str(ref)]) == 0  # the intact one still reads
+
+
+def test_a_relative_out_reaches_a_worker_in_another_directory(small, tmp_path, monkeypatch):
+    """N4: a Dask worker resolves a relative --out against its own cwd; the client now
+    sends the resolved path. The stand-in cluster runs each task from another cwd."""
+    import pandas as pd
+
+    from pipeline import dask_exec
+
+    cfg, ref = small
+    elsewhere = tmp_path / "worker-cwd"
+    elsewhere.mkdir()
+    seen = []
+
+    def run_tasks(tasks, fn, finished, **kw):
+        here = os.getcwd()
+        for t in tasks.values():
+            seen.append(t.out)
+            os.chdir(elsewhere)
+            try:
+                c = fn(t)
+            finally:
+                os.chdir(here)
+            finished(c)
+
+    monkeypatch.setattr(dask_exec, "run_tasks", run_tasks)
+    monkeypatch.chdir(tmp_path)
+    assert main(["sweep", str(cfg), "--out", "rel/out", "--executor", "dask", "--quiet"]) == 0
+    assert seen and all(s == str(tmp_path / "rel" / "out") for s in seen)
+    assert not any(elsewhere.iterdir())
+    got = pd.read_parquet(tmp_path / "rel" / "out").sort_values("walker_id")
+    want = pd.read_parquet(ref).sort_values("walker_id")
+    pd.testing.assert_frame_equal(got.reset_index(drop=True), want.reset_index(drop=True))
+
+
+def _never(x):
+    return x
+
+
+def test_a_cluster_with_no_worker_times_out_with_a_message():
+    """N5: with every worker gone the client used to wait silently (over 10 minutes)."""
+    import time
+
+    from distributed import Client, LocalCluster
+
+    from pipeline.dask_exec import DaskNoWorkers, run_tasks
+
+    with (
+        LocalCluster(n_workers=0, processes=False, dashboard_address=None) as cluster,
+        Client(cluster) as client,
+    ):
+        t0 = time.monotonic()
+        got = []
+        with pytest.raises(DaskNoWorkers, match=r"no worker for 2 s; 3 of 3 chunks are not done"):
+            run_tasks(
+                {0: 0, 1: 1, 2: 2},
+                _never,
+                got.append,
+                scheduler=client,
+                no_worker_timeout_s=2.0,
+                poll_s=0.25,
+            )
+        assert got == [] and time.monotonic() - t0 < 30
+
+
+def test_a_full_disk_is_one_line_and_the_sweep_resumes(small, tmp_path, capsys):
+    """N9: EFBIG (a file-size limit) while writing a part used to be a traceback. Now: one
+    line, exit 1, no temporary file left, the manifest lists exactly the parts on disk, and
+    the same command resumes to the reference dataset."""
+    import resource
+
+    import pandas as pd
+
+    cfg, ref = small
+    out = tmp_path / "full"
+    part = (ref / "part-00000.parquet").stat().st_size
+    soft, hard = resource.getrlimit(resource.RLIMIT_FSIZE)
+    resource.setrlimit(resource.RLIMIT_FSIZE, (part // 2, hard))
+    try:
+        rc = main(["sweep", str(cfg), "--out", str(out), "--quiet"])
+    finally:
+        resource.setrlimit(resource.RLIMIT_FSIZE, (soft, hard))
+    err = capsys.readouterr().err
+    assert rc == 1, err
+    assert err.startswith("flexwalk: error: writing ") and "part-00000.parquet" in err
+    assert "File too large" in err and "run the same command again to resume" in err
+    assert err.count("\n") == 1 and "Traceback" not in err
+    assert not list(out.glob(".*tmp*")) and not (out / "_lock.json").exists()
+    assert store_done(out) == sorted(int(p.name[5:-8]) for p in out.glob("part-*.parquet"))
+    assert main(["sweep", str(cfg), "--out", str(out), "--quiet"]) == 0
+    got, want = pd.read_parquet(out), pd.read_parquet(ref)
+    pd.testing.assert_frame_equal(
+        got.sort_values("walker_id").reset_index(drop=True),
+        want.sort_values("walker_id").reset_index(drop=True),
+    )
+
+
+def store_done(out):
+    from pipeline import store
+
+    return sorted((store.read_manifest(out) or {"done": []})["done"])
+
+
+def test_enospc_reads_as_a_full_disk():
+    import errno
+
+    from pipeline.cli import _os_error
+
+    msg = _os_error(OSError(errno.ENOSPC, "No space left on device", "/x/part-00003.parquet"))
+    assert msg.startswith("writing /x/part-00003.parquet: No space left on device; ")
+    assert "resume" in msg
+    assert _os_error(OSError(errno.EROFS, "Read-only file system", "/x/a")).endswith(
+        "Read-only file system"
+    )
+
+
+def test_a_lock_from_another_host_says_how_to_take_it_over(small, tmp_path, capsys):
+    """N10: a lock left by a killed job on another node is never stale to this host; the
+    message now says what to delete."""
+    import json
+
+    cfg, ref = small
+    out = _copy(ref, tmp_path / "locked")
+    lock = {"pid": 4242, "host": "node-17.cluster", "since": "2026-12-01T00:00:00Z"}
+    (out / "_lock.json").write_text(json.dumps(lock))
+    assert main(["sweep", str(cfg), "--out", str(out), "--quiet"]) == 2
+    err = capsys.readouterr().err
+    assert "already being written by PID 4242 on node-17.cluster" in err
+    assert f"delete {out / '_lock.json'} and run the same command again" in err
+    (out / "_lock.json").unlink()
+    assert main(["sweep", str(cfg), "--out", str(out), "--quiet"]) == 0

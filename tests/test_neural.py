@@ -123,3 +123,43 @@ def test_each_shipped_description_is_its_own():
         assert d, n
         for m, e in desc.items():
             assert m == n or e not in d, (n, m)
+
+
+def test_every_shipped_reading_is_marked_live_or_history(tmp_path):
+    """Each shipped TOML says its status; every reading a shipped sweep config runs is live,
+    and `flexwalk models --json` carries the mark. A bad mark names the file and field."""
+    import glob
+    import json
+    import subprocess
+    import sys
+    import tomllib
+
+    from kernels.params import MODEL_DIR, READING_STATUS, ReadingError, reading_names
+    from pipeline.config import load_config
+
+    for n in reading_names():
+        data = tomllib.loads((MODEL_DIR / f"{n}.toml").read_text())
+        assert data.get("status") in READING_STATUS, n
+    used = set()
+    for path in glob.glob("configs/*.toml") + glob.glob("configs/search/*.toml"):
+        used |= set(load_config(path).walkers.unique("model"))
+    assert {"walking", "walking-neural", "walking-neural-speed"} <= used
+    status = {n: load_reading(n).status for n in reading_names()}
+    assert {n for n in used if status[n] != "live"} == set()
+    assert sorted(n for n, s in status.items() if s == "history") == [
+        "walking-contrast",
+        "walking-near-seed",
+        "walking-paper",
+        "walking-robust",
+    ]
+    out = subprocess.run(
+        [sys.executable, "-m", "pipeline.cli", "models", "--json"],
+        capture_output=True,
+        text=True,
+        check=True,
+    )
+    assert {r["name"]: r["status"] for r in json.loads(out.stdout)} == status
+    bad = tmp_path / "bad.toml"
+    bad.write_text('name = "bad"\nstatus = "retired"\n')
+    with pytest.raises(ReadingError, match=r"bad.toml: status: must be one of"):
+        load_reading(bad)
