@@ -35,7 +35,7 @@ H_SECTION_M = 0.005  # m, swing ankle height that defines the section
 # The sweep's 5e-4 s step puts contact events on a coarse grid: the return map then jumps by
 # about 1e-2 of each coordinate's range as an event moves by one step, more than the finite
 # differences can average out. At 1e-4 s the jumps are ~2e-3 and the multipliers settle
-# (docs/MODEL.md, "The limit cycle", has the convergence table).
+# (docs/findings/limit-cycle.md, has the convergence table).
 DT_CYCLE_S = 1e-4  # s
 FD_STEP = 3e-2  # perturbation length, in units of each coordinate's range over the orbit
 PAIRS_PER_DIM = 10  # random +/- direction pairs per dimension of the section

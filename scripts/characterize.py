@@ -1,4 +1,4 @@
-"""Measure the numbers quoted in docs/MODEL.md; writes reports/characterize.json.
+"""Measure the numbers quoted in docs/MODEL.md and docs/findings/mechanism.md; writes reports/characterize.json.
 
 Run: ``.venv/bin/python scripts/characterize.py [--threads N]``. About two minutes on 2 cores.
 """

@@ -5,7 +5,7 @@ multipliers of the shipped readings against the unit circle.
 
 Writes cycle_band.json (every `flexwalk cycle --json` object, by reading and phi_c),
 multipliers.png and band.png. phi_c is held constant from t = 0 (the protocol of
-docs/MODEL.md's band table); a phi_c at which the warm-up does not walk is recorded as
+docs/findings/limit-cycle.md's band table); a phi_c at which the warm-up does not walk is recorded as
 "no gait". About two minutes on 2 threads.
 """
 

@@ -1,4 +1,4 @@
-"""The neutral bands of docs/MODEL.md: `flexwalk neutral` for each sustained kind, the
+"""The neutral bands of docs/findings/perturbations.md: `flexwalk neutral` for each sustained kind, the
 figure of all three, and the protocol comparison (phi_c constant from t = 0 against
 switched at 5 s), into reports/neutral/.
 

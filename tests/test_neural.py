@@ -52,7 +52,7 @@ def test_gate_opens_in_late_swing_for_a_fifth_of_the_stride(walk60):
 @pytest.mark.parametrize("phi_c_over_pi", [0.0, 0.02, 0.05])
 def test_knee_at_bsp_follows_phi_c(neural, ti_backend, phi_c_over_pi):
     """phi_c switched after 5 s of walking: the knee at BSP equals it within 0.01 pi (within
-    0.003 pi measured). At 0.08 pi it lands at 0.094 pi, 0.014 pi off (docs/MODEL.md)."""
+    0.003 pi measured). At 0.08 pi it lands at 0.094 pi, 0.014 pi off (docs/findings/neural-gate.md)."""
     walker = {"push_duration_s": 0.5, "phi_m": phi_c_over_pi * PI, "window_s": 100.0}
     s, _ = simulate_one(neural, ti_backend, t_end=25.0, onset_s=5.0, values=walker)
     assert s["outcome"] == "walking"
