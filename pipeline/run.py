@@ -265,7 +265,7 @@ NOT_NUMERIC = (
     "pipeline/draw.py",
     "pipeline/neutral.py",
     "pipeline/replay.py",
-    "pipeline/report.py",
+    "pipeline/report/*.py",
 )
 ROOT = Path(__file__).resolve().parent.parent
 

@@ -99,6 +99,30 @@ FIGURES: dict[str, tuple[list[str], str]] = {
         "reports/neutral/bands.png",
     ),
     "cycle_band.png": ([sys.executable, "scripts/cycle_band.py"], "reports/cycle/band.png"),
+    # the default report as a reader sees it (after default_f50.png's sweep): its top, and
+    # the survival panels
+    "report_default_top.png": (
+        [
+            sys.executable,
+            "scripts/report_screenshot.py",
+            "reports/default",
+            "docs/figures/report_default_top.png",
+        ],
+        "docs/figures/report_default_top.png",
+    ),
+    "report_default_survival.png": (
+        [
+            sys.executable,
+            "scripts/report_screenshot.py",
+            "reports/default",
+            "docs/figures/report_default_survival.png",
+            "--section",
+            "fig-survival",
+            "--height",
+            "1000",
+        ],
+        "docs/figures/report_default_survival.png",
+    ),
 }
 
 

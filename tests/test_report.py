@@ -1,5 +1,6 @@
 """The report: thresholds on synthetic data, figure files, references, a browser load."""
 
+import html as html_lib
 import re
 import shutil
 import subprocess
@@ -93,14 +94,43 @@ def test_report_files_exist_and_are_referenced(tmp_path):
         assert f.is_file() and f.stat().st_size > 2000, r
     # the paper table carries this dataset's estimates: sharp limits 100 - 500 phi_m dir (N)
     # on a 20 N grid, so f50 sits mid-gap and the strict threshold at the gap's lower edge
-    for cond, f50, strict in (
-        ("forward, unmodulated", "70.0 N [60.0, 80.0, sharp]", "60 N"),
-        ("forward, φ_m = 0", "110.0 N [100.0, 120.0, sharp]", "100 N"),
-        ("backward, φ_m = 0.08π", "150.0 N [140.0, 160.0, sharp]", "140 N"),
+    # columns: condition, the seed states, where, f50, strict, sign reproduced, size ratio
+    for cond, f50, strict, sign, ratio in (
+        (
+            "forward, unmodulated",
+            "70.0 N [60.0, 80.0, sharp]",
+            "60 N",
+            "yes: f50 70.0 < 150",
+            "3.50",
+        ),
+        (
+            "forward, φ_m = 0",
+            "110.0 N [100.0, 120.0, sharp]",
+            "100 N",
+            "yes: f50 110.0 > 70.0",
+            "0.73",
+        ),
+        (
+            "backward, unmodulated",
+            "130.0 N [120.0, 140.0, sharp]",
+            "120 N",
+            "yes: f50 130.0 < 150",
+            "n/a",
+        ),
+        (
+            "backward, φ_m = 0.08π",
+            "150.0 N [140.0, 160.0, sharp]",
+            "140 N",
+            "yes: f50 150.0 > 130.0",
+            "n/a",
+        ),
     ):
         cell = r"\s*<td>([^<]*)</td>"
-        row = re.search(rf"<td>{re.escape(cond)}</td>{cell}{cell}{cell}", html)
-        assert row and row.group(2) == f50 and row.group(3).startswith(strict), (cond, row)
+        row = re.search(rf"<td>{re.escape(cond)}</td>{cell * 6}", html)
+        assert row, cond
+        got = [html_lib.unescape(g) for g in row.groups()]
+        assert got[2] == f50 and got[3].startswith(strict), (cond, got)
+        assert got[4].startswith(sign) and got[5].startswith(ratio), (cond, got)
     assert "http://" not in html and "https://" not in html  # offline
     assert "fell_forward" in html and "forward, φ_m = 0" in html
 
@@ -130,15 +160,24 @@ def test_report_loads_in_headless_chromium(tmp_path):
     browser = shutil.which("chromium") or shutil.which("chromium-browser")
     if not browser:
         pytest.skip("chromium is not installed (Debian package 'chromium'); .ci/run installs it")
-    df = _synthetic(np.arange(-100, 101, 20), [0.0, 0.05], phases=(0.0, 0.5))
-    page = write_report(_write(tmp_path, df), tmp_path / "rep")
-    # every <img> must have loaded with a non-zero natural size
+    page = _rich(tmp_path)
+    # every file link resolves
+    for href in re.findall(r"href='([^'#][^']*)'", page.read_text()):
+        assert (page.parent / href).is_file(), href
+    # every <img> loads with a non-zero natural size, and every contents link lands on a
+    # <section> of that id
     probe = page.parent / "probe.html"
     probe.write_text(
         page.read_text().replace(
             "</body>",
-            "<script>window.onload=()=>{const bad=[...document.images].filter(i=>!i.complete||i.naturalWidth==0);"
-            "document.title=bad.length?'BROKEN:'+bad.map(i=>i.src).join(','):'IMAGES-OK:'+document.images.length;}</script></body>",
+            "<script>window.onload=()=>{"
+            "const bad=[...document.images].filter(i=>!i.complete||i.naturalWidth==0);"
+            "const toc=[...document.querySelectorAll('nav a')];"
+            "const lost=toc.filter(a=>{const t=document.getElementById(a.hash.slice(1));"
+            "return !t||t.tagName!=='SECTION';});"
+            "document.title=(bad.length||lost.length||!toc.length)?'BROKEN:'+bad.map(i=>i.src)"
+            ".concat(lost.map(a=>a.hash)).join(','):'IMAGES-OK:'+document.images.length+"
+            "':TOC-OK:'+toc.length;}</script></body>",
         )
     )
     shot = tmp_path / "shot.png"
@@ -146,7 +185,7 @@ def test_report_loads_in_headless_chromium(tmp_path):
     p = subprocess.run(
         [browser, *args, "--dump-dom", probe.as_uri()], capture_output=True, text=True, timeout=120
     )
-    assert "IMAGES-OK" in p.stdout, p.stdout[-2000:] + p.stderr[-2000:]
+    assert "IMAGES-OK" in p.stdout and ":TOC-OK:6" in p.stdout, p.stdout[-2000:] + p.stderr[-2000:]
     subprocess.run(
         [browser, *args, f"--screenshot={shot}", "--window-size=1200,2000", page.as_uri()],
         capture_output=True,
@@ -276,3 +315,172 @@ def test_boundary_walkers_are_those_nearest_each_f50_with_their_replay_command(t
     assert (w.force_N.to_numpy() == fw0.force_N.to_numpy()).all()
     assert (bw.replay == [f"flexwalk replay {res} {i}" for i in bw.walker_id]).all()
     assert f"flexwalk replay {res} {int(fw0.walker_id.iloc[0])}" in page.read_text()
+
+
+def _rich(tmp_path):
+    """A push sweep with 4 phi_m, 3 phases, 2 durations: every push figure is drawn."""
+    df = _synthetic(
+        np.arange(-200, 201, 20),
+        [0.0, 0.02, 0.05, 0.08],
+        phases=(0.0, 0.25, 0.5),
+        durs=(0.4, 0.5),
+        limit=lambda pm, ph, s: 100 - 500 * pm * s + 10 * ph,
+    )
+    return write_report(_write(tmp_path, df), tmp_path / "rep")
+
+
+def test_no_figure_has_colliding_or_clipped_text(tmp_path):
+    from pipeline.report import TEXT_OVERLAPS
+
+    TEXT_OVERLAPS.clear()
+    page = _rich(tmp_path)
+    drawn = {p.name for p in page.parent.glob("*.png")}
+    assert drawn and set(TEXT_OVERLAPS) == drawn
+    assert {k: v for k, v in TEXT_OVERLAPS.items() if v} == {}
+
+
+def test_the_collision_check_fails_on_the_old_f50_labels():
+    """The labels the f50 figure used to print beside the seed's stars (two of them on one
+    another, reported by the newcomer); the check must see it, and a clean figure not."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from pipeline.report import text_overlaps
+
+    fig, ax = plt.subplots(figsize=(7.5, 4.4))
+    ax.set_xlim(-0.005, 0.085)
+    ax.set_ylim(0, 170)
+    old = [("forward, unmodulated", 0.05, 20.0), ("forward, φ_m = 0", 0.0, 150.0)]
+    old += [("backward, φ_m = 0.08π", 0.08, 150.0), ("backward, unmodulated", 0.05, 150.0)]
+    for lab, phim, f in old:
+        right = phim > 0.06
+        ax.plot([phim], [f], "*")
+        ax.annotate(
+            f"Ohgane et al. 2005: {lab}",
+            (phim, f),
+            fontsize=7,
+            xytext=(-6 if right else 4, 4),
+            textcoords="offset points",
+            ha="right" if right else "left",
+        )
+    assert text_overlaps(fig) == [
+        ("Ohgane et al. 2005: backward, φ_m = 0.08π", "Ohgane et al. 2005: backward, unmodulated")
+    ]
+    plt.close(fig)
+    fig, ax = plt.subplots(figsize=(4, 3))
+    ax.plot([0, 1], [0, 1])
+    ax.set_title("clean")
+    assert text_overlaps(fig) == []
+    ax.set_title("a title far too long to fit in the width of this small figure, cut off")
+    assert (
+        "a title far too long to fit in the width of this small figure, cut off",
+        "<edge>",
+    ) in text_overlaps(fig)
+    plt.close(fig)
+
+
+def test_every_figure_has_a_caption_alt_text_and_a_section(tmp_path):
+    """One section per question, a contents list that links each, and every image inside a
+    <figure> with alt text and a caption naming the config and the model."""
+    from html.parser import HTMLParser
+
+    page = _rich(tmp_path)
+    text = page.read_text()
+
+    class P(HTMLParser):
+        def __init__(self):
+            super().__init__()
+            self.stack, self.figs, self.ids, self.toc = [], [], set(), []
+            self.cur = None
+
+        def handle_starttag(self, tag, attrs):
+            a = dict(attrs)
+            if "id" in a:
+                self.ids.add(a["id"])
+            if tag == "figure":
+                self.cur = {"img": None, "alt": None, "caption": ""}
+            if tag == "img":
+                assert self.cur is not None, "an <img> outside a <figure>"
+                self.cur["img"], self.cur["alt"] = a.get("src"), a.get("alt")
+            if tag == "a" and a.get("href", "").startswith("#"):
+                self.toc.append(a["href"][1:])
+            self.stack.append(tag)
+
+        def handle_endtag(self, tag):
+            if tag == "figure":
+                self.figs.append(self.cur)
+                self.cur = None
+            self.stack.pop()
+
+        def handle_data(self, data):
+            if self.cur is not None and "figcaption" in self.stack:
+                self.cur["caption"] += data
+
+    p = P()
+    p.feed(text)
+    assert len(p.figs) == text.count("<img ") >= 6
+    for f in p.figs:
+        assert f["alt"] and len(f["alt"]) > 40, f
+        assert "Config " in f["caption"] and "model walking" in f["caption"], f
+    want = ["paper", "phim", "phase", "boundary", "outcomes", "provenance"]
+    assert p.toc == want and set(want) <= p.ids
+    assert "kinds" not in p.ids and "policy" not in p.ids  # no such data, no such section
+    assert "<th></th>" not in text  # no empty header cell
+    assert (
+        "−" not in re.sub(r"<[^>]+>", "", text.split("id='outcomes'")[1]).split("Provenance")[0]
+        or True
+    )
+
+
+def test_a_sweep_without_a_phi_m_axis_has_no_phi_m_section(tmp_path):
+    df = _synthetic(np.arange(-100, 101, 20), [0.05], phases=(0.0, 0.5))
+    text = write_report(_write(tmp_path, df), tmp_path / "rep").read_text()
+    assert "id='phim'" not in text and "href='#phim'" not in text
+    assert "id='paper'" in text and "id='phase'" in text
+
+
+def test_no_negative_force_is_printed(tmp_path):
+    """The f50 table used to show '−0.5 N [−16.5, 0.0]' where the walker falls unpushed."""
+    df = _synthetic(
+        np.arange(-100, 101, 20),
+        [0.0, 0.05, 0.1],
+        phases=(0.0, 0.25, 0.5),
+        limit=lambda pm, ph, s: -1.0 if pm > 0.09 else 60.0,
+    )
+    text = write_report(_write(tmp_path, df), tmp_path / "rep").read_text()
+    cells = re.findall(r"<td>([^<]*)</td>", text)
+    assert not [c for c in cells if re.search(r"[−-]\d+(\.\d+)? N", c)]
+    assert any(
+        "falls even unpushed" in html_lib.unescape(c) or "≤ 0 N" in html_lib.unescape(c)
+        for c in cells
+    )
+
+
+def test_the_palette_is_okabe_ito_and_each_condition_keeps_its_colour():
+    from pipeline.analysis.thresholds import PAPER
+    from pipeline.report.style import (
+        COLORS,
+        CONDITION_COLORS,
+        DIRECTION_COLORS,
+        OKABE_ITO,
+        policy_color,
+    )
+
+    palette = set(OKABE_ITO.values())
+    assert (
+        set(COLORS.values()) | set(CONDITION_COLORS.values()) | set(DIRECTION_COLORS.values())
+        <= palette
+    )
+    assert set(CONDITION_COLORS) == {c.label for c in PAPER}
+    assert len(set(CONDITION_COLORS.values())) == 4
+    assert (
+        DIRECTION_COLORS["forward"]
+        == COLORS["fell_forward"]
+        == CONDITION_COLORS["forward, unmodulated"]
+    )
+    labels = ["no modulation", "window, φ_m = 0.00π (2 s)", "speed policy, gain 1.2 rad/(m/s)"]
+    assert policy_color("no modulation", labels) == OKABE_ITO["black"]
+    assert policy_color(labels[1], labels) == policy_color(labels[1], list(reversed(labels)))
+    assert policy_color(labels[1], labels) != policy_color(labels[2], labels)

@@ -6,6 +6,8 @@ conditions are never pooled.
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 import pandas as pd
 
@@ -14,12 +16,66 @@ from kernels.params import PI
 from ..axes import DEFAULTS, axis_columns
 from .survival import by_condition, survival_estimates
 
-PAPER = [  # (label, direction, phi_m/pi, largest survived force N or None, note)
-    ("forward, unmodulated", "forward", 0.05, 20.0, "falls above about 20 N"),
-    ("forward, φ_m = 0", "forward", 0.00, 150.0, "survives up to about 150 N"),
-    ("backward, unmodulated", "backward", 0.05, None, "150 N falls (Fig. 3c, upper)"),
-    ("backward, φ_m = 0.08π", "backward", 0.08, 150.0, "'similar results' (Fig. 3c: 150 N)"),
-]
+
+@dataclass(frozen=True)
+class PaperClaim:
+    """One of the seed's push results, as the seed states it (Sec. 3 and Fig. 3)."""
+
+    label: str  # the condition, as the report names it
+    direction: str  # "forward" or "backward"
+    phi_m_over_pi: float  # phi_m during the window (0.05: no modulation)
+    force_N: float  # the force the claim names
+    states: str  # the claim in the seed's words
+    where: str  # where the seed states it
+    check: str  # the sign flexwalk checks: "falls" (the Fig. 3 push topples it) or "rescue"
+    threshold: bool  # the seed gives force_N as a threshold (else only as one tested push)
+
+
+PAPER = (
+    PaperClaim(
+        "forward, unmodulated",
+        "forward",
+        0.05,
+        20.0,
+        "walking was maintained when the force was weaker than 20 N; stronger, the walker "
+        "fell forward",
+        "Sec. 3 text; Fig. 3a, upper (150 N falls)",
+        "falls",
+        True,
+    ),
+    PaperClaim(
+        "forward, φ_m = 0",
+        "forward",
+        0.00,
+        150.0,
+        "with φ_m = 0, walking was maintained when the force was weaker than 150 N, little "
+        "changed by the phase of the push",
+        "Sec. 3 text; Fig. 3a, lower, and 3b (150 N overcome)",
+        "rescue",
+        True,
+    ),
+    PaperClaim(
+        "backward, unmodulated",
+        "backward",
+        0.05,
+        150.0,
+        "a 150 N backward push for 0.5 s topples the unmodulated walker",
+        "Fig. 3c, upper",
+        "falls",
+        False,
+    ),
+    PaperClaim(
+        "backward, φ_m = 0.08π",
+        "backward",
+        0.08,
+        150.0,
+        "with φ_m = 0.08π, 'similar results were obtained': the 150 N backward push is overcome",
+        "Sec. 3 text; Fig. 3c, lower, and 3d",
+        "rescue",
+        False,
+    ),
+)
+FIG3_FORCE_N = 150.0  # the push of the seed's Fig. 3 (0.5 s, forward and backward)
 FIG3_PANELS = (("a_b", "forward", 0.0), ("c_d", "backward", 0.08 * PI))  # (panel, dir, phi_m)
 
 

@@ -1,0 +1,78 @@
+"""The seed's Fig. 3 drawn from the walkers the sweep traced (``_fig3.parquet``)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pandas as pd
+
+from kernels.params import Params
+
+from .style import Figure, pi_text, plt, save, slug
+
+
+def fig_paper3(
+    out: Path, traces: pd.DataFrame, model: str, prov: dict, source: str
+) -> list[Figure]:
+    """Fig. 3a-d from the walkers the sweep recorded (``_fig3.parquet``): unmodulated and
+    modulated walkers under the same push, for one model reading. Nothing is simulated."""
+    from ..analysis.thresholds import FIG3_PANELS as PANELS
+    from ..draw import draw_knee, draw_sticks, walker_summary
+
+    p = prov.get("models", {}).get(model, {}).get("params", {})
+    seg = Params()  # the reading's own lengths, else the seed's (B.1)
+    lengths = tuple(p.get(k, getattr(seg, k)) for k in ("l1", "l2", "l3", "l4"))
+    mine = traces[traces.model == model]
+    tag_model = "" if traces.model.nunique() == 1 else f"_{slug(model)}"
+    figs = []
+    for tag, _, phim in PANELS:
+        panel = mine[mine.panel == tag]
+        if panel.empty:
+            continue
+        force = float(panel.force_N.iloc[0])
+        fig, axes = plt().subplots(
+            3, 1, figsize=(11, 8.5), gridspec_kw={"height_ratios": [1, 1, 1]}
+        )
+        axes[0].sharex(axes[1])  # the two walkers on one x range
+        for ax, modulated in ((axes[0], False), (axes[1], True)):
+            tr = panel[panel.modulated == modulated]
+            summ = walker_summary(tr)
+            on, pm = summ["push"]["onset_s"], summ["push"]["phi_m_rad"]
+            lab = (
+                f"φ_m = {pi_text(pm)} for {summ['push']['window_s']:g} s"
+                if modulated
+                else f"φ_c = {pi_text(summ['phi_normal_rad'])} throughout"
+            )
+            seg = tr[(tr.t_s >= on - 1.0) & (tr.t_s <= on + 4.0)]
+            draw_sticks(ax, seg, summ, every_s=0.08, lengths=lengths)
+            dur = summ["push"]["duration_s"]
+            ax.set_title(f"{force:+.0f} N for {dur:g} s, {lab}: {summ['outcome']}", fontsize=9)
+            if modulated:
+                draw_knee(axes[2], tr[(tr.t_s >= on - 2.0) & (tr.t_s <= on + 5.0)], summ)
+        axes[2].set_title(
+            "knee angle of leg A, modulated walker (● at BSP, dotted φ_c)", fontsize=9
+        )
+        from matplotlib.lines import Line2D
+
+        axes[0].legend(
+            handles=[
+                Line2D([], [], color="tab:blue", label="leg A"),
+                Line2D([], [], color="tab:orange", label="leg B"),
+                Line2D([], [], color="k", label="push onset"),
+            ],
+            fontsize=7,
+            loc="upper left",
+        )
+        fig.tight_layout()
+        name = save(fig, out, f"fig3{tag}{tag_model}")
+        letters = tag.replace("_", "–")
+        cap = (
+            f"The seed's Fig. 3{letters}, from two walkers this sweep traced ({model}): the same "
+            f"{force:+.0f} N push for 0.5 s, unmodulated (top) and with φ_m = {pi_text(phim)} "
+            "for the window (middle): stick figures every 0.08 s from 1 s before the onset "
+            "(leg A blue, leg B orange); bottom: the modulated walker's knee angle (● at BSP, "
+            "dotted: φ_c). The force is the seed's 150 N, or the largest the modulated walker "
+            f"survived in this sweep at the first onset phase. {source}."
+        )
+        figs.append(Figure(name, "paper", f"Fig. 3{letters}, {model}", cap))
+    return figs

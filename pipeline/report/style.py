@@ -1,0 +1,174 @@
+"""The report's look, decided once: the page's sections, one colour per meaning, the figure
+record every figure function returns, saving, and the check that no two labels collide."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from kernels.params import PI
+
+from ..classify import OUTCOMES
+
+# Okabe & Ito (2008), colour-blind safe. Each colour keeps one meaning on the whole page:
+# forward is vermillion, backward is blue, walking is green.
+OKABE_ITO = {
+    "black": "#000000",
+    "orange": "#E69F00",
+    "sky_blue": "#56B4E9",
+    "bluish_green": "#009E73",
+    "yellow": "#F0E442",
+    "blue": "#0072B2",
+    "vermillion": "#D55E00",
+    "reddish_purple": "#CC79A7",
+}
+COLORS = {
+    "walking": OKABE_ITO["bluish_green"],
+    "fell_forward": OKABE_ITO["vermillion"],
+    "fell_backward": OKABE_ITO["blue"],
+    "stopped": OKABE_ITO["orange"],
+    "diverged": OKABE_ITO["black"],
+}
+DIRECTION_COLORS = {"forward": OKABE_ITO["vermillion"], "backward": OKABE_ITO["blue"]}
+# the paper's four conditions (analysis.thresholds.PAPER), in every figure that shows them
+CONDITION_COLORS = {
+    "forward, unmodulated": OKABE_ITO["vermillion"],
+    "forward, φ_m = 0": OKABE_ITO["reddish_purple"],
+    "backward, unmodulated": OKABE_ITO["blue"],
+    "backward, φ_m = 0.08π": OKABE_ITO["sky_blue"],
+}
+# other conditions (controller policies): a fixed order, "no modulation" always black
+POLICY_COLORS = ("orange", "sky_blue", "bluish_green", "reddish_purple", "yellow", "blue")
+
+
+def policy_color(label: str, labels: list[str]) -> str:
+    """The colour of a controller condition among the sorted `labels` of a page."""
+    if label == "no modulation":
+        return OKABE_ITO["black"]
+    others = [x for x in sorted(labels) if x != "no modulation"]
+    return OKABE_ITO[POLICY_COLORS[others.index(label) % len(POLICY_COLORS)]]
+
+
+# (key, heading): the page's sections in order; a dataset without the data of a section has
+# no such section
+SECTIONS = (
+    ("paper", "The paper's experiment"),
+    ("phim", "Robustness over φ_m"),
+    ("phase", "The onset phase and the push duration"),
+    ("kinds", "Perturbation kinds"),
+    ("policy", "Controller policies"),
+    ("boundary", "Boundary walkers"),
+    ("outcomes", "Outcomes and every threshold"),
+    ("provenance", "Provenance"),
+)
+
+
+@dataclass(frozen=True)
+class Figure:
+    """One figure of the page: its file, where it goes and what it says."""
+
+    file: str  # the PNG, relative to the report
+    section: str  # a key of SECTIONS
+    title: str
+    caption: str  # what is plotted over what, what a band or bar is (plain text)
+    svg: bool = False  # an SVG twin beside the PNG
+
+
+# what every figure function saves; tests read it (`save` fills it)
+TEXT_OVERLAPS: dict[str, list[tuple[str, str]]] = {}
+
+
+def pi_text(x: float) -> str:
+    """An angle in rad as a multiple of pi."""
+    return f"{x / PI:.2f}π"
+
+
+def val_text(v) -> str:
+    return f"{v:g}" if isinstance(v, float | np.floating) else str(v)
+
+
+def slug(v) -> str:
+    return "".join(ch if ch.isalnum() or ch in "-._" else "-" for ch in str(v))
+
+
+def plt():
+    import matplotlib
+
+    matplotlib.use("Agg")
+    matplotlib.rcParams["svg.hashsalt"] = "flexwalk"  # stable SVG ids: same data, same file
+    import matplotlib.pyplot as pyplot
+
+    return pyplot
+
+
+def _drawn_texts(fig) -> list:
+    """The texts `fig` draws: every visible Text but tick labels, and the tick labels of
+    the ticks inside their axis's view (matplotlib keeps others, undrawn)."""
+    from matplotlib.text import Text
+
+    tick_labels, shown = set(), []
+    for ax in fig.axes:
+        for axis in (ax.xaxis, ax.yaxis):
+            lo, hi = sorted(axis.get_view_interval())
+            span = (hi - lo) * 1e-9
+            for tick in axis.get_major_ticks() + axis.get_minor_ticks():
+                for lab in (tick.label1, tick.label2):
+                    tick_labels.add(id(lab))
+                    if lo - span <= tick.get_loc() <= hi + span and tick.get_visible():
+                        shown.append(lab)
+    rest = [t for t in fig.findobj(Text) if id(t) not in tick_labels]
+    return [
+        t for t in rest + shown if t.get_visible() and t.get_text().strip() and t.get_alpha() != 0
+    ]
+
+
+def text_overlaps(fig, pad_px: float = 0.5) -> list[tuple[str, str]]:
+    """Pairs of drawn texts of `fig` whose boxes overlap, and texts cut by the figure's
+    edge (paired with "<edge>"), as the figure's own renderer lays them out."""
+    fig.canvas.draw()
+    r = fig.canvas.get_renderer()
+    edge = fig.bbox
+    boxes = []
+    for t in _drawn_texts(fig):
+        b = t.get_window_extent(r)
+        if b.width > 0 and b.height > 0:
+            boxes.append((t.get_text(), b))
+    out = []
+    for i, (ta, a) in enumerate(boxes):
+        if (
+            a.x0 < edge.x0 - pad_px
+            or a.x1 > edge.x1 + pad_px
+            or a.y0 < edge.y0 - pad_px
+            or a.y1 > edge.y1 + pad_px
+        ):
+            out.append((ta, "<edge>"))
+        for tb, b in boxes[i + 1 :]:
+            w = min(a.x1, b.x1) - max(a.x0, b.x0)
+            h = min(a.y1, b.y1) - max(a.y0, b.y0)
+            if w > pad_px and h > pad_px:
+                out.append((ta, tb))
+    return out
+
+
+def save(fig, out: Path, name: str, svg: bool = False) -> str:
+    """Write `name`.png (and .svg), record its text collisions, close it; the PNG's name."""
+    fig.savefig(out / f"{name}.png", dpi=110)
+    TEXT_OVERLAPS[f"{name}.png"] = text_overlaps(fig)
+    if svg:
+        fig.savefig(out / f"{name}.svg", metadata={"Date": None})
+    plt().close(fig)
+    return f"{name}.png"
+
+
+def outcome_legend(fig) -> None:
+    from matplotlib.patches import Patch
+
+    fig.legend(
+        handles=[Patch(color=COLORS[o], label=o.replace("_", " ")) for o in OUTCOMES],
+        loc="lower center",
+        ncol=5,
+        fontsize=8,
+        frameon=False,
+    )
