@@ -117,7 +117,9 @@ def _search(cfg, out: Path, backend, warm, overwrite: bool, quiet: bool, t0: flo
             sign = DIRECTIONS[d]
             mine = mine[(np.sign(mine.force_N) == sign) | (mine.force_N == 0)]
             fit = fit_survival(
-                mine.force_N.abs().to_numpy(), (mine.outcome == "walking").to_numpy()
+                mine.force_N.abs().to_numpy(),
+                (mine.outcome == "walking").to_numpy(),
+                phases=mine.onset_phase.to_numpy(),
             )
             if converged(fit, s) or r == s.max_rounds - 1:
                 todo[ci, d] = None

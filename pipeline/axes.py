@@ -329,6 +329,8 @@ AXES: tuple[Axis, ...] = (
 
 
 AXIS = {a.name: a for a in AXES}
+# the column of the onset phase: the sampling unit of every robustness estimate
+PHASE = AXIS["onset_phase"].column
 DEFAULTS = {a.name: a.default for a in AXES}
 
 

@@ -14,7 +14,9 @@ all the condition's onset phases:
    - everything survived: the range is extended (the largest force doubled, up to F_max's
      `extend` multiple); everything fell: new forces below the weakest tested;
 3. stop when the f50 interval's half-width is at most `target_halfwidth_N`, when a sharp
-   boundary's gap is at most twice that, or after `max_rounds` rounds.
+   boundary's gap is at most twice that, when (with the phase as the sampling unit) every
+   phase that sets the interval is placed to within that (`phase_resolution_N`: more forces
+   cannot narrow a spread over phases), or after `max_rounds` rounds.
 
 Forces are rounded to `resolution_N` and never repeated (the same force at the same phases
 would give the same outcomes). The rule depends only on earlier rounds' outcomes, so a
@@ -50,7 +52,14 @@ def halfwidth(fit: SurvivalFit) -> float:
 
 
 def converged(fit: SurvivalFit, s: AdaptiveSettings) -> bool:
-    return fit.fit in ("logit", "separated") and halfwidth(fit) <= s.target_halfwidth_N
+    """The f50 interval is narrow enough; or, with the phase as the sampling unit, the
+    interval is set by the spread over phases and the forces already place every phase
+    that sets it to within the target (more forces would not narrow it)."""
+    if fit.fit not in ("logit", "separated"):
+        return False
+    if halfwidth(fit) <= s.target_halfwidth_N:
+        return True
+    return fit.interval == "phase" and fit.phase_resolution_N <= s.target_halfwidth_N
 
 
 def initial_forces(f_max: float, s: AdaptiveSettings) -> np.ndarray:

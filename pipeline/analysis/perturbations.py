@@ -15,7 +15,7 @@ from dataclasses import asdict, dataclass
 import numpy as np
 import pandas as pd
 
-from ..axes import Axis, axis_columns, perturbation_axes
+from ..axes import PHASE, Axis, axis_columns, perturbation_axes
 from .survival import fit_survival
 
 
@@ -72,8 +72,9 @@ def condition_of(df: pd.DataFrame, k: Kind) -> list[str]:
     return [c for c in axis_columns(df.columns) if c != "onset_phase" and c not in sizes]
 
 
-def size_rows(df: pd.DataFrame, k: Kind):
-    """(condition dict, direction, sizes, walked) per condition and direction of kind `k`."""
+def size_rows(df: pd.DataFrame, k: Kind, with_phase: bool = False):
+    """(condition dict, direction, sizes, walked) per condition and direction of kind `k`;
+    `with_phase` adds each walker's onset phase (None where the dataset has none)."""
     kinds = kind_of(df)
     mine = df[(kinds == k.name) | (kinds == "none")]
     by = [
@@ -92,7 +93,12 @@ def size_rows(df: pd.DataFrame, k: Kind):
         dirs = ((plus, v >= 0), (minus, v <= 0)) if k.directional else (("-", v == v),)
         for direction, sel in dirs:
             if (v[sel] != k.neutral).any():
-                yield cond, direction, k.size(v[sel]), (g.outcome.astype(str) == "walking")[sel]
+                walked = (g.outcome.astype(str) == "walking")[sel]
+                if not with_phase:
+                    yield cond, direction, k.size(v[sel]), walked
+                    continue
+                ph = g[PHASE].to_numpy()[sel] if PHASE in g else None
+                yield cond, direction, k.size(v[sel]), walked, ph
 
 
 def size_estimates(df: pd.DataFrame) -> pd.DataFrame:
@@ -100,8 +106,8 @@ def size_estimates(df: pd.DataFrame) -> pd.DataFrame:
     survive) with its 95 % interval, in the kind's unit, and the fit's other fields."""
     out = []
     for k in present_kinds(df):
-        for cond, direction, size, walked in size_rows(df, k):
-            fit = fit_survival(np.asarray(size), np.asarray(walked))
+        for cond, direction, size, walked, ph in size_rows(df, k, with_phase=True):
+            fit = fit_survival(np.asarray(size), np.asarray(walked), phases=ph)
             f = asdict(fit)
             out.append(
                 {
@@ -113,6 +119,9 @@ def size_estimates(df: pd.DataFrame) -> pd.DataFrame:
                     "s50_ci_low": f["f50_ci_low_N"],
                     "s50_ci_high": f["f50_ci_high_N"],
                     "fit": f["fit"],
+                    "interval": f["interval"],
+                    "n_crossings": f["n_crossings"],
+                    "crossings": f["crossings_N"],
                     "n_walkers": f["n_walkers"],
                     "n_sizes": f["n_forces"],
                 }

@@ -15,7 +15,14 @@ swept axis except the force and the onset phase) and push direction:
 - when walks and falls do not overlap in |F| (perfect separation, a deterministic boundary)
   the GLM has no finite slope: f50 is then the midpoint of the gap between the strongest
   all-survived force and the weakest all-fell one, and the interval is that gap (the grid's
-  own resolution); `fit` says which case holds.
+  own resolution); `fit` says which case holds;
+- with the walkers' onset phases (every sweep's estimates), the reported f50 interval takes
+  the **phase as the sampling unit** (`analysis.phases`: the distribution-free interval of
+  the median per-phase threshold; `interval` = "phase"), because a fragile phase stays
+  fragile at every force; the profile interval, which treats every walker as independent,
+  is kept as `f50_profile_ci_*`;
+- every 0.5 crossing of P(walk | F) (`crossings_N`): more than one and the curve is not
+  monotone, and no single f50 answers the question.
 
 The forces are |F|; 0 N pushes count for both directions.
 """
@@ -28,6 +35,8 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 import pandas as pd
+
+from ..axes import PHASE
 
 LEVEL = 0.95
 DIRECTIONS = {"forward": +1, "backward": -1}
@@ -78,6 +87,17 @@ class SurvivalFit:
     fit: str  # "logit", "separated", "all_walk", "all_fall"
     n_walkers: int
     n_forces: int
+    # the f50_ci_* above: "phase" (the onset phase as the sampling unit, `phases`), else
+    # "profile" (each walker independent; or the gap, for a separated fit)
+    interval: str = "profile"
+    f50_profile_ci_low_N: float = math.nan  # the profile interval, kept beside
+    f50_profile_ci_high_N: float = math.nan
+    phase_level: float = math.nan  # the exact coverage of the phase interval
+    n_phases: int = 0
+    non_monotone_phases: int = 0  # phases whose outcomes are not one walk-then-fall step
+    phase_resolution_N: float = math.nan  # how well the forces place the phases (N)
+    crossings_N: str = ""  # every |F| at which P(walk | F) crosses 0.5, ";"-separated
+    n_crossings: int = 0  # > 1: the survival curve is not monotone; f50 is not the answer
 
     def at(self, p: float) -> float:
         """The force (N) at which the fitted P(walk) = p (logit fits only)."""
@@ -116,8 +136,40 @@ def isotonic_f50(forces: np.ndarray, walk: np.ndarray) -> float:
     return float(f[k - 1] + (a - 0.5) / (a - b) * (f[k] - f[k - 1]))
 
 
-def fit_survival(forces: np.ndarray, walk: np.ndarray, level: float = LEVEL) -> SurvivalFit:
-    """Fit P(walk | |F|) for one condition and direction (`forces` |F| in N, `walk` bool)."""
+def fit_survival(
+    forces: np.ndarray,
+    walk: np.ndarray,
+    level: float = LEVEL,
+    phases: np.ndarray | None = None,
+) -> SurvivalFit:
+    """Fit P(walk | |F|) for one condition and direction (`forces` |F| in N, `walk` bool).
+    With each walker's onset phase (`phases`, two or more distinct), the f50 interval takes
+    the phase as the sampling unit (`analysis.phases`); the profile interval is kept."""
+    from .phases import crossings, phase_interval
+
+    fit = _fit(forces, walk, level)
+    cr = crossings(forces, walk) if len(forces) else []
+    out = {**asdict(fit), "crossings_N": ";".join(f"{c:.6g}" for c in cr), "n_crossings": len(cr)}
+    out["f50_profile_ci_low_N"], out["f50_profile_ci_high_N"] = fit.f50_ci_low_N, fit.f50_ci_high_N
+    if (
+        phases is not None
+        and len(np.unique(phases)) >= 2
+        and fit.fit not in ("all_walk", "all_fall")
+    ):
+        ph = phase_interval(forces, walk, phases, level)
+        out.update(
+            f50_ci_low_N=ph["phase_ci_low_N"],
+            f50_ci_high_N=ph["phase_ci_high_N"],
+            interval="phase",
+            phase_level=ph["phase_level"],
+            n_phases=ph["n_phases"],
+            non_monotone_phases=ph["non_monotone_phases"],
+            phase_resolution_N=ph["phase_resolution_N"],
+        )
+    return SurvivalFit(**out)
+
+
+def _fit(forces: np.ndarray, walk: np.ndarray, level: float) -> SurvivalFit:
     from scipy.optimize import brentq
     from scipy.stats import chi2
 
@@ -182,7 +234,8 @@ def survival_estimates(df: pd.DataFrame, by: list[str]) -> pd.DataFrame:
     """One row per condition (`by`) and direction: the `SurvivalFit` fields."""
     rows = []
     for cond, direction, h in by_condition(df, by):
-        fit = fit_survival(h.force_abs_N.to_numpy(), (h.outcome == "walking").to_numpy())
+        ph = h[PHASE].to_numpy() if PHASE in h else None
+        fit = fit_survival(h.force_abs_N.to_numpy(), (h.outcome == "walking").to_numpy(), phases=ph)
         rows.append({**cond, "direction": direction, **asdict(fit)})
     return pd.DataFrame(rows)
 

@@ -6,7 +6,8 @@ kinds, the controller policies, the boundary walkers, outcomes, provenance).
 sweep traced (``_fig3.parquet``). Robustness is a probability over the onset phases: per
 condition (every swept axis but the force and the phase,
 `analysis.thresholds.condition_columns`) it reports survival curves with Wilson intervals and
-f50 with a profile interval (`analysis.survival`), and the figures are drawn once per
+f50 with an interval that takes the onset phase as the sampling unit (`analysis.phases`;
+non-monotone curves are named), and the figures are drawn once per
 combination of the swept facet axes (model reading, window, ``params.*``): nothing is
 pooled. Every figure has a caption (what, over what, what a band is, which config and
 model) and alt text; one colour keeps one meaning on the whole page (`style`); the page

@@ -162,8 +162,8 @@ def fig_kinds(est: pd.DataFrame, out: Path, source: str) -> list[Figure]:
         cap = (
             f"{kind.replace('_', ' ')}: s50, the size ({size}, {unit}) that half the onset "
             "phases survive, against φ_m, per direction (forward vermillion, backward blue) "
-            "and φ_m window (dotted: held for the rest of the run). Bars: 95 % profile "
-            f"interval; ▲: every size survived, s50 above the mark. {source}."
+            "and φ_m window (dotted: held for the rest of the run). Bars: 95 % interval over "
+            f"onset phases; ▲: every size survived, s50 above the mark. {source}."
         )
         figs.append(Figure(name, "kinds", f"{kind.replace('_', ' ')}: s50 against φ_m", cap, True))
     return figs

@@ -64,7 +64,12 @@ def f50_text(r) -> str:
     hi = f"{r.f50_ci_high_N:.1f}" if np.isfinite(r.f50_ci_high_N) else "∞"
     lo = f"{max(r.f50_ci_low_N, 0.0):.1f}" if np.isfinite(r.f50_ci_low_N) else "0.0"
     sharp = ", sharp" if r.fit == "separated" else ""
-    return f"{r.f50_N:.1f} N [{lo}, {hi}{sharp}]"
+    text = f"{r.f50_N:.1f} N [{lo}, {hi}{sharp}]"
+    n_cross = int(getattr(r, "n_crossings", 0) or 0)
+    if n_cross > 1:
+        at = ", ".join(f"{float(c):.0f}" for c in str(r.crossings_N).split(";"))
+        text += f"; non-monotone: P(walk) crosses 0.5 at {at} N"
+    return text
 
 
 def fig_survival(cv: pd.DataFrame, th: pd.DataFrame, fc: Facet) -> list[Figure]:
@@ -123,7 +128,9 @@ def fig_survival(cv: pd.DataFrame, th: pd.DataFrame, fc: Facet) -> list[Figure]:
         f"P(walk | |F|) for the paper's conditions, {dur:g} s pushes: one panel per condition, "
         f"shared axes. A point is the fraction of the {n_ph} onset phases still walking at the "
         "end of the run, its bar the 95 % Wilson interval; the line is the logistic fit over "
-        "all phases; the black diamond is f50 (P = 0.5) with its 95 % profile interval. "
+        "all phases; the black diamond is f50 (P = 0.5) with its 95 % interval over onset "
+        "phases (each phase one sample: the distribution-free interval of the median "
+        "per-phase threshold). "
         f"{fc.source}."
     )
     return [Figure(name, "paper", f"Survival curves{fc.title}", cap, svg=True)]
@@ -178,8 +185,8 @@ def fig_f50(th: pd.DataFrame, fc: Facet) -> list[Figure]:
     name = save(fig, fc.out, f"f50{fc.tag}", svg=True)
     cap = (
         f"f50, the push force that half the onset phases survive, against φ_m, {dur:g} s "
-        "pushes, per direction (forward vermillion, backward blue). Bars: 95 % profile "
-        "interval; band: f90 to f10 (the forces 90 % and 10 % survive); small ▲ on a line: "
+        "pushes, per direction (forward vermillion, backward blue). Bars: 95 % interval "
+        "over onset phases; band: f90 to f10 (the forces 90 % and 10 % survive); small ▲ on a line: "
         "every force survived, f50 above the mark. Large markers: the seed's claims (Sec. 3 "
         "and Fig. 3; the paper table quotes them): ★ a threshold it states, ▽ a push it "
         f"reports toppling the walker, △ one it reports overcome. {fc.source}."

@@ -1,0 +1,117 @@
+"""The onset phase as the sampling unit of f50, and survival curves that are not monotone.
+
+Outcomes at one onset phase are correlated across forces: a fragile phase stays fragile at
+every force. Treating each walker as an independent Bernoulli draw (the profile interval of
+the pooled logistic fit) then claims far more than the data hold. Here each phase is one
+sample:
+
+- **Per phase, a threshold bracket.** With the walkers of one phase sorted by |F|, the cut
+  that misclassifies the fewest (walks above it, falls below it) splits them into a "last
+  walking force" ``lo`` and a "first falling force" ``hi``: that phase's threshold lies in
+  [lo, hi]. A phase that walks at every force has hi = inf; one that falls at the weakest
+  has lo = that force's lower neighbour (or -inf).
+- **f50 is the median threshold over phases**: P(walk | F) over phases is the fraction of
+  phases whose threshold exceeds F, so it is 0.5 at their median (also what the pooled
+  logistic f50 estimates).
+- **Its interval is distribution-free**: the order statistics (t_(k), t_(n+1-k)) cover the
+  median with probability 1 - 2 P(Bin(n, 1/2) <= k - 1), for any continuous threshold
+  distribution. k is the largest with that coverage >= the level; each end takes its
+  bracket's outer edge, so the grid's resolution is inside the interval. With fewer than 6
+  phases no k reaches 95 %; the interval is then the full range and `phase_level` says what
+  it covers.
+
+What the interval means depends on how the phases were chosen. For phases drawn at random
+from the gait cycle (`sampling = "random"`), it is a confidence interval for the median
+threshold over the whole cycle. For evenly spaced phases (the grids of the shipped configs)
+the phases are a systematic sample of the cycle: the interval is then what a random sample of
+that size would give, and is conservative where the threshold varies smoothly with the phase.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pandas as pd
+
+
+def phase_brackets(forces: np.ndarray, walk: np.ndarray, phases: np.ndarray) -> pd.DataFrame:
+    """Per onset phase: lo_N and hi_N (the threshold lies in [lo, hi]) and the number of
+    walkers the best cut misclassifies (``errors``; > 0 where the phase is non-monotone)."""
+    d = pd.DataFrame({"f": np.asarray(forces, float), "w": np.asarray(walk, bool)})
+    d["phase"] = np.asarray(phases, float)
+    rows = []
+    for ph, g in d.groupby("phase", sort=True):
+        c = g.groupby("f").w.agg(["sum", "size"]).sort_index()
+        f = c.index.to_numpy()
+        walks, falls = c["sum"].to_numpy(), (c["size"] - c["sum"]).to_numpy()
+        # cut after position k (k = 0: before every force): falls at or below, walks above
+        err = np.r_[0, np.cumsum(falls)] + np.r_[walks.sum(), walks.sum() - np.cumsum(walks)]
+        best = np.flatnonzero(err == err.min())
+        k = int(best[len(best) // 2])  # among equal cuts, the middle one
+        lo = f[k - 1] if k > 0 else -math.inf
+        hi = f[k] if k < len(f) else math.inf
+        rows.append({"phase": ph, "lo_N": lo, "hi_N": hi, "errors": int(err.min())})
+    return pd.DataFrame(rows)
+
+
+def median_order_k(n: int, level: float = 0.95) -> tuple[int, float]:
+    """(k, coverage): the largest k with P(t_(k) <= median <= t_(n+1-k)) >= level, and that
+    coverage; k = 1 (the full range) when no k reaches the level."""
+    from scipy.stats import binom
+
+    k, cover = 1, 1 - 2 * binom.cdf(0, n, 0.5)
+    for j in range(1, n // 2 + 1):
+        c = 1 - 2 * binom.cdf(j - 1, n, 0.5)
+        if c >= level:
+            k, cover = j, c
+    return k, float(cover)
+
+
+def phase_interval(
+    forces: np.ndarray, walk: np.ndarray, phases: np.ndarray, level: float = 0.95
+) -> dict:
+    """The f50 interval with the phase as the sampling unit: phase_ci_low_N,
+    phase_ci_high_N, phase_level (the interval's exact coverage), n_phases and
+    non_monotone_phases (phases whose outcomes are not one walk-then-fall step)."""
+    b = phase_brackets(forces, walk, phases)
+    n = len(b)
+    k, cover = median_order_k(n, level)
+    lo = np.sort(b.lo_N.to_numpy())
+    hi = np.sort(b.hi_N.to_numpy())
+    ci_lo, ci_hi = float(lo[k - 1]), float(hi[n - k])
+    inside = b[(b.lo_N >= ci_lo) & (b.hi_N <= ci_hi)]
+    width = (inside.hi_N - inside.lo_N).to_numpy()
+    width = width[np.isfinite(width)]
+    return {
+        "phase_ci_low_N": ci_lo,
+        "phase_ci_high_N": ci_hi,
+        "phase_level": cover,
+        "n_phases": n,
+        "non_monotone_phases": int((b.errors > 0).sum()),
+        # half the widest bracket inside the interval: how well the force grid places the
+        # phases that set it (more forces narrow this, never the spread over phases)
+        "phase_resolution_N": float(width.max() / 2) if len(width) else math.inf,
+    }
+
+
+def crossings(forces: np.ndarray, walk: np.ndarray) -> list[float]:
+    """Every |F| (N) at which P(walk | F), over the walkers at each force, crosses 0.5,
+    linearly interpolated between neighbouring forces; a force with P exactly 0.5 that the
+    curve passes through counts once. More than one: the curve is not monotone."""
+    d = pd.DataFrame({"f": np.asarray(forces, float), "w": np.asarray(walk, float)})
+    p = d.groupby("f").w.mean().sort_index()
+    f, s = p.index.to_numpy(), np.sign(p.to_numpy() - 0.5)
+    out = []
+    last = None  # index of the last force off 0.5
+    for i in range(len(f)):
+        if s[i] == 0:
+            continue
+        if last is not None and s[i] != s[last]:
+            if i - last > 1:  # passed through 0.5 at the forces between
+                out.append(float(np.mean(f[last + 1 : i])))
+            else:
+                a, b = p.iloc[last] - 0.5, p.iloc[i] - 0.5
+                out.append(float(f[last] + a / (a - b) * (f[i] - f[last])))
+        last = i
+    return out
