@@ -132,6 +132,23 @@ def run_chunk(
 _RUN_STARTED = time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())  # this process's start
 
 
+def script_provenance() -> dict:
+    """What a script's JSON output records of where it came from: the commit, the command
+    line, the UTC date and flexwalk's version (`scripts/*.py` put it under "provenance")."""
+    import datetime as dt
+    import shlex
+    import sys
+
+    from . import __version__
+
+    return {
+        "git_commit": git_commit(),
+        "command": shlex.join(["python", *sys.argv]),
+        "date_utc": dt.datetime.now(dt.UTC).strftime("%Y-%m-%dT%H:%M:%SZ"),
+        "flexwalk_version": __version__,
+    }
+
+
 def git_commit() -> str | None:
     """The checkout's commit (with "-dirty" for uncommitted changes), or None outside git."""
 

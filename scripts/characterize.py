@@ -128,6 +128,8 @@ def phi_band(walk, t_end=30.0, dt=5e-4):
 
 
 def main() -> None:
+    from pipeline.run import script_provenance
+
     ap = argparse.ArgumentParser()
     ap.add_argument("--threads", type=int, default=2)
     ap.add_argument("--out", default="reports/characterize.json")
@@ -166,6 +168,7 @@ def main() -> None:
     res["closeness_to_seed"] = float(closeness(vals, tuple(names))[0])
     res["wall_s"] = time.time() - t0
     Path(args.out).parent.mkdir(parents=True, exist_ok=True)
+    res["provenance"] = script_provenance()
     Path(args.out).write_text(json.dumps(res, indent=1))
     print(json.dumps(res, indent=1))
 

@@ -28,6 +28,8 @@ CONVERGENCE = ((5e-4, 3e-2), (2.5e-4, 3e-2), (1e-4, 3e-2), (1e-4, 1e-2), (5e-5, 
 def main() -> int:
     import matplotlib
 
+    from pipeline.run import script_provenance
+
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
@@ -63,6 +65,7 @@ def main() -> int:
             res["band"][f"{ph:g}"] = limit_cycle(walk, be, phi_c=ph * PI)
         except (WarmupError, CycleError) as e:
             res["band"][f"{ph:g}"] = {"no_gait": str(e)}
+    res["provenance"] = script_provenance()
     (out / "cycle_band.json").write_text(json.dumps(res, indent=1))
 
     fig, axes = plt.subplots(1, 2, figsize=(9, 4.4))

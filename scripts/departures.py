@@ -119,6 +119,8 @@ def check(r, cands: list[Params], backend) -> list[dict]:
 
 
 def main() -> None:
+    from pipeline.run import script_provenance
+
     ap = argparse.ArgumentParser()
     ap.add_argument("--model", default="walking")
     ap.add_argument("--threads", type=int, default=2)
@@ -195,6 +197,7 @@ def main() -> None:
     }
     path = Path(f"reports/departures-{r.name}.json")
     path.parent.mkdir(parents=True, exist_ok=True)
+    out["provenance"] = script_provenance()
     path.write_text(json.dumps(out, indent=1, default=float) + "\n")
     print(f"-> {path}")
 

@@ -24,7 +24,7 @@ def main() -> int:
     from kernels import equations as eq
     from pipeline import store
     from pipeline.config import load_config
-    from pipeline.run import run_sweep
+    from pipeline.run import run_sweep, script_provenance
 
     mode = sys.argv[1] if len(sys.argv) > 1 else "f32"
     ref_dir = Path(sys.argv[2] if len(sys.argv) > 2 else ROOT / "results" / "default")
@@ -50,6 +50,7 @@ def main() -> int:
         "sweep_wall_s": wall,
         "outcomes_default_rows_mode_cols": {r: both.loc[r].to_dict() for r in both.index},
     }
+    doc["provenance"] = script_provenance()
     out = ROOT / "reports" / "bench" / f"{mode}_agreement.json"
     out.write_text(json.dumps(doc, indent=1))
     print(json.dumps(doc, indent=1))

@@ -79,6 +79,8 @@ KEYS = ("v_td", "decel_mps", "t_decel_s", "decel_impulse_mps", "v_step", "knee_b
 
 
 def main() -> None:
+    from pipeline.run import script_provenance
+
     ap = argparse.ArgumentParser()
     ap.add_argument("--model", default="walking")
     ap.add_argument("--threads", type=int, default=2)
@@ -131,6 +133,7 @@ def main() -> None:
             ],
         }
     Path(a.out).parent.mkdir(parents=True, exist_ok=True)
+    res["provenance"] = script_provenance()
     Path(a.out).write_text(json.dumps(res, indent=1) + "\n")
     show(res)
 

@@ -26,6 +26,7 @@ def main() -> int:
     from kernels.params import load_reading
     from kernels.taichi_backend import TaichiBackend
     from pipeline.neutral import band_figure, neutral_band, protocol_phi_f
+    from pipeline.run import script_provenance
 
     out = ROOT / "reports" / "neutral"
     out.mkdir(parents=True, exist_ok=True)
@@ -34,10 +35,13 @@ def main() -> int:
     res = []
     for kind, sizes in SIZES.items():
         r = neutral_band(walk, be, kind, sizes)
-        (out / f"{FILES[kind]}.json").write_text(json.dumps(r))
+        (out / f"{FILES[kind]}.json").write_text(
+            json.dumps({**r, "provenance": script_provenance()})
+        )
         res.append(r)
     band_figure(res, out / "bands.png")
     proto = protocol_phi_f(walk, be)
+    proto["provenance"] = script_provenance()
     (out / "protocol.json").write_text(json.dumps(proto, indent=1))
     print(json.dumps(proto))
     return 0

@@ -99,6 +99,8 @@ def score(r, backend) -> dict:
 
 
 def main() -> None:
+    from pipeline.run import script_provenance
+
     ap = argparse.ArgumentParser()
     ap.add_argument("--weight", type=float, default=0.5)
     ap.add_argument("--threads", type=int, default=2)
@@ -121,7 +123,16 @@ def main() -> None:
             )
     out = Path("reports/posture_wiring.json")
     out.write_text(
-        json.dumps({"weight": a.weight, "onsets_s": ONSETS.tolist(), "rows": rows}, indent=1) + "\n"
+        json.dumps(
+            {
+                "weight": a.weight,
+                "onsets_s": ONSETS.tolist(),
+                "rows": rows,
+                "provenance": script_provenance(),
+            },
+            indent=1,
+        )
+        + "\n"
     )
     print(f"-> {out}")
 

@@ -79,3 +79,21 @@ def test_each_study_opens_with_the_commands_that_reproduce_it(page):
         if "--model" in words and not words[words.index("--model") + 1].isupper():  # FILE: see text
             assert words[words.index("--model") + 1] in reading_names(), c
     assert page.name in (ROOT / "docs" / "findings" / "README.md").read_text()
+
+
+def test_every_script_that_writes_json_records_its_provenance():
+    """Script outputs carry the commit, command and date, as datasets and figures do."""
+    from pipeline.run import script_provenance
+
+    writers = [
+        p
+        for p in sorted((ROOT / "scripts").glob("*.py"))
+        if re.search(r"write_text\(\s*json\.dumps", p.read_text())
+        and p.name != "figures.py"  # figures.json records the same per figure
+    ]
+    assert len(writers) >= 7
+    for p in writers:
+        assert "script_provenance()" in p.read_text(), p.name
+    prov = script_provenance()
+    assert set(prov) == {"git_commit", "command", "date_utc", "flexwalk_version"}
+    assert prov["command"].startswith("python ") and prov["date_utc"].endswith("Z")
