@@ -13,7 +13,7 @@ import numpy as np
 
 from kernels import batch
 from kernels.layout import NEVER_S, SETTLE_COORDS, D, DiscView, PackedView
-from kernels.params import Reading
+from kernels.params import PI, Reading
 
 from .scenario import kernel_inputs, walker_columns
 
@@ -83,10 +83,19 @@ def run_warmup(reading: Reading, backend, dt: float, warmup_s: float, h_fall: fl
     s, d, _ = backend.simulate(reading, s, p, e, d, n1, dt, h_fall=h_fall)
     dv = DiscView(d[0])
     if dv.fallen or dv.diverged or dv.n_alt < 4 or dv.n_same > 0:
+        phi_c = reading.params.phi_normal / PI
+        if dv.fallen or dv.diverged:
+            what = f"it {'fell' if dv.fallen else 'diverged'}"
+        else:
+            what = (
+                f"{int(dv.n_alt)} alternating and {int(dv.n_same)} same-leg steps; a steady "
+                "gait needs 4 or more alternating and none by the same leg"
+            )
         raise WarmupError(
-            f"model reading {reading.name!r} does not walk steadily: after {warmup_s} s "
-            f"fallen={bool(dv.fallen)} alternating steps={int(dv.n_alt)} "
-            f"same-leg steps={int(dv.n_same)}"
+            f"the unperturbed warm-up of model reading {reading.name!r} at φ_c = "
+            f"{phi_c:.4g}π does not walk steadily: after {warmup_s:g} s {what}. That is "
+            "where this start stops converging at this φ_c, not necessarily the end of the "
+            "reading's gait (docs/findings/limit-cycle.md)"
         )
     step = dv.step_sum / dv.n_alt
     n2 = int(np.ceil(2.6 * 2 * step / dt))

@@ -337,3 +337,14 @@ def test_a_lock_from_another_host_says_how_to_take_it_over(small, tmp_path, caps
     assert f"delete {out / '_lock.json'} and run the same command again" in err
     (out / "_lock.json").unlink()
     assert main(["sweep", str(cfg), "--out", str(out), "--quiet"]) == 0
+
+
+def test_cycle_beyond_the_start_band_says_what_the_warm_up_did(capsys):
+    """`cycle --phi-c 0.088pi`: the 10 s warm-up takes 2 same-leg steps. The message says
+    so, and that it is the start's convergence, not the reading's gait, that ends there."""
+    assert main(["cycle", "--phi-c", "0.088pi", "--json"]) == 2
+    err = capsys.readouterr().err
+    assert "at φ_c = 0.088π does not walk steadily" in err
+    assert "15 alternating and 2 same-leg steps" in err
+    assert "not necessarily the end of the reading's gait" in err
+    assert "Traceback" not in err and err.count("\n") == 1

@@ -36,7 +36,7 @@ def test_each_phase_gets_the_bracket_of_its_own_threshold():
     f = np.arange(0.0, 101.0, 10.0)
     w = np.array([1, 1, 1, 1, 0, 1, 1, 0, 0, 0, 0], bool)
     b = phase_brackets(f, w, np.zeros(len(f)))
-    assert (b.lo_N.iloc[0], b.hi_N.iloc[0], b.errors.iloc[0]) == (60.0, 70.0, 1)
+    assert (b.lo_N.iloc[0], b.hi_N.iloc[0], b.errors.iloc[0]) == (30.0, 70.0, 1)
 
 
 def test_the_phase_interval_covers_the_median_threshold():

@@ -5,11 +5,12 @@ every force. Treating each walker as an independent Bernoulli draw (the profile 
 the pooled logistic fit) then claims far more than the data hold. Here each phase is one
 sample:
 
-- **Per phase, a threshold bracket.** With the walkers of one phase sorted by |F|, the cut
-  that misclassifies the fewest (walks above it, falls below it) splits them into a "last
-  walking force" ``lo`` and a "first falling force" ``hi``: that phase's threshold lies in
-  [lo, hi]. A phase that walks at every force has hi = inf; one that falls at the weakest
-  has lo = that force's lower neighbour (or -inf).
+- **Per phase, a threshold bracket.** With the walkers of one phase sorted by |F|, ``lo``
+  is the strongest force it walks at below its first fall and ``hi`` the weakest it falls
+  at above its last walk: it walks at every force up to lo and falls at every force from hi,
+  and any threshold of that phase lies in [lo, hi]. A monotone phase's bracket is one grid
+  gap; a non-monotone one (it walks again above a fall) spans its whole mixed stretch. A
+  phase that walks at every force has hi = inf; one that falls at the weakest, lo = -inf.
 - **f50 is the median threshold over phases**: P(walk | F) over phases is the fraction of
   phases whose threshold exceeds F, so it is 0.5 at their median (also what the pooled
   logistic f50 estimates).
@@ -36,21 +37,28 @@ import pandas as pd
 
 
 def phase_brackets(forces: np.ndarray, walk: np.ndarray, phases: np.ndarray) -> pd.DataFrame:
-    """Per onset phase: lo_N and hi_N (the threshold lies in [lo, hi]) and the number of
-    walkers the best cut misclassifies (``errors``; > 0 where the phase is non-monotone)."""
+    """Per onset phase: the bracket [lo_N, hi_N] outside which its outcome is certain (it
+    walks at every force up to lo, falls at every force from hi), and whether the phase is
+    non-monotone (``errors``: walkers inside the bracket that break one walk-then-fall step).
+    lo is the strongest walking force below the first fall (-inf: it falls at the weakest),
+    hi the weakest falling force above the last walk (inf: it walks at the strongest)."""
     d = pd.DataFrame({"f": np.asarray(forces, float), "w": np.asarray(walk, bool)})
     d["phase"] = np.asarray(phases, float)
     rows = []
     for ph, g in d.groupby("phase", sort=True):
         c = g.groupby("f").w.agg(["sum", "size"]).sort_index()
         f = c.index.to_numpy()
+        all_walk = (c["sum"] == c["size"]).to_numpy()
+        any_walk = (c["sum"] > 0).to_numpy()
+        fall_at = np.flatnonzero(~all_walk)
+        walk_at = np.flatnonzero(any_walk)
+        first_fall = fall_at[0] if len(fall_at) else len(f)
+        last_walk = walk_at[-1] if len(walk_at) else -1
+        lo = f[first_fall - 1] if first_fall > 0 else -math.inf
+        hi = f[last_walk + 1] if last_walk + 1 < len(f) else math.inf
+        # the fewest walkers to flip for one walk-then-fall step
         walks, falls = c["sum"].to_numpy(), (c["size"] - c["sum"]).to_numpy()
-        # cut after position k (k = 0: before every force): falls at or below, walks above
         err = np.r_[0, np.cumsum(falls)] + np.r_[walks.sum(), walks.sum() - np.cumsum(walks)]
-        best = np.flatnonzero(err == err.min())
-        k = int(best[len(best) // 2])  # among equal cuts, the middle one
-        lo = f[k - 1] if k > 0 else -math.inf
-        hi = f[k] if k < len(f) else math.inf
         rows.append({"phase": ph, "lo_N": lo, "hi_N": hi, "errors": int(err.min())})
     return pd.DataFrame(rows)
 

@@ -106,7 +106,7 @@ def fig_survival(cv: pd.DataFrame, th: pd.DataFrame, fc: Facet) -> list[Figure]:
             ax.errorbar(
                 [fit.f50_N],
                 [0.5],
-                xerr=[[fit.f50_N - lo], [hi - fit.f50_N]],
+                xerr=[[max(fit.f50_N - lo, 0.0)], [max(hi - fit.f50_N, 0.0)]],
                 fmt="D",
                 ms=5,
                 color="k",
