@@ -80,4 +80,89 @@ def record_fig3(
     return store.write_fig3(out, traces, provenance)
 
 
-__all__ = ["PANELS", "fig3_forces", "record_fig3"]
+def boundary_choice(df: pd.DataFrame) -> pd.DataFrame:
+    """Per model reading and paper condition (`analysis.thresholds.PAPER`) at the default push
+    duration: the walking and the fallen walker nearest its f50 (`boundary_walkers`)."""
+    from .analysis.thresholds import PAPER, boundary_walkers, thresholds_table
+
+    dur = DEFAULTS["push_duration_s"]
+    own = df.push_duration_s == dur if "push_duration_s" in df else np.ones(len(df), bool)
+    keep = np.zeros(len(df), dtype=bool)
+    for c in PAPER:
+        keep |= np.isclose(df.phi_m_rad.to_numpy(), c.phi_m_over_pi * np.pi)
+    d = df[own & keep]
+    out = []
+    for model, g in d.groupby("model", sort=True):
+        th = thresholds_table(g, ["phi_m_rad"])
+        bw = boundary_walkers(g, th, ["phi_m_rad"], k=1)
+        if bw.empty:
+            continue
+        for c in PAPER:
+            mine = bw[
+                (bw.direction == c.direction) & np.isclose(bw.phi_m_rad, c.phi_m_over_pi * np.pi)
+            ]
+            out.append(mine.assign(model=model, condition=c.label))
+    return pd.concat(out, ignore_index=True) if out else pd.DataFrame()
+
+
+def record_boundary(
+    out: str | Path,
+    warm: dict[str, Warmup],
+    backend: Backend,
+    horizon_s: float,
+    thresholds: Thresholds,
+    provenance: dict,
+) -> Path | None:
+    """Trace the walkers of `boundary_choice` into ``out/_boundary.parquet``, each replayed
+    from its own row exactly as the sweep ran it (its outcome must be the dataset's)."""
+    from .replay import walker_values
+    from .run import run_chunk
+    from .simulate import trace_frame
+
+    df = store.read_dataset(out)
+    df["outcome"] = df.outcome.astype(str)
+    chosen = boundary_choice(df)
+    if chosen.empty:
+        return None
+    rows = df.set_index("walker_id")
+    traces = []
+    for b in chosen.itertuples():
+        row = rows.loc[b.walker_id]
+        w = warm[str(row.model)]
+        every = max(1, int(round(0.005 / w.dt)))
+        got = run_chunk(
+            w,
+            walker_values(row),
+            np.array([0]),
+            horizon_s,
+            thresholds,
+            backend,
+            walker_ids=np.array([b.walker_id]),
+            trace_every=every,
+        )
+        if str(got.outcome.iloc[0]) != str(row.outcome):
+            raise RuntimeError(
+                f"walker {b.walker_id}: traced {got.outcome.iloc[0]}, dataset {row.outcome}"
+            )
+        tr = trace_frame(got.attrs["trace"], w.reading)
+        traces.append(
+            tr.assign(
+                walker_id=int(b.walker_id),
+                model=str(row.model),
+                condition=b.condition,
+                direction=b.direction,
+                force_N=float(row.force_N),
+                phi_m_rad=float(row.phi_m_rad),
+                onset_s=float(row.onset_s),
+                onset_phase=float(row.onset_phase),
+                push_duration_s=float(row.push_duration_s),
+                window_s=float(row.window_s),
+                outcome=str(row.outcome),
+                f50_N=float(b.f50_N),
+                phi_normal_rad=w.reading.params.phi_normal,
+            )
+        )
+    return store.write_boundary(out, pd.concat(traces, ignore_index=True), provenance)
+
+
+__all__ = ["PANELS", "boundary_choice", "fig3_forces", "record_boundary", "record_fig3"]

@@ -401,6 +401,10 @@ def run_sweep(
             from .fig3 import record_fig3
 
             record_fig3(out, warm, backend, st.horizon_s, cfg.thresholds, prov)
+        if st.fig3_traces and not store.has_boundary(out):
+            from .fig3 import record_boundary
+
+            record_boundary(out, warm, backend, st.horizon_s, cfg.thresholds, prov)
     wall = time.perf_counter() - t0
     return {
         "walkers": n,

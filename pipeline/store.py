@@ -5,6 +5,7 @@ Layout of an output directory::
     part-00000.parquet ...   one per chunk; pd.read_parquet(dir) reads them all
     _manifest.json           config hash and the chunks done (hidden from readers by its '_')
     _fig3.parquet            the report's Fig. 3 walkers, traced (hidden likewise)
+    _boundary.parquet        the walkers nearest each paper condition's f50, traced
 
 Every part is written with the explicit schema of `pipeline.axes.schema` (units in the field
 metadata) and carries the sweep's provenance in its schema metadata under b"flexwalk".
@@ -97,6 +98,24 @@ def read_fig3(out: str | Path) -> pd.DataFrame | None:
     return pd.read_parquet(p) if p.is_file() else None
 
 
+BOUNDARY = "_boundary.parquet"  # the report's boundary walkers, traced (hidden likewise)
+
+
+def has_boundary(out: str | Path) -> bool:
+    return (Path(out) / BOUNDARY).is_file()
+
+
+def write_boundary(out: str | Path, df: pd.DataFrame, provenance: dict) -> Path:
+    return _write_table(
+        Path(out) / BOUNDARY, pa.Table.from_pandas(df, preserve_index=False), provenance
+    )
+
+
+def read_boundary(out: str | Path) -> pd.DataFrame | None:
+    p = Path(out) / BOUNDARY
+    return pd.read_parquet(p) if p.is_file() else None
+
+
 class Interrupted:
     """What the last interrupted sweep had done, for the CLI's one-line message."""
 
@@ -104,7 +123,7 @@ class Interrupted:
 
 
 LOCK = "_lock.json"
-OURS_FIXED = (MANIFEST, LOCK, FIG3)  # besides part-NNNNN.parquet and .*.tmp-* files
+OURS_FIXED = (MANIFEST, LOCK, FIG3, BOUNDARY)  # besides part-NNNNN.parquet, .*.tmp-* files
 
 
 def _is_ours(p: Path) -> bool:

@@ -6,6 +6,7 @@ import json
 from pathlib import Path
 
 import pandas as pd
+import pytest
 
 from pipeline import store
 from pipeline.cli import main
@@ -95,3 +96,13 @@ def test_the_fig3_walkers_reach_the_report(tmp_path):
     for fig in ("fig3a_b", "fig3c_d"):
         name = next(p.name for p in rep.glob(f"{fig}*.png"))
         assert f"src='{name}'" in page and (rep / name).stat().st_size > 5000
+    # the boundary walkers: traced by the sweep from their own rows, drawn by the report
+    strips = store.read_boundary(out)
+    assert strips is not None and strips.walker_id.nunique() >= 2
+    rows = store.read_dataset(out).set_index("walker_id")
+    for wid, g in strips.groupby("walker_id"):
+        r = rows.loc[wid]
+        assert str(r.outcome) == g.outcome.iloc[0] and float(r.force_N) == g.force_N.iloc[0]
+        assert g.t_s.min() == pytest.approx(float(r.onset_s), abs=1e-9)
+    assert set(strips.outcome) >= {"walking"} and len(set(strips.outcome)) >= 2
+    assert "src='boundary_strips.png'" in page and "id='boundary'" in page

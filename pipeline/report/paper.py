@@ -76,3 +76,48 @@ def fig_paper3(
         )
         figs.append(Figure(name, "paper", f"Fig. 3{letters}, {model}", cap))
     return figs
+
+
+def fig_boundary(out: Path, traces: pd.DataFrame, prov: dict, source: str) -> list[Figure]:
+    """Stick figures of the boundary walkers the sweep traced (``_boundary.parquet``): per
+    paper condition, the walking and the fallen walker whose force lies nearest its f50."""
+    from ..draw import draw_sticks
+
+    figs = []
+    for model, mine in traces.groupby("model", sort=True):
+        p = prov.get("models", {}).get(model, {}).get("params", {})
+        seg = Params()
+        lengths = tuple(p.get(k, getattr(seg, k)) for k in ("l1", "l2", "l3", "l4"))
+        ids = list(dict.fromkeys(mine.walker_id))  # in the recorded order
+        if not ids:
+            continue
+        fig, axes = plt().subplots(len(ids), 1, figsize=(11, 1.55 * len(ids) + 0.3), squeeze=False)
+        for ax, wid in zip(axes[:, 0], ids, strict=True):
+            tr = mine[mine.walker_id == wid]
+            r = tr.iloc[0]
+            on = float(r.onset_s)
+            summ = {"push": {"onset_s": on}}
+            seg_t = tr[(tr.t_s >= on - 0.3) & (tr.t_s <= on + 3.5)]
+            draw_sticks(ax, seg_t, summ, every_s=0.08, lengths=lengths)
+            ax.set_title(
+                f"{r.condition}: walker {int(wid)}, {abs(r.force_N):g} N at phase "
+                f"{r.onset_phase:.3f} (f50 {r.f50_N:.1f} N): {str(r.outcome).replace('_', ' ')}",
+                fontsize=8,
+                loc="left",
+            )
+            ax.set_xlabel("")
+            ax.set_ylabel("y (m)", fontsize=7)
+            ax.tick_params(labelsize=7)
+        axes[-1, 0].set_xlabel("x (m)", fontsize=8)
+        fig.tight_layout()
+        tag = "" if traces.model.nunique() == 1 else f"_{slug(model)}"
+        name = save(fig, out, f"boundary_strips{tag}")
+        cap = (
+            f"The boundary walkers of {model}: per paper condition (0.5 s pushes), the walking "
+            "and the fallen walker whose force lies nearest the condition's f50, each drawn "
+            "every 0.08 s from 0.3 s before its push (black line) to 3.5 s after (leg A "
+            "blue, leg B orange). Each is the dataset's own walker, replayed by the sweep; "
+            f"the table above gives the command that replays it. {source}."
+        )
+        figs.append(Figure(name, "boundary", f"Walkers on the boundary, {model}", cap))
+    return figs
