@@ -191,6 +191,33 @@ SEED_WEIGHTS: tuple[tuple[int, int, float], ...] = (
 )
 
 
+# The connections the Taichi kernel takes at run time (`kernels.taichi_backend`): the seed's,
+# then those the shipped neural readings add. A reading's weight values over this pattern
+# are kernel inputs, so a new value never compiles a kernel; a reading with a connection
+# outside it compiles once for its own pattern (`weight_pattern`).
+WEIGHT_PATTERN: tuple[tuple[int, int], ...] = tuple((i, j) for i, j, _ in SEED_WEIGHTS) + (
+    (1, 14),
+    (7, 16),
+)
+
+
+def weight_pattern(weights: tuple[tuple[int, int, float], ...]) -> tuple[tuple[int, int], ...]:
+    """`WEIGHT_PATTERN`, then any connection of `weights` outside it (sorted)."""
+    extra = sorted({(i, j) for i, j, _ in weights} - set(WEIGHT_PATTERN))
+    return WEIGHT_PATTERN + tuple(extra)
+
+
+def weight_vector(
+    weights: tuple[tuple[int, int, float], ...], pattern: tuple[tuple[int, int], ...]
+) -> np.ndarray:
+    """The values of `weights` over `pattern` (0 where a connection is absent)."""
+    index = {ij: k for k, ij in enumerate(pattern)}
+    out = np.zeros(len(pattern))
+    for i, j, w in weights:
+        out[index[i, j]] += w
+    return out
+
+
 START_NEURONS = ("given", "rest")
 
 

@@ -13,7 +13,7 @@ from . import equations as eq
 from .backend import BackendSpec
 from .layout import N_NEURON, NX, U0, V0, D
 from .neural import initial_state
-from .params import Reading
+from .params import PARAM_NAMES, Reading, weight_pattern
 
 
 def _dense_solve(pm: list[list], qv: list) -> list:
@@ -52,6 +52,15 @@ def derivative(
     return np.stack([np.broadcast_to(np.asarray(x, dtype=float), (n,)) for x in out], axis=1)
 
 
+def _weights(reading: Reading, cols: list) -> tuple:
+    """The reading's (from, to, weight), or each walker's where its rows carry weights after
+    the parameters (over `weight_pattern`, as the Taichi kernel reads them)."""
+    if len(cols) <= len(PARAM_NAMES):
+        return reading.weights
+    pattern = weight_pattern(reading.weights)
+    return tuple((i, j, cols[len(PARAM_NAMES) + k]) for k, (i, j) in enumerate(pattern))
+
+
 def simulate(
     reading: Reading,
     states: np.ndarray,
@@ -74,9 +83,10 @@ def simulate(
     n = states.shape[0]
     s = _cols(np.array(states, dtype=float))
     d = _cols(np.array(disc, dtype=float))
-    p = eq.ParamView(_cols(np.broadcast_to(params, (n, np.shape(params)[-1]))))
+    cols = _cols(np.broadcast_to(params, (n, np.shape(params)[-1])))
+    p = eq.ParamView(cols)
     e = _cols(np.broadcast_to(exp, (n, np.shape(exp)[-1])))
-    c = eq.Ctx(p, e, reading.variant, reading.weights, solve=_dense_solve)
+    c = eq.Ctx(p, e, reading.variant, _weights(reading, cols), solve=_dense_solve)
     every = max(1, int(trace_every))
     n_tr = (n if n_trace is None else min(n, int(n_trace))) if trace_every else 0
     tr = np.full((n_tr, -(-n_steps // every), NX), np.nan) if n_tr else None

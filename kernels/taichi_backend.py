@@ -19,7 +19,7 @@ import numpy as np
 from . import equations as eq
 from .backend import BackendSpec
 from .layout import EXP_NAMES, MAX_STEPS, N_DISC, N_STATE, NX, D
-from .params import PARAM_NAMES, Reading, Variant
+from .params import PARAM_NAMES, Reading, Variant, weight_pattern, weight_vector
 
 NP = len(PARAM_NAMES)
 NE = len(EXP_NAMES)
@@ -106,20 +106,27 @@ def _lanes(lanes: int | None) -> int:
     return w
 
 
-def _step_fn(variant: Variant, weights):
+def _runtime_weights(pv: list, pattern) -> tuple:
+    """(from, to, weight) over `pattern`, each weight read from the walker's row after its
+    parameters (`weight_vector`): a kernel input, not a compiled constant."""
+    return tuple((i, j, pv[NP + k]) for k, (i, j) in enumerate(pattern))
+
+
+def _step_fn(variant: Variant, pattern):
     def fn(x: list, pv: list, ev: list, dt, h_fall) -> list:
         p = eq.ParamView(pv)
-        c = eq.Ctx(p, ev, variant, weights)
+        c = eq.Ctx(p, ev, variant, _runtime_weights(pv, pattern))
         s, d = eq.full_step(x[:N_STATE], x[N_STATE:], dt, c, h_fall)
         return list(s) + list(d)
 
     return fn
 
 
-def _build(variant: Variant, weights, lanes: int):
+def _build(variant: Variant, pattern, lanes: int):
     import taichi as ti
 
-    step = _step_fn(variant, weights)
+    step = _step_fn(variant, pattern)
+    NPW = NP + len(pattern)  # parameters, then the weights over the pattern
     fp = getattr(ti, _state["fp"])
     nd2 = ti.types.ndarray(dtype=fp, ndim=2)
     nd3 = ti.types.ndarray(dtype=fp, ndim=3)
@@ -154,7 +161,7 @@ def _build(variant: Variant, weights, lanes: int):
                 first = j // stride * per_item
                 end = ti.min(first + per_item, n)
                 st = ti.Vector.zero(fp, NX * W)
-                pa = ti.Vector.zero(fp, NP * W)
+                pa = ti.Vector.zero(fp, NPW * W)
                 ea = ti.Vector.zero(fp, NE * W)
                 walker = ti.Vector.zero(ti.i32, W)  # lane -> walker index, -1: idle
                 count = ti.Vector.zero(ti.i32, W)  # steps taken by the lane's walker
@@ -175,7 +182,7 @@ def _build(variant: Variant, weights, lanes: int):
                             if nxt < end:
                                 for k in ti.static(range(NX)):
                                     st[k * W + w] = xs[nxt, k]
-                                for k in ti.static(range(NP)):
+                                for k in ti.static(range(NPW)):
                                     pa[k * W + w] = prm[nxt, k]
                                 for k in ti.static(range(NE)):
                                     ea[k * W + w] = ex[nxt, k]
@@ -200,7 +207,7 @@ def _build(variant: Variant, weights, lanes: int):
                             dead = dead | (count[w] >= n_steps)
                             y = step(
                                 x,
-                                [pa[k * W + w] for k in ti.static(range(NP))],
+                                [pa[k * W + w] for k in ti.static(range(NPW))],
                                 [ea[k * W + w] for k in ti.static(range(NE))],
                                 dt,
                                 h_fall,
@@ -216,16 +223,31 @@ def _build(variant: Variant, weights, lanes: int):
 
 
 def kernel(reading: Reading, lanes: int = LANES):
-    """The compiled batch kernel for `reading`'s variant and wiring and `lanes` (cached)."""
+    """The compiled batch kernel for `reading`'s variant, its connection pattern (not the
+    weights' values: those are inputs) and `lanes` (cached)."""
     if _state["arch"] is None:
         init()
-    key = (reading.variant, reading.weights, lanes)
+    key = (reading.variant, weight_pattern(reading.weights), lanes)
     if key not in _kernels:
         with warnings.catch_warnings():
             warnings.filterwarnings("ignore", message=".*non-taichi function.*")
             warnings.filterwarnings("ignore", message=".*are not suggested.*")
-            _kernels[key] = _build(reading.variant, reading.weights, lanes)
+            _kernels[key] = _build(reading.variant, key[1], lanes)
     return _kernels[key]
+
+
+def _with_weights(reading: Reading, params: np.ndarray, n: int, fp) -> np.ndarray:
+    """The kernel's rows: each walker's parameters, then the reading's weights over its
+    pattern (or the walker's own, where `params` already holds them)."""
+    pattern = weight_pattern(reading.weights)
+    params = np.asarray(params)
+    if params.shape[-1] == NP + len(pattern):
+        full = np.broadcast_to(params, (n, NP + len(pattern)))
+    else:
+        p = np.broadcast_to(params, (n, NP))
+        w = np.broadcast_to(weight_vector(reading.weights, pattern), (n, len(pattern)))
+        full = np.concatenate([p, w], axis=1)
+    return np.ascontiguousarray(full, dtype=fp)
 
 
 def simulate(
@@ -256,7 +278,7 @@ def simulate(
     n = states.shape[0]
     fp = np.float32 if _state["fp"] == "f32" else np.float64
     xs = np.ascontiguousarray(np.concatenate([states, disc], axis=1), dtype=fp)
-    prm = np.ascontiguousarray(np.broadcast_to(params, (n, NP)), dtype=fp)
+    prm = _with_weights(reading, params, n, fp)
     ex = np.ascontiguousarray(np.broadcast_to(exp, (n, NE)), dtype=fp)
     every = max(1, int(trace_every))
     n_tr = min(n, int(n_trace)) if trace_every else 0
@@ -289,15 +311,18 @@ def derivative(
     """ds/dt evaluated by a Taichi kernel (block solve), for comparison with the reference."""
     import taichi as ti
 
-    key = ("rhs", reading.variant, reading.weights)
+    pattern = weight_pattern(reading.weights)
+    key = ("rhs", reading.variant, pattern)
+    NPW = NP + len(pattern)
     if key not in _kernels:
         if _state["arch"] is None:
             init()
-        variant, weights = reading.variant, reading.weights
+        variant = reading.variant
         nd2 = ti.types.ndarray(dtype=ti.f64, ndim=2)
 
         def f(s, pv, ev, dv, t):
-            return eq.rhs(s, t, dv, eq.Ctx(eq.ParamView(pv), ev, variant, weights))
+            c = eq.Ctx(eq.ParamView(pv), ev, variant, _runtime_weights(pv, pattern))
+            return eq.rhs(s, t, dv, c)
 
         @ti.kernel
         @no_type_check
@@ -306,7 +331,7 @@ def derivative(
                 r = ti.Vector(
                     f(
                         [xs[i, k] for k in ti.static(range(N_STATE))],
-                        [prm[i, k] for k in ti.static(range(NP))],
+                        [prm[i, k] for k in ti.static(range(NPW))],
                         [ex[i, k] for k in ti.static(range(NE))],
                         [dd[i, k] for k in ti.static(range(N_DISC))],
                         t,
@@ -323,7 +348,7 @@ def derivative(
         warnings.filterwarnings("ignore", message=".*are not suggested.*")
         _kernels[key](
             np.ascontiguousarray(states, dtype=np.float64),
-            np.ascontiguousarray(np.broadcast_to(params, (n, NP)), dtype=np.float64),
+            _with_weights(reading, params, n, np.float64),
             np.ascontiguousarray(np.broadcast_to(exp, (n, NE)), dtype=np.float64),
             np.ascontiguousarray(disc, dtype=np.float64),
             out,

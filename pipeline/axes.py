@@ -26,6 +26,7 @@ from kernels.validate import bounds_text, within
 
 INF = math.inf
 PARAM_PREFIX = "params."
+WEIGHT_PREFIX = "weights."  # weights.<i>-><j>: the weight of the connection from i to j
 
 
 def _is_nan(x: Any) -> bool:
@@ -45,6 +46,7 @@ class Axis:
     # | "choice" (one of `choices`, a string column)
     exp: str | None = None  # kernel experiment input it feeds (kernels.layout.EXP_NAMES)
     param: str | None = None  # or the model parameter it overrides (kernels.params.Params)
+    weight: tuple[int, int] | None = None  # or the connection (from, to) whose weight it sets
     lo: float = -INF
     hi: float = INF
     lo_open: bool = False
@@ -354,10 +356,42 @@ def param_axis(name: str) -> Axis:
     )
 
 
+def weight_axis(key: str) -> Axis:
+    """The axis ``weights.<i>-><j>`` over one connection's weight (Eq. 1's w_ij), a kernel
+    input over `kernels.params.WEIGHT_PATTERN`; KeyError naming what to do otherwise."""
+    import re
+
+    from kernels.params import WEIGHT_PATTERN
+
+    m = re.fullmatch(r"\s*(\d+)\s*->\s*(\d+)\s*", key)
+    if not m:
+        raise KeyError(f'{key!r}: a weight axis reads weights."i->j" (from neuron i to j)')
+    ij = (int(m.group(1)), int(m.group(2)))
+    if ij not in WEIGHT_PATTERN:
+        raise KeyError(
+            f"{ij[0]}->{ij[1]}: not a connection of the kernel's pattern "
+            "(kernels/params.py WEIGHT_PATTERN, the seed's and the shipped readings'); add it "
+            "there to sweep it (one compile), or give it in a reading's [weights]"
+        )
+    name = f"{WEIGHT_PREFIX}{ij[0]}->{ij[1]}"
+    return Axis(
+        name,
+        "",
+        f"w {ij[0]}→{ij[1]}",
+        None,
+        name,
+        weight=ij,
+        doc=f"weight of the connection from neuron {ij[0]} to {ij[1]} (Eq. 1); replaces the "
+        "reading's (0: none)",
+    )
+
+
 def get_axis(name: str) -> Axis:
-    """Any axis by name: a row of `AXES` or ``params.<field>``."""
+    """Any axis by name: a row of `AXES`, ``params.<field>`` or ``weights.<i>-><j>``."""
     if name.startswith(PARAM_PREFIX):
         return param_axis(name[len(PARAM_PREFIX) :])
+    if name.startswith(WEIGHT_PREFIX):
+        return weight_axis(name[len(WEIGHT_PREFIX) :])
     return AXIS[name]
 
 
@@ -409,10 +443,16 @@ WALKER_ID = Column("walker_id", pa.int64(), "", "row of the sweep's walker table
 
 
 def dataset_axes(axis_names: list[str] | tuple[str, ...]) -> list[Axis]:
-    """The axes of a sweep in column order: the fixed rows, then its ``params.*`` axes."""
+    """The axes of a sweep in column order: the fixed rows, then its ``params.*`` and
+    ``weights.*`` axes."""
     fixed = [a for a in AXES]
     params = sorted(n for n in axis_names if n.startswith(PARAM_PREFIX))
-    return fixed + [param_axis(n[len(PARAM_PREFIX) :]) for n in params]
+    weights = sorted(n for n in axis_names if n.startswith(WEIGHT_PREFIX))
+    return (
+        fixed
+        + [param_axis(n[len(PARAM_PREFIX) :]) for n in params]
+        + [weight_axis(n[len(WEIGHT_PREFIX) :]) for n in weights]
+    )
 
 
 def schema(axis_names: list[str] | tuple[str, ...]) -> pa.Schema:
@@ -432,7 +472,8 @@ def _field(name: str, dtype: pa.DataType, unit: str, doc: str) -> pa.Field:
 
 def axis_columns(df_columns) -> list[str]:
     """The dataset columns that are experiment axes (over-pi duplicates left out)."""
-    cols = [a.column for a in AXES] + [c for c in df_columns if c.startswith(PARAM_PREFIX)]
+    dyn = [c for c in df_columns if c.startswith((PARAM_PREFIX, WEIGHT_PREFIX))]
+    cols = [a.column for a in AXES] + dyn
     return [c for c in cols if c in df_columns]
 
 
@@ -441,8 +482,8 @@ def label(column: str) -> str:
     for a in AXES:
         if a.column == column:
             return a.label
-    if column.startswith(PARAM_PREFIX):
-        return param_axis(column[len(PARAM_PREFIX) :]).label
+    if column.startswith((PARAM_PREFIX, WEIGHT_PREFIX)):
+        return get_axis(column).label
     return column
 
 

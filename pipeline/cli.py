@@ -201,12 +201,27 @@ def _param_value(v: str) -> tuple[str, float]:
     return ax.name, x
 
 
+def _weight_value(v: str) -> tuple[str, float]:
+    """``I->J=VALUE`` of `--weight`: the connection must be in the kernel's pattern."""
+    from .axes import weight_axis
+
+    key, eq, value = v.rpartition("=")
+    if not eq:
+        raise argparse.ArgumentTypeError(f"must be I->J=VALUE, got {v!r}")
+    try:
+        ax = weight_axis(key)
+    except KeyError as e:
+        raise argparse.ArgumentTypeError(str(e).strip("'\"")) from None
+    return ax.name, _number(value)
+
+
 def _simulate_values(args) -> dict:
     """The walker's axis values that `simulate`'s flags name (the others: their defaults)."""
     from .axes import AXES
 
     values = {a.name: getattr(args, f"ax_{a.name}") for a in AXES if hasattr(args, f"ax_{a.name}")}
     values.update(dict(args.param or []))
+    values.update(dict(args.weight or []))
     return values
 
 
@@ -667,9 +682,9 @@ def cmd_replay(args) -> int:
 
 
 def _axes_of(df):
-    from .axes import PARAM_PREFIX, dataset_axes
+    from .axes import PARAM_PREFIX, WEIGHT_PREFIX, dataset_axes
 
-    return dataset_axes([c for c in df.columns if c.startswith(PARAM_PREFIX)])
+    return dataset_axes([c for c in df.columns if c.startswith((PARAM_PREFIX, WEIGHT_PREFIX))])
 
 
 def _plain(v):
@@ -754,6 +769,14 @@ def build_parser() -> argparse.ArgumentParser:
         metavar="NAME=VALUE",
         help="set any model parameter (kernels/params.py), from the onset on as a "
         "sweep's params.NAME axis (from t = 0 without one); repeatable",
+    )
+    p.add_argument(
+        "--weight",
+        type=_weight_value,
+        action="append",
+        metavar="I->J=VALUE",
+        help="set the weight of the connection from neuron I to J, as a sweep's "
+        'weights."I->J" axis (a kernel input: no compile); repeatable',
     )
     p.add_argument("--dt", type=_dt, default=Settings().dt_s, help="RK4 step (s)")
     p.add_argument("--json", action="store_true", help="print one JSON object on stdout")

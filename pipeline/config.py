@@ -36,7 +36,7 @@ from kernels.validate import InputError, err, known_keys, load_toml, number, str
 
 from .analysis.adaptive import AdaptiveSettings
 from .axes import AXES as AXIS_TABLE
-from .axes import AXIS, PARAM_PREFIX, Axis, get_axis
+from .axes import AXIS, PARAM_PREFIX, WEIGHT_PREFIX, Axis, get_axis, weight_axis
 from .classify import Thresholds
 from .scenario import resolve_follows
 
@@ -52,7 +52,7 @@ AXES = tuple(a.name for a in AXIS_TABLE)  # the fixed axes, in dataset order
 
 def _follows(name: str) -> str | None:
     """The axis an unset value of axis `name` takes (`Axis.follows`), if any."""
-    return None if name.startswith(PARAM_PREFIX) else AXIS[name].follows
+    return None if name.startswith((PARAM_PREFIX, WEIGHT_PREFIX)) else AXIS[name].follows
 
 
 _PI_RE = re.compile(r"^\s*([-+]?(\d+(\.\d*)?|\.\d+)([eE][-+]?\d+)?)\s*\*?\s*pi\s*$")
@@ -387,7 +387,25 @@ def _param_axes(src: str, table_: dict, where: str) -> dict[str, Any]:
         if name not in PARAM_FIELDS:
             raise _err(src, f"{where}.params.{name}", f"unknown model parameter {name!r}")
         out[f"{PARAM_PREFIX}{name}"] = spec
+    nested_w = table_.get("weights", {})
+    if not isinstance(nested_w, dict):
+        raise _err(src, f"{where}.weights", 'must be a table of connections, "i->j" = values')
+    w_items = list(nested_w.items())
+    w_items += [
+        (k[len(WEIGHT_PREFIX) :], v) for k, v in table_.items() if k.startswith(WEIGHT_PREFIX)
+    ]
+    for key, spec in w_items:
+        try:
+            ax = weight_axis(key)
+        except KeyError as e:
+            raise _err(src, f"{where}.weights.{key}", str(e).strip("'\"")) from None
+        out[ax.name] = spec
     return out
+
+
+def _dynamic_key(k: str) -> bool:
+    """A ``params.*`` or ``weights.*`` key (or their tables), not a row of the axis table."""
+    return k in ("params", "weights") or k.startswith((PARAM_PREFIX, WEIGHT_PREFIX))
 
 
 def _fixed_keys() -> set[str]:
@@ -542,7 +560,7 @@ def _read_axes(src: str, ax: dict, where: str, sampling: str, base_model: str) -
     """Every axis's values from one axes table (`where` names it in messages): the fixed
     rows of the axis table, then ``params.<name>``; an axis not given holds its default."""
     param_specs = _param_axes(src, ax, where)
-    plain = {k: v for k, v in ax.items() if k != "params" and not k.startswith(PARAM_PREFIX)}
+    plain = {k: v for k, v in ax.items() if not _dynamic_key(k)}
     known_keys(src, where, plain, _fixed_keys(), ConfigError)
     axes: dict[str, list] = {}
     for a in AXIS_TABLE:
@@ -648,9 +666,7 @@ def _sample(
             if not isinstance(row, dict):
                 raise _err(src, f"walkers[{k}]", "must be a table")
             row_params.append(_param_axes(src, row, f"walkers[{k}]"))
-            plain = {
-                c: v for c, v in row.items() if c != "params" and not c.startswith(PARAM_PREFIX)
-            }
+            plain = {c: v for c, v in row.items() if not _dynamic_key(c)}
             known_keys(src, f"walkers[{k}]", plain, _fixed_keys(), ConfigError)
         for n_ in sorted({n_ for rp in row_params for n_ in rp} - set(names)):
             names.append(n_)  # a parameter set per walker: default to the reading's value
@@ -673,7 +689,7 @@ def _sample(
                     _check_axis(src, ax, v, where)
                 cols_d[a].append(v[0])
         for a in names:  # unset parameters of a partly swept params axis: the reading's value
-            if a.startswith(PARAM_PREFIX) and any(v is None for v in cols_d[a]):
+            if _dynamic_key(a) and any(v is None for v in cols_d[a]):
                 raise _err(src, f"walkers.{a}", "give it on every walker, or in [axes]")
         cols = [cols_d[a] for a in names]
     out = {a: _column(a, c) for a, c in zip(names, cols, strict=True)}

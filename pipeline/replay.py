@@ -39,7 +39,7 @@ def walker_row(results: str | Path, walker_id: int) -> pd.Series:
 
 def walker_values(row: pd.Series) -> dict[str, np.ndarray]:
     """The walker's axis values, by axis name, from its dataset row (one element each)."""
-    names = [c for c in row.index if c.startswith(axes.PARAM_PREFIX)]
+    names = [c for c in row.index if c.startswith((axes.PARAM_PREFIX, axes.WEIGHT_PREFIX))]
     out = {}
     for a in axes.dataset_axes(names):
         v = row[a.column]

@@ -26,7 +26,7 @@ import numpy as np
 
 from kernels import batch
 from kernels.layout import FAR_M, HELD_S, NEVER_S, REST_OF_RUN_S, SETTLE_COORDS, is_held
-from kernels.params import PARAM_INDEX, Reading
+from kernels.params import PARAM_INDEX, Reading, weight_pattern, weight_vector
 
 from .axes import AXES, AXIS, dataset_axes, get_axis
 
@@ -147,6 +147,13 @@ def kernel_inputs(
     for a in table:
         if a.param:
             p[:, PARAM_INDEX[a.param]] = np.asarray(cols[a.name], dtype=float)
+    swept = [a for a in table if a.weight]
+    if swept:  # each walker's weights after its parameters (`taichi_backend` reads them)
+        pattern = weight_pattern(reading.weights)
+        w = np.tile(weight_vector(reading.weights, pattern), (n, 1))
+        for a in swept:
+            w[:, pattern.index(a.weight)] = np.asarray(cols[a.name], dtype=float)
+        p = np.concatenate([p, w], axis=1)
     return p, e
 
 
