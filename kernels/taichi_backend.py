@@ -106,16 +106,16 @@ def _lanes(lanes: int | None) -> int:
     return w
 
 
-def _runtime_weights(pv: list, pattern) -> tuple:
-    """(from, to, weight) over `pattern`, each weight read from the walker's row after its
-    parameters (`weight_vector`): a kernel input, not a compiled constant."""
-    return tuple((i, j, pv[NP + k]) for k, (i, j) in enumerate(pattern))
+def _runtime_weights(wv: list, pattern) -> tuple:
+    """(from, to, weight) over `pattern`, the weights `wv` a kernel input (one value per
+    connection for the whole call, `weight_vector`), not compiled constants."""
+    return tuple((i, j, wv[k]) for k, (i, j) in enumerate(pattern))
 
 
 def _step_fn(variant: Variant, pattern):
-    def fn(x: list, pv: list, ev: list, dt, h_fall) -> list:
+    def fn(x: list, pv: list, ev: list, dt, h_fall, wv: list) -> list:
         p = eq.ParamView(pv)
-        c = eq.Ctx(p, ev, variant, _runtime_weights(pv, pattern))
+        c = eq.Ctx(p, ev, variant, _runtime_weights(wv, pattern))
         s, d = eq.full_step(x[:N_STATE], x[N_STATE:], dt, c, h_fall)
         return list(s) + list(d)
 
@@ -126,8 +126,9 @@ def _build(variant: Variant, pattern, lanes: int):
     import taichi as ti
 
     step = _step_fn(variant, pattern)
-    NPW = NP + len(pattern)  # parameters, then the weights over the pattern
+    NW = len(pattern)  # the weights over the pattern: one per call, uniform over walkers
     fp = getattr(ti, _state["fp"])
+    nd1 = ti.types.ndarray(dtype=fp, ndim=1)
     nd2 = ti.types.ndarray(dtype=fp, ndim=2)
     nd3 = ti.types.ndarray(dtype=fp, ndim=3)
     W = lanes
@@ -146,6 +147,7 @@ def _build(variant: Variant, pattern, lanes: int):
         tr_every: ti.i32,
         per_item: ti.i32,
         stride: ti.i32,
+        wts: nd1,
     ):
         # One parallel item owns `per_item` consecutive walkers and advances W of them at a
         # time, as SIMD lanes: their states live in local arrays (index k * W + lane), and the
@@ -161,8 +163,9 @@ def _build(variant: Variant, pattern, lanes: int):
                 first = j // stride * per_item
                 end = ti.min(first + per_item, n)
                 st = ti.Vector.zero(fp, NX * W)
-                pa = ti.Vector.zero(fp, NPW * W)
+                pa = ti.Vector.zero(fp, NP * W)
                 ea = ti.Vector.zero(fp, NE * W)
+                wv = [wts[k] for k in ti.static(range(NW))]  # uniform: loaded once per item
                 walker = ti.Vector.zero(ti.i32, W)  # lane -> walker index, -1: idle
                 count = ti.Vector.zero(ti.i32, W)  # steps taken by the lane's walker
                 done = ti.Vector.zero(ti.i32, W)  # it was dead or finished at its last step
@@ -182,7 +185,7 @@ def _build(variant: Variant, pattern, lanes: int):
                             if nxt < end:
                                 for k in ti.static(range(NX)):
                                     st[k * W + w] = xs[nxt, k]
-                                for k in ti.static(range(NPW)):
+                                for k in ti.static(range(NP)):
                                     pa[k * W + w] = prm[nxt, k]
                                 for k in ti.static(range(NE)):
                                     ea[k * W + w] = ex[nxt, k]
@@ -207,10 +210,11 @@ def _build(variant: Variant, pattern, lanes: int):
                             dead = dead | (count[w] >= n_steps)
                             y = step(
                                 x,
-                                [pa[k * W + w] for k in ti.static(range(NPW))],
+                                [pa[k * W + w] for k in ti.static(range(NP))],
                                 [ea[k * W + w] for k in ti.static(range(NE))],
                                 dt,
                                 h_fall,
+                                wv,
                             )
                             for k in ti.static(range(NX)):
                                 st[k * W + w] = ti.select(dead, x[k], y[k])
@@ -236,18 +240,16 @@ def kernel(reading: Reading, lanes: int = LANES):
     return _kernels[key]
 
 
-def _with_weights(reading: Reading, params: np.ndarray, n: int, fp) -> np.ndarray:
-    """The kernel's rows: each walker's parameters, then the reading's weights over its
-    pattern (or the walker's own, where `params` already holds them)."""
+def _with_weights(reading: Reading, params: np.ndarray, n: int) -> np.ndarray:
+    """Each walker's row: its parameters, then its weights over the reading's pattern (the
+    reading's own, unless `params` already holds them after the parameters)."""
     pattern = weight_pattern(reading.weights)
-    params = np.asarray(params)
+    params = np.asarray(params, dtype=float)
     if params.shape[-1] == NP + len(pattern):
-        full = np.broadcast_to(params, (n, NP + len(pattern)))
-    else:
-        p = np.broadcast_to(params, (n, NP))
-        w = np.broadcast_to(weight_vector(reading.weights, pattern), (n, len(pattern)))
-        full = np.concatenate([p, w], axis=1)
-    return np.ascontiguousarray(full, dtype=fp)
+        return np.broadcast_to(params, (n, NP + len(pattern)))
+    p = np.broadcast_to(params, (n, NP))
+    w = np.broadcast_to(weight_vector(reading.weights, pattern), (n, len(pattern)))
+    return np.concatenate([p, w], axis=1)
 
 
 def simulate(
@@ -274,11 +276,79 @@ def simulate(
         raise ValueError(f"n_steps: must be in [0, {MAX_STEPS}], got {n_steps}")
     if _state["arch"] is None:
         init()
+    n = states.shape[0]
+    rows = _with_weights(reading, params, n)
+    groups, which = np.unique(rows[:, NP:], axis=0, return_inverse=True)
+    which = which.reshape(-1)
+    if len(groups) == 1:
+        return _simulate_one_wiring(
+            reading,
+            states,
+            rows[:, :NP],
+            groups[0],
+            exp,
+            disc,
+            n_steps,
+            dt,
+            h_fall,
+            trace_every,
+            n_trace,
+            per_item,
+            lanes,
+        )
+    # walkers with their own weights: one call per distinct wiring, results in place
+    s_out, d_out = np.empty_like(states, dtype=float), np.empty_like(disc, dtype=float)
+    n_tr = min(n, int(n_trace)) if trace_every else 0
+    tr_out = None
+    exp_b = np.broadcast_to(exp, (n, NE))
+    for g in range(len(groups)):
+        idx = np.flatnonzero(which == g)
+        k_tr = int((idx < n_tr).sum())
+        s1, d1, t1 = _simulate_one_wiring(
+            reading,
+            states[idx],
+            rows[idx, :NP],
+            groups[g],
+            exp_b[idx],
+            disc[idx],
+            n_steps,
+            dt,
+            h_fall,
+            trace_every,
+            k_tr,
+            per_item,
+            lanes,
+        )
+        s_out[idx], d_out[idx] = s1, d1
+        if t1 is not None:
+            if tr_out is None:
+                tr_out = np.full((n_tr, *t1.shape[1:]), np.nan)
+            tr_out[idx[:k_tr]] = t1
+    return s_out, d_out, tr_out
+
+
+def _simulate_one_wiring(
+    reading,
+    states,
+    params,
+    wvec,
+    exp,
+    disc,
+    n_steps,
+    dt,
+    h_fall,
+    trace_every,
+    n_trace,
+    per_item,
+    lanes,
+):
+    """`simulate` for walkers that share one weight vector `wvec` (over the pattern)."""
     lanes = _lanes(lanes)
     n = states.shape[0]
     fp = np.float32 if _state["fp"] == "f32" else np.float64
     xs = np.ascontiguousarray(np.concatenate([states, disc], axis=1), dtype=fp)
-    prm = _with_weights(reading, params, n, fp)
+    prm = np.ascontiguousarray(np.broadcast_to(params, (n, NP)), dtype=fp)
+    wts = np.ascontiguousarray(wvec, dtype=fp)
     ex = np.ascontiguousarray(np.broadcast_to(exp, (n, NE)), dtype=fp)
     every = max(1, int(trace_every))
     n_tr = min(n, int(n_trace)) if trace_every else 0
@@ -293,7 +363,7 @@ def simulate(
         items = max(1, -(-n // per_item))
         stride = max(1, -(-1024 // items)) if _state["arch"] == "cpu" else 1
         kernel(reading, lanes)(
-            xs, prm, ex, int(n_steps), float(dt), float(h_fall), tr, every, per_item, stride
+            xs, prm, ex, int(n_steps), float(dt), float(h_fall), tr, every, per_item, stride, wts
         )
     xs = xs.astype(np.float64, copy=False)
     tr = tr.astype(np.float64, copy=False)
@@ -313,7 +383,7 @@ def derivative(
 
     pattern = weight_pattern(reading.weights)
     key = ("rhs", reading.variant, pattern)
-    NPW = NP + len(pattern)
+    NPW = NP + len(pattern)  # this test kernel reads each walker's weights from its row
     if key not in _kernels:
         if _state["arch"] is None:
             init()
@@ -321,7 +391,7 @@ def derivative(
         nd2 = ti.types.ndarray(dtype=ti.f64, ndim=2)
 
         def f(s, pv, ev, dv, t):
-            c = eq.Ctx(eq.ParamView(pv), ev, variant, _runtime_weights(pv, pattern))
+            c = eq.Ctx(eq.ParamView(pv), ev, variant, _runtime_weights(pv[NP:], pattern))
             return eq.rhs(s, t, dv, c)
 
         @ti.kernel
@@ -348,7 +418,7 @@ def derivative(
         warnings.filterwarnings("ignore", message=".*are not suggested.*")
         _kernels[key](
             np.ascontiguousarray(states, dtype=np.float64),
-            _with_weights(reading, params, n, np.float64),
+            np.ascontiguousarray(_with_weights(reading, params, n), dtype=np.float64),
             np.ascontiguousarray(np.broadcast_to(exp, (n, NE)), dtype=np.float64),
             np.ascontiguousarray(disc, dtype=np.float64),
             out,
