@@ -43,7 +43,7 @@ from kernels.params import PARAM_INDEX, PI, Params, Reading, ReadingError, load_
 from kernels.validate import bounded, err, known_keys, load_toml, number, string, table
 
 from . import scenario
-from .axes import AXES, AXIS, DEFAULTS, PARAM_PREFIX
+from .axes import AXES, AXIS, DEFAULTS, PARAM_PREFIX, WEIGHT_PREFIX, weight_axis
 from .classify import Thresholds, summarize
 from .config import ConfigError, parse_angle
 from .warmup import run_warmup
@@ -147,10 +147,17 @@ def load_calibration(path: str | Path) -> Calibration:
             raise ConfigError(
                 f"{src}: param[{k}]: needs name, min, max (and optionally scale, start)"
             )
-        if p["name"] not in PARAM_INDEX and p["name"] not in INPUTS:
+        is_weight = isinstance(p["name"], str) and p["name"].startswith(WEIGHT_PREFIX)
+        if is_weight:
+            try:
+                weight_axis(p["name"][len(WEIGHT_PREFIX) :])
+            except KeyError as e:
+                raise ConfigError(f"{src}: param[{k}].name: {e.args[0]}") from None
+        elif p["name"] not in PARAM_INDEX and p["name"] not in INPUTS:
             raise ConfigError(
-                f"{src}: param[{k}].name: unknown parameter {p['name']!r} (model parameters "
-                f"and the controller inputs {', '.join(INPUTS)})"
+                f"{src}: param[{k}].name: unknown parameter {p['name']!r} (model parameters, "
+                f'connection weights weights."i->j" and the controller inputs '
+                f"{', '.join(INPUTS)})"
             )
         scale = string(src, f"param[{k}].scale", p.get("scale", "log"), ConfigError)
         if scale not in ("log", "linear"):
@@ -163,6 +170,8 @@ def load_calibration(path: str | Path) -> Calibration:
         lims = (
             Params.bounds(p["name"])
             if p["name"] in PARAM_INDEX
+            else (-math.inf, math.inf, False, False)
+            if is_weight
             else (AXIS[p["name"]].lo, AXIS[p["name"]].hi, False, False)
         )
         for key, x in (("min", a), ("max", b)):
@@ -230,6 +239,17 @@ KNEE_SETTLE_S = 2.0  # s, a knee case's statistics start this long after its ons
 SEED = Params()
 
 
+def _base_value(base, name: str) -> float:
+    """The base reading's value of a freedom: a parameter or a connection's weight."""
+    if name.startswith(WEIGHT_PREFIX):
+        from kernels.params import weight_pattern, weight_vector
+
+        pattern = weight_pattern(base.weights)
+        ij = weight_axis(name[len(WEIGHT_PREFIX) :]).weight
+        return float(weight_vector(base.weights, pattern)[pattern.index(ij)])
+    return float(getattr(base.params, name))
+
+
 def closeness(values: np.ndarray, names: tuple[str, ...]) -> np.ndarray:
     """Summed |log(value / printed value)| over `names` (parameters printed as 0 are skipped)."""
     total = np.zeros(values.shape[0])
@@ -261,7 +281,7 @@ def evaluate(
     k = len(cases)
     row: dict = {}  # the candidates' walkers as axis values (`pipeline.scenario`)
     for j, name in enumerate(cal.names):
-        key = name if name in INPUTS else f"{PARAM_PREFIX}{name}"
+        key = name if name in INPUTS or name.startswith(WEIGHT_PREFIX) else f"{PARAM_PREFIX}{name}"
         row[key] = np.repeat(values[:, j], k)
     force = np.tile([0.0 if c is None else c.force_N for c, _ in cases], n_c)
     phim = np.tile([base.params.phi_normal if c is None else c.phi_m_rad for c, _ in cases], n_c)
@@ -381,7 +401,7 @@ def run_calibration(
     starts = cal.starts or (math.nan,) * len(cal.names)
     x_base = np.array(
         [
-            getattr(base.params, n) if math.isnan(x0) else x0
+            _base_value(base, n) if math.isnan(x0) else x0
             for n, x0 in zip(cal.names, starts, strict=True)
         ]
     )
@@ -429,6 +449,13 @@ def run_calibration(
     allc.to_parquet(out_dir / "candidates.parquet", index=False)
     lines = [f"# best of {cal.path}: fitness {best.fitness:.4f}", "[params]"]
     lines += [f"{n} = {float(best[n])!r}" for n in cal.names if n in PARAM_INDEX]
+    if any(n.startswith(WEIGHT_PREFIX) for n in cal.names):  # a reading's [weights] overrides
+        lines += ["", "[weights]"]
+        lines += [
+            f'"{n[len(WEIGHT_PREFIX) :]}" = {float(best[n])!r}'
+            for n in cal.names
+            if n.startswith(WEIGHT_PREFIX)
+        ]
     if any(n in INPUTS for n in cal.names):  # controller inputs: sweep axes, not the model
         lines += ["", "# the controller inputs (sweep axes, radians and rad per m/s)", "[inputs]"]
         lines += [f"{n} = {float(best[n])!r}" for n in cal.names if n in INPUTS]

@@ -211,7 +211,7 @@ def _weight_value(v: str) -> tuple[str, float]:
     try:
         ax = weight_axis(key)
     except KeyError as e:
-        raise argparse.ArgumentTypeError(str(e).strip("'\"")) from None
+        raise argparse.ArgumentTypeError(e.args[0]) from None
     return ax.name, _number(value)
 
 

@@ -398,7 +398,7 @@ def _param_axes(src: str, table_: dict, where: str) -> dict[str, Any]:
         try:
             ax = weight_axis(key)
         except KeyError as e:
-            raise _err(src, f"{where}.weights.{key}", str(e).strip("'\"")) from None
+            raise _err(src, f"{where}.weights.{key}", e.args[0]) from None
         out[ax.name] = spec
     return out
 

@@ -117,3 +117,42 @@ def test_calibration_can_search_the_speed_policys_inputs(ti_backend, tmp_path):
     df = evaluate(cal, load_reading("walking"), np.array([[0.0], [1.2]]), ti_backend, 1.186)
     assert df.push_score.iloc[1] < df.push_score.iloc[0]
     assert (df.closeness == 0).all()  # a controller input is not part of the model
+
+
+def test_calibration_takes_a_connection_weight_as_a_freedom(ti_backend, tmp_path):
+    """`weights."1->14"` is a freedom like a parameter: its base value is the reading's, the
+    candidates' weights reach the kernel (they score differently), and best.toml writes it
+    as a [weights] override; a connection outside the kernel's pattern is refused."""
+    from pipeline.calibrate import _base_value, load_calibration, run_calibration
+    from pipeline.config import ConfigError
+
+    base = load_reading("walking-neural")
+    assert _base_value(base, "weights.1->14") == 0.5
+    cal = Calibration(
+        path="<test>",
+        model="walking-neural",
+        names=("weights.1->14",),
+        lower=np.array([0.1]),
+        upper=np.array([1.0]),
+        scales=("linear",),
+        t_end_s=4.0,
+        t_stat_s=2.0,
+        closeness_weight=0.0,
+    )
+    df = evaluate(cal, base, np.array([[0.5], [0.5], [0.15]]), ti_backend)
+    assert df.fitness.iloc[0] == df.fitness.iloc[1] != df.fitness.iloc[2]
+    f = tmp_path / "w.toml"
+    f.write_text(
+        '[calibrate]\nmodel = "walking-neural"\npopulation = 4\ngenerations = 1\n'
+        "t_end_s = 4.0\nt_stat_s = 2.0\n"
+        '[[param]]\nname = "weights.1->14"\nmin = 0.2\nmax = 0.8\nscale = "linear"\n'
+    )
+    res = run_calibration(load_calibration(f), ti_backend, out=tmp_path / "out", quiet=True)
+    best = (tmp_path / "out" / "best.toml").read_text()
+    assert "[weights]" in best and f'"1->14" = {res["best"]["weights.1->14"]!r}' in best
+    f.write_text(
+        '[calibrate]\nmodel = "walking-neural"\n'
+        '[[param]]\nname = "weights.3->14"\nmin = 0.2\nmax = 0.8\n'
+    )
+    with pytest.raises(ConfigError, match=r"param\[0\]\.name: 3->14: not a connection"):
+        load_calibration(f)
