@@ -620,6 +620,10 @@ def cmd_neutral(args) -> int:
         lo = "open" if r["band_open_below"] else _fmt(r["phi_b_over_pi"])
         hi = "open" if r["band_open_above"] else _fmt(r["phi_f_over_pi"])
         line = f"  {r['size']:>8g}: φ_b {lo}π, φ_f {hi}π, normal φ_c walks: {r['normal_walks']}"
+        ws = r.get("walking_set_over_pi", [])
+        if len(ws) > 1:  # islands beside the band: the set, not one interval
+            line += "; walking set " + " ∪ ".join(f"[{a:.4f}, {b:.4f}]π" for a, b in ws)
+            line += f" (islands to ±{res['scan_step_over_pi']:.3f}π)"
         for key in ("rescue_2s", "rescue_rest_of_run"):
             if key in r:
                 line += f"; φ_m {r[key]['phi_m_over_pi']:.3f}π {key[7:]}: {r[key]['walks']}"

@@ -123,7 +123,8 @@ def protocol_phi_f(
 
 
 def band_figure(results: list[dict], path) -> None:
-    """[φ_b, φ_f] against the size, one panel per kind, the normal φ_c as a line."""
+    """[φ_b, φ_f] against the size, one panel per kind, the normal φ_c as a line; every
+    interval of each size's walking set as a bar (islands apart from the band too)."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -155,7 +156,9 @@ def band_figure(results: list[dict], path) -> None:
             label="φ_b",
         )
         ax.axhline(r["phi_normal_over_pi"], color="k", ls=":", label="normal φ_c")
-        for b in r["bands"]:
+        for b in r["bands"]:  # every interval of the walking set, islands included
+            for lo_i, hi_i in b.get("walking_set_over_pi", []):
+                ax.plot([b["size"]] * 2, [lo_i, hi_i], color="tab:green", lw=3, alpha=0.8)
             if b.get("rescue_rest_of_run", {}).get("walks"):
                 ax.plot(b["size"], b["rescue_rest_of_run"]["phi_m_over_pi"], "r*", ms=9)
         ax.set_xlabel(f"{r['kind']} ({r['unit']})")
@@ -165,6 +168,29 @@ def band_figure(results: list[dict], path) -> None:
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
+
+
+def walking_set(
+    phis: np.ndarray, ok: np.ndarray, band: tuple[float, float] | None = None
+) -> list[list[float]]:
+    """The walking set of a constant φ_c as a list of intervals [lo, hi] (rad): every run
+    of walking scan points, its ends the outermost walking points (each edge known to one
+    scan step); `band` (the bisected [φ_b, φ_f]) replaces the ends of the run it lies in.
+    It is a set, not one interval: islands walk apart from the band (issue 24)."""
+    out, i = [], 0
+    while i < len(ok):
+        if ok[i]:
+            j = i
+            while j + 1 < len(ok) and ok[j + 1]:
+                j += 1
+            lo, hi = float(phis[i]), float(phis[j])
+            if band is not None and band[0] <= hi and band[1] >= lo:  # the band's own run
+                lo, hi = min(lo, band[0]), max(hi, band[1])
+            out.append([lo, hi])
+            i = j + 1
+        else:
+            i += 1
+    return out
 
 
 def _interval(phis: np.ndarray, ok: np.ndarray, normal: float) -> tuple[int, int] | None:
@@ -234,6 +260,14 @@ def neutral_band(
             "band_open_below": bool(e is not None and np.isnan(lo_out[k])),
             "band_open_above": bool(e is not None and np.isnan(hi_out[k])),
             "walks_at_phi_over_pi": [float(g / PI) for g, o in zip(grid, ok[k], strict=True) if o],
+            "walking_set_over_pi": [
+                [lo / PI, hi / PI]
+                for lo, hi in walking_set(
+                    grid,
+                    ok[k],
+                    None if e is None else (float(lo_in[k]), float(hi_in[k])),
+                )
+            ],
             "normal_walks": bool(
                 e is not None
                 and lo_in[k] <= normal <= hi_in[k]
@@ -272,5 +306,7 @@ def neutral_band(
         },
         "phi_normal_over_pi": normal / PI,
         "resolution_over_pi": float((grid[1] - grid[0]) / PI / 2**st.n_bisect),
+        # the walking set's other intervals (islands) are known to one scan step only
+        "scan_step_over_pi": float((grid[1] - grid[0]) / PI),
         "bands": rows,
     }

@@ -105,3 +105,18 @@ def test_the_adaptive_search_stops_when_the_phases_set_the_interval():
     assert not converged(coarse, s) and coarse.phase_resolution_N == 5.0
     assert converged(fine, s) and fine.phase_resolution_N <= 1.0
     assert fine.f50_ci_high_N - fine.f50_ci_low_N > 10.0  # the spread, not the grid
+
+
+def test_the_walking_set_is_a_list_of_intervals():
+    """Under +20 N the walking set has a second band beside [φ_b, φ_f] (issue 24): every run
+    of walking scan points is an interval, the bisected band replaces its own run's ends."""
+    from pipeline.neutral import walking_set
+
+    phis = np.round(np.arange(0.0, 0.101, 0.005), 6)
+    ok = np.zeros(len(phis), bool)
+    ok[2:9] = True  # 0.010-0.040
+    ok[15:17] = True  # an island at 0.075-0.080
+    assert walking_set(phis, ok) == [[0.01, 0.04], [0.075, 0.08]]
+    got = walking_set(phis, ok, band=(0.0087, 0.0431))
+    assert got == [[0.0087, 0.0431], [0.075, 0.08]]
+    assert walking_set(phis, np.zeros(len(phis), bool)) == []
