@@ -20,10 +20,12 @@ from kernels.backend import Backend
 from . import store
 from .analysis.thresholds import FIG3_PANELS as PANELS
 from .analysis.thresholds import largest_survived, rescue_forces
-from .axes import DEFAULTS
+from .axes import AXIS, DEFAULTS, PHASE
 from .classify import Thresholds
 from .simulate import simulate_one
 from .warmup import Warmup
+
+_PHI_M, _DURATION = AXIS["phi_m"], AXIS["push_duration_s"]  # Fig. 3's two condition axes
 
 
 def fig3_forces(df: pd.DataFrame) -> tuple[float, float]:
@@ -32,7 +34,7 @@ def fig3_forces(df: pd.DataFrame) -> tuple[float, float]:
     own = np.zeros(len(df), dtype=bool)
     for _, _, phim in PANELS:
         own |= np.isclose(df.phi_m_rad.to_numpy(), phim)
-    th = largest_survived(df[own], ["phi_m_rad", "onset_phase", "push_duration_s"])
+    th = largest_survived(df[own], [_PHI_M.column, PHASE, _DURATION.column])
     return rescue_forces(th) if not th.empty else (150.0, -150.0)
 
 
@@ -69,7 +71,7 @@ def record_fig3(
                     force_N=force,
                     phi_m_rad=pm,
                     onset_s=onset,
-                    push_duration_s=DEFAULTS["push_duration_s"],
+                    push_duration_s=_DURATION.default,
                     window_s=DEFAULTS["window_s"],
                     outcome=summ["outcome"],
                     phi_normal_rad=w.reading.params.phi_normal,
@@ -85,16 +87,15 @@ def boundary_choice(df: pd.DataFrame) -> pd.DataFrame:
     duration: the walking and the fallen walker nearest its f50 (`boundary_walkers`)."""
     from .analysis.thresholds import PAPER, boundary_walkers, thresholds_table
 
-    dur = DEFAULTS["push_duration_s"]
-    own = df.push_duration_s == dur if "push_duration_s" in df else np.ones(len(df), bool)
+    own = df[_DURATION.column].to_numpy() == _DURATION.default
     keep = np.zeros(len(df), dtype=bool)
     for c in PAPER:
-        keep |= np.isclose(df.phi_m_rad.to_numpy(), c.phi_m_over_pi * np.pi)
+        keep |= np.isclose(df[_PHI_M.column].to_numpy(), c.phi_m_over_pi * np.pi)
     d = df[own & keep]
     out = []
     for model, g in d.groupby("model", sort=True):
-        th = thresholds_table(g, ["phi_m_rad"])
-        bw = boundary_walkers(g, th, ["phi_m_rad"], k=1)
+        th = thresholds_table(g, [_PHI_M.column])
+        bw = boundary_walkers(g, th, [_PHI_M.column], k=1)
         if bw.empty:
             continue
         for c in PAPER:

@@ -276,7 +276,7 @@ NOT_NUMERIC = (
     "pipeline/analysis/*.py",
     "pipeline/bench.py",
     "pipeline/calibrate.py",
-    "pipeline/cli.py",
+    "pipeline/cli/*.py",
     "pipeline/compare.py",
     "pipeline/cycle.py",
     "pipeline/draw.py",

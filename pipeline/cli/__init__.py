@@ -1,0 +1,95 @@
+"""The `flexwalk` command line. Bad input exits with code 2 and a ``file: field: message``.
+
+Modules: `common` (exit codes, argument types, shared helpers), `walkers` (simulate,
+replay), `datasets` (sweep, report, info, compare, models), `studies` (calibrate, cycle,
+neutral, bench); this module builds the parser and runs a command."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+from kernels.params import DEFAULT_READING
+from kernels.validate import InputError
+
+from . import datasets, studies, walkers
+from .common import (
+    EXIT_FAILURE,
+    EXIT_INTERRUPTED,
+    EXIT_USAGE,
+    UsageError,
+    _HelpFormatter,
+    _os_error,
+    _posint,
+)
+
+__all__ = ["EXIT_FAILURE", "EXIT_INTERRUPTED", "EXIT_USAGE", "UsageError", "build_parser", "main"]
+
+
+def build_parser() -> argparse.ArgumentParser:
+    from kernels.taichi_backend import ARCHES
+
+    from .. import __version__
+
+    fmt = _HelpFormatter
+    ap = argparse.ArgumentParser(
+        prog="flexwalk", description=(__doc__ or "").split("\n\n")[0], formatter_class=fmt
+    )
+    ap.add_argument("--version", action="version", version=f"flexwalk {__version__}")
+    sub = ap.add_subparsers(dest="cmd", metavar="COMMAND")
+
+    def command(name: str, help_: str):
+        return sub.add_parser(name, help=help_, description=help_, formatter_class=fmt)
+
+    def common(p):
+        p.add_argument("--arch", default="cpu", choices=ARCHES, help="taichi backend")
+        p.add_argument("--threads", type=_posint, default=None, help="CPU threads (default: all)")
+        p.add_argument("--quiet", action="store_true", help="no progress output")
+
+    def model_arg(p):
+        p.add_argument(
+            "--model",
+            default=DEFAULT_READING,
+            help="a reading (see `flexwalk models`) or a path to its .toml",
+        )
+
+    walkers.add_simulate(command, common, model_arg)
+    datasets.add_sweep(command, common, model_arg)
+    studies.add_calibrate(command, common, model_arg)
+    datasets.add_report(command, common, model_arg)
+    datasets.add_info(command, common, model_arg)
+    datasets.add_compare(command, common, model_arg)
+    datasets.add_models(command, common, model_arg)
+    studies.add_cycle(command, common, model_arg)
+    studies.add_neutral(command, common, model_arg)
+    walkers.add_replay(command, common, model_arg)
+    studies.add_bench(command, common, model_arg)
+    return ap
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = build_parser()
+    try:
+        args = ap.parse_args(argv)
+    except SystemExit as e:  # argparse: a usage error (2), --help or --version (0)
+        return int(e.code or 0)
+    if args.cmd is None:  # no command: the usage and the commands, as a usage error
+        ap.print_help(sys.stderr)
+        return EXIT_USAGE
+    try:
+        return int(args.func(args) or 0)
+    except (UsageError, InputError) as e:
+        print(f"flexwalk: error: {e}", file=sys.stderr)
+        return EXIT_USAGE
+    except FileNotFoundError as e:
+        print(f"flexwalk: error: {e}", file=sys.stderr)
+        return EXIT_USAGE
+    except OSError as e:  # a full disk, a file-size limit, a read-only or lost filesystem
+        print(f"flexwalk: error: {_os_error(e)}", file=sys.stderr)
+        return EXIT_FAILURE
+    except KeyboardInterrupt:
+        from ..store import Interrupted
+
+        msg = Interrupted.last or "interrupted"
+        print(f"flexwalk: {msg}", file=sys.stderr)
+        return EXIT_INTERRUPTED

@@ -1,0 +1,200 @@
+"""What every `flexwalk` command shares: exit codes, argument types, the backend, output
+paths, number formatting and the one-line OS error."""
+
+from __future__ import annotations
+
+import argparse
+import math
+import os
+
+from kernels.backend import Backend
+
+EXIT_USAGE = 2
+
+
+EXIT_INTERRUPTED = 130  # 128 + SIGINT, as a shell reports it
+
+
+EXIT_FAILURE = 1  # the inputs were right, but the machine could not do it (disk full)
+
+
+class _HelpFormatter(argparse.ArgumentDefaultsHelpFormatter):
+    """Defaults in the help, except where there is none or the help already says it."""
+
+    def _get_help_string(self, action: argparse.Action) -> str:
+        text = action.help or ""
+        if action.default is None or action.default is False or "default:" in text:
+            return text
+        return super()._get_help_string(action) or text
+
+
+class UsageError(Exception):
+    """Bad user input: printed as one line, exit code 2."""
+
+
+def _number(v: str) -> float:
+    try:
+        x = float(v)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be a number, got {v!r}") from None
+    if not math.isfinite(x):
+        raise argparse.ArgumentTypeError(f"must be finite, got {v!r}")
+    return x
+
+
+def _angle(v: str) -> float:
+    from ..config import parse_angle
+
+    try:
+        x = parse_angle(v)
+    except ValueError as e:
+        raise argparse.ArgumentTypeError(str(e)) from None
+    if abs(x) > math.pi:
+        raise argparse.ArgumentTypeError(f"must be within [-pi, pi] rad, got {v!r}")
+    return x
+
+
+def _nonneg(v: str) -> float:
+    x = _number(v)
+    if not x >= 0:
+        raise argparse.ArgumentTypeError(f"must be >= 0, got {v}")
+    return x
+
+
+def _pos(v: str) -> float:
+    x = _number(v)
+    if not x > 0:
+        raise argparse.ArgumentTypeError(f"must be > 0, got {v}")
+    return x
+
+
+def _int_at_least(lo: int):
+    """An integer argument type with a floor."""
+
+    def parse(v: str) -> int:
+        try:
+            x = int(v)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"must be an integer, got {v!r}") from None
+        if x < lo:
+            raise argparse.ArgumentTypeError(f"must be >= {lo}, got {v}")
+        return x
+
+    return parse
+
+
+_posint, _nonneg_int = _int_at_least(1), _int_at_least(0)
+
+
+def _axis(name: str):
+    """An argument type that applies the sweep axis's own bounds (`pipeline.axes`), so that
+    `simulate` and configs accept the same values."""
+    from ..axes import AXIS
+
+    ax = AXIS[name]
+
+    def parse(v: str) -> float:
+        x = _angle(v) if ax.kind == "angle" else _number(v)
+        problem = ax.check(x)
+        if problem:
+            raise argparse.ArgumentTypeError(problem)
+        return x
+
+    parse.__name__ = name  # argparse names the type in its messages
+    return parse
+
+
+def _dt(v: str) -> float:
+    from ..config import DT_MAX_S
+
+    x = _pos(v)
+    if x > DT_MAX_S:
+        raise argparse.ArgumentTypeError(f"must be <= {DT_MAX_S:g} s for a stable RK4, got {v}")
+    return x
+
+
+def _backend(args) -> Backend:
+    """The backend the arguments ask for (`kernels.backend`): Taichi on --arch, or NumPy."""
+    from kernels import taichi_backend
+    from kernels.backend import BackendSpec
+    from kernels.registry import make_backend
+
+    kind = getattr(args, "backend", "taichi")
+    if kind == "numpy" and getattr(args, "arch", "cpu") != "cpu":
+        raise UsageError("--arch: the numpy backend runs on the CPU only")
+    spec = BackendSpec(kind, getattr(args, "arch", "cpu"), getattr(args, "threads", None))
+    try:
+        return make_backend(spec)
+    except taichi_backend.BackendError as e:
+        raise UsageError(str(e)) from None
+
+
+PLOT_FORMATS = (".png", ".svg", ".pdf")
+
+
+def _out_file(path: str | None, flag: str, suffixes: tuple[str, ...]) -> None:
+    """Refuse an output file before any work: wrong suffix, or no directory to write it in."""
+    if path is None:
+        return
+    from pathlib import Path
+
+    p = Path(path)
+    if p.suffix.lower() not in suffixes:
+        raise UsageError(f"{flag} {path}: must end in {' or '.join(suffixes)}")
+    if p.is_dir():
+        raise UsageError(f"{flag} {path}: is a directory")
+    parent = p.parent if str(p.parent) else Path(".")
+    if not parent.is_dir():
+        raise UsageError(f"{flag} {path}: directory {parent} does not exist")
+    if not os.access(parent, os.W_OK):
+        raise UsageError(f"{flag} {path}: directory {parent} is not writable")
+
+
+def _out_dir(path: str, flag: str) -> None:
+    """Refuse an output directory that cannot be one: a file, or under a file."""
+    from pathlib import Path
+
+    p = Path(path).absolute()
+    for q in (p, *p.parents):
+        if q.exists():
+            if not q.is_dir():
+                what = "is a file" if q == p else f"is under the file {q}"
+                raise UsageError(f"{flag} {path}: {what}")
+            if not os.access(q, os.W_OK):
+                raise UsageError(f"{flag} {path}: {q} is not writable")
+            return
+
+
+def _fmt(x) -> str:
+    return "n/a" if x is None else f"{x:.3f}"
+
+
+def _g(v) -> str:
+    return "n/a" if v is None else f"{v:.4g}" if isinstance(v, float) else str(v)
+
+
+def _plain(v):
+    """A dataset value as JSON: floats keep every bit (repr), NaN as null."""
+    import numpy as np
+
+    if isinstance(v, bool | np.bool_):
+        return bool(v)
+    if isinstance(v, int | np.integer):
+        return int(v)
+    if isinstance(v, float | np.floating):
+        return None if np.isnan(v) else float(v)
+    return str(v)
+
+
+def _os_error(e: OSError) -> str:
+    """One line for an OS error, with what is safe to do next."""
+    import errno
+
+    where = f"writing {e.filename}" if e.filename else "input/output"
+    why = e.strerror or str(e)
+    if e.errno in (errno.ENOSPC, errno.EFBIG, errno.EDQUOT):
+        return (
+            f"{where}: {why}; the chunks already written are kept (the manifest lists them): "
+            "free space or raise the limit, then run the same command again to resume"
+        )
+    return f"{where}: {why}"

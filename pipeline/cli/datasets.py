@@ -1,0 +1,342 @@
+"""The commands over datasets: `sweep`, `report`, `info`, `compare`, `models`."""
+
+from __future__ import annotations
+
+import json
+import os
+import sys
+from dataclasses import replace
+from typing import Any
+
+from kernels.params import DEFAULT_READING, load_reading
+from kernels.registry import BACKENDS
+
+from .common import (
+    EXIT_FAILURE,
+    PLOT_FORMATS,
+    UsageError,
+    _backend,
+    _g,
+    _out_dir,
+    _out_file,
+    _pos,
+    _posint,
+)
+
+
+def cmd_sweep(args) -> int:
+    from ..config import load_config
+    from ..dask_exec import DaskNoWorkers, DaskUnavailable
+    from ..run import run_sweep
+    from ..store import StoreError
+    from ..warmup import WarmupError
+
+    cfg = load_config(args.config)
+    if args.scheduler and args.executor != "dask":
+        raise UsageError("--scheduler: needs --executor dask")
+    if args.dask_worker_timeout is not None and args.executor != "dask":
+        raise UsageError("--dask-worker-timeout: needs --executor dask")
+    if args.workers < 1:
+        raise UsageError(f"--workers: must be >= 1, got {args.workers}")
+    if args.model:
+        load_reading(args.model)
+        walkers = cfg.walkers.with_constant("model", args.model)
+        # the override is part of the config text, so its hash and provenance record it
+        cfg = replace(
+            cfg,
+            walkers=walkers,
+            models=(args.model,),
+            text=cfg.text + f"\n# flexwalk sweep --model {args.model}\n",
+        )
+    if args.no_early_exit and cfg.settings.early_exit:
+        # part of the config text, so the hash and the provenance record it
+        cfg = replace(
+            cfg,
+            settings=replace(cfg.settings, early_exit=False),
+            text=cfg.text + "\n# flexwalk sweep --no-early-exit\n",
+        )
+    out = args.out or cfg.settings.output
+    if not out:
+        raise UsageError(f"{args.config}: settings.output: not set; pass --out")
+    _out_dir(out, "--out")
+    if args.report:
+        _out_dir(args.report, "--report")
+        from ..store import dataset_holding, is_inside
+
+        if is_inside(args.report, out):
+            raise UsageError(
+                f"--report {args.report}: inside the dataset {out}; a report "
+                "there would break pd.read_parquet; write it elsewhere"
+            )
+        held = dataset_holding(args.report)
+        if held is not None:
+            raise UsageError(
+                f"--report {args.report}: inside another flexwalk dataset ({held}); "
+                "a report there would break that dataset's readers; write it elsewhere"
+            )
+    from ..store import check_writable
+
+    try:
+        check_writable(out)  # the lock and a foreign directory, before Taichi starts
+    except StoreError as e:
+        raise UsageError(str(e)) from None
+    if not args.quiet:
+        print(_estimate(cfg, args.threads or os.cpu_count() or 1), file=sys.stderr)
+    backend = _backend(args)
+    if cfg.adaptive is not None:
+        from ..adaptive import run_adaptive
+
+        if args.workers > 1 or args.executor != "local":
+            raise UsageError(
+                "sampling = 'adaptive' runs in this process: drop --workers/--executor"
+            )
+        try:
+            stats = run_adaptive(cfg, out, backend, overwrite=args.overwrite, quiet=args.quiet)
+        except (StoreError, WarmupError) as e:
+            raise UsageError(str(e)) from None
+    else:
+        stats = None
+    try:
+        stats = stats or run_sweep(
+            cfg,
+            out,
+            backend,
+            workers=args.workers,
+            threads=args.threads or 2,
+            overwrite=args.overwrite,
+            quiet=args.quiet,
+            chunk_size=args.chunk_size,
+            executor=args.executor,
+            scheduler=args.scheduler,
+            dask_worker_timeout_s=args.dask_worker_timeout,
+        )
+    except (StoreError, WarmupError, DaskUnavailable) as e:
+        raise UsageError(str(e)) from None
+    except DaskNoWorkers as e:
+        print(f"flexwalk: error: {e}", file=sys.stderr)
+        return EXIT_FAILURE
+    report = None
+    if args.report:
+        from ..report import write_report
+
+        report = write_report(out, args.report, quiet=args.quiet)
+    if not args.quiet:
+        from ..store import outcome_counts
+
+        rate = stats["walkers_run"] / stats["wall_s"] if stats["wall_s"] else float("nan")
+        counts = ", ".join(f"{k} {v}" for k, v in outcome_counts(out).items())
+        print(
+            f"{cfg.name}: {stats['walkers']} walkers in {stats['chunks']} chunks "
+            f"({stats['chunks_skipped']} already done), {stats['wall_s']:.1f} s wall, "
+            f"{rate:.0f} walkers/s\n  outcomes: {counts}\n  dataset: {out}"
+            + (f"\n  report: {report}" if report else ""),
+            file=sys.stderr,
+        )
+    return 0
+
+
+STEPS_PER_S_PER_THREAD = 5.0e6  # walker-steps/s, this kernel on one 2.6 GHz core (make bench)
+
+
+def _estimate(cfg, threads: int) -> str:
+    """One line before a sweep: its size and an upper bound on its time (every walker to
+    the horizon at the benchmarked step rate; early exit and falls make it shorter)."""
+    st = cfg.settings
+    steps = cfg.n_walkers * st.horizon_s / st.dt_s
+    t = steps / (STEPS_PER_S_PER_THREAD * threads)
+    text = f"{t:.0f} s" if t < 120 else f"{t / 60:.0f} min" if t < 7200 else f"{t / 3600:.1f} h"
+    return (
+        f"{cfg.name}: {cfg.n_walkers:,} walkers, {st.horizon_s:g} s each after onset; at "
+        f"most about {text} on {threads} thread(s) (early exit shortens it)"
+    )
+
+
+def cmd_report(args) -> int:
+    from ..report import default_report_dir, write_report
+    from ..store import StoreError
+
+    out = args.out or default_report_dir(args.results)
+    _out_dir(str(out), "--out")
+    try:  # write_report refuses a non-dataset, an unfinished one, and --out inside it
+        path = write_report(args.results, out, allow_partial=args.allow_partial, quiet=args.quiet)
+    except StoreError as e:
+        raise UsageError(str(e)) from None
+    print(f"report: {path}")
+    return 0
+
+
+def cmd_compare(args) -> int:
+    from ..compare import compare
+    from ..store import StoreError
+
+    if args.figure:
+        _out_file(args.figure, "--figure", PLOT_FORMATS)
+    try:
+        res = compare(args.a, args.b, args.figure)
+    except StoreError as e:
+        raise UsageError(str(e)) from None
+    if args.json:
+        print(json.dumps(res, default=str))
+        return 0
+    for w in res["warnings"]:
+        print(f"warning: {w}", file=sys.stderr)
+    print(
+        f"{res['a']} vs {res['b']}: {res['matched']} walkers matched on "
+        f"{', '.join(res['matched_on'])}; {res['outcome_flips']} outcome flips"
+        + "".join(f"\n  {k}: {v}" for k, v in res["flips"].items())
+    )
+    for r in res["thresholds"]:
+        cond = ", ".join(
+            f"{k} {_g(v)}"
+            for k, v in r.items()
+            if k not in ("direction",) and not k.startswith(("f50", "largest", "disjoint"))
+        )
+        print(
+            f"  {r['direction']}, {cond}: f50 {_g(r['f50_N_a'])} -> {_g(r['f50_N_b'])} N"
+            f"{' (intervals disjoint)' if r['disjoint_intervals'] else ''}"
+        )
+    return 0
+
+
+def cmd_models(args) -> int:
+    from kernels.params import is_calibrated, reading_names
+
+    rows: list[dict[str, Any]] = []
+    for name in reading_names():
+        reading = load_reading(name)
+        rows.append(
+            {
+                "name": name,
+                "description": reading.description,
+                "status": reading.status,
+                "gate": reading.variant.gate,
+                "calibrated": is_calibrated(name),
+                "default": name == DEFAULT_READING,
+            }
+        )
+    if args.json:
+        print(json.dumps(rows))
+        return 0
+    w = max(len(r["name"]) for r in rows)
+    for r in rows:
+        mark = "*" if r["default"] else ("!" if r["calibrated"] else " ")
+        print(f"{mark} {r['name']:<{w}}  {r['status']:<7}  {r['description']}")
+    print(
+        "\n* the default reading; ! calibrated to the paper's own push results by CMA-ES "
+        "(its thresholds are fits, not evidence)\n"
+        "live: used by today's configs and docs; history: kept so the docs' earlier results "
+        "rerun, used by no shipped sweep"
+    )
+    return 0
+
+
+def cmd_info(args) -> int:
+    from ..store import StoreError, dataset_info
+
+    try:
+        info = dataset_info(args.results)
+    except StoreError as e:
+        raise UsageError(str(e)) from None
+    if args.json:
+        print(json.dumps(info, default=str))
+        return 0
+    print(f"{info['path']}: sweep {info['sweep_name']!r} ({info['config_path']})")
+    print(
+        f"  complete: {info['complete']} ({info['chunks_done']}/{info['n_chunks']} chunks, "
+        f"{info['walkers_done']}/{info['n_walkers']} walkers)"
+    )
+    print(f"  models: {', '.join(info['models'])}; axes: {', '.join(info['axes'])}")
+    print("  outcomes: " + ", ".join(f"{k} {v}" for k, v in info["outcomes"].items()))
+    print(
+        f"  written by flexwalk {info['flexwalk_version']} (dt {info['dt_s']} s, horizon "
+        f"{info['horizon_s']} s, early exit {info['early_exit']}, backend {info['backend']})"
+    )
+    return 0
+
+
+def add_sweep(command, common, model_arg) -> None:
+    """The `flexwalk sweep` command and its arguments."""
+    p = command("sweep", "run a sweep config into a Parquet dataset")
+    common(p)
+    p.add_argument("config", help="a sweep config (.toml), e.g. configs/default.toml")
+    p.add_argument("--out", default=None, help="output directory (default: settings.output)")
+    p.add_argument("--workers", type=_posint, default=1, help="worker processes (spawned)")
+    p.add_argument(
+        "--executor",
+        choices=("local", "dask"),
+        default="local",
+        help="local processes, or dask.distributed tasks (pip install 'flexwalk[dask]')",
+    )
+    p.add_argument("--scheduler", default=None, help="dask scheduler address, e.g. tcp://HOST:8786")
+    p.add_argument(
+        "--dask-worker-timeout",
+        type=_pos,
+        default=None,
+        metavar="SECONDS",
+        help="give up (exit 1, finished chunks kept) after this long with no Dask worker "
+        "(default: 300)",
+    )
+    p.add_argument(
+        "--chunk-size",
+        type=_posint,
+        default=None,
+        help="walkers per kernel call (default: settings.chunk_size)",
+    )
+    p.add_argument(
+        "--overwrite",
+        action="store_true",
+        help="replace the results flexwalk wrote there for another config",
+    )
+    p.add_argument("--report", default=None, help="also write the HTML report here")
+    p.add_argument("--model", default=None, help="run every walker on this model reading")
+    p.add_argument(
+        "--no-early-exit",
+        action="store_true",
+        help="integrate every walker to the horizon (the reference for early exit)",
+    )
+    p.add_argument(
+        "--backend",
+        choices=BACKENDS,
+        default="taichi",
+        help="taichi kernel, or the NumPy reference (slow; for checking)",
+    )
+    p.set_defaults(func=cmd_sweep)
+
+
+def add_report(command, common, model_arg) -> None:
+    """The `flexwalk report` command and its arguments."""
+    p = command("report", "draw the HTML report of a results directory (only reads)")
+    p.add_argument("results", help="a dataset directory written by `flexwalk sweep`")
+    p.add_argument("--out", default=None, help="report directory (default reports/NAME)")
+    p.add_argument(
+        "--allow-partial",
+        action="store_true",
+        help="report an unfinished sweep, every page labelled partial",
+    )
+    p.add_argument("--quiet", action="store_true", help="no progress output")
+    p.set_defaults(func=cmd_report)
+
+
+def add_info(command, common, model_arg) -> None:
+    """The `flexwalk info` command and its arguments."""
+    p = command("info", "what a results directory holds: config, models, completeness, counts")
+    p.add_argument("results", help="a dataset directory written by `flexwalk sweep`")
+    p.add_argument("--json", action="store_true", help="print one JSON object on stdout")
+    p.set_defaults(func=cmd_info)
+
+
+def add_compare(command, common, model_arg) -> None:
+    """The `flexwalk compare` command and its arguments."""
+    p = command("compare", "two results directories side by side: outcome flips, f50 changes")
+    p.add_argument("a", help="a dataset directory")
+    p.add_argument("b", help="another dataset directory")
+    p.add_argument("--figure", default=None, help="also draw f50 against phi_m for both")
+    p.add_argument("--json", action="store_true", help="print one JSON object on stdout")
+    p.set_defaults(func=cmd_compare)
+
+
+def add_models(command, common, model_arg) -> None:
+    """The `flexwalk models` command and its arguments."""
+    p = command("models", "the shipped model readings")
+    p.add_argument("--json", action="store_true", help="print one JSON object on stdout")
+    p.set_defaults(func=cmd_models)

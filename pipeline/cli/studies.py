@@ -1,0 +1,202 @@
+"""The studies of the model: `calibrate`, `cycle`, `neutral`, `bench`."""
+
+from __future__ import annotations
+
+import json
+import math
+
+from kernels.params import load_reading
+
+from .common import (
+    PLOT_FORMATS,
+    UsageError,
+    _angle,
+    _backend,
+    _dt,
+    _fmt,
+    _nonneg_int,
+    _out_file,
+    _pos,
+    _posint,
+)
+
+
+def cmd_calibrate(args) -> int:
+    from ..calibrate import load_calibration, run_calibration
+
+    cal = load_calibration(args.config)
+    backend = _backend(args)
+    res = run_calibration(
+        cal, backend, out=args.out, quiet=args.quiet, generations=args.generations
+    )
+    print(json.dumps(res["best"], indent=1))
+    return 0
+
+
+def cmd_cycle(args) -> int:
+    from ..cycle import CycleError, limit_cycle
+    from ..warmup import WarmupError
+
+    reading = load_reading(args.model)
+    backend = _backend(args)
+    try:
+        res = limit_cycle(
+            reading,
+            backend,
+            dt=args.dt,
+            phi_c=args.phi_c,
+            h=args.fd_step,
+            n_pairs=args.pairs,
+            seed=args.seed,
+        )
+    except (CycleError, WarmupError) as e:
+        raise UsageError(str(e)) from None
+    if args.json:
+        print(json.dumps(res))
+    else:
+        lo, hi = res["max_abs_multiplier_ci95"]
+        print(
+            f"{res['model']}: period {res['period_s']:.4f} s, stride {res['stride_length_m']:.4f} m, "
+            f"{len(res['floquet_multipliers'])} multipliers, max |mu| "
+            f"{res['max_abs_multiplier']:.3f} [{lo:.3f}, {hi:.3f}] "
+            f"({'stable' if res['max_abs_multiplier'] < 1 else 'UNSTABLE'}); "
+            f"inert: {', '.join(res['inert_coordinates']) or 'none'}"
+        )
+    return 0
+
+
+def cmd_neutral(args) -> int:
+    from ..neutral import KINDS, NeutralSettings, neutral_band
+
+    if args.kind not in KINDS:
+        raise UsageError(f"--kind: must be one of {sorted(KINDS)}, got {args.kind!r}")
+    try:
+        sizes = [float(x) for x in args.sizes.split(",")]
+    except ValueError:
+        raise UsageError(
+            f"--sizes: a comma-separated list of numbers, got {args.sizes!r}"
+        ) from None
+    if not all(math.isfinite(x) for x in sizes):
+        raise UsageError("--sizes: must be finite")
+    from ..axes import AXIS
+
+    for x in sizes:  # the kind's own axis bounds, as a sweep config checks them
+        problem = AXIS[args.kind].check(x)
+        if problem:
+            raise UsageError(f"--sizes: {args.kind} {problem}")
+    if args.figure:
+        _out_file(args.figure, "--figure", PLOT_FORMATS)
+    reading = load_reading(args.model)
+    backend = _backend(args)
+    res = neutral_band(reading, backend, args.kind, sizes, NeutralSettings(dt=args.dt))
+    if args.figure:
+        from ..neutral import band_figure
+
+        band_figure([res], args.figure)
+    if args.json:
+        print(json.dumps(res))
+        return 0
+    print(
+        f"{res['model']}: walking band of constant φ_c under {args.kind} ({res['unit']}); "
+        f"normal φ_c {res['phi_normal_over_pi']:.3f}π; resolution "
+        f"{res['resolution_over_pi']:.1e}π"
+    )
+    for r in res["bands"]:
+        lo = "open" if r["band_open_below"] else _fmt(r["phi_b_over_pi"])
+        hi = "open" if r["band_open_above"] else _fmt(r["phi_f_over_pi"])
+        line = f"  {r['size']:>8g}: φ_b {lo}π, φ_f {hi}π, normal φ_c walks: {r['normal_walks']}"
+        ws = r.get("walking_set_over_pi", [])
+        if len(ws) > 1:  # islands beside the band: the set, not one interval
+            line += "; walking set " + " ∪ ".join(f"[{a:.4f}, {b:.4f}]π" for a, b in ws)
+            line += f" (islands to ±{res['scan_step_over_pi']:.3f}π)"
+        for key in ("rescue_2s", "rescue_rest_of_run"):
+            if key in r:
+                line += f"; φ_m {r[key]['phi_m_over_pi']:.3f}π {key[7:]}: {r[key]['walks']}"
+        print(line)
+    return 0
+
+
+def cmd_bench(args) -> int:
+    from ..bench import main as bench_main
+
+    return bench_main(args)
+
+
+def add_calibrate(command, common, model_arg) -> None:
+    """The `flexwalk calibrate` command and its arguments."""
+    p = command("calibrate", "search model readings with CMA-ES on the batched kernel")
+    common(p)
+    p.add_argument("config", help="a calibration config (.toml), e.g. configs/calibrate/*.toml")
+    p.add_argument("--out", default=None, help="output directory for candidates.parquet")
+    p.add_argument("--generations", type=_posint, default=None, help="CMA-ES generations")
+    p.set_defaults(func=cmd_calibrate)
+
+
+def add_cycle(command, common, model_arg) -> None:
+    """The `flexwalk cycle` command and its arguments."""
+    from ..cycle import DT_CYCLE_S, FD_STEP
+
+    p = command("cycle", "the gait's limit cycle and its Floquet multipliers")
+    common(p)
+    model_arg(p)
+    p.add_argument(
+        "--phi-c",
+        type=_angle,
+        default=None,
+        help="hold phi_c at this angle from t = 0 (rad, or e.g. 0.06pi)",
+    )
+    p.add_argument("--dt", type=_dt, default=DT_CYCLE_S, help="RK4 step (s)")
+    p.add_argument(
+        "--fd-step",
+        type=_pos,
+        default=FD_STEP,
+        help="finite-difference step, in units of each coordinate's range",
+    )
+    p.add_argument(
+        "--pairs",
+        type=_posint,
+        default=None,
+        help="random +/- direction pairs (default: 10 per dimension)",
+    )
+    p.add_argument("--seed", type=_nonneg_int, default=0, help="seed of the random directions")
+    p.add_argument("--json", action="store_true", help="print one JSON object on stdout")
+    p.set_defaults(func=cmd_cycle)
+
+
+def add_neutral(command, common, model_arg) -> None:
+    """The `flexwalk neutral` command and its arguments."""
+    from ..config import Settings
+    from ..neutral import KINDS as NEUTRAL_KINDS
+
+    p = command(
+        "neutral",
+        "the walking band [phi_b, phi_f] of constant phi_c under a sustained perturbation",
+    )
+    common(p)
+    model_arg(p)
+    p.add_argument(
+        "--kind",
+        default="sustained_force_N",
+        help=", ".join(f"{k} ({u})" for k, (u, _) in NEUTRAL_KINDS.items()),
+    )
+    p.add_argument(
+        "--sizes",
+        default="-40,-20,0,20,40",
+        help="comma-separated sizes of the perturbation, in its unit",
+    )
+    p.add_argument("--dt", type=_dt, default=Settings().dt_s, help="RK4 step (s)")
+    p.add_argument("--figure", default=None, help="also draw the band against the size")
+    p.add_argument("--json", action="store_true", help="print one JSON object on stdout")
+    p.set_defaults(func=cmd_neutral)
+
+
+def add_bench(command, common, model_arg) -> None:
+    """The `flexwalk bench` command and its arguments."""
+    p = command("bench", "benchmark the kernel against its peers")
+    common(p)
+    p.add_argument("--out", default="reports/bench", help="output directory")
+    p.add_argument("--quick", action="store_true", help="small sizes only")
+    p.add_argument(
+        "--no-memory", action="store_true", help="skip the peak-memory sweeps (a few minutes)"
+    )
+    p.set_defaults(func=cmd_bench)
