@@ -20,7 +20,7 @@ from kernels.backend import Backend
 from . import store
 from .analysis.thresholds import FIG3_PANELS as PANELS
 from .analysis.thresholds import largest_survived, rescue_forces
-from .axes import AXIS, DEFAULTS, PHASE
+from .axes import AXIS, DEFAULTS, PHASE, axis_columns
 from .classify import Thresholds
 from .simulate import simulate_one
 from .warmup import Warmup
@@ -113,12 +113,12 @@ def record_boundary(
     horizon_s: float,
     thresholds: Thresholds,
     provenance: dict,
+    warmup_s: float,
 ) -> Path | None:
-    """Trace the walkers of `boundary_choice` into ``out/_boundary.parquet``, each replayed
-    from its own row exactly as the sweep ran it (its outcome must be the dataset's)."""
-    from .replay import walker_values
-    from .run import run_chunk
-    from .simulate import trace_frame
+    """Trace the walkers of `boundary_choice` into ``out/_boundary.parquet``, each run
+    again from its own row (`simulate_one` from its onset phase: bitwise the sweep's walker;
+    its outcome must be the dataset's)."""
+    from .scenario import row_values
 
     df = store.read_dataset(out)
     df["outcome"] = df.outcome.astype(str)
@@ -130,34 +130,29 @@ def record_boundary(
     for b in chosen.itertuples():
         row = rows.loc[b.walker_id]
         w = warm[str(row.model)]
-        every = max(1, int(round(0.005 / w.dt)))
-        got = run_chunk(
-            w,
-            walker_values(row),
-            np.array([0]),
-            horizon_s,
-            thresholds,
+        values = {k: v[0] for k, v in row_values(row).items()}
+        summ, tr = simulate_one(
+            w.reading,
             backend,
-            walker_ids=np.array([b.walker_id]),
-            trace_every=every,
+            t_end=float(row.onset_s) + horizon_s,
+            dt=w.dt,
+            values=values,
+            thresholds=thresholds,
+            warmup_s=warmup_s,
         )
-        if str(got.outcome.iloc[0]) != str(row.outcome):
+        if summ["outcome"] != str(row.outcome):
             raise RuntimeError(
-                f"walker {b.walker_id}: traced {got.outcome.iloc[0]}, dataset {row.outcome}"
+                f"walker {b.walker_id}: traced {summ['outcome']}, dataset {row.outcome}"
             )
-        tr = trace_frame(got.attrs["trace"], w.reading)
+        tr = tr[tr.t_s >= float(row.onset_s) - 0.5]
+        axis_cols = {c: row[c] for c in axis_columns(df.columns) if c in row.index}
         traces.append(
             tr.assign(
+                **axis_cols,
                 walker_id=int(b.walker_id),
-                model=str(row.model),
                 condition=b.condition,
                 direction=b.direction,
-                force_N=float(row.force_N),
-                phi_m_rad=float(row.phi_m_rad),
                 onset_s=float(row.onset_s),
-                onset_phase=float(row.onset_phase),
-                push_duration_s=float(row.push_duration_s),
-                window_s=float(row.window_s),
                 outcome=str(row.outcome),
                 f50_N=float(b.f50_N),
                 phi_normal_rad=w.reading.params.phi_normal,

@@ -18,9 +18,10 @@ import pandas as pd
 from kernels.backend import Backend
 from kernels.params import Reading, reading_from_dict
 
-from . import axes, store
+from . import store
 from .classify import Thresholds
 from .run import EarlyExit, run_chunk
+from .scenario import row_values as walker_values
 from .simulate import trace_frame
 from .warmup import Warmup, run_warmup
 
@@ -35,16 +36,6 @@ def walker_row(results: str | Path, walker_id: int) -> pd.Series:
     if df.empty:
         raise ReplayError(f"{results}: no walker {walker_id} in this dataset")
     return df.iloc[0]
-
-
-def walker_values(row: pd.Series) -> dict[str, np.ndarray]:
-    """The walker's axis values, by axis name, from its dataset row (one element each)."""
-    names = [c for c in row.index if c.startswith((axes.PARAM_PREFIX, axes.WEIGHT_PREFIX))]
-    out = {}
-    for a in axes.dataset_axes(names):
-        v = row[a.column]
-        out[a.name] = np.array([str(v)], dtype=object) if a.is_text else np.array([float(v)])
-    return out
 
 
 def _setup(results: str | Path, model: str) -> tuple[Reading, dict]:

@@ -404,7 +404,7 @@ def run_sweep(
         if st.fig3_traces and not store.has_boundary(out):
             from .fig3 import record_boundary
 
-            record_boundary(out, warm, backend, st.horizon_s, cfg.thresholds, prov)
+            record_boundary(out, warm, backend, st.horizon_s, cfg.thresholds, prov, st.warmup_s)
     wall = time.perf_counter() - t0
     return {
         "walkers": n,

@@ -103,6 +103,6 @@ def test_the_fig3_walkers_reach_the_report(tmp_path):
     for wid, g in strips.groupby("walker_id"):
         r = rows.loc[wid]
         assert str(r.outcome) == g.outcome.iloc[0] and float(r.force_N) == g.force_N.iloc[0]
-        assert g.t_s.min() == pytest.approx(float(r.onset_s), abs=1e-9)
+        assert g.t_s.min() == pytest.approx(float(r.onset_s) - 0.5, abs=0.01)  # from 0.5 s before
     assert set(strips.outcome) >= {"walking"} and len(set(strips.outcome)) >= 2
     assert "src='boundary_strips.png'" in page and "id='boundary'" in page
