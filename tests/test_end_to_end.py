@@ -106,3 +106,5 @@ def test_the_fig3_walkers_reach_the_report(tmp_path):
         assert g.t_s.min() == pytest.approx(float(r.onset_s) - 0.5, abs=0.01)  # from 0.5 s before
     assert set(strips.outcome) >= {"walking"} and len(set(strips.outcome)) >= 2
     assert "src='boundary_strips.png'" in page and "id='boundary'" in page
+    # the posture gate at work: drawn from the unmodulated Fig. 3 walker
+    assert "src='gate.png'" in page and "The posture gate at work, walking" in page

@@ -24,7 +24,7 @@ from ..analysis.thresholds import (
 from ..axes import PARAM_PREFIX, label, phi_normal_default
 from . import kinds as kfig
 from . import push
-from .paper import fig_boundary, fig_paper3
+from .paper import fig_boundary, fig_gate, fig_paper3
 from .style import SECTIONS, Figure, slug, val_text
 from .tables import (
     boundary_html,
@@ -105,6 +105,7 @@ def write_report(
     if traces is not None:
         for model in sorted(traces.model.unique()):
             figs += fig_paper3(out, traces, model, prov, src)
+            figs += fig_gate(out, traces, model, prov, src)
     strips = store.read_boundary(results)
     if strips is not None and not strips.empty:
         figs += fig_boundary(out, strips, prov, src)

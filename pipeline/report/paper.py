@@ -4,9 +4,10 @@ from __future__ import annotations
 
 from pathlib import Path
 
+import numpy as np
 import pandas as pd
 
-from kernels.params import Params
+from kernels.params import PI, Params
 
 from .style import Figure, pi_text, plt, save, slug
 
@@ -121,3 +122,63 @@ def fig_boundary(out: Path, traces: pd.DataFrame, prov: dict, source: str) -> li
         )
         figs.append(Figure(name, "boundary", f"Walkers on the boundary, {model}", cap))
     return figs
+
+
+def fig_gate(out: Path, traces: pd.DataFrame, model: str, prov: dict, source: str) -> list[Figure]:
+    """The posture controller at work over the two strides before the push, from the
+    unmodulated Fig. 3 walker: the seed's neural gate g(g(u13) - g(u14)) (leg A) and
+    g(g(u15) - g(u16)) (leg B), the reading's own gate where it is a latch, and the knee
+    angles with the touchdowns (BSP) marked."""
+    from ..draw import touchdowns
+
+    mine = traces[(traces.model == model) & (traces.panel == "a_b") & (~traces.modulated)]
+    if mine.empty:
+        return []
+    on = float(mine.onset_s.iloc[0])
+    tr = mine[(mine.t_s >= on - 1.4) & (mine.t_s <= on)]
+    if len(tr) < 10:
+        return []
+    gate = prov.get("models", {}).get(model, {}).get("variant", {}).get("gate", "literal")
+    t = tr.t_s.to_numpy()
+
+    def g(z):
+        return (np.asarray(z) > 0).astype(float)
+
+    neural_a = g(g(tr.u13) - g(tr.u14))
+    neural_b = g(g(tr.u15) - g(tr.u16))
+    fig, (ax0, ax1) = plt().subplots(2, 1, figsize=(9, 4.6), sharex=True)
+    ax0.step(t, neural_a + 1.2, where="post", color="tab:blue", label="leg A: g(g(u13) − g(u14))")
+    ax0.step(t, neural_b, where="post", color="tab:orange", label="leg B: g(g(u15) − g(u16))")
+    if gate not in ("literal", "swap"):
+        ax0.step(t, tr.latch_a + 1.2, where="post", color="k", ls=":", lw=1, label="latch (used)")
+        ax0.step(t, tr.latch_b, where="post", color="k", ls=":", lw=1)
+    ax0.set_yticks([0, 1, 1.2, 2.2], ["B shut", "B open", "A shut", "A open"], fontsize=7)
+    ax0.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0), frameon=False)
+    for leg, col in (("a", "tab:blue"), ("b", "tab:orange")):
+        ax1.plot(t, tr[f"knee_{leg}_rad"] / PI, color=col, lw=1, label=f"knee {leg.upper()}")
+        tds = touchdowns(tr, leg)
+        tds = tds[(tds >= t[0]) & (tds <= t[-1])]
+        ax1.plot(tds, np.interp(tds, t, tr[f"knee_{leg}_rad"]) / PI, "o", color=col, ms=4)
+        for x in tds:
+            ax0.axvline(x, color=col, lw=0.5, alpha=0.5)
+    ax1.axhline(float(mine.phi_normal_rad.iloc[0]) / PI, color="k", ls=":", lw=1, label="φ_c")
+    ax1.set_ylabel("knee (π rad)", fontsize=8)
+    ax1.set_xlabel("t (s)", fontsize=8)
+    ax1.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0), frameon=False)
+    fig.tight_layout()
+    tag = "" if traces.model.nunique() == 1 else f"_{slug(model)}"
+    name = save(fig, out, f"gate{tag}")
+    used = (
+        "the neural gate is the one this reading uses"
+        if gate in ("literal", "swap")
+        else f"this reading's gate is a kinematic latch ('{gate}', dotted), the neural signal "
+        "drawn beside it for comparison"
+    )
+    cap = (
+        f"The posture controller of {model} over the two strides before the push (the "
+        "unmodulated Fig. 3 walker): top, the seed's gate of Eq. 2 for each leg (open: the "
+        f"knee spring pulls toward φ_c); {used}. Bottom: the knee angles, ● at each leg's "
+        "touchdown (the beginning of stance), vertical lines the touchdowns, dotted φ_c. "
+        f"{source}."
+    )
+    return [Figure(name, "paper", f"The posture gate at work, {model}", cap)]
