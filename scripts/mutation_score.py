@@ -1,4 +1,5 @@
-"""The mutation score of the last `mutmut run` (`make mutation`): killed / all mutants.
+"""The mutation score of the last `mutmut run` (`make mutation`): killed / all mutants, per
+mutated file (each must reach MIN_SCORE).
 
 Usage: .venv/bin/python scripts/mutation_score.py [MIN_SCORE]   (default 0.90)
 
@@ -9,6 +10,7 @@ and exits 1 if the score is below MIN_SCORE. Timeouts count as killed (the tests
 
 from __future__ import annotations
 
+import re
 import subprocess
 import sys
 from collections import Counter
@@ -22,15 +24,22 @@ def main(min_score: float) -> int:
         check=True,
     ).stdout
     status = dict(line.strip().rsplit(": ", 1) for line in out.splitlines() if ": " in line)
-    counts = Counter(status.values())
-    caught = counts["killed"] + counts["timeout"]
-    total = sum(counts.values())
-    score = caught / total if total else 0.0
-    print(dict(counts), f"score {caught}/{total} = {score:.1%}")
+    ok = bool(status)
+
+    def module_of(name: str) -> str:  # "pkg.mod.x_fn__mutmut_3", "pkg.mod.xǁClassǁfn__..."
+        return re.split(r"\.x[_ǁ]", name)[0]
+
+    for module in sorted({module_of(n) for n in status}):  # each mutated file apart
+        mine = {n: st for n, st in status.items() if module_of(n) == module}
+        counts = Counter(mine.values())
+        caught = counts["killed"] + counts["timeout"]
+        score = caught / len(mine)
+        print(f"{module}: {dict(counts)} score {caught}/{len(mine)} = {score:.1%}")
+        ok &= score >= min_score
     for name, st in sorted(status.items()):
         if st == "survived":
             print(f"  survived: {name}")
-    return 0 if total and score >= min_score else 1
+    return 0 if ok else 1
 
 
 if __name__ == "__main__":
