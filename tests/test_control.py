@@ -19,7 +19,7 @@ from kernels.control import (
     push_force,
     speed_command,
 )
-from kernels.layout import EXP, D, initial_discrete
+from kernels.layout import D, initial_discrete
 from kernels.params import Params, ParamView, Variant
 
 P = Params(

@@ -32,6 +32,7 @@ def test_taichi_derivative_equals_reference(ti_backend, rng, model):
     assert np.max(np.abs(a - b) / scale) < 1e-12
 
 
+@pytest.mark.slow  # ~100 s of NumPy steps; make test keeps the derivative, trace and outcome agreement
 def test_taichi_trajectory_matches_reference_over_5s(ti_backend):
     """Same trajectory for 5 s. Last-bit differences (sin/cos, block vs dense solve) grow
     with the gait's finite-time Lyapunov exponent (about 6/s, docs/MODEL.md), so the state
