@@ -280,23 +280,7 @@ def simulate(
     rows = _with_weights(reading, params, n)
     groups, which = np.unique(rows[:, NP:], axis=0, return_inverse=True)
     which = which.reshape(-1)
-    if len(groups) == 1:
-        return _simulate_one_wiring(
-            reading,
-            states,
-            rows[:, :NP],
-            groups[0],
-            exp,
-            disc,
-            n_steps,
-            dt,
-            h_fall,
-            trace_every,
-            n_trace,
-            per_item,
-            lanes,
-        )
-    # walkers with their own weights: one call per distinct wiring, results in place
+    # one call per distinct wiring (one, unless walkers carry their own weights), in place
     s_out, d_out = np.empty_like(states, dtype=float), np.empty_like(disc, dtype=float)
     n_tr = min(n, int(n_trace)) if trace_every else 0
     tr_out = None

@@ -386,6 +386,12 @@ def weight_axis(key: str) -> Axis:
     )
 
 
+def is_dynamic(name: str) -> bool:
+    """An axis (or column) made on demand, ``params.<field>`` or ``weights.<i>-><j>``, not a
+    row of `AXES`."""
+    return str(name).startswith((PARAM_PREFIX, WEIGHT_PREFIX))
+
+
 def get_axis(name: str) -> Axis:
     """Any axis by name: a row of `AXES`, ``params.<field>`` or ``weights.<i>-><j>``."""
     if name.startswith(PARAM_PREFIX):
@@ -472,7 +478,7 @@ def _field(name: str, dtype: pa.DataType, unit: str, doc: str) -> pa.Field:
 
 def axis_columns(df_columns) -> list[str]:
     """The dataset columns that are experiment axes (over-pi duplicates left out)."""
-    dyn = [c for c in df_columns if c.startswith((PARAM_PREFIX, WEIGHT_PREFIX))]
+    dyn = [c for c in df_columns if is_dynamic(c)]
     cols = [a.column for a in AXES] + dyn
     return [c for c in cols if c in df_columns]
 
@@ -482,7 +488,7 @@ def label(column: str) -> str:
     for a in AXES:
         if a.column == column:
             return a.label
-    if column.startswith((PARAM_PREFIX, WEIGHT_PREFIX)):
+    if is_dynamic(column):
         return get_axis(column).label
     return column
 

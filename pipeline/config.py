@@ -36,7 +36,7 @@ from kernels.validate import InputError, err, known_keys, load_toml, number, str
 
 from .analysis.adaptive import AdaptiveSettings
 from .axes import AXES as AXIS_TABLE
-from .axes import AXIS, PARAM_PREFIX, WEIGHT_PREFIX, Axis, get_axis, weight_axis
+from .axes import AXIS, PARAM_PREFIX, WEIGHT_PREFIX, Axis, get_axis, is_dynamic, weight_axis
 from .classify import Thresholds
 from .scenario import resolve_follows
 
@@ -52,7 +52,7 @@ AXES = tuple(a.name for a in AXIS_TABLE)  # the fixed axes, in dataset order
 
 def _follows(name: str) -> str | None:
     """The axis an unset value of axis `name` takes (`Axis.follows`), if any."""
-    return None if name.startswith((PARAM_PREFIX, WEIGHT_PREFIX)) else AXIS[name].follows
+    return None if is_dynamic(name) else AXIS[name].follows
 
 
 _PI_RE = re.compile(r"^\s*([-+]?(\d+(\.\d*)?|\.\d+)([eE][-+]?\d+)?)\s*\*?\s*pi\s*$")
@@ -405,7 +405,7 @@ def _param_axes(src: str, table_: dict, where: str) -> dict[str, Any]:
 
 def _dynamic_key(k: str) -> bool:
     """A ``params.*`` or ``weights.*`` key (or their tables), not a row of the axis table."""
-    return k in ("params", "weights") or k.startswith((PARAM_PREFIX, WEIGHT_PREFIX))
+    return k in ("params", "weights") or is_dynamic(k)
 
 
 def _fixed_keys() -> set[str]:

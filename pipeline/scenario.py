@@ -28,7 +28,7 @@ from kernels import batch
 from kernels.layout import FAR_M, HELD_S, NEVER_S, REST_OF_RUN_S, SETTLE_COORDS, is_held
 from kernels.params import PARAM_INDEX, Reading, weight_pattern, weight_vector
 
-from .axes import AXES, AXIS, PARAM_PREFIX, WEIGHT_PREFIX, dataset_axes, get_axis
+from .axes import AXES, AXIS, dataset_axes, get_axis, is_dynamic
 
 
 class Snapshots(Protocol):
@@ -160,7 +160,7 @@ def kernel_inputs(
 def row_values(row: Mapping[str, Any]) -> dict[str, np.ndarray]:
     """A walker's axis values, by axis name, from its dataset row (one element each): what
     `replay` and the sweep's boundary traces run it from."""
-    names = [c for c in row.keys() if str(c).startswith((PARAM_PREFIX, WEIGHT_PREFIX))]
+    names = [c for c in row.keys() if is_dynamic(c)]
     out = {}
     for a in dataset_axes(names):
         v = row[a.column]

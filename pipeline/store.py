@@ -79,7 +79,19 @@ def write_part(
     return _write_table(out / part_name(chunk), table, provenance)
 
 
-FIG3 = "_fig3.parquet"
+FIG3 = "_fig3.parquet"  # the report's Fig. 3 walkers, traced (hidden from readers by '_')
+BOUNDARY = "_boundary.parquet"  # the report's boundary walkers, traced (hidden likewise)
+
+
+def _write_hidden(out: str | Path, name: str, df: pd.DataFrame, provenance: dict) -> Path:
+    """A traced table (one row per sample) beside the parts, atomically."""
+    table = pa.Table.from_pandas(df, preserve_index=False)
+    return _write_table(Path(out) / name, table, provenance)
+
+
+def _read_hidden(out: str | Path, name: str) -> pd.DataFrame | None:
+    p = Path(out) / name
+    return pd.read_parquet(p) if p.is_file() else None
 
 
 def has_fig3(out: str | Path) -> bool:
@@ -87,18 +99,11 @@ def has_fig3(out: str | Path) -> bool:
 
 
 def write_fig3(out: str | Path, df: pd.DataFrame, provenance: dict) -> Path:
-    """The Fig. 3 walkers' traces (one row per sample), beside the parts, hidden by '_'."""
-    return _write_table(
-        Path(out) / FIG3, pa.Table.from_pandas(df, preserve_index=False), provenance
-    )
+    return _write_hidden(out, FIG3, df, provenance)
 
 
 def read_fig3(out: str | Path) -> pd.DataFrame | None:
-    p = Path(out) / FIG3
-    return pd.read_parquet(p) if p.is_file() else None
-
-
-BOUNDARY = "_boundary.parquet"  # the report's boundary walkers, traced (hidden likewise)
+    return _read_hidden(out, FIG3)
 
 
 def has_boundary(out: str | Path) -> bool:
@@ -106,14 +111,11 @@ def has_boundary(out: str | Path) -> bool:
 
 
 def write_boundary(out: str | Path, df: pd.DataFrame, provenance: dict) -> Path:
-    return _write_table(
-        Path(out) / BOUNDARY, pa.Table.from_pandas(df, preserve_index=False), provenance
-    )
+    return _write_hidden(out, BOUNDARY, df, provenance)
 
 
 def read_boundary(out: str | Path) -> pd.DataFrame | None:
-    p = Path(out) / BOUNDARY
-    return pd.read_parquet(p) if p.is_file() else None
+    return _read_hidden(out, BOUNDARY)
 
 
 class Interrupted:

@@ -208,9 +208,9 @@ def cmd_replay(args) -> int:
 
 
 def _axes_of(df):
-    from ..axes import PARAM_PREFIX, WEIGHT_PREFIX, dataset_axes
+    from ..axes import dataset_axes, is_dynamic
 
-    return dataset_axes([c for c in df.columns if c.startswith((PARAM_PREFIX, WEIGHT_PREFIX))])
+    return dataset_axes([c for c in df.columns if is_dynamic(c)])
 
 
 def add_simulate(command, common, model_arg) -> None:

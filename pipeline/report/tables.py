@@ -12,7 +12,7 @@ import pandas as pd
 from kernels.params import PI
 
 from ..analysis.thresholds import FIG3_FORCE_N, PAPER, PaperClaim
-from ..axes import PARAM_PREFIX, WEIGHT_PREFIX, label
+from ..axes import is_dynamic, label
 from ..classify import OUTCOMES
 from .push import default_duration, f50_text
 from .style import val_text
@@ -22,7 +22,7 @@ def facet_columns(df: pd.DataFrame) -> list[str]:
     """Swept axes that the figures are drawn apart for (never pooled): the model reading,
     the window and any ``params.*`` or ``weights.*`` axis, where the dataset has more than
     one value."""
-    dyn = sorted(c for c in df.columns if c.startswith((PARAM_PREFIX, WEIGHT_PREFIX)))
+    dyn = sorted(c for c in df.columns if is_dynamic(c))
     cols = ["model", "window_s"] + dyn
     return [c for c in cols if c in df.columns and df[c].nunique() > 1]
 
