@@ -424,4 +424,7 @@ def with_params(r: Reading, **kw: float) -> Reading:
     return replace(r, params=replace(r.params, **kw))
 
 
-DEFAULT_READING = "walking"
+# The paper's model: the posture controller made of neurons (neurons 13-16 time the knee
+# spring, docs/findings/neural-gate.md). `walking`, whose gate is a kinematic latch, is the
+# named comparison (docs/REPRODUCTION.md).
+DEFAULT_READING = "walking-neural"

@@ -21,7 +21,7 @@ from typing import Any
 import pyarrow as pa
 
 from kernels.layout import REST_OF_RUN_S
-from kernels.params import PARAM_FIELDS, PI, Params
+from kernels.params import DEFAULT_READING, PARAM_FIELDS, PI, Params
 from kernels.validate import bounds_text, within
 
 INF = math.inf
@@ -158,7 +158,7 @@ AXES: tuple[Axis, ...] = (
         "model",
         "",
         "model reading",
-        "walking",
+        DEFAULT_READING,
         "model",
         kind="model",
         doc="model reading (kernels/models/NAME.toml or a path)",

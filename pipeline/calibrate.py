@@ -39,7 +39,15 @@ import pandas as pd
 from kernels import batch
 from kernels.backend import Backend
 from kernels.layout import HELD_S, NEVER_S, REST_OF_RUN_S
-from kernels.params import PARAM_INDEX, PI, Params, Reading, ReadingError, load_reading
+from kernels.params import (
+    DEFAULT_READING,
+    PARAM_INDEX,
+    PI,
+    Params,
+    Reading,
+    ReadingError,
+    load_reading,
+)
 from kernels.validate import bounded, err, known_keys, load_toml, number, string, table
 
 from . import scenario
@@ -129,7 +137,7 @@ def load_calibration(path: str | Path) -> Calibration:
                 )
             kw[k] = int(x) if isinstance(default, int) else x
     try:
-        load_reading(kw.get("model", "walking"))
+        load_reading(kw.get("model", DEFAULT_READING))
     except ReadingError as e:
         raise ConfigError(str(e)) from None
     params = data.get("param", [])

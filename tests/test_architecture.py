@@ -346,23 +346,46 @@ STEP_SUMS = (
 UNTOUCHED = [c for c in BASELINE_COLUMNS if c not in STEP_SUMS]
 
 
-def test_smoke_dataset_is_bitwise_the_recorded_one(tmp_path, ti_backend):
-    cfg = _full_horizon(load_config(ROOT / "configs" / "smoke.toml"))
-    run_sweep(cfg, tmp_path / "res", ti_backend, quiet=True)
+# The kinematic-latch reading `walking` was the default until the neural default; its
+# datasets keep their recorded digests (tests/data/*-walking.toml, default-d1a7bec.toml).
+WALKING = {
+    "smoke": ROOT / "tests" / "data" / "smoke-walking.toml",
+    "default": ROOT / "tests" / "data" / "default-d1a7bec.toml",
+    "paper": ROOT / "tests" / "data" / "paper-walking.toml",
+}
+
+
+def _digests(path: Path, tmp_path, backend, full_horizon: bool) -> tuple[str, str]:
+    cfg = load_config(path)
+    run_sweep(_full_horizon(cfg) if full_horizon else cfg, tmp_path / "res", backend, quiet=True)
     got = store.read_dataset(tmp_path / "res")
-    assert rows_digest(got, BASELINE_COLUMNS) == DIGESTS["smoke"]
-    assert rows_digest(got, UNTOUCHED) == DIGESTS["untouched_columns"]["smoke"]
+    assert (got.model == cfg.models[0]).all()
+    return rows_digest(got, BASELINE_COLUMNS), rows_digest(got, UNTOUCHED)
+
+
+def test_smoke_dataset_is_bitwise_the_recorded_one(tmp_path, ti_backend):
+    """The shipped smoke config (the neural default, as `make sweep` runs it: early exit on)."""
+    got, _ = _digests(ROOT / "configs" / "smoke.toml", tmp_path, ti_backend, False)
+    assert got == DIGESTS["neural"]["smoke"]
+
+
+def test_walking_smoke_dataset_is_bitwise_the_recorded_one(tmp_path, ti_backend):
+    got, untouched = _digests(WALKING["smoke"], tmp_path, ti_backend, True)
+    assert got == DIGESTS["smoke"] and untouched == DIGESTS["untouched_columns"]["smoke"]
 
 
 @pytest.mark.slow
 @pytest.mark.parametrize("name", ["default", "paper"])
 def test_shipped_datasets_are_bitwise_the_recorded_ones(tmp_path, ti_backend, name):
-    path = {"default": ROOT / "tests" / "data" / "default-d1a7bec.toml"}.get(name)
-    cfg = _full_horizon(load_config(path or ROOT / "configs" / f"{name}.toml"))
-    run_sweep(cfg, tmp_path / "res", ti_backend, quiet=True)
-    got = store.read_dataset(tmp_path / "res")
-    assert rows_digest(got, BASELINE_COLUMNS) == DIGESTS[name]
-    assert rows_digest(got, UNTOUCHED) == DIGESTS["untouched_columns"][name]
+    got, _ = _digests(ROOT / "configs" / f"{name}.toml", tmp_path, ti_backend, False)
+    assert got == DIGESTS["neural"][name]
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name", ["default", "paper"])
+def test_walking_datasets_are_bitwise_the_recorded_ones(tmp_path, ti_backend, name):
+    got, untouched = _digests(WALKING[name], tmp_path, ti_backend, True)
+    assert got == DIGESTS[name] and untouched == DIGESTS["untouched_columns"][name]
 
 
 def test_digest_sees_a_last_bit_change():

@@ -56,7 +56,7 @@ def test_an_onset_phase_on_a_reading_that_does_not_walk_says_what_to_do(capsys):
 def test_the_summary_line_says_model_and_fall(capsys):
     assert main(["simulate", "--t-end", "3"]) == 0
     out = capsys.readouterr().out
-    assert out.startswith("model walking: walking over 3.0 s; speed") and "n/a s" not in out
+    assert out.startswith("model walking-neural: walking over 3.0 s; speed") and "n/a s" not in out
     assert main(["simulate", "--model", "literal", "--t-end", "3"]) == 0
     assert "; fell at 1.1" in capsys.readouterr().out
 
@@ -340,9 +340,10 @@ def test_a_lock_from_another_host_says_how_to_take_it_over(small, tmp_path, caps
 
 
 def test_cycle_beyond_the_start_band_says_what_the_warm_up_did(capsys):
-    """`cycle --phi-c 0.088pi`: the 10 s warm-up takes 2 same-leg steps. The message says
-    so, and that it is the start's convergence, not the reading's gait, that ends there."""
-    assert main(["cycle", "--phi-c", "0.088pi", "--json"]) == 2
+    """`cycle --phi-c 0.088pi` on `walking`: the 10 s warm-up takes 2 same-leg steps. The
+    message says so, and that it is the start's convergence, not the reading's gait, that
+    ends there."""
+    assert main(["cycle", "--model", "walking", "--phi-c", "0.088pi", "--json"]) == 2
     err = capsys.readouterr().err
     assert "at φ_c = 0.088π does not walk steadily" in err
     assert "15 alternating and 2 same-leg steps" in err

@@ -285,7 +285,8 @@ def test_simulate_allocates_only_what_it_writes(ti_backend):
 def test_models_and_info(done, capsys):
     assert main(["models", "--json"]) == 0
     rows = {r["name"]: r for r in json.loads(capsys.readouterr().out)}
-    assert rows["walking"]["default"] and not rows["walking"]["calibrated"]
+    assert rows["walking-neural"]["default"] and not rows["walking"]["default"]
+    assert sum(r["default"] for r in rows.values()) == 1 and not rows["walking"]["calibrated"]
     assert rows["walking-paper"]["calibrated"] and not rows["walking-neural"]["calibrated"]
     assert main(["info", str(done), "--json"]) == 0
     info = json.loads(capsys.readouterr().out)

@@ -1,19 +1,19 @@
-"""The neural posture gate (`walking-neural`): neurons 13-16 time the knee spring of Eq. 2,
-and cutting the CPG's projections to them breaks walking."""
+"""The neural posture gate of the default reading (`walking-neural`): neurons 13-16 time the
+knee spring of Eq. 2, and cutting the CPG's projections to them breaks walking."""
 
 from dataclasses import replace
 
 import numpy as np
 import pytest
 
-from kernels.params import PI, load_reading, with_params
+from kernels.params import DEFAULT_READING, PI, load_reading, with_params
 from pipeline.draw import touchdowns
 from pipeline.simulate import simulate_one
 
 
 @pytest.fixture(scope="module")
 def neural():
-    return load_reading("walking-neural")
+    return load_reading(DEFAULT_READING)  # the paper's model is the default
 
 
 @pytest.fixture(scope="module")
@@ -22,6 +22,7 @@ def walk60(neural, ti_backend):
 
 
 def test_the_gate_is_the_seeds_formula_on_neural_states(neural):
+    assert neural.name == "walking-neural"
     assert neural.variant.gate == "literal"  # g(g(u13) - g(u14)), no kinematic latch
     w = {(i, j): x for i, j, x in neural.weights}
     assert w[7, 13] == -1.0 and w[1, 14] == 0.5 and (13, 14) not in w

@@ -275,6 +275,7 @@ def test_seed_contact_rule_pushes_as_soon_as_the_ankle_is_below_the_ground():
 def test_slopes_and_steps_reach_the_dataset_and_the_walker(ti_backend, tmp_path):
     cfg = tmp_path / "t.toml"
     cfg.write_text(
+        '[sweep]\nmodel = "walking"\n'
         "[axes]\nslope_rad = [-0.1, 0.0, 0.05]\n[settings]\nhorizon_s = 8.0\nwarmup_s = 6.0\n"
     )
     assert main(["sweep", str(cfg), "--out", str(tmp_path / "o"), "--quiet"]) == 0

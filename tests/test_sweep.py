@@ -86,7 +86,10 @@ def test_schema_and_provenance_round_trip(smoke_run):
     ):
         assert k in prov, k
     assert prov["config_text"] == SMOKE.read_text()
-    assert prov["models"]["walking"]["params"]["pb1"] == load_reading("walking").params.pb1
+    assert list(prov["models"]) == ["walking-neural"]  # the neural default
+    mine = prov["models"]["walking-neural"]
+    assert mine["params"]["tau_p_14"] == load_reading("walking-neural").params.tau_p_14
+    assert mine["variant"]["gate"] == "literal" != load_reading("walking").variant.gate
     man = json.loads((smoke_run / "_manifest.json").read_text())
     assert man["done"] == [0, 1, 2]
 
