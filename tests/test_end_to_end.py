@@ -107,4 +107,7 @@ def test_the_fig3_walkers_reach_the_report(tmp_path):
     assert set(strips.outcome) >= {"walking"} and len(set(strips.outcome)) >= 2
     assert "src='boundary_strips.png'" in page and "id='boundary'" in page
     # the posture gate at work: drawn from the unmodulated Fig. 3 walker
-    assert "src='gate.png'" in page and "The posture gate at work, walking" in page
+    assert "src='gate.png'" in page and "The posture gate at work, walking-neural" in page
+    # the default is the paper's model, and the page says which controller it shows
+    assert "model walking-neural. walking-neural: the posture gate is neural" in page
+    assert "the neural gate is the one this reading uses" in page

@@ -484,3 +484,21 @@ def test_the_palette_is_okabe_ito_and_each_condition_keeps_its_colour():
     assert policy_color("no modulation", labels) == OKABE_ITO["black"]
     assert policy_color(labels[1], labels) == policy_color(labels[1], list(reversed(labels)))
     assert policy_color(labels[1], labels) != policy_color(labels[2], labels)
+
+
+def test_the_page_names_each_readings_posture_controller():
+    from pipeline.report.page import _controllers
+
+    prov = {
+        "models": {
+            "walking-neural": {"variant": {"gate": "literal"}},
+            "walking": {"variant": {"gate": "swing_extreme"}},
+        }
+    }
+    df = pd.DataFrame({"model": ["walking-neural", "walking", "walking"]})
+    txt = _controllers(prov, df)
+    assert txt == (
+        "walking: the posture gate is a kinematic latch ('swing_extreme'), not neural; "
+        "walking-neural: the posture gate is neural (neurons 13–16, the seed's Eq. 2)"
+    )
+    assert _controllers({}, df) == ""  # a dataset without provenance says nothing

@@ -53,6 +53,19 @@ def _source(prov: dict, df: pd.DataFrame) -> str:
     return f"Config {cfg}, model {models}"
 
 
+def _controllers(prov: dict, df: pd.DataFrame) -> str:
+    """Which posture controller each model reading of the page has: the seed's neural gate
+    g(g(u13) - g(u14)) of neurons 13-16, or a kinematic latch (docs/MODEL.md, D2)."""
+    out = []
+    for m in sorted(df.model.unique()):
+        gate = prov.get("models", {}).get(m, {}).get("variant", {}).get("gate")
+        if gate in ("literal", "swap"):
+            out.append(f"{m}: the posture gate is neural (neurons 13–16, the seed's Eq. 2)")
+        elif gate is not None:
+            out.append(f"{m}: the posture gate is a kinematic latch ('{gate}'), not neural")
+    return "; ".join(out)
+
+
 def _check_out(results, out: Path) -> None:
     if store.is_inside(out, results):
         raise store.StoreError(f"{out}: inside the dataset {results}; write the report elsewhere")
@@ -146,7 +159,8 @@ def write_report(
     blocks["outcomes"] = _outcomes_block(full, th, facets)
     blocks["provenance"] = _provenance_block(prov)
     path = out / "index.html"
-    path.write_text(_page(name, full, status, figs, blocks, src))
+    gates = _controllers(prov, full)
+    path.write_text(_page(name, full, status, figs, blocks, f"{src}. {gates}" if gates else src))
     return path
 
 
