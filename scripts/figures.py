@@ -44,6 +44,7 @@ def _sweep(config: str, name: str, *extra: str) -> list[str]:
 # name in docs/figures -> (the command, the file it writes, relative to the repository)
 FIGURES: dict[str, tuple[list[str], str]] = {
     "default_f50.png": (_sweep("configs/default.toml", "default"), "reports/default/f50.png"),
+    "default_gate.png": ([], "reports/default/gate.png"),  # the same run: the neural gate
     "paper_fig3a_b.png": (
         _sweep("configs/paper.toml", "paper-walking", "--model", "walking"),
         "reports/paper-walking/fig3a_b.png",
@@ -62,6 +63,8 @@ FIGURES: dict[str, tuple[list[str], str]] = {
         [
             *FW,
             "simulate",
+            "--model",
+            "walking",
             "--t-end",
             "22",
             "--force",
