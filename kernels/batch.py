@@ -9,6 +9,18 @@ from .neural import initial_state
 from .params import Reading
 
 
+def for_ground(reading: Reading, exp: np.ndarray) -> Reading:
+    """`reading` with its ground switch set to what the batch's experiment rows need:
+    ``"rough"`` when any walker has rough ground (rough_sigma != 0), so that the rough
+    ground's terms are compiled only into the kernels that use them."""
+    from dataclasses import replace
+
+    rough = bool(np.any(np.asarray(exp)[..., layout.EXP["rough_sigma"]] != 0.0))
+    if rough == (reading.variant.ground == "rough"):
+        return reading
+    return replace(reading, variant=replace(reading.variant, ground="rough" if rough else "smooth"))
+
+
 def exp_rows(n: int, **values: float | np.ndarray) -> np.ndarray:
     """Experiment inputs, shape (n, len(EXP_NAMES)); unnamed inputs mean 'no push'. Walkers
     of a sweep's axes get theirs from `pipeline.scenario`, which owns the axis rules."""

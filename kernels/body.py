@@ -6,7 +6,7 @@ P(x) a = Q (Appendix A). Units: m, kg, N, N m, rad.
 from __future__ import annotations
 
 from .layout import EXP, D
-from .ops import Num, let, lets, relu, select, sincos, step
+from .ops import Num, floor, let, lets, relu, select, sincos, step
 from .params import ParamView, Variant
 
 
@@ -21,12 +21,68 @@ def link_moments(p: ParamView) -> tuple[Num, Num, Num, Num, Num]:
     return mt, ha, sa, hb, sb
 
 
-def terrain(x: Num, e: list) -> Num:
-    """Ground height y_g(x) in m, per walker: level, a ramp of angle asin(slope_sin) from
-    slope_x on, and a step of step_h at step_x (`layout.EXP_NAMES`); level ground at the
-    defaults."""
+# Park-Miller's minimal standard generator, s -> A s mod M: every product is below 2^47,
+# so plain float64 arithmetic is exact, and every backend draws the same numbers bit for bit.
+# floor(a * (1 / M)) is floor(a / M) here: a = A s is never a multiple of the prime M, so
+# a / M is at least 1 / M (4.7e-10) from an integer, far more than the product's rounding.
+_LCG_M, _LCG_A = 2147483647.0, 48271.0
+_LCG_INV_M = 1.0 / _LCG_M
+_N_UNIFORM = 12  # Irwin-Hall: the sum of 12 uniforms minus 6 has mean 0 and variance 1
+# The generator's start from (seed, level index): two rounds of squaring modulo the prime
+# Q = 2^26 - 5 (products below 2^52: exact). A start linear in the index would make every
+# draw of level k + 1 a fixed rotation of level k's, and neighbouring levels correlated.
+_MIX_Q = 67108859.0
+
+
+def _mod(a: Num, m: float) -> Num:
+    return let(a - m * floor(a / m))
+
+
+def _lcg(s: Num) -> Num:
+    a = _LCG_A * s
+    return let(a - _LCG_M * floor(a * _LCG_INV_M))
+
+
+def rough_level(x: Num, e: list) -> Num:
+    """Height (m) of the rough ground's level under x: from rough_x on, a new level every
+    rough_step m, each rough_sigma times an approximately standard normal number (Irwin-Hall:
+    12 uniforms minus 6; bounded at +-6) drawn from (rough_seed, the level's index) alone,
+    so both feet see the same ground and a walker's ground is its seed's. 0 m before
+    rough_x, and exactly 0 m everywhere at rough_sigma = 0."""
+    k = floor((x - e[EXP["rough_x"]]) / e[EXP["rough_step"]])
+    t = _mod(_mod(k, _MIX_Q) + e[EXP["rough_seed"]] * 7919.0 + 12345.0, _MIX_Q)
+    t = _mod(t * t + 4099.0, _MIX_Q)
+    t = _mod(t * t + 104729.0, _MIX_Q)
+    s = 1.0 + _mod(t + e[EXP["rough_seed"]] * 65537.0, _LCG_M - 1.0)  # in 1 .. M - 1
+    z = -0.5 * _N_UNIFORM
+    for _ in range(_N_UNIFORM):
+        s = _lcg(s)
+        z = z + s * _LCG_INV_M
+    return e[EXP["rough_sigma"]] * z * step(x - e[EXP["rough_x"]])
+
+
+def smooth_terrain(x: Num, e: list) -> Num:
+    """The ramp and the step (m): a ramp of angle asin(slope_sin) from slope_x on and a step
+    of step_h at step_x (`layout.EXP_NAMES`)."""
     ramp = e[EXP["slope_sin"]] / e[EXP["slope_cos"]] * relu(x - e[EXP["slope_x"]])
     return ramp + e[EXP["step_h"]] * step(x - e[EXP["step_x"]])
+
+
+def terrain(x: Num, e: list) -> Num:
+    """Ground height y_g(x) in m, per walker: level, the ramp and the step, and rough ground
+    from rough_x on; level ground at the defaults."""
+    return smooth_terrain(x, e) + rough_level(x, e)
+
+
+def ground_under(xf: Num, e: list, d: list, leg: str, v: Variant | None) -> Num:
+    """The ground height (m) under leg `leg`'s ankle at x = xf within a step: the ramp and
+    step at xf, and, with ``v.ground == "rough"``, the rough level that `events` drew under
+    the ankle at the step's start (the ankle moves well under a millimetre in a step;
+    drawing a level costs 12 generator steps, so it is drawn once a step, not at every
+    right-hand-side evaluation)."""
+    if v is not None and v.ground == "rough":
+        return smooth_terrain(xf, e) + d[D[f"rough_{leg}"]]
+    return smooth_terrain(xf, e)
 
 
 def surface_frame(x: Num, e: list) -> tuple[Num, Num]:
@@ -151,11 +207,12 @@ def ground_reaction(
     out = []
     for leg, xf, yf, vx, vy in (("a", k.xa, k.ya, k.vxa, k.vya), ("b", k.xb, k.yb, k.vxb, k.vyb)):
         flag = d[D[f"contact_{leg}"]]
-        below = step(terrain(xf, e) - yf)
+        ground = let(ground_under(xf, e, d, leg, v))
+        below = step(ground - yf)
         on = below if seed_rule else flag * below
         ax, ay = d[D[f"ax_{leg}"]], d[D[f"ay_{leg}"]]
         if seed_rule:  # not yet anchored: anchor here
-            ax, ay = let(select(flag, ax, xf)), let(select(flag, ay, terrain(xf, e)))
+            ax, ay = let(select(flag, ax, xf)), let(select(flag, ay, ground))
         sn, cs = surface_frame(ax, e)  # the frame where the foot touched down
         dx, dy = xf - ax, yf - ay
         dt_, dn = let(cs * dx + sn * dy), let(cs * dy - sn * dx)  # tangential, normal

@@ -4,7 +4,7 @@ the posture gates and torque of Eq. 2, and the active joint torques T_r1..T_r6.
 
 from __future__ import annotations
 
-from .body import Kin, terrain
+from .body import Kin, ground_under
 from .layout import EXP, D
 from .neural import (
     ANKLE_A,
@@ -87,8 +87,8 @@ def posture_gates(
     if v.gate == "contact":
         assert e is not None, "the contact gate reads the terrain from the experiment row"
         return (
-            d[D["contact_a"]] * step(terrain(k.xa, e) - k.ya),
-            d[D["contact_b"]] * step(terrain(k.xb, e) - k.yb),
+            d[D["contact_a"]] * step(ground_under(k.xa, e, d, "a", v) - k.ya),
+            d[D["contact_b"]] * step(ground_under(k.xb, e, d, "b", v) - k.yb),
         )
     if v.gate == "always":
         return 1.0, 1.0

@@ -151,7 +151,7 @@ def full_step(s: list, d: list, dt: Num, c: Ctx, h_fall: Num, integrate: Callabl
     s = integrate(s, t, dt, d, c)
     t1 = t + dt
     d[D["t"]] = t1
-    fallen, diverged = lets(fall_check(s, p, h_fall, e))
+    fallen, diverged = lets(fall_check(s, p, h_fall, e, d, c.v))
     newly = (
         let(fallen + diverged - (fallen * diverged))
         * (1.0 - d[D["fallen"]])

@@ -5,7 +5,7 @@ a fallen walker must stop costing time, so the hip height is tested every step).
 
 from __future__ import annotations
 
-from .body import Kin, terrain
+from .body import Kin, rough_level, smooth_terrain
 from .control import speed_command
 from .layout import EXP, SETTLE_COORDS, D, S
 from .neural import HIP_FLEX_A, HIP_FLEX_B
@@ -27,7 +27,13 @@ def events(s: list, t: Num, p: ParamView, e: list, d: list, v: Variant) -> list:
     td_a = 0.0
     for leg, me, other, xf, yf, knee, thigh_w, u_flex in legs:
         c = d[D[f"contact_{leg}"]]
-        below = let(step(terrain(xf, e) - yf))
+        if v.ground == "rough":  # the level under the ankle, drawn once a step
+            rough = let(rough_level(xf, e))
+            d[D[f"rough_{leg}"]] = rough
+            ground = let(smooth_terrain(xf, e) + rough)
+        else:
+            ground = let(smooth_terrain(xf, e))
+        below = let(step(ground - yf))
         onset = let(below * (1.0 - c))
         lift = let((1.0 - below) * c)
         td = let(
@@ -39,7 +45,7 @@ def events(s: list, t: Num, p: ParamView, e: list, d: list, v: Variant) -> list:
         if leg == "a":
             td_a = td
         d[D[f"ax_{leg}"]] = select(onset, xf, d[D[f"ax_{leg}"]])
-        d[D[f"ay_{leg}"]] = select(onset, terrain(xf, e), d[D[f"ay_{leg}"]])
+        d[D[f"ay_{leg}"]] = select(onset, ground, d[D[f"ay_{leg}"]])
         d[D[f"t_lo_{leg}"]] = select(lift, t, d[D[f"t_lo_{leg}"]])
         d[D[f"contact_{leg}"]] = below
         # touchdown bookkeeping
@@ -131,15 +137,19 @@ def time_summaries(d: list, dt: Num, e: list, t: Num, vx: Num = 0.0) -> list:
     return lets(d)
 
 
-def fall_check(s: list, p: ParamView, h_fall: Num, e: list) -> tuple[Num, Num]:
+def fall_check(s: list, p: ParamView, h_fall: Num, e: list, d: list, v: Variant) -> tuple[Num, Num]:
     """(fallen, diverged) as 0/1: the hip less than h_fall (m) above the ground under it, or
     a knee below that ground (the ground under the hip: within 0.06 m of the ground under
-    the knee on a 0.3 rad ramp, and one terrain evaluation instead of three)."""
+    the knee on a 0.3 rad ramp, and one terrain evaluation instead of three; on rough
+    ground its level is the mean of the levels under the two ankles, drawn this step)."""
     total = 0.0
     for x in s:
         total = total + abs(x)
     diverged = 1.0 - step(1e8 - total)  # NaN fails the comparison too
-    ground = let(terrain(s[0], e))
+    ground = smooth_terrain(s[0], e)
+    if v.ground == "rough":
+        ground = ground + 0.5 * (d[D["rough_a"]] + d[D["rough_b"]])
+    ground = let(ground)
     low_hip = step(h_fall - (s[1] - ground))
     knee_a = step(-(s[1] - p.l1 * cosine(s[2]) - ground))
     knee_b = step(-(s[1] - p.l3 * cosine(s[4]) - ground))

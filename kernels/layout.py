@@ -72,6 +72,10 @@ EXP_NAMES: tuple[str, ...] = (
     "slope_cos",  # 1, its cos
     "step_x",  # m, a step of the ground here
     "step_h",  # m, its height (up positive)
+    "rough_x",  # m, rough ground from here on (ground x)
+    "rough_sigma",  # m, the standard deviation of its levels (0: level)
+    "rough_step",  # m, a new level every this far
+    "rough_seed",  # an integer: which random ground
     "policy",  # 0: phi_c from the phi_m window (the paper's); 1: from the body speed
     "speed_gain",  # rad per m/s: phi_c = phi_normal - speed_gain (v - v_ref) at each BSP
     "speed_gain_slow",  # rad per m/s: the gain used instead while v < v_ref
@@ -112,6 +116,10 @@ EXP_DEFAULTS = {  # 'no push': what an unnamed input means
     "slope_cos": 1.0,
     "step_x": FAR_M,
     "step_h": 0.0,
+    "rough_x": FAR_M,
+    "rough_sigma": 0.0,
+    "rough_step": 0.3,
+    "rough_seed": 0.0,
     "policy": 0.0,
     "speed_gain": 0.0,
     "speed_gain_slow": 0.0,  # pipeline.scenario resolves an unset one to speed_gain
@@ -124,8 +132,9 @@ EXP_DEFAULTS = {  # 'no push': what an unnamed input means
 }
 
 # Discrete state slots. Per leg: contact flag, anchor x/y, last touchdown, last lift-off,
-# gate latch, its set time, and the previous value of the latch's trigger signal.
-LEG_SLOTS = ("contact", "ax", "ay", "t_td", "t_lo", "latch", "t_set", "prev")
+# gate latch, its set time, the previous value of the latch's trigger signal, and the rough
+# ground's level under the ankle at the step's start (m; `body.rough_level`, drawn once a step).
+LEG_SLOTS = ("contact", "ax", "ay", "t_td", "t_lo", "latch", "t_set", "prev", "rough")
 GLOBAL_SLOTS = (
     "last_leg",  # 0 = A, 1 = B, -1 none
     "t_last_td",  # s

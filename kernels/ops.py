@@ -115,6 +115,17 @@ def cosine(x: Num) -> Num:
     return cos(x)
 
 
+def floor(x: Num) -> Num:
+    """The largest integer <= x, as a float (exact in IEEE arithmetic on every backend)."""
+    if _is_taichi(x):
+        import taichi as ti
+
+        return ti.floor(x)
+    if hasattr(x, "_fw_floor"):
+        return x._fw_floor()
+    return _xp(x).floor(x)
+
+
 def let(x: Num) -> Num:
     """Bind a value to a variable: in Taichi this materializes the expression once, so
     shared sub-expressions are not re-expanded at every use (NumPy: identity)."""

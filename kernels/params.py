@@ -159,9 +159,14 @@ class Variant:
     # the ground force acts from the step after the contact flag is set ("flag"), or
     # whenever the ankle is below the terrain ("seed", R12)
     contact_force: str = "flag"
+    # "smooth": the ground is level, a ramp and a step; "rough": also rough ground's random
+    # levels. The backends compile "rough" in only for a batch that has rough ground
+    # (`kernels.batch.for_ground`), so level-ground kernels carry none of its cost.
+    ground: str = "smooth"
 
     def __post_init__(self) -> None:
         allowed = {
+            "ground": ("smooth", "rough"),
             "inertia": ("seed", "rod"),
             "gate": GATES,
             "posture_damping": ("damper", "literal_square"),

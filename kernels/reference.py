@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from . import batch
 from . import equations as eq
 from .backend import BackendSpec
 from .layout import N_NEURON, NX, U0, V0, D
@@ -80,6 +81,7 @@ def simulate(
     (walkers, ceil(n_steps / trace_every), `layout.NX`), NaN after a walker's first dead
     state, exactly as the Taichi kernel writes it.
     """
+    reading = batch.for_ground(reading, exp)
     n = states.shape[0]
     s = _cols(np.array(states, dtype=float))
     d = _cols(np.array(disc, dtype=float))

@@ -16,6 +16,7 @@ from typing import Any, no_type_check
 
 import numpy as np
 
+from . import batch
 from . import equations as eq
 from .backend import BackendSpec
 from .layout import EXP_NAMES, MAX_STEPS, N_DISC, N_STATE, NX, D
@@ -277,6 +278,7 @@ def simulate(
     if _state["arch"] is None:
         init()
     n = states.shape[0]
+    reading = batch.for_ground(reading, exp)  # rough ground compiled in only where used
     rows = _with_weights(reading, params, n)
     groups, which = np.unique(rows[:, NP:], axis=0, return_inverse=True)
     which = which.reshape(-1)

@@ -64,6 +64,10 @@ class Axis:
     lasts: str | None = None
     waits: bool = False  # a window after onset that early exit always waits out
     controller: bool = False  # an input of the phi_c controller (calibrate may search it)
+    integer: bool = False  # whole numbers only; {count = n} is 0 .. n - 1
+    # a sampling unit (the onset phase, the terrain seed): an outcome is a probability over
+    # its values, never a condition of its own
+    sampling_unit: bool = False
 
     @property
     def dtype(self) -> pa.DataType:
@@ -82,6 +86,8 @@ class Axis:
             return None
         if not within(x, self.lo, self.hi, self.lo_open, self.hi_open):
             return f"must be {bounds_text(self.lo, self.hi, self.lo_open, self.hi_open)}, got {x:g}"
+        if self.integer and x != math.floor(x):
+            return f"must be a whole number, got {x:g}"
         return None
 
     @property
@@ -118,6 +124,7 @@ AXES: tuple[Axis, ...] = (
         hi=1.0,
         hi_open=True,
         doc="push onset as a fraction of the stride after leg A's touchdown",
+        sampling_unit=True,
     ),
     Axis(
         "push_duration_s",
@@ -240,6 +247,54 @@ AXES: tuple[Axis, ...] = (
         lo=0.0,
         lo_open=True,
         doc="how far ahead of the hip at onset the step is",
+    ),
+    # rough ground (Byl & Tedrake 2009): a new random level every terrain_step_m from
+    # terrain_distance_m ahead of the hip at onset on, for the rest of the run
+    Axis(
+        "terrain_sigma_m",
+        "m",
+        "rough ground σ (m)",
+        0.0,
+        "terrain_sigma_m",
+        exp="rough_sigma",
+        lo=0.0,
+        hi=0.2,
+        doc="rough ground: the standard deviation of its levels (0: level ground)",
+        perturbation="rough_terrain",
+    ),
+    Axis(
+        "terrain_step_m",
+        "m",
+        "rough ground level length (m)",
+        0.3,
+        "terrain_step_m",
+        exp="rough_step",
+        lo=0.01,
+        hi=10.0,
+        doc="rough ground: a new level every this far",
+    ),
+    Axis(
+        "terrain_seed",
+        "1",
+        "terrain seed",
+        0.0,
+        "terrain_seed",
+        exp="rough_seed",
+        lo=0.0,
+        hi=1e6,
+        integer=True,
+        doc="rough ground: which random ground (a whole number; {count = n} is 0 .. n - 1)",
+        sampling_unit=True,
+    ),
+    Axis(
+        "terrain_distance_m",
+        "m",
+        "rough ground start (m)",
+        0.5,
+        "terrain_distance_m",
+        lo=0.0,
+        hi=10.0,
+        doc="rough ground: how far ahead of the hip at onset it starts",
     ),
     # the controller: the paper's open-loop window, or phi_c from the body speed (seed's outlook)
     Axis(
@@ -444,6 +499,13 @@ OUTPUTS: tuple[Column, ...] = (
         "time at the end of the run (the fall, the horizon, or the early exit)",
     ),
     Column("settled", pa.bool_(), "", "retired early: back on the limit cycle (early exit)"),
+    Column(
+        "steps_to_fall",
+        pa.float64(),
+        "",
+        "touchdowns of either leg from onset to the fall; for a walker that did not fall, "
+        "to the end of its run (censored there: the outcome is not a fall)",
+    ),
 )
 WALKER_ID = Column("walker_id", pa.int64(), "", "row of the sweep's walker table")
 
@@ -474,6 +536,11 @@ def schema(axis_names: list[str] | tuple[str, ...]) -> pa.Schema:
 
 def _field(name: str, dtype: pa.DataType, unit: str, doc: str) -> pa.Field:
     return pa.field(name, dtype, metadata={"unit": unit, "doc": doc})
+
+
+def sampling_units() -> tuple[str, ...]:
+    """The columns over which an outcome is a probability (`Axis.sampling_unit`)."""
+    return tuple(a.column for a in AXES if a.sampling_unit)
 
 
 def axis_columns(df_columns) -> list[str]:

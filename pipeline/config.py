@@ -345,11 +345,17 @@ def _bounded_samples(src: str, where: str, ax: Axis, spec: dict) -> list[float]:
     if not 1 <= n <= 100_000:
         raise _err(src, f"{where}.{key}", f"must be in 1..100000, got {n}")
     if key == "count":
+        if ax.integer:  # whole numbers: 0 .. n - 1 (a seed axis)
+            return [float(k) for k in range(n)]
         return [ax.lo + (ax.hi - ax.lo) * k / n for k in range(n)]
     seed = int(_number(src, f"{where}.seed", spec.get("seed", 0), integer=True))
     if seed < 0:
         raise _err(src, f"{where}.seed", f"must be >= 0, got {seed}")
-    vals = np.sort(np.random.default_rng(seed).uniform(ax.lo, ax.hi, n))
+    rng = np.random.default_rng(seed)
+    if ax.integer:
+        vals = np.sort(rng.choice(int(ax.hi - ax.lo) + 1, size=n, replace=False) + ax.lo)
+        return [float(v) for v in vals]
+    vals = np.sort(rng.uniform(ax.lo, ax.hi, n))
     return [float(v) for v in vals]
 
 

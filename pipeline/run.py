@@ -18,7 +18,7 @@ import pyarrow as pa
 
 from kernels import params as kparams
 from kernels.backend import Backend, BackendSpec
-from kernels.layout import S
+from kernels.layout import DiscView, S
 from kernels.params import PI
 from kernels.registry import make_backend
 
@@ -78,6 +78,7 @@ def run_chunk(
         r, cols, onset, x_onset=s[:, S["x1"]], v_steady=warm.speed, **fixed
     )
     n_steps = int(round(horizon_s / warm.dt))
+    td0 = _touchdowns(d)
     s, d, tr = backend.simulate(
         r,
         s,
@@ -115,6 +116,7 @@ def run_chunk(
         "min_hip_height_m": m["min_hip_height_m"],
         "t_end_s": m["t_end_s"],
         "settled": m["settled"],
+        "steps_to_fall": _touchdowns(d) - td0,
     }
     assert list(metrics) == [c.name for c in axes.OUTPUTS], "axes.OUTPUTS and run_chunk differ"
     data.update(metrics)
@@ -123,6 +125,12 @@ def run_chunk(
         assert tr is not None, "a traced run returns its trace"
         df.attrs["trace"] = tr[0]
     return df
+
+
+def _touchdowns(d: np.ndarray) -> np.ndarray:
+    """Touchdowns of either leg so far (the kernel counts them in the discrete state)."""
+    v = DiscView(d)
+    return np.asarray(v.n_td_a + v.n_td_b, dtype=float)
 
 
 # ---------------------------------------------------------------------------------------------

@@ -107,6 +107,8 @@ def derived_inputs(
     v_ref = np.asarray(cols["v_ref_mps"], dtype=float)
     policy = (np.asarray(cols["phi_c_policy"]).astype(str) == "speed").astype(float)
     step_at = x0 + np.asarray(cols["step_distance_m"], dtype=float)
+    rough = np.asarray(cols["terrain_sigma_m"], dtype=float) != 0
+    rough_at = x0 + np.asarray(cols["terrain_distance_m"], dtype=float)
     return {
         "policy": policy,
         "v_ref": np.where(v_ref > 0, v_ref, v_steady),
@@ -117,6 +119,7 @@ def derived_inputs(
         "slope_cos": np.cos(slope),
         "step_h": h,
         "step_x": np.where(h != 0, step_at, far),
+        "rough_x": np.where(rough, rough_at, far),
     }
 
 

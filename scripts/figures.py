@@ -55,6 +55,7 @@ FIGURES: dict[str, tuple[list[str], str]] = {
         "reports/paper-walking-paper/fig3a_b.png",
     ),
     "survival.png": (_sweep("configs/survival.toml", "survival"), "reports/survival/survival.png"),
+    "rough_mfpt.png": (_sweep("configs/rough.toml", "rough"), "reports/rough/mfpt_survival.png"),
     "autonomous_policy_push.png": (
         _sweep("configs/autonomous.toml", "autonomous"),
         "reports/autonomous/policy_push.png",

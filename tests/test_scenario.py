@@ -170,7 +170,13 @@ def test_kinds_and_neutral_kinds_come_from_the_axis_table():
     from pipeline.neutral import KINDS as NEUTRAL
 
     assert [k.column for k in KINDS] == [a.column for a in axes.AXES if a.perturbation]
-    assert set(NEUTRAL) == {"sustained_force_N", "ankle_scale", "slope_rad", "step_height_m"}
+    assert set(NEUTRAL) == {
+        "sustained_force_N",
+        "ankle_scale",
+        "slope_rad",
+        "step_height_m",
+        "terrain_sigma_m",
+    }
 
 
 def test_a_params_axis_and_a_time_constant_are_conditions_not_pooled():
@@ -278,6 +284,10 @@ onset_phase = [0.3]
 "params.m1" = [52.0]
 force_N = [30.0]
 onset_phase = [0.5]
+[[grids]]
+terrain_sigma_m = [0.01]
+terrain_seed = [3.0]
+onset_phase = [0.45]
 [settings]
 horizon_s = 4.0
 warmup_s = 6.0
@@ -301,7 +311,8 @@ def test_every_walker_of_every_kind_replays_bit_for_bit(kinds_dataset, ti_backen
     from pipeline.replay import differences, replay, walker_row
 
     df = pd.read_parquet(kinds_dataset)
-    assert len(df) == 7 and df.outcome.nunique() > 1
+    assert len(df) == 8 and df.outcome.nunique() > 1
+    assert (df.terrain_sigma_m > 0).sum() == 1  # rough ground shares a chunk with a level walker
     for wid in df.walker_id:
         got, _ = replay(kinds_dataset, int(wid), ti_backend)
         assert differences(got, walker_row(kinds_dataset, int(wid))) == [], wid

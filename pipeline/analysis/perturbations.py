@@ -15,7 +15,7 @@ from dataclasses import asdict, dataclass
 import numpy as np
 import pandas as pd
 
-from ..axes import PHASE, Axis, axis_columns, perturbation_axes
+from ..axes import PHASE, Axis, axis_columns, perturbation_axes, sampling_units
 from .survival import fit_survival
 
 
@@ -66,10 +66,11 @@ def present_kinds(df: pd.DataFrame) -> list[Kind]:
 
 def condition_of(df: pd.DataFrame, k: Kind) -> list[str]:
     """The columns a condition of kind `k` is taken per: every axis column of the dataset
-    (``params.*`` included) but the onset phase, over which survival is a probability, and
-    the size columns of the kinds, its own included. Nothing else is pooled."""
-    sizes = {kk.column for kk in KINDS}
-    return [c for c in axis_columns(df.columns) if c != "onset_phase" and c not in sizes]
+    (``params.*`` included) but the sampling units (the onset phase, the terrain seed),
+    over which survival is a probability, and the size columns of the kinds, its own
+    included. Nothing else is pooled."""
+    skip = {kk.column for kk in KINDS} | set(sampling_units())
+    return [c for c in axis_columns(df.columns) if c not in skip]
 
 
 def size_rows(df: pd.DataFrame, k: Kind, with_phase: bool = False):

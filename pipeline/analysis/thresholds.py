@@ -13,7 +13,7 @@ import pandas as pd
 
 from kernels.params import PI
 
-from ..axes import DEFAULTS, axis_columns
+from ..axes import DEFAULTS, PHASE, axis_columns, sampling_units
 from .survival import by_condition, survival_estimates
 
 
@@ -117,9 +117,10 @@ def largest_survived(df: pd.DataFrame, by: list[str]) -> pd.DataFrame:
 
 
 def condition_columns(df: pd.DataFrame, phase: bool = False) -> list[str]:
-    """The axis columns a threshold is taken per: every axis but the force, and (unless
-    `phase`) but the onset phase, over which survival is a probability."""
-    skip = {"force_N"} | (set() if phase else {"onset_phase"})
+    """The axis columns a threshold is taken per: every axis but the force and the terrain
+    seed, and (unless `phase`) but the onset phase: the sampling units
+    (`axes.sampling_units`), over which survival is a probability."""
+    skip = {"force_N"} | (set(sampling_units()) - ({PHASE} if phase else set()))
     return [c for c in axis_columns(df.columns) if c not in skip]
 
 

@@ -23,7 +23,7 @@ from ..analysis.thresholds import (
 )
 from ..axes import PARAM_PREFIX, label, phi_normal_default
 from . import kinds as kfig
-from . import push
+from . import push, rough
 from .paper import fig_boundary, fig_gate, fig_paper3
 from .style import SECTIONS, Figure, slug, val_text
 from .tables import (
@@ -144,6 +144,10 @@ def write_report(
         th_out = pd.concat([th_out, rest], ignore_index=True)
         best.to_csv(out / "perturbations.csv", index=False)
         blocks["kinds"] = kfig.kinds_html(best)
+    if any(k.column == rough.SIGMA for k in other):
+        mfpt, rfigs = rough.write_mfpt(full, out, src)
+        figs += rfigs
+        blocks["rough"] = rough.mfpt_html(mfpt)
     if "phi_c_policy" in full and full.phi_c_policy.nunique() > 1:
         pol, pfigs = kfig.fig_policy_curves(full, out, src)
         pol.to_csv(out / "policy_curves.csv", index=False)

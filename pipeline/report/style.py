@@ -58,6 +58,7 @@ SECTIONS = (
     ("phim", "Robustness over φ_m"),
     ("phase", "The onset phase and the push duration"),
     ("kinds", "Perturbation kinds"),
+    ("rough", "Rough ground: steps to fall"),
     ("policy", "Controller policies"),
     ("boundary", "Boundary walkers"),
     ("outcomes", "Outcomes and every threshold"),

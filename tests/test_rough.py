@@ -1,0 +1,148 @@
+"""Rough ground (`terrain_sigma_m`, `terrain_step_m`, `terrain_seed`): the generator, the
+kernel against the NumPy reference on it, bitwise level ground at sigma = 0, and the MFPT
+estimators on synthetic data with a known answer."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from kernels import batch, reference
+from kernels.body import rough_level
+from kernels.layout import EXP, D, S
+from kernels.params import load_reading
+from pipeline.analysis.metastability import (
+    exact_interval,
+    geometric_mfpt,
+    mfpt_row,
+    seed_bootstrap,
+)
+
+WALK = load_reading("walking")
+
+
+def _levels(seed: float, sigma: float = 0.02, step: float = 0.3, n: int = 4000) -> np.ndarray:
+    e = batch.exp_rows(n, rough_x=0.0, rough_sigma=sigma, rough_step=step, rough_seed=seed)
+    x = (np.arange(n) + 0.5) * step  # the middle of each level
+    return rough_level(x, [e[:, k] for k in range(e.shape[1])])
+
+
+def test_the_levels_are_a_seeds_standard_normal_numbers():
+    """Mean 0 and standard deviation sigma over 4000 levels, bounded at 6 sigma, the same
+    for the same seed, different for another; nothing before rough_x; 0 at sigma = 0."""
+    a, b = _levels(3.0), _levels(4.0)
+    assert abs(a.mean()) < 0.05 * 0.02 and abs(a.std() / 0.02 - 1) < 0.05
+    assert np.abs(a).max() <= 6 * 0.02 and np.abs(a).max() > 2.5 * 0.02
+    assert np.array_equal(a, _levels(3.0)) and not np.allclose(a, b)
+    assert abs(np.corrcoef(a[:-1], a[1:])[0, 1]) < 0.05  # neighbours are independent
+    assert abs(np.corrcoef(a, b)[0, 1]) < 0.05  # and seeds too
+    assert np.all(_levels(3.0, sigma=0.0) == 0.0)
+    e = batch.exp_rows(1, rough_x=1.0, rough_sigma=0.05, rough_seed=1.0)
+    assert rough_level(np.array([0.99]), [e[:, k] for k in range(e.shape[1])])[0] == 0.0
+
+
+def _rough_batch(sigmas, rough_x=0.3):
+    n = len(sigmas)
+    s, d = batch.initial(WALK, n)
+    e = batch.exp_rows(
+        n, rough_x=rough_x, rough_sigma=np.asarray(sigmas, float), rough_step=0.3, rough_seed=7.0
+    )
+    return s, d, batch.param_rows(WALK, n), e
+
+
+def test_kernel_equals_the_reference_on_rough_ground(ti_backend):
+    """0.3 s from the start on rough ground everywhere (the feet stand and land on it): the
+    Taichi kernel and the NumPy reference agree to 1e-9 (the level trajectory's tolerance)."""
+    s, d, p, e = _rough_batch([0.02, 0.0], rough_x=-5.0)
+    n = int(0.3 / 5e-4)
+    s1, d1, _ = ti_backend.simulate(WALK, s, p, e, d, n, 5e-4)
+    s2, d2, _ = reference.simulate(WALK, s, p, e, d, n, 5e-4)
+    assert d1[0, D["rough_a"]] != 0.0 or d1[0, D["rough_b"]] != 0.0  # it stood on rough ground
+    assert np.max(np.abs(s1 - s2)) < 1e-9
+    np.testing.assert_array_equal(d1[:, D["n_td_a"]], d2[:, D["n_td_a"]])
+
+
+def test_zero_sigma_is_bitwise_level_ground_in_a_rough_kernel(ti_backend):
+    """A sigma = 0 walker batched with a rough one (so the rough kernel runs it) ends
+    bitwise where the level-ground kernel leaves it; the rough walker does not."""
+    s, d, p, e = _rough_batch([0.0, 0.03])
+    n = 6000
+    mixed = ti_backend.simulate(WALK, s, p, e, d, n, 5e-4)
+    alone = ti_backend.simulate(WALK, s[:1], p[:1], e[:1], d[:1], n, 5e-4)
+    level = batch.exp_rows(1)
+    plain = ti_backend.simulate(WALK, s[:1], p[:1], level, d[:1], n, 5e-4)
+    assert e[0, EXP["rough_x"]] == 0.3 and level[0, EXP["rough_x"]] != 0.3  # inputs differ
+    for k in (0, 1):
+        assert np.array_equal(mixed[k][0], alone[k][0]) and np.array_equal(alone[k][0], plain[k][0])
+    assert not np.array_equal(mixed[0][1, S["x1"]], mixed[0][0, S["x1"]])
+
+
+# -- the estimators --------------------------------------------------------------------------
+
+
+def _geometric(rng, mfpt=40.0, n_seeds=50, phases=4, horizon=60):
+    k = rng.geometric(1.0 / mfpt, size=n_seeds * phases).astype(float)
+    return np.minimum(k, horizon), k <= horizon, np.repeat(np.arange(n_seeds), phases)
+
+
+def test_geometric_mfpt_and_its_intervals_cover_a_known_answer():
+    """Censored geometric steps with MFPT 40 (horizon 60, a fifth censored): the estimate
+    is unbiased to 5 %, and both intervals cover 40 in at least 90 % of 200 draws."""
+    rng = np.random.default_rng(11)
+    est, boot, exact = [], 0, 0
+    for _ in range(200):
+        steps, fell, seeds = _geometric(rng)
+        est.append(geometric_mfpt(steps, fell))
+        lo, hi = seed_bootstrap(steps, fell, seeds)
+        boot += lo <= 40 <= hi
+        elo, ehi = exact_interval(steps, fell)
+        exact += elo <= 40 <= ehi
+    assert abs(np.mean(est) / 40 - 1) < 0.05
+    assert boot >= 180 and exact >= 180
+
+
+def test_the_seed_bootstrap_widens_when_a_seed_decides_the_outcome():
+    """When the ground decides (every phase of a seed falls at the same step), the steps are
+    not independent: the seed bootstrap is wider than the model's exact interval."""
+    rng = np.random.default_rng(5)
+    k = np.repeat(rng.geometric(1 / 30, size=40).astype(float), 6)
+    steps, fell, seeds = np.minimum(k, 80), k <= 80, np.repeat(np.arange(40), 6)
+    lo, hi = seed_bootstrap(steps, fell, seeds)
+    elo, ehi = exact_interval(steps, fell)
+    assert (hi - lo) > 1.5 * (ehi - elo)
+
+
+def test_mfpt_row_counts_and_no_fall():
+    r = mfpt_row(np.array([10.0, 20.0, 30.0, 40.0]), np.array([1, 0, 1, 0], bool), np.arange(4))
+    assert r["mfpt_steps"] == 50.0 and r["n_falls"] == 2 and r["censored_fraction"] == 0.5
+    none = mfpt_row(np.array([50.0, 50.0]), np.array([0, 0], bool), np.arange(2))
+    assert none["mfpt_steps"] == np.inf and none["mfpt_exact_ci_high_steps"] == np.inf
+    assert none["mfpt_exact_ci_low_steps"] == pytest.approx(100 / 3.689, rel=1e-3)
+
+
+def test_a_rough_sweep_reaches_mfpt_csv_and_its_figure(tmp_path):
+    """Through the CLI: steps_to_fall in the dataset, mfpt.csv per (model, sigma) with the
+    seed as the sampling unit (never a condition), and the survival-over-steps figure."""
+    import pandas as pd
+
+    from pipeline.cli import main
+
+    cfg = tmp_path / "r.toml"
+    cfg.write_text(
+        '[sweep]\nmodel = "walking"\n[axes]\nterrain_sigma_m = [0.0, 0.02]\n'
+        "terrain_seed = { count = 3 }\nonset_phase = [0.0]\n"
+        "[settings]\nhorizon_s = 5.0\nwarmup_s = 6.0\nfig3_traces = false\n"
+    )
+    out, rep = tmp_path / "o", tmp_path / "rep"
+    assert main(["sweep", str(cfg), "--out", str(out), "--report", str(rep), "--quiet"]) == 0
+    df = pd.read_parquet(out)
+    assert sorted(df.terrain_seed.unique()) == [0.0, 1.0, 2.0]
+    rough = df[df.terrain_sigma_m > 0]
+    assert (rough.outcome.astype(str).str.startswith("fell")).all()  # 2 cm: every seed falls
+    assert (rough.steps_to_fall > 0).all() and (rough.steps_to_fall < 20).all()
+    m = pd.read_csv(rep / "mfpt.csv")
+    assert list(m.terrain_sigma_m) == [0.0, 0.02] and "terrain_seed" not in m
+    assert (m.n_seeds == 3).all() and m.censored_fraction.tolist() == [1.0, 0.0]
+    r = m.iloc[1]
+    assert r.mfpt_steps == rough.steps_to_fall.sum() / 3
+    assert "src='mfpt_survival.png'" in (rep / "index.html").read_text()
