@@ -506,6 +506,13 @@ OUTPUTS: tuple[Column, ...] = (
         "touchdowns of either leg from onset to the fall; for a walker that did not fall, "
         "to the end of its run (censored there: the outcome is not a fall)",
     ),
+    Column(
+        "phase_shift",
+        pa.float64(),
+        "cycles",
+        "a recovered walker's leg-A touchdown phase against the unperturbed walker's "
+        "(positive: advanced), in [-0.5, 0.5); NaN if not recovered",
+    ),
 )
 WALKER_ID = Column("walker_id", pa.int64(), "", "row of the sweep's walker table")
 

@@ -25,7 +25,7 @@ from kernels.registry import make_backend
 from . import axes, scenario, store
 from .classify import OUTCOMES, Thresholds, outcome, recovered, summarize
 from .config import SweepConfig
-from .warmup import Warmup
+from .warmup import Warmup, unperturbed_touchdowns
 
 
 @dataclass(frozen=True)
@@ -117,6 +117,7 @@ def run_chunk(
         "t_end_s": m["t_end_s"],
         "settled": m["settled"],
         "steps_to_fall": _touchdowns(d) - td0,
+        "phase_shift": _phase_shifts(d, rec, warm, backend, onset, horizon_s, thresholds),
     }
     assert list(metrics) == [c.name for c in axes.OUTPUTS], "axes.OUTPUTS and run_chunk differ"
     data.update(metrics)
@@ -125,6 +126,29 @@ def run_chunk(
         assert tr is not None, "a traced run returns its trace"
         df.attrs["trace"] = tr[0]
     return df
+
+
+def phase_shift(t_td: np.ndarray, ref: np.ndarray, period: float) -> np.ndarray:
+    """The phase shift (cycles, in [-0.5, 0.5)) of leg A touchdowns at times `t_td` (s)
+    against the unperturbed walker's touchdown times `ref` (s, sorted; stride `period` s):
+    against the nearest reference touchdown, positive is a phase advance (the touchdown
+    comes early). Meaningful for a walker back on the cycle."""
+    t = np.asarray(t_td, dtype=float)
+    k = np.clip(np.searchsorted(ref, t), 1, len(ref) - 1)
+    near = np.where(np.abs(ref[k] - t) < np.abs(ref[k - 1] - t), ref[k], ref[k - 1])
+    lag = (t - near) / period
+    return np.floor(lag + 0.5) - lag
+
+
+def _phase_shifts(d, rec, warm, backend, onset, horizon_s, thresholds) -> np.ndarray:
+    """`phase_shift` of every recovered walker (NaN for the others)."""
+    out = np.full(len(rec), np.nan)
+    if np.any(rec):
+        t_end = float(np.max(onset)) + horizon_s + warm.stride_s
+        ref = unperturbed_touchdowns(warm, backend, t_end, thresholds.h_fall_m)
+        t_td = DiscView(d).t_td_a
+        out[rec] = phase_shift(t_td[rec], ref, warm.stride_s)
+    return out
 
 
 def _touchdowns(d: np.ndarray) -> np.ndarray:

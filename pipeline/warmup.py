@@ -74,6 +74,31 @@ class Warmup:
         return x.state.copy(), disc, x.t.copy()
 
 
+def unperturbed_touchdowns(warm: Warmup, backend, t_end: float, h_fall: float) -> np.ndarray:
+    """Leg A touchdown times (s) of the unperturbed walker up to `t_end`: the warm-up's own
+    trajectory continued from its first snapshot (every snapshot lies on it, so this is the
+    unperturbed walker of every onset phase), with the warm-up's inputs; sampled every 20
+    steps, far more often than a touchdown comes."""
+    s0 = PackedView(warm.snapshots[:1])
+    unperturbed = walker_columns({}, 1)
+    p, e = kernel_inputs(warm.reading, unperturbed, np.array([NEVER_S]), t_stat=np.array([0.0]))
+    n = max(0, int(np.ceil((t_end - float(s0.t[0])) / warm.dt)))
+    _, _, tr = backend.simulate(
+        warm.reading,
+        s0.state.copy(),
+        p,
+        e,
+        s0.disc.copy(),
+        n,
+        warm.dt,
+        h_fall=h_fall,
+        trace_every=20,
+        n_trace=1,
+    )
+    t_td = PackedView(tr[0][np.isfinite(tr[0][:, 0])]).t_td_a
+    return np.unique(np.concatenate([[warm.t_touchdown], t_td[t_td >= warm.t_touchdown]]))
+
+
 def run_warmup(reading: Reading, backend, dt: float, warmup_s: float, h_fall: float) -> Warmup:
     """Integrate one unperturbed walker for `warmup_s`, then record one stride of snapshots."""
     s, d = batch.initial(reading, 1)

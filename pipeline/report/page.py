@@ -23,7 +23,7 @@ from ..analysis.thresholds import (
 )
 from ..axes import PARAM_PREFIX, label, phi_normal_default
 from . import kinds as kfig
-from . import push, rough
+from . import prc, push, rough
 from .paper import fig_boundary, fig_gate, fig_paper3
 from .style import SECTIONS, Figure, slug, val_text
 from .tables import (
@@ -144,6 +144,8 @@ def write_report(
         th_out = pd.concat([th_out, rest], ignore_index=True)
         best.to_csv(out / "perturbations.csv", index=False)
         blocks["kinds"] = kfig.kinds_html(best)
+    ptab, pfigs = prc.fig_prc(full, out, src)
+    figs += pfigs
     if any(k.column == rough.SIGMA for k in other):
         mfpt, rfigs = rough.write_mfpt(full, out, src)
         figs += rfigs

@@ -1,0 +1,81 @@
+"""The phase response curve of walking (Funato et al. 2016; Yamasaki, Nomura & Sato 2003):
+a recovered walker's `phase_shift` against the onset phase of its push, per force."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pandas as pd
+
+from ..analysis.perturbations import KINDS, kind_of
+from ..analysis.thresholds import condition_columns
+from ..axes import PHASE
+from .style import Figure, plt, save
+
+PUSH = next(k for k in KINDS if k.name == "push")
+FORCE = PUSH.column  # N
+
+MIN_PHASES = 8  # fewer onset phases draw no curve
+
+
+def prc_table(df: pd.DataFrame) -> pd.DataFrame:
+    """Per condition (every axis that varies but the force and the phase), force and onset
+    phase: the mean phase shift of the recovered walkers (cycles) and how many recovered;
+    the push walkers and the unpushed."""
+    mine = df[kind_of(df).isin([PUSH.name, "none"])]
+    by = [c for c in condition_columns(mine) if mine[c].nunique() > 1]
+    g = mine.groupby([*by, FORCE, PHASE], observed=True)
+    return g.agg(
+        phase_shift=("phase_shift", "mean"),
+        n_recovered=("recovered", "sum"),
+        n_walkers=("recovered", "size"),
+    ).reset_index()
+
+
+def fig_prc(df: pd.DataFrame, out: Path, source: str) -> tuple[pd.DataFrame, list[Figure]]:
+    """prc.csv and prc.png where the dataset has recovered pushed walkers at
+    `MIN_PHASES` or more onset phases; nothing otherwise."""
+    if "phase_shift" not in df or df[PHASE].nunique() < MIN_PHASES:
+        return pd.DataFrame(), []
+    t = prc_table(df)
+    pushed = t[(t[FORCE] != 0) & (t.n_recovered > 0)]
+    if pushed.empty:
+        return t, []
+    t.to_csv(out / "prc.csv", index=False)
+    facets = [
+        c for c in t.columns if c not in (FORCE, PHASE, "phase_shift", "n_recovered", "n_walkers")
+    ]
+    groups = list(t.groupby(facets, sort=True)) if facets else [((), t)]
+    fig, axs = plt().subplots(
+        1, len(groups), figsize=(5.0 * len(groups), 3.6), squeeze=False, sharey=True
+    )
+    forces = sorted(f for f in t[FORCE].unique() if f != 0)
+    fmax = max(abs(f) for f in forces)
+    for ax, (key, g) in zip(axs[0], groups, strict=True):
+        key = key if isinstance(key, tuple) else (key,)
+        for f in forces:
+            h = g[g[FORCE] == f].sort_values(PHASE)
+            col = plt().get_cmap("RdBu_r")(0.5 + 0.5 * f / fmax)
+            ax.plot(h[PHASE], h.phase_shift, "o-", ms=2.5, lw=1, color=col, label=f"{f:+g} N")
+        ax.axhline(0, color="k", lw=0.6)
+        ax.set_xlabel("onset phase (stride from leg A touchdown)", fontsize=8)
+        ax.set_title(
+            ", ".join(
+                f"{c} {v:g}" if isinstance(v, float) else str(v)
+                for c, v in zip(facets, key, strict=True)
+            )
+            or "all walkers",
+            fontsize=8,
+        )
+    axs[0][0].set_ylabel("phase shift (cycles, + advance)", fontsize=8)
+    axs[0][-1].legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0), frameon=False)
+    fig.tight_layout()
+    name = save(fig, out, "prc")
+    cap = (
+        "Phase response curve: the phase shift of leg A's touchdowns after recovery against "
+        "the unperturbed walker's from the same warm-up (cycles; positive: advanced), against "
+        "the push's onset phase, one line per force (red forward, blue backward), mean over "
+        "the recovered walkers (a non-recovered walker has none). Resolution: one time step "
+        f"over the stride (about 0.0008 cycles at dt = 5e-4 s). prc.csv has the values. {source}."
+    )
+    return t, [Figure(name, "phase", "Phase response curve", cap)]
