@@ -9,16 +9,20 @@ from .neural import initial_state
 from .params import Reading
 
 
-def for_ground(reading: Reading, exp: np.ndarray) -> Reading:
-    """`reading` with its ground switch set to what the batch's experiment rows need:
-    ``"rough"`` when any walker has rough ground (rough_sigma != 0), so that the rough
-    ground's terms are compiled only into the kernels that use them."""
+def for_batch(reading: Reading, exp: np.ndarray) -> Reading:
+    """`reading` with the switches of its optional terms set to what the batch's experiment
+    rows need, so that each is compiled only into the kernels that use it: ``ground =
+    "rough"`` when any walker has rough ground (rough_sigma != 0), ``cpg_reset = "on"`` when
+    any walker resets its CPG (cpg_reset != 0)."""
     from dataclasses import replace
 
-    rough = bool(np.any(np.asarray(exp)[..., layout.EXP["rough_sigma"]] != 0.0))
-    if rough == (reading.variant.ground == "rough"):
-        return reading
-    return replace(reading, variant=replace(reading.variant, ground="rough" if rough else "smooth"))
+    exp = np.asarray(exp)
+    rough = bool(np.any(exp[..., layout.EXP["rough_sigma"]] != 0.0))
+    reset = bool(np.any(exp[..., layout.EXP["cpg_reset"]] != 0.0))
+    v = replace(
+        reading.variant, ground="rough" if rough else "smooth", cpg_reset="on" if reset else "off"
+    )
+    return reading if v == reading.variant else replace(reading, variant=v)
 
 
 def exp_rows(n: int, **values: float | np.ndarray) -> np.ndarray:

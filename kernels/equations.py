@@ -45,6 +45,7 @@ from .control import (  # noqa: F401
 )
 from .events import events, fall_check, time_summaries  # noqa: F401
 from .layout import (  # noqa: F401
+    CPG_COORDS,
     D_NAMES,
     EXP,
     EXP_NAMES,
@@ -53,10 +54,13 @@ from .layout import (  # noqa: F401
     N_DISC,
     N_NEURON,
     D,
+    S,
     initial_discrete,
 )
 from .neural import neuron_outputs, neurons, sensory_feedback  # noqa: F401
 from .ops import (  # noqa: F401
+    ONSET_EPS,
+    TINY,
     Num,
     cos,
     cosine,
@@ -141,6 +145,21 @@ def rk4_step(s: list, t: Num, dt: Num, d: list, c: Ctx, f: Callable = rhs) -> li
     return lets([s[n] + h * (k1[n] + 2.0 * k2[n] + 2.0 * k3[n] + k4[n]) for n in range(len(s))])
 
 
+def cpg_reset(s: list, t: Num, e: list, d: list) -> list:
+    """The CPG-reset strategy (Yamasaki, Nomura & Sato 2003; docs/MODEL.md): at each leg A
+    touchdown from onset on (`events` has just set t_td_a to t), the CPG's neurons 1-12 (u
+    and v) move the fraction cpg_reset of the way to the limit cycle's state at that
+    touchdown (the reset_* inputs); 0 leaves the state bitwise as it is, 1 is a full
+    reset."""
+    hit = step(TINY - abs(d[D["t_td_a"]] - t)) * step(t - e[EXP["onset"]] + ONSET_EPS)
+    r = let(e[EXP["cpg_reset"]] * hit)
+    s = list(s)
+    for name in CPG_COORDS:
+        k = S[name]
+        s[k] = s[k] + r * (e[EXP[f"reset_{name}"]] - s[k])
+    return lets(s)
+
+
 def full_step(s: list, d: list, dt: Num, c: Ctx, h_fall: Num, integrate: Callable = rk4_step):
     """Events, one step of `integrate` (RK4; the benchmark's scipy peer passes its own, same
     signature), then the fall check. Returns (state, discrete state)."""
@@ -148,6 +167,8 @@ def full_step(s: list, d: list, dt: Num, c: Ctx, h_fall: Num, integrate: Callabl
     t = d[D["t"]]
     d = events(s, t, p, e, d, c.v)
     d = time_summaries(d, dt, e, t, s[6])
+    if c.v.cpg_reset == "on":
+        s = cpg_reset(s, t, e, d)
     s = integrate(s, t, dt, d, c)
     t1 = t + dt
     d[D["t"]] = t1

@@ -76,6 +76,7 @@ EXP_NAMES: tuple[str, ...] = (
     "rough_sigma",  # m, the standard deviation of its levels (0: level)
     "rough_step",  # m, a new level every this far
     "rough_seed",  # an integer: which random ground
+    "cpg_reset",  # 1, at each leg A touchdown after onset the CPG moves this far to reset_*
     "policy",  # 0: phi_c from the phi_m window (the paper's); 1: from the body speed
     "speed_gain",  # rad per m/s: phi_c = phi_normal - speed_gain (v - v_ref) at each BSP
     "speed_gain_slow",  # rad per m/s: the gain used instead while v < v_ref
@@ -89,10 +90,14 @@ EXP_NAMES: tuple[str, ...] = (
 SETTLE_COORDS = (
     Q_NAMES[1:] + tuple(f"d{n}" for n in Q_NAMES) + tuple(f"u{i}" for i in range(1, N_NEURON + 1))
 )
+# The CPG's state on the limit cycle at leg A's touchdown (neurons 1-12: u and v), the
+# target of the CPG-reset strategy
+CPG_COORDS = tuple(f"u{i}" for i in range(1, 13)) + tuple(f"v{i}" for i in range(1, 13))
 EXP_NAMES = (
     EXP_NAMES
     + tuple(f"ref_{n}" for n in SETTLE_COORDS)  # the cycle's section state
     + tuple(f"inv_{n}" for n in SETTLE_COORDS)  # 1 / scale of each coordinate
+    + tuple(f"reset_{n}" for n in CPG_COORDS)  # the CPG reset's target
 )
 EXP = {n: k for k, n in enumerate(EXP_NAMES)}
 EXP_DEFAULTS = {  # 'no push': what an unnamed input means
@@ -120,6 +125,7 @@ EXP_DEFAULTS = {  # 'no push': what an unnamed input means
     "rough_sigma": 0.0,
     "rough_step": 0.3,
     "rough_seed": 0.0,
+    "cpg_reset": 0.0,
     "policy": 0.0,
     "speed_gain": 0.0,
     "speed_gain_slow": 0.0,  # pipeline.scenario resolves an unset one to speed_gain
@@ -129,6 +135,7 @@ EXP_DEFAULTS = {  # 'no push': what an unnamed input means
     "phi_c_max": 3.141592653589793,
     **{f"ref_{n}": 0.0 for n in SETTLE_COORDS},
     **{f"inv_{n}": 0.0 for n in SETTLE_COORDS},
+    **{f"reset_{n}": 0.0 for n in CPG_COORDS},
 }
 
 # Discrete state slots. Per leg: contact flag, anchor x/y, last touchdown, last lift-off,

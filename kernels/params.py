@@ -161,12 +161,16 @@ class Variant:
     contact_force: str = "flag"
     # "smooth": the ground is level, a ramp and a step; "rough": also rough ground's random
     # levels. The backends compile "rough" in only for a batch that has rough ground
-    # (`kernels.batch.for_ground`), so level-ground kernels carry none of its cost.
+    # (`kernels.batch.for_batch`), so level-ground kernels carry none of its cost.
     ground: str = "smooth"
+    # "on": the CPG-reset strategy's terms (`equations.cpg_reset`), compiled in only for a
+    # batch with a walker whose cpg_reset input is above 0 (`kernels.batch.for_batch`)
+    cpg_reset: str = "off"
 
     def __post_init__(self) -> None:
         allowed = {
             "ground": ("smooth", "rough"),
+            "cpg_reset": ("off", "on"),
             "inertia": ("seed", "rod"),
             "gate": GATES,
             "posture_damping": ("damper", "literal_square"),

@@ -278,7 +278,7 @@ def simulate(
     if _state["arch"] is None:
         init()
     n = states.shape[0]
-    reading = batch.for_ground(reading, exp)  # rough ground compiled in only where used
+    reading = batch.for_batch(reading, exp)  # optional terms compiled in only where used
     rows = _with_weights(reading, params, n)
     groups, which = np.unique(rows[:, NP:], axis=0, return_inverse=True)
     which = which.reshape(-1)

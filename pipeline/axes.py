@@ -296,6 +296,19 @@ AXES: tuple[Axis, ...] = (
         hi=10.0,
         doc="rough ground: how far ahead of the hip at onset it starts",
     ),
+    # phase resetting, the knee strategy's rival (Yamasaki, Nomura & Sato 2003)
+    Axis(
+        "cpg_reset",
+        "1",
+        "CPG reset",
+        0.0,
+        "cpg_reset",
+        exp="cpg_reset",
+        lo=0.0,
+        hi=1.0,
+        doc="at each leg A touchdown from onset on, the CPG (neurons 1-12) moves this fraction "
+        "of the way to the limit cycle's state at touchdown (0: none, 1: a full reset)",
+    ),
     # the controller: the paper's open-loop window, or phi_c from the body speed (seed's outlook)
     Axis(
         "phi_c_policy",

@@ -75,7 +75,13 @@ def run_chunk(
             )
         )
     p, e = scenario.kernel_inputs(
-        r, cols, onset, x_onset=s[:, S["x1"]], v_steady=warm.speed, **fixed
+        r,
+        cols,
+        onset,
+        x_onset=s[:, S["x1"]],
+        v_steady=warm.speed,
+        cpg_target=warm.cpg_target(),
+        **fixed,
     )
     n_steps = int(round(horizon_s / warm.dt))
     td0 = _touchdowns(d)

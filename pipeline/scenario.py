@@ -19,13 +19,21 @@ t = 0 with an absolute onset) and in what they measure.
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from typing import Any, Protocol
 
 import numpy as np
 
 from kernels import batch
-from kernels.layout import FAR_M, HELD_S, NEVER_S, REST_OF_RUN_S, SETTLE_COORDS, is_held
+from kernels.layout import (
+    CPG_COORDS,
+    FAR_M,
+    HELD_S,
+    NEVER_S,
+    REST_OF_RUN_S,
+    SETTLE_COORDS,
+    is_held,
+)
 from kernels.params import PARAM_INDEX, Reading, weight_pattern, weight_vector
 
 from .axes import AXES, AXIS, dataset_axes, get_axis, is_dynamic
@@ -131,11 +139,15 @@ def kernel_inputs(
     x_onset: np.ndarray | None = None,
     v_steady: float = 0.0,
     t_stat: np.ndarray | None = None,
+    cpg_target: np.ndarray | Callable[[], np.ndarray] | None = None,
     **fixed: float | np.ndarray,
 ) -> tuple[np.ndarray, np.ndarray]:
     """(parameter rows, experiment rows) of walkers `cols` (from `walker_columns`) whose
     perturbation and window begin at `onset` (s). Summaries of the steady part start at
-    `t_stat` (s; default: when the push ends). `fixed`: further experiment inputs by their
+    `t_stat` (s; default: when the push ends). `cpg_target`: the CPG's state on the limit
+    cycle at leg A's touchdown (`kernels.layout.CPG_COORDS`; `Warmup.cpg_target`), or a
+    function that returns it (called only if needed), which a walker with cpg_reset > 0
+    needs. `fixed`: further experiment inputs by their
     `kernels.layout.EXP_NAMES` name (step_ref, recover_tol, the early exit's)."""
     onset = np.asarray(onset, dtype=float)
     n = len(onset)
@@ -144,6 +156,11 @@ def kernel_inputs(
     exp.update(derived_inputs(cols, x_onset, v_steady))
     exp["onset"] = onset
     exp["t_stat"] = onset + exp["duration"] if t_stat is None else t_stat
+    if np.any(np.asarray(cols["cpg_reset"], dtype=float) != 0):
+        if cpg_target is None:
+            raise ValueError("cpg_reset: this tool has no limit cycle to reset the CPG to")
+        target = cpg_target() if callable(cpg_target) else cpg_target
+        exp.update({f"reset_{c}": float(v) for c, v in zip(CPG_COORDS, target, strict=True)})
     exp.update(fixed)
     e = batch.exp_rows(n, **exp)
     p = batch.param_rows(reading, n)

@@ -111,7 +111,15 @@ def simulate_one(
         assert tr0 is not None, "a traced run returns its trace"
         parts.append(tr0[0])
         x_onset = s[:, S["x1"]] if x_onset is None else x_onset
-    p, e = scenario.kernel_inputs(reading, cols, on, x_onset=x_onset, v_steady=v_steady, t_stat=ts)
+    p, e = scenario.kernel_inputs(  # the CPG reset's target: the warm-up's, if one is needed
+        reading,
+        cols,
+        on,
+        x_onset=x_onset,
+        v_steady=v_steady,
+        t_stat=ts,
+        cpg_target=lambda: warm().cpg_target(),
+    )
     s1, d1, tr = backend.simulate(
         reading,
         s,

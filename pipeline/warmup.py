@@ -12,7 +12,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from kernels import batch
-from kernels.layout import NEVER_S, SETTLE_COORDS, D, DiscView, PackedView
+from kernels.layout import CPG_COORDS, NEVER_S, SETTLE_COORDS, D, DiscView, PackedView
 from kernels.params import PI, Reading
 
 from .scenario import kernel_inputs, walker_columns
@@ -61,6 +61,12 @@ class Warmup:
         ref = np.array([v[n][0] for n in SETTLE_COORDS])
         span = np.array([np.ptp(v[n]) for n in SETTLE_COORDS])
         return ref, 1.0 / np.maximum(span, 1e-9)
+
+    def cpg_target(self) -> np.ndarray:
+        """The CPG's state (`kernels.layout.CPG_COORDS`) on the limit cycle at leg A's
+        touchdown: the first snapshot's, the CPG-reset strategy's target."""
+        v = PackedView(self.snapshots)
+        return np.array([v[n][0] for n in CPG_COORDS])
 
     def snapshot(self, phase: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(states, discrete states, onset times in s) for onset phases in [0, 1)."""

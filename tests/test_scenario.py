@@ -48,7 +48,11 @@ def test_each_axis_reaches_its_kernel_input():
     values["speed_gain_slow"] = np.array([0.4, 0.1])
     values["params.fb_gain"] = np.array([1.5, 2.0])
     cols = scenario.walker_columns(values, n)
-    p, e = scenario.kernel_inputs(WALK, cols, np.zeros(n))
+    target = np.arange(24.0)  # the CPG reset's target (cpg_reset 0.2 needs one)
+    with pytest.raises(ValueError, match="cpg_reset"):
+        scenario.kernel_inputs(WALK, cols, np.zeros(n))
+    p, e = scenario.kernel_inputs(WALK, cols, np.zeros(n), cpg_target=target)
+    assert e[1, EXP["reset_v12"]] == 23.0
     for name, v in values.items():
         if name.startswith("params."):
             assert p[:, PARAM_INDEX["fb_gain"]].tolist() == v.tolist()
