@@ -68,6 +68,7 @@ class Axis:
     # a sampling unit (the onset phase, the terrain seed): an outcome is a probability over
     # its values, never a condition of its own
     sampling_unit: bool = False
+    strategy: str = ""  # the strategy this axis switches on ("reset": phase resetting)
 
     @property
     def dtype(self) -> pa.DataType:
@@ -149,6 +150,7 @@ AXES: tuple[Axis, ...] = (
         lo=-PI,
         hi=PI,
         doc="knee equilibrium angle phi_c during the window after onset",
+        strategy="knee",
     ),
     Axis(
         "window_s",
@@ -160,6 +162,7 @@ AXES: tuple[Axis, ...] = (
         lo=0.0,
         doc="how long phi_c = phi_m after onset",
         waits=True,
+        strategy="knee",
     ),
     Axis(
         "model",
@@ -308,6 +311,7 @@ AXES: tuple[Axis, ...] = (
         hi=1.0,
         doc="at each leg A touchdown from onset on, the CPG (neurons 1-12) moves this fraction "
         "of the way to the limit cycle's state at touchdown (0: none, 1: a full reset)",
+        strategy="reset",
     ),
     # the controller: the paper's open-loop window, or phi_c from the body speed (seed's outlook)
     Axis(
@@ -320,6 +324,7 @@ AXES: tuple[Axis, ...] = (
         choices=("window", "speed"),
         doc="window: phi_m for window_s after onset (the paper's); speed: at each BSP "
         "phi_c = phi_normal - speed_gain (v - v_ref), clamped",
+        strategy="policy",
     ),
     Axis(
         "speed_gain",

@@ -57,6 +57,10 @@ FIGURES: dict[str, tuple[list[str], str]] = {
     "survival.png": (_sweep("configs/survival.toml", "survival"), "reports/survival/survival.png"),
     "rough_mfpt.png": (_sweep("configs/rough.toml", "rough"), "reports/rough/mfpt_survival.png"),
     "prc.png": (_sweep("configs/prc.toml", "prc"), "reports/prc/prc.png"),
+    "strategies.png": (
+        _sweep("configs/strategies.toml", "strategies"),
+        "reports/strategies/strategies.png",
+    ),
     "autonomous_policy_push.png": (
         _sweep("configs/autonomous.toml", "autonomous"),
         "reports/autonomous/policy_push.png",

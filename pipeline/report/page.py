@@ -23,7 +23,7 @@ from ..analysis.thresholds import (
 )
 from ..axes import PARAM_PREFIX, label, phi_normal_default
 from . import kinds as kfig
-from . import prc, push, rough
+from . import prc, push, rough, strategies
 from .paper import fig_boundary, fig_gate, fig_paper3
 from .style import SECTIONS, Figure, slug, val_text
 from .tables import (
@@ -39,6 +39,8 @@ from .tables import (
     table_html,
     threshold_pivot,
 )
+
+RESET_STRATEGY = strategies.RESET  # a dataset that compares strategies has it varied
 
 
 def default_report_dir(results: str | Path) -> Path:
@@ -144,6 +146,10 @@ def write_report(
         th_out = pd.concat([th_out, rest], ignore_index=True)
         best.to_csv(out / "perturbations.csv", index=False)
         blocks["kinds"] = kfig.kinds_html(best)
+    if RESET_STRATEGY in full and full[RESET_STRATEGY].nunique() > 1:
+        st = strategies.strategies_table(full)
+        st.to_csv(out / "strategies.csv", index=False)
+        figs += strategies.fig_strategies(st, out, src)
     ptab, pfigs = prc.fig_prc(full, out, src)
     figs += pfigs
     if any(k.column == rough.SIGMA for k in other):
