@@ -146,3 +146,10 @@ def test_a_rough_sweep_reaches_mfpt_csv_and_its_figure(tmp_path):
     r = m.iloc[1]
     assert r.mfpt_steps == rough.steps_to_fall.sum() / 3
     assert "src='mfpt_survival.png'" in (rep / "index.html").read_text()
+
+
+def test_an_interval_reaching_resamples_without_a_fall_is_unbounded_not_nan():
+    steps = np.array([100.0] * 18 + [30.0, 40.0])
+    fell = np.array([False] * 18 + [True, True])
+    lo, hi = seed_bootstrap(steps, fell, np.arange(20))
+    assert np.isfinite(lo) and hi == np.inf

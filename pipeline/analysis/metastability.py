@@ -64,7 +64,9 @@ def seed_bootstrap(
         m = np.where(tot_f > 0, tot_s / np.maximum(tot_f, 1e-300), np.inf)
     a = 1.0 - level
     with np.errstate(invalid="ignore"):  # resamples without a fall: an MFPT of inf
-        return (float(np.quantile(m, a / 2)), float(np.quantile(m, 1 - a / 2)))
+        lo, hi = float(np.quantile(m, a / 2)), float(np.quantile(m, 1 - a / 2))
+    # interpolating between two infinite resamples gives NaN: the bound is infinite
+    return (np.inf if np.isnan(lo) else lo, np.inf if np.isnan(hi) else hi)
 
 
 def km_curve(steps: np.ndarray, fell: np.ndarray) -> pd.DataFrame:

@@ -15,15 +15,16 @@ import pandas as pd
 
 from kernels.params import DEFAULT_READING, PI
 
-from ..analysis.metastability import fell_of, geometric_mfpt
+from ..analysis.metastability import fell_of, mfpt_row
 from ..analysis.perturbations import KINDS, kind_of, size_estimates
-from ..axes import AXES
+from ..axes import AXES, PHASE, sampling_units
 from .kinds import policy_label
 from .style import Figure, plt, save
 
 RESET = next(a.column for a in AXES if a.strategy == "reset")
 MODEL = next(a.column for a in AXES if a.kind == "model")
 ROUGH = next(k for k in KINDS if k.name == "rough_terrain")
+(SEED,) = [c for c in sampling_units() if c != PHASE]  # the terrain seed
 MFPT_SIGMA_M = 0.004  # the rough-ground row's MFPT is at this sigma (m)
 
 
@@ -88,6 +89,8 @@ def strategies_table(df: pd.DataFrame) -> pd.DataFrame:
             "fit": d["fit"],
             "n_crossings": d["n_crossings"],
             "mfpt_steps": np.nan,
+            "mfpt_ci_low_steps": np.nan,
+            "mfpt_ci_high_steps": np.nan,
             "cost_speed_mps": base_speed.get(key, np.nan) - v0,
             "baseline": labels.get(key) == default,
             **{c: d[c] for c in keys},
@@ -100,7 +103,11 @@ def strategies_table(df: pd.DataFrame) -> pd.DataFrame:
             for c in keys:
                 g = g[g[c] == d[c]]
             if len(g):
-                row["mfpt_steps"] = geometric_mfpt(g.steps_to_fall.to_numpy(), fell_of(g.outcome))
+                seeds = g[SEED].to_numpy()
+                m = mfpt_row(g.steps_to_fall.to_numpy(), fell_of(g.outcome), seeds)
+                row.update(
+                    {k: m[k] for k in ("mfpt_steps", "mfpt_ci_low_steps", "mfpt_ci_high_steps")}
+                )
         rows.append(row)
     t = pd.DataFrame(rows)
     return pd.concat([t, _best_knee(t)], ignore_index=True)
