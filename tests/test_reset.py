@@ -59,11 +59,23 @@ def _batch(resets):
 
 
 def test_kernel_equals_the_reference_with_resets(ti_backend):
-    s, d, p, e = _batch([1.0, 0.0])
-    n = int(1.0 / 5e-4)
+    """From the steady gait just before a leg A touchdown (phase 0.95), 0.1 s through it:
+    the reset happens (the two walkers part) and both backends agree to 1e-9."""
+    from pipeline.warmup import run_warmup
+
+    w = run_warmup(WALK, ti_backend, 5e-4, 6.0, 0.5)
+    s, d, t0 = w.snapshot(np.array([0.95, 0.95]))
+    e = batch.exp_rows(
+        2,
+        onset=float(t0[0]),
+        cpg_reset=np.array([1.0, 0.0]),
+        **{f"reset_{c}": v for c, v in zip(CPG_COORDS, TARGET * 0.1, strict=True)},
+    )
+    p = batch.param_rows(WALK, 2)
+    n = 200
     s1, d1, _ = ti_backend.simulate(WALK, s, p, e, d, n, 5e-4)
     s2, d2, _ = reference.simulate(WALK, s, p, e, d, n, 5e-4)
-    assert d1[0, D["n_td_a"]] >= 1 and not np.array_equal(s1[0], s1[1])  # it reset
+    assert d1[0, D["t_td_a"]] > t0[0] and not np.array_equal(s1[0], s1[1])  # it reset
     assert np.max(np.abs(s1 - s2)) < 1e-9
 
 
