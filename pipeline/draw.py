@@ -20,6 +20,23 @@ def touchdowns(trace: pd.DataFrame, leg: str = "a") -> np.ndarray:
     return np.unique(t[t > 0])
 
 
+def gate_timing(trace: pd.DataFrame, gate: str, after_s: float = 20.0) -> tuple[float, float]:
+    """(duty, lead in s) of leg A's posture gate after `after_s` (s): the fraction of the time
+    the knee spring is switched on, by the gate a reading uses (`Variant.gate`: the seed's
+    g(g(u13) - g(u14)) for "literal" and "swap", the kinematic latch otherwise), and the
+    median time from its opening to the touchdown it precedes (NaN: none)."""
+    t = trace.t_s.to_numpy()
+    if gate in ("literal", "swap"):
+        on = ((trace.u13 > 0) & ~(trace.u14 > 0)).to_numpy()
+    else:
+        on = (trace.latch_a > 0.5).to_numpy()
+    tds = touchdowns(trace, "a")
+    tds = tds[tds > after_s]
+    opens = t[1:][on[1:] & ~on[:-1]]
+    leads = [x - opens[opens < x].max() for x in tds if (opens < x).any()]
+    return float(on[t > after_s].mean()), float(np.median(leads)) if leads else float("nan")
+
+
 STICK_WINDOW_S = 6.0  # s of stick figures in `plot_walker`: more is unreadable
 
 

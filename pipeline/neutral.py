@@ -177,24 +177,17 @@ def walking_set(
     of walking scan points, its ends the outermost walking points (each edge known to one
     scan step); `band` (the bisected [φ_b, φ_f]) replaces the ends of the run it lies in.
     It is a set, not one interval: islands walk apart from the band (issue 24)."""
-    out, i = [], 0
-    while i < len(ok):
-        if ok[i]:
-            j = i
-            while j + 1 < len(ok) and ok[j + 1]:
-                j += 1
-            lo, hi = float(phis[i]), float(phis[j])
-            if band is not None and band[0] <= hi and band[1] >= lo:  # the band's own run
-                lo, hi = min(lo, band[0]), max(hi, band[1])
-            out.append([lo, hi])
-            i = j + 1
-        else:
-            i += 1
+    out = []
+    for i, j in _runs(ok):
+        lo, hi = float(phis[i]), float(phis[j])
+        if band is not None and band[0] <= hi and band[1] >= lo:  # the band's own run
+            lo, hi = min(lo, band[0]), max(hi, band[1])
+        out.append([lo, hi])
     return out
 
 
-def _interval(phis: np.ndarray, ok: np.ndarray, normal: float) -> tuple[int, int] | None:
-    """Index range [i, j] of the walking run holding `normal` (else the longest run)."""
+def _runs(ok: np.ndarray) -> list[tuple[int, int]]:
+    """Index ranges [i, j] of the runs of consecutive True values of `ok`."""
     runs, i = [], 0
     while i < len(ok):
         if ok[i]:
@@ -205,6 +198,12 @@ def _interval(phis: np.ndarray, ok: np.ndarray, normal: float) -> tuple[int, int
             i = j + 1
         else:
             i += 1
+    return runs
+
+
+def _interval(phis: np.ndarray, ok: np.ndarray, normal: float) -> tuple[int, int] | None:
+    """Index range [i, j] of the walking run holding `normal` (else the longest run)."""
+    runs = _runs(ok)
     if not runs:
         return None
     for i, j in runs:

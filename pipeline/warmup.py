@@ -7,7 +7,7 @@ continues exactly (bitwise) the trajectory a cold-started walker would have foll
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -46,6 +46,8 @@ class Warmup:
     stride_s: float  # s, A touchdown to A touchdown
     step_s: float  # s, mean step period (between alternate touchdowns)
     snapshots: np.ndarray  # (K, layout.NX) packed rows, one per step over one stride
+    # `unperturbed_touchdowns` per (backend, h_fall): (t_end it covers, the times)
+    touchdown_cache: dict = field(default_factory=dict, compare=False, repr=False)
 
     @property
     def speed(self) -> float:
@@ -84,7 +86,13 @@ def unperturbed_touchdowns(warm: Warmup, backend, t_end: float, h_fall: float) -
     """Leg A touchdown times (s) of the unperturbed walker up to `t_end`: the warm-up's own
     trajectory continued from its first snapshot (every snapshot lies on it, so this is the
     unperturbed walker of every onset phase), with the warm-up's inputs; sampled every 20
-    steps, far more often than a touchdown comes."""
+    steps, far more often than a touchdown comes. Computed once per warm-up and backend for
+    the longest `t_end` asked so far (a longer continuation has the same earlier touchdowns,
+    bit for bit), so a sweep's chunks do not each run it again."""
+    key = (repr(backend), h_fall)
+    hit = warm.touchdown_cache.get(key)
+    if hit is not None and hit[0] >= t_end:
+        return hit[1][hit[1] <= t_end]
     s0 = PackedView(warm.snapshots[:1])
     unperturbed = walker_columns({}, 1)
     p, e = kernel_inputs(warm.reading, unperturbed, np.array([NEVER_S]), t_stat=np.array([0.0]))
@@ -102,7 +110,9 @@ def unperturbed_touchdowns(warm: Warmup, backend, t_end: float, h_fall: float) -
         n_trace=1,
     )
     t_td = PackedView(tr[0][np.isfinite(tr[0][:, 0])]).t_td_a
-    return np.unique(np.concatenate([[warm.t_touchdown], t_td[t_td >= warm.t_touchdown]]))
+    times = np.unique(np.concatenate([[warm.t_touchdown], t_td[t_td >= warm.t_touchdown]]))
+    warm.touchdown_cache[key] = (t_end, times)
+    return times
 
 
 def run_warmup(reading: Reading, backend, dt: float, warmup_s: float, h_fall: float) -> Warmup:

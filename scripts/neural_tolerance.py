@@ -166,7 +166,7 @@ def qualify(reading_path: Path, backend, out: Path) -> dict:
     from kernels.params import PI, load_reading
     from pipeline.analysis.survival import fit_survival
     from pipeline.config import config_from_dict
-    from pipeline.draw import touchdowns
+    from pipeline.draw import gate_timing
     from pipeline.run import run_sweep
     from pipeline.simulate import simulate_one
     from pipeline.store import read_dataset
@@ -179,14 +179,8 @@ def qualify(reading_path: Path, backend, out: Path) -> dict:
         "speed_mps": s["mean_speed_mps"],
         "step_period_s": s["step_period_s"],
     }
-    t = tr.t_s.to_numpy()
-    gate = ((tr.u13 > 0) & ~(tr.u14 > 0)).to_numpy()
-    tds = touchdowns(tr, "a")
-    tds = tds[tds > 20]
-    q["gate_duty"] = float(gate[t > 20].mean())
-    opens = t[1:][gate[1:] & ~gate[:-1]]
-    leads = [x - opens[opens < x].max() for x in tds if (opens < x).any()]
-    q["gate_lead_s"] = float(np.median(leads)) if leads else None
+    duty, lead = gate_timing(tr, r.variant.gate)
+    q["gate_duty"], q["gate_lead_s"] = duty, None if np.isnan(lead) else lead
     cut = replace(r, weights=tuple(w for w in r.weights if not (w[0] <= 12 < w[1])))
     q["ablation_outcome"] = simulate_one(cut, backend, t_end=20.0)[0]["outcome"]
     knee = {}

@@ -33,28 +33,20 @@ from kernels.params import PI, load_reading  # noqa: E402
 
 def gait(model: str, backend) -> dict:
     """Gait and gate of a 60 s unpushed walk from the reading's start."""
-    from pipeline.draw import touchdowns
+    from pipeline.draw import gate_timing
     from pipeline.simulate import simulate_one
 
     r = load_reading(model)
     s, tr = simulate_one(r, backend, t_end=60.0, trace_dt=5e-4)
-    t = tr.t_s.to_numpy()
-    if r.variant.gate in ("literal", "swap"):
-        gate = ((tr.u13 > 0) & ~(tr.u14 > 0)).to_numpy()
-    else:
-        gate = (tr.latch_a > 0.5).to_numpy()
-    tds = touchdowns(tr, "a")
-    tds = tds[tds > 20]
-    opens = t[1:][gate[1:] & ~gate[:-1]]
-    leads = [x - opens[opens < x].max() for x in tds if (opens < x).any()]
+    duty, lead = gate_timing(tr, r.variant.gate)
     return {
         "gate": r.variant.gate,
         "speed": s["mean_speed_mps"],
         "step": s["step_period_s"],
         "knee": s["knee_angle_at_bsp_over_pi"],
         "same_leg": s["n_same_leg_steps"],
-        "duty": float(gate[t > 20].mean()),
-        "lead": float(np.median(leads)) if leads else float("nan"),
+        "duty": duty,
+        "lead": lead,
     }
 
 

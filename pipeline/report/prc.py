@@ -10,7 +10,7 @@ import pandas as pd
 from ..analysis.perturbations import KINDS, kind_of
 from ..analysis.thresholds import condition_columns
 from ..axes import PHASE
-from .style import Figure, plt, save
+from .style import Figure, plt, save_panels
 
 PUSH = next(k for k in KINDS if k.name == "push")
 FORCE = PUSH.column  # N
@@ -67,10 +67,7 @@ def fig_prc(df: pd.DataFrame, out: Path, source: str) -> tuple[pd.DataFrame, lis
             or "all walkers",
             fontsize=8,
         )
-    axs[0][0].set_ylabel("phase shift (cycles, + advance)", fontsize=8)
-    axs[0][-1].legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0), frameon=False)
-    fig.tight_layout()
-    name = save(fig, out, "prc")
+    name = save_panels(fig, axs, "phase shift (cycles, + advance)", out, "prc")
     cap = (
         "Phase response curve: the phase shift of leg A's touchdowns after recovery against "
         "the unperturbed walker's from the same warm-up (cycles; positive: advanced), against "

@@ -12,7 +12,7 @@ import pandas as pd
 from ..analysis.metastability import fell_of, km_curve, mfpt_table
 from ..analysis.perturbations import KINDS, condition_of, kind_of
 from .kinds import policy_label
-from .style import Figure, plt, save
+from .style import Figure, plt, save_panels
 
 ROUGH = next(k for k in KINDS if k.name == "rough_terrain")
 SIGMA = ROUGH.column  # the ground's roughness, m
@@ -50,10 +50,7 @@ def write_mfpt(df: pd.DataFrame, out: Path, source: str) -> tuple[pd.DataFrame, 
         ax.set_xlabel("steps (touchdowns after onset)", fontsize=8)
         ax.set_title(_title(cond), fontsize=8)
         ax.set_ylim(-0.02, 1.02)
-    axs[0][0].set_ylabel("fraction still walking", fontsize=8)
-    axs[0][-1].legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0), frameon=False)
-    fig.tight_layout()
-    name = save(fig, out, "mfpt_survival")
+    name = save_panels(fig, axs, "fraction still walking", out, "mfpt_survival")
     cap = (
         "Kaplan–Meier survival over steps on rough ground (statsmodels SurvfuncRight; a "
         "walker still walking at the horizon is censored there), one line per ground "

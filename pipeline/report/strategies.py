@@ -17,11 +17,13 @@ from kernels.params import DEFAULT_READING, PI
 
 from ..analysis.metastability import fell_of, mfpt_row
 from ..analysis.perturbations import KINDS, kind_of, size_estimates
-from ..axes import AXES, PHASE, sampling_units
+from ..axes import AXES, PHASE, phi_normal_default, sampling_units
 from .kinds import policy_label
 from .style import Figure, plt, save
 
 RESET = next(a.column for a in AXES if a.strategy == "reset")
+PHI_M = next(a.column for a in AXES if a.strategy == "knee" and a.kind == "angle")
+POLICY = next(a.column for a in AXES if a.strategy == "policy")
 MODEL = next(a.column for a in AXES if a.kind == "model")
 ROUGH = next(k for k in KINDS if k.name == "rough_terrain")
 (SEED,) = [c for c in sampling_units() if c != PHASE]  # the terrain seed
@@ -33,15 +35,17 @@ def strategy_label(cond: dict, several_models: bool) -> str:
     strategy is named by its φ_m alone: its window is the kind's protocol (the paper's 2 s
     after a push, held under a lasting perturbation)."""
     parts = [str(cond[MODEL])] if several_models and MODEL in cond else []
-    base = policy_label(cond)
-    if base.startswith("window, "):
-        phim = float(
-            cond[next(a.column for a in AXES if a.strategy == "knee" and a.kind == "angle")]
-        )
+    phim = float(cond.get(PHI_M, phi_normal_default()))
+    knee = not np.isclose(phim, phi_normal_default())
+    if cond.get(POLICY) == "speed":
+        base = policy_label(cond)
+    elif knee:
         base = f"knee φ_m = {phim / PI:.3g}π"
+    else:
+        base = "no modulation"
     r = float(cond.get(RESET, 0.0))
     if r > 0:
-        base = f"CPG reset {r:g}" if base == "no modulation" else f"{base} + CPG reset {r:g}"
+        base = f"{base} + CPG reset {r:g}" if base != "no modulation" else f"CPG reset {r:g}"
     return ", ".join([*parts, base])
 
 

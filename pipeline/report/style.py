@@ -153,6 +153,15 @@ def text_overlaps(fig, pad_px: float = 0.5) -> list[tuple[str, str]]:
     return out
 
 
+def save_panels(fig, axs, ylabel: str, out: Path, name: str) -> str:
+    """A row of panels `axs` (1 x n, sharing y): `ylabel` on the first, the legend right of
+    the last, laid out and saved as `name` (`save`)."""
+    axs[0][0].set_ylabel(ylabel, fontsize=8)
+    axs[0][-1].legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0), frameon=False)
+    fig.tight_layout()
+    return save(fig, out, name)
+
+
 def save(fig, out: Path, name: str, svg: bool = False) -> str:
     """Write `name`.png (and .svg), record its text collisions, close it; the PNG's name."""
     fig.savefig(out / f"{name}.png", dpi=110)
