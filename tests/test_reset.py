@@ -87,6 +87,8 @@ def test_zero_reset_is_bitwise_no_reset_in_a_reset_kernel(ti_backend):
     plain_e[0, EXP["cpg_reset"]] = 0.0
     plain = ti_backend.simulate(WALK, s[:1], p[:1], plain_e, d[:1], n, 5e-4)
     assert np.array_equal(mixed[0][0], plain[0][0]) and np.array_equal(mixed[1][0], plain[1][0])
+    # the mixed batch did run the reset: its resetting walker, same start, ends elsewhere
+    assert mixed[1][1, D["n_td_a"]] >= 1 and not np.array_equal(mixed[0][1], mixed[0][0])
 
 
 def test_the_sweep_resets_to_its_warm_ups_touchdown_state(ti_backend):
