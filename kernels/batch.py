@@ -13,14 +13,19 @@ def for_batch(reading: Reading, exp: np.ndarray) -> Reading:
     """`reading` with the switches of its optional terms set to what the batch's experiment
     rows need, so that each is compiled only into the kernels that use it: ``ground =
     "rough"`` when any walker has rough ground (rough_sigma != 0), ``cpg_reset = "on"`` when
-    any walker resets its CPG (cpg_reset != 0)."""
+    any walker resets its CPG (cpg_reset != 0), ``friction = "on"`` when any walker measures
+    its friction ratio (friction_check != 0)."""
     from dataclasses import replace
 
     exp = np.asarray(exp)
     rough = bool(np.any(exp[..., layout.EXP["rough_sigma"]] != 0.0))
     reset = bool(np.any(exp[..., layout.EXP["cpg_reset"]] != 0.0))
+    friction = bool(np.any(exp[..., layout.EXP["friction_check"]] != 0.0))
     v = replace(
-        reading.variant, ground="rough" if rough else "smooth", cpg_reset="on" if reset else "off"
+        reading.variant,
+        ground="rough" if rough else "smooth",
+        cpg_reset="on" if reset else "off",
+        friction="on" if friction else "off",
     )
     return reading if v == reading.variant else replace(reading, variant=v)
 

@@ -203,6 +203,16 @@ def ground_reaction(
     ``"seed"`` whenever the ankle is below the terrain, as the seed states it: an ankle that
     goes below within a step, before its flag is set, is anchored where it is (its friction
     spring starts unstretched, its normal spring from the surface)."""
+    out = []
+    for on, sn, cs, ft, fn in contact_forces(k, d, p, e, v):
+        out += [on * (cs * ft - sn * fn), on * (cs * fn + sn * ft)]
+    return tuple(lets(out))
+
+
+def contact_forces(k: Kin, d: list, p: ParamView, e: list, v: Variant | None = None) -> list:
+    """Per leg (A, B): (1 while the ground force acts, else 0; the sin and cos of the ground's
+    angle where the foot touched down; the tangential and the normal force in that frame, N,
+    before the on switch). `ground_reaction` rotates them back to x, y."""
     seed_rule = v is not None and v.contact_force == "seed"
     out = []
     for leg, xf, yf, vx, vy in (("a", k.xa, k.ya, k.vxa, k.vya), ("b", k.xb, k.yb, k.vxb, k.vyb)):
@@ -219,8 +229,8 @@ def ground_reaction(
         vt, vn = let(cs * vx + sn * vy), let(cs * vy - sn * vx)
         ft = -p.kg * dt_ - p.bg * vt
         fn = -p.kg * dn + p.bg * relu(-vn)
-        out += [on * (cs * ft - sn * fn), on * (cs * fn + sn * ft)]
-    return tuple(lets(out))
+        out.append((on, sn, cs, ft, fn))
+    return out
 
 
 def ground_generalized(k: Kin, fg: tuple, p: ParamView) -> list[Num]:

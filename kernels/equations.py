@@ -43,7 +43,7 @@ from .control import (  # noqa: F401
     posture_torque,
     push_force,
 )
-from .events import events, fall_check, time_summaries  # noqa: F401
+from .events import events, fall_check, friction_peak, time_summaries  # noqa: F401
 from .layout import (  # noqa: F401
     CPG_COORDS,
     D_NAMES,
@@ -167,6 +167,8 @@ def full_step(s: list, d: list, dt: Num, c: Ctx, h_fall: Num, integrate: Callabl
     t = d[D["t"]]
     d = events(s, t, p, e, d, c.v)
     d = time_summaries(d, dt, e, t, s[6])
+    if c.v.friction == "on":
+        d = friction_peak(s, t, p, e, d, c.v)
     if c.v.cpg_reset == "on":
         s = cpg_reset(s, t, e, d)
     s = integrate(s, t, dt, d, c)

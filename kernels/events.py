@@ -5,9 +5,9 @@ a fallen walker must stop costing time, so the hip height is tested every step).
 
 from __future__ import annotations
 
-from .body import Kin, rough_level, smooth_terrain
+from .body import Kin, contact_forces, rough_level, smooth_terrain
 from .control import speed_command
-from .layout import EXP, SETTLE_COORDS, D, S
+from .layout import EXP, SETTLE_COORDS, SETTLE_DISC, D, S
 from .neural import HIP_FLEX_A, HIP_FLEX_B
 from .ops import ONSET_EPS, TINY, Num, cosine, let, lets, select, step
 from .params import ParamView, Variant
@@ -110,10 +110,13 @@ def settle(s: list, t: Num, e: list, d: list, td_a: Num) -> list:
     """Early exit (Attractors.jl's recurrence idea): at each leg A touchdown after
     `settle_from`, the largest scaled distance of `SETTLE_COORDS` from the limit cycle's
     section state; `settle_k` consecutive touchdowns within `settle_eps` mark the walker
-    settled, and the kernel retires it as walking. settle_eps = 0 never settles."""
+    settled, and the kernel retires it as walking. settle_eps = 0 never settles. The
+    controller's state (`SETTLE_DISC`, read here after this touchdown's command) counts
+    where its scale inv_* is not 0."""
     dist = 0.0
-    for name in SETTLE_COORDS:
-        gap = let(abs(s[S[name]] - e[EXP[f"ref_{name}"]]) * e[EXP[f"inv_{name}"]])
+    values = [(n, s[S[n]]) for n in SETTLE_COORDS] + [(n, d[D[n]]) for n in SETTLE_DISC]
+    for name, x in values:
+        gap = let(abs(x - e[EXP[f"ref_{name}"]]) * e[EXP[f"inv_{name}"]])
         dist = let(select(step(gap - dist), gap, dist))  # bound: no re-expanded chain
     check = let(td_a * step(t - e[EXP["settle_from"]] + ONSET_EPS) * step(e[EXP["settle_eps"]]))
     close = step(e[EXP["settle_eps"]] - dist)
@@ -121,6 +124,27 @@ def settle(s: list, t: Num, e: list, d: list, td_a: Num) -> list:
     d[D["n_close"]] = n_close
     d[D["last_dist"]] = select(check, dist, d[D["last_dist"]])
     d[D["settled"]] = select(step(n_close - e[EXP["settle_k"]] + 0.5), 1.0, d[D["settled"]])
+    return lets(d)
+
+
+FRICTION_MIN_LOAD = 0.05  # of body weight: a normal force below this gives no ratio
+
+
+def friction_peak(s: list, t: Num, p: ParamView, e: list, d: list, v: Variant) -> list:
+    """The friction-cone check (`Variant.friction` "on"): the largest |F_t| / F_n (1) the
+    ground has had to supply at a step's start since onset, over legs whose normal force is
+    at least `FRICTION_MIN_LOAD` of the body weight. The ground has no friction limit; this
+    says what coefficient a real one would need."""
+    d = list(d)
+    k = Kin(s[0:6], s[6:12], p)
+    load = FRICTION_MIN_LOAD * p.grav * (p.m1 + p.m2 + p.m3 + p.m4 + p.m5)
+    after = step(t - e[EXP["onset"]] + ONSET_EPS)
+    peak = d[D["friction_peak"]]
+    for on, _sn, _cs, ft, fn in contact_forces(k, d, p, e, v):
+        loaded = let(on * step(fn - load) * after)
+        ratio = let(abs(ft) / select(loaded, fn, 1.0))
+        peak = let(select(loaded * step(ratio - peak), ratio, peak))
+    d[D["friction_peak"]] = peak
     return lets(d)
 
 

@@ -84,21 +84,29 @@ EXP_NAMES: tuple[str, ...] = (
     "v_ref",  # m/s, the speed policy's reference speed
     "phi_c_min",  # rad, the speed policy's clamp
     "phi_c_max",  # rad
+    "friction_check",  # 1: measure the friction ratio (`Variant.friction`); 0: not
 )
 # Early exit compares these state coordinates with the limit cycle's on its section (leg A
-# touchdown): the body but hip x (which is not periodic) and the neuron potentials.
+# touchdown): the body but hip x (which is not periodic) and the neuron potentials ...
 SETTLE_COORDS = (
     Q_NAMES[1:] + tuple(f"d{n}" for n in Q_NAMES) + tuple(f"u{i}" for i in range(1, N_NEURON + 1))
 )
+# ... and the speed controller's own state, discrete slots (phi_cmd as this touchdown set it,
+# rad; the filtered speed, m/s): a walker settles only once its controller has settled too
+SETTLE_DISC = ("phi_cmd", "v_filt")
+N_EXP_WALKER = len(EXP_NAMES)  # the inputs above are per walker; those below per section
 # The CPG's state on the limit cycle at leg A's touchdown (neurons 1-12: u and v), the
 # target of the CPG-reset strategy
 CPG_COORDS = tuple(f"u{i}" for i in range(1, 13)) + tuple(f"v{i}" for i in range(1, 13))
 EXP_NAMES = (
     EXP_NAMES
-    + tuple(f"ref_{n}" for n in SETTLE_COORDS)  # the cycle's section state
-    + tuple(f"inv_{n}" for n in SETTLE_COORDS)  # 1 / scale of each coordinate
+    + tuple(f"ref_{n}" for n in SETTLE_COORDS + SETTLE_DISC)  # the cycle's section state
+    + tuple(f"inv_{n}" for n in SETTLE_COORDS + SETTLE_DISC)  # 1 / scale of each (0: ignored)
     + tuple(f"reset_{n}" for n in CPG_COORDS)  # the CPG reset's target
 )
+# The section inputs (ref_*, inv_*, reset_*) are the same for every walker of one limit cycle:
+# the Taichi backend passes each distinct row once per call (a table), not once per walker.
+SECTION_NAMES = EXP_NAMES[N_EXP_WALKER:]
 EXP = {n: k for k, n in enumerate(EXP_NAMES)}
 EXP_DEFAULTS = {  # 'no push': what an unnamed input means
     "force": 0.0,
@@ -133,8 +141,9 @@ EXP_DEFAULTS = {  # 'no push': what an unnamed input means
     "v_ref": 0.0,
     "phi_c_min": -3.141592653589793,
     "phi_c_max": 3.141592653589793,
-    **{f"ref_{n}": 0.0 for n in SETTLE_COORDS},
-    **{f"inv_{n}": 0.0 for n in SETTLE_COORDS},
+    "friction_check": 0.0,
+    **{f"ref_{n}": 0.0 for n in SETTLE_COORDS + SETTLE_DISC},
+    **{f"inv_{n}": 0.0 for n in SETTLE_COORDS + SETTLE_DISC},
     **{f"reset_{n}": 0.0 for n in CPG_COORDS},
 }
 
@@ -175,6 +184,7 @@ GLOBAL_SLOTS = (
     "phi_cmd",  # rad, the speed policy's phi_c, set at each touchdown (BSP)
     "cmd_set",  # 1 once phi_cmd holds a measured step
     "v_filt",  # m/s, the hip speed low-passed with time constant speed_tau (every step)
+    "friction_peak",  # 1, the largest |F_t| / F_n since onset (`events.friction_peak`)
 )
 D_NAMES = tuple(f"{s}_{leg}" for leg in "ab" for s in LEG_SLOTS) + GLOBAL_SLOTS
 D = {n: k for k, n in enumerate(D_NAMES)}

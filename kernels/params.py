@@ -166,9 +166,13 @@ class Variant:
     # "on": the CPG-reset strategy's terms (`equations.cpg_reset`), compiled in only for a
     # batch with a walker whose cpg_reset input is above 0 (`kernels.batch.for_batch`)
     cpg_reset: str = "off"
+    # "on": the friction-cone check (`events.friction_peak`, the friction_peak slot), a
+    # measurement only (the ground force is unchanged); compiled in only when asked for
+    friction: str = "off"
 
     def __post_init__(self) -> None:
         allowed = {
+            "friction": ("off", "on"),
             "ground": ("smooth", "rough"),
             "cpg_reset": ("off", "on"),
             "inertia": ("seed", "rod"),

@@ -19,11 +19,13 @@ import numpy as np
 from . import batch
 from . import equations as eq
 from .backend import BackendSpec
-from .layout import EXP_NAMES, MAX_STEPS, N_DISC, N_STATE, NX, D
+from .layout import EXP_NAMES, MAX_STEPS, N_DISC, N_EXP_WALKER, N_STATE, NX, D
 from .params import PARAM_NAMES, Reading, Variant, weight_pattern, weight_vector
 
 NP = len(PARAM_NAMES)
 NE = len(EXP_NAMES)
+NEW = N_EXP_WALKER  # experiment inputs per walker; the rest (the section) come from a table
+NS = NE - NEW
 _FALLEN = N_STATE + D["fallen"]
 _DIVERGED = N_STATE + D["diverged"]
 _SETTLED = N_STATE + D["settled"]
@@ -132,6 +134,7 @@ def _build(variant: Variant, pattern, lanes: int):
     nd1 = ti.types.ndarray(dtype=fp, ndim=1)
     nd2 = ti.types.ndarray(dtype=fp, ndim=2)
     nd3 = ti.types.ndarray(dtype=fp, ndim=3)
+    ndi = ti.types.ndarray(dtype=ti.i32, ndim=1)
     W = lanes
 
     # Taichi DSL: its annotations are Taichi types, its body is not Python's semantics
@@ -139,7 +142,6 @@ def _build(variant: Variant, pattern, lanes: int):
     @no_type_check
     def run(
         xs: nd2,
-        prm: nd2,
         ex: nd2,
         n_steps: ti.i32,
         dt: fp,
@@ -149,6 +151,10 @@ def _build(variant: Variant, pattern, lanes: int):
         per_item: ti.i32,
         stride: ti.i32,
         wts: nd1,
+        ptab: nd2,
+        pidx: ndi,
+        stab: nd2,
+        sidx: ndi,
     ):
         # One parallel item owns `per_item` consecutive walkers and advances W of them at a
         # time, as SIMD lanes: their states live in local arrays (index k * W + lane), and the
@@ -186,10 +192,13 @@ def _build(variant: Variant, pattern, lanes: int):
                             if nxt < end:
                                 for k in ti.static(range(NX)):
                                     st[k * W + w] = xs[nxt, k]
+                                pi, si = pidx[nxt], sidx[nxt]  # its rows of the tables
                                 for k in ti.static(range(NP)):
-                                    pa[k * W + w] = prm[nxt, k]
-                                for k in ti.static(range(NE)):
+                                    pa[k * W + w] = ptab[pi, k]
+                                for k in ti.static(range(NEW)):
                                     ea[k * W + w] = ex[nxt, k]
+                                for k in ti.static(range(NS)):
+                                    ea[(NEW + k) * W + w] = stab[si, k]
                                 walker[w] = nxt
                                 count[w] = 0
                                 done[w] = 0
@@ -279,6 +288,13 @@ def simulate(
         init()
     n = states.shape[0]
     reading = batch.for_batch(reading, exp)  # optional terms compiled in only where used
+    exp_b = np.broadcast_to(exp, (n, NE))
+    pattern = weight_pattern(reading.weights)
+    if np.shape(params)[-1] != NP + len(pattern):  # the reading's weights: one call, no copies
+        wvec = weight_vector(reading.weights, pattern)
+        pv = np.broadcast_to(params, (n, NP))
+        args = (exp_b, disc, n_steps, dt, h_fall, trace_every, n_trace, per_item, lanes)
+        return _simulate_one_wiring(reading, states, pv, wvec, *args)
     rows = _with_weights(reading, params, n)
     groups, which = np.unique(rows[:, NP:], axis=0, return_inverse=True)
     which = which.reshape(-1)
@@ -286,7 +302,6 @@ def simulate(
     s_out, d_out = np.empty_like(states, dtype=float), np.empty_like(disc, dtype=float)
     n_tr = min(n, int(n_trace)) if trace_every else 0
     tr_out = None
-    exp_b = np.broadcast_to(exp, (n, NE))
     for g in range(len(groups)):
         idx = np.flatnonzero(which == g)
         k_tr = int((idx < n_tr).sum())
@@ -313,6 +328,26 @@ def simulate(
     return s_out, d_out, tr_out
 
 
+def _table(rows: np.ndarray, fp) -> tuple[np.ndarray, np.ndarray]:
+    """(the distinct rows of `rows`, each row's index among them): inputs that most walkers
+    share (a reading's parameters, a limit cycle's section) go to the kernel once per call,
+    not once per walker. Rows are told apart by their bits."""
+    rows = np.asarray(rows, dtype=np.float64)
+    if rows.shape[1] == 0 or rows.shape[0] == 0:
+        return np.zeros((1, max(1, rows.shape[1])), dtype=fp), np.zeros(len(rows), dtype=np.int32)
+    bits = rows.view(np.uint64)
+    same = np.ones(len(rows), dtype=bool)
+    for k in range(rows.shape[1]):  # the common case, one row for all: no sort, no copy
+        same &= bits[:, k] == bits[0, k]
+    if same.all():
+        return np.ascontiguousarray(rows[:1], dtype=fp), np.zeros(len(rows), dtype=np.int32)
+    rows = np.ascontiguousarray(rows)
+    keys = rows.view(np.dtype((np.void, rows.itemsize * rows.shape[1]))).reshape(-1)
+    _, first, which = np.unique(keys, return_index=True, return_inverse=True)
+    table = np.ascontiguousarray(rows[first], dtype=fp)
+    return table, np.ascontiguousarray(which.reshape(-1), dtype=np.int32)
+
+
 def _simulate_one_wiring(
     reading,
     states,
@@ -333,9 +368,11 @@ def _simulate_one_wiring(
     n = states.shape[0]
     fp = np.float32 if _state["fp"] == "f32" else np.float64
     xs = np.ascontiguousarray(np.concatenate([states, disc], axis=1), dtype=fp)
-    prm = np.ascontiguousarray(np.broadcast_to(params, (n, NP)), dtype=fp)
     wts = np.ascontiguousarray(wvec, dtype=fp)
-    ex = np.ascontiguousarray(np.broadcast_to(exp, (n, NE)), dtype=fp)
+    exp = np.broadcast_to(exp, (n, NE))
+    ex = np.ascontiguousarray(exp[:, :NEW], dtype=fp)
+    ptab, pidx = _table(np.broadcast_to(params, (n, NP)), fp)
+    stab, sidx = _table(exp[:, NEW:], fp)
     every = max(1, int(trace_every))
     n_tr = min(n, int(n_trace)) if trace_every else 0
     n_samp = (n_steps + every - 1) // every if n_tr else 1
@@ -349,7 +386,20 @@ def _simulate_one_wiring(
         items = max(1, -(-n // per_item))
         stride = max(1, -(-1024 // items)) if _state["arch"] == "cpu" else 1
         kernel(reading, lanes)(
-            xs, prm, ex, int(n_steps), float(dt), float(h_fall), tr, every, per_item, stride, wts
+            xs,
+            ex,
+            int(n_steps),
+            float(dt),
+            float(h_fall),
+            tr,
+            every,
+            per_item,
+            stride,
+            wts,
+            ptab,
+            pidx,
+            stab,
+            sidx,
         )
     xs = xs.astype(np.float64, copy=False)
     tr = tr.astype(np.float64, copy=False)

@@ -63,6 +63,11 @@ class Axis:
     # the run); a perturbation that outlasts the horizon never lets the walker settle
     lasts: str | None = None
     waits: bool = False  # a window after onset that early exit always waits out
+    # under this perturbation the walker has no limit cycle to settle on (random ground)
+    periodic: bool = True
+    # settle coordinates (`kernels.layout.SETTLE_COORDS`) that are not periodic under this
+    # perturbation (a ramp: the hip climbs), left out of its cycle's early-exit distance
+    drifts: tuple[str, ...] = ()
     controller: bool = False  # an input of the phi_c controller (calibrate may search it)
     integer: bool = False  # whole numbers only; {count = n} is 0 .. n - 1
     # a sampling unit (the onset phase, the terrain seed): an outcome is a probability over
@@ -151,6 +156,7 @@ AXES: tuple[Axis, ...] = (
         hi=PI,
         doc="knee equilibrium angle phi_c during the window after onset",
         strategy="knee",
+        lasts="window_s",
     ),
     Axis(
         "window_s",
@@ -228,6 +234,7 @@ AXES: tuple[Axis, ...] = (
         doc="a ramp from the hip's position at onset on, uphill positive",
         perturbation="slope",
         directions=("uphill", "downhill"),
+        drifts=("x2",),
     ),
     Axis(
         "step_height_m",
@@ -264,6 +271,7 @@ AXES: tuple[Axis, ...] = (
         hi=0.2,
         doc="rough ground: the standard deviation of its levels (0: level ground)",
         perturbation="rough_terrain",
+        periodic=False,
     ),
     Axis(
         "terrain_step_m",
@@ -530,6 +538,14 @@ OUTPUTS: tuple[Column, ...] = (
         "cycles",
         "a recovered walker's leg-A touchdown phase against the unperturbed walker's "
         "(positive: advanced), in [-0.5, 0.5); NaN if not recovered",
+    ),
+    Column(
+        "friction_ratio_peak",
+        pa.float64(),
+        "1",
+        "the largest |F_t| / F_n the ground supplied after onset, on a foot loaded with at "
+        "least 5 % of body weight (the friction coefficient a real ground would need; the "
+        "model's has no limit); NaN unless [settings] friction_check = true",
     ),
 )
 WALKER_ID = Column("walker_id", pa.int64(), "", "row of the sweep's walker table")

@@ -78,6 +78,7 @@ def summarize(
         "t_last_td_s": d["t_last_td"],
         "settled": d["settled"] > 0.5,
         "settle_distance": d["last_dist"],
+        "friction_ratio_peak": d["friction_peak"],
     }
 
 
@@ -118,10 +119,13 @@ def outcome(m: dict, th: Thresholds) -> np.ndarray:
     return np.array(OUTCOMES, dtype=object)[masks.argmax(axis=0)]
 
 
-def recovered(m: dict, onset_s: np.ndarray, step_ref_s: float, th: Thresholds) -> tuple:
+def recovered(
+    m: dict, onset_s: np.ndarray, step_ref_s: float | np.ndarray, th: Thresholds
+) -> tuple:
     """(recovered?, recovery time after onset in s): the last off-rhythm step lies at least
-    `recover_steps` steps before the end of the run, or the walker settled back on the limit
-    cycle (early exit: it was retired because it had recovered)."""
+    `recover_steps` steps (of `step_ref_s`, each walker's reference rhythm) before the end of
+    the run, or the walker settled back on its limit cycle (early exit: it was retired
+    because it had recovered)."""
     walking = is_walking(m, th)
     t_bad = np.asarray(m["t_last_off_rhythm_s"])
     settled = np.asarray(m.get("settled", False), dtype=bool)

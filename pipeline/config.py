@@ -12,7 +12,7 @@ Layout of a sweep file::
     [adaptive]   sampling = "adaptive": force_N = {min, max} is searched per condition
                  (`pipeline.analysis.adaptive.AdaptiveSettings`)
     [settings]   horizon_s, dt_s, warmup_s, chunk_size, output, fig3_traces, early_exit,
-                 early_exit_eps, early_exit_strides
+                 early_exit_eps, early_exit_strides, friction_check
     [classify]   thresholds of `pipeline.classify.Thresholds`
 
 Every value is checked against its axis's bounds; every message names the file and field.
@@ -89,6 +89,9 @@ class Settings:
     early_exit: bool = True  # retire walkers once back on the limit cycle (--no-early-exit)
     early_exit_eps: float = 0.05  # 1, scaled distance from the cycle's section state
     early_exit_strides: int = 3  # consecutive close leg A touchdowns
+    # measure each walker's peak friction ratio |F_t| / F_n (friction_ratio_peak; the
+    # kernel variant with the check is compiled in only then)
+    friction_check: bool = False
 
 
 class WalkerTable(Mapping):

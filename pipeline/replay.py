@@ -70,6 +70,7 @@ def replay(
         walker_ids=np.array([int(walker_id)]),
         early_exit=early,
         trace_every=every,
+        friction=bool(prov.get("friction_check", False)),
     )
     if every:
         df.attrs["trace"] = trace_frame(df.attrs["trace"], reading)

@@ -24,6 +24,7 @@ from kernels.registry import make_backend
 
 from . import axes, scenario, store
 from .classify import OUTCOMES, Thresholds, outcome, recovered, summarize
+from .conditions import walker_cycles
 from .config import SweepConfig
 from .warmup import Warmup, unperturbed_touchdowns
 
@@ -53,6 +54,7 @@ def run_chunk(
     walker_ids: np.ndarray | None = None,
     early_exit: EarlyExit = EarlyExit(),
     trace_every: int = 0,
+    friction: bool = False,
 ) -> pd.DataFrame:
     """Simulate walkers `ids` (rows of the walker table `walkers`) from their warm-start
     snapshots; `walker_ids` (default `ids`) label the rows.
@@ -61,17 +63,30 @@ def run_chunk(
     the dataset columns from the axis table (`pipeline.axes`). Returns one row per walker
     with the axes, the outcome and the metrics (SI units), in `axes.schema` order. With
     `trace_every` > 0 the first walker's trace (packed rows every that many steps, from its
-    onset) is in ``df.attrs["trace"]``."""
+    onset) is in ``df.attrs["trace"]``. `friction`: measure the peak friction ratio (else its
+    column is NaN)."""
     r = warm.reading
     n = len(ids)
     cols = scenario.walker_columns({k: np.asarray(v)[ids] for k, v in walkers.items()}, n)
     table = axes.dataset_axes(list(cols))
     s, d, onset = scenario.start(warm, cols)
-    fixed: dict = {"step_ref": warm.step_s, "recover_tol": thresholds.recover_tol}
+    # each walker's own limit cycle: its rhythm for the recovery test, and the early exit's
+    cyc = walker_cycles(warm, cols, backend, thresholds.h_fall_m)
+    fixed: dict = {
+        "step_ref": cyc.step_s,
+        "recover_tol": thresholds.recover_tol,
+        "friction_check": float(friction),
+    }
     if early_exit.eps > 0:
         fixed.update(
             scenario.early_exit_inputs(
-                cols, onset, horizon_s, early_exit.eps, early_exit.strides, warm.section()
+                cols,
+                onset,
+                early_exit.eps,
+                early_exit.strides,
+                cyc.ref,
+                cyc.inv,
+                cyc.has_cycle,
             )
         )
     p, e = scenario.kernel_inputs(
@@ -98,7 +113,7 @@ def run_chunk(
         n_trace=1 if trace_every else 0,
     )
     m = summarize(s, d, p)
-    rec, t_rec = recovered(m, onset, warm.step_s, thresholds)
+    rec, t_rec = recovered(m, onset, cyc.step_s, thresholds)
     out = outcome(m, thresholds)
     ids_out = ids if walker_ids is None else np.asarray(walker_ids)
     data: dict[str, object] = {axes.WALKER_ID.name: ids_out.astype(np.int64)}
@@ -124,6 +139,7 @@ def run_chunk(
         "settled": m["settled"],
         "steps_to_fall": _touchdowns(d) - td0,
         "phase_shift": _phase_shifts(d, rec, warm, backend, onset, horizon_s, thresholds),
+        "friction_ratio_peak": np.where(friction, m["friction_ratio_peak"], np.nan),
     }
     assert list(metrics) == [c.name for c in axes.OUTPUTS], "axes.OUTPUTS and run_chunk differ"
     data.update(metrics)
@@ -236,6 +252,7 @@ def _provenance(cfg: SweepConfig, warm: dict[str, Warmup], spec: BackendSpec) ->
         "warmup_s": cfg.settings.warmup_s,
         "horizon_s": cfg.settings.horizon_s,
         "thresholds": cfg.thresholds.__dict__,
+        "friction_check": cfg.settings.friction_check,
         "early_exit": {
             "on": cfg.settings.early_exit,
             "eps": cfg.settings.early_exit_eps,
@@ -265,6 +282,7 @@ class ChunkTask:
     schema: pa.Schema
     spec: BackendSpec
     early_exit: EarlyExit = EarlyExit()
+    friction: bool = False  # [settings] friction_check
 
 
 _WORKER: dict = {}
@@ -290,6 +308,7 @@ def chunk_frame(task: ChunkTask, backend: Backend) -> pd.DataFrame:
             backend,
             ids,
             task.early_exit,
+            friction=task.friction,
         )
         for w, table, ids in task.parts
     ]
@@ -501,6 +520,7 @@ def _run_chunks(
             schema,
             worker_spec,
             early_exit,
+            st.friction_check,
         )
 
     todo = [c for c in range(n_chunks) if c not in done]

@@ -32,6 +32,7 @@ from kernels.layout import (
     NEVER_S,
     REST_OF_RUN_S,
     SETTLE_COORDS,
+    SETTLE_DISC,
     is_held,
 )
 from kernels.params import PARAM_INDEX, Reading, weight_pattern, weight_vector
@@ -52,10 +53,14 @@ __all__ = [
     "NEVER_S",
     "REST_OF_RUN_S",
     "derived_inputs",
+    "aperiodic",
+    "drifting",
     "early_exit_inputs",
     "is_held",
     "kernel_inputs",
     "perturbed",
+    "own_values",
+    "persistent",
     "push_summary",
     "resolve_follows",
     "start",
@@ -205,37 +210,91 @@ def perturbed(cols: Mapping[str, np.ndarray], name: str) -> np.ndarray:
     return np.asarray(cols[name], dtype=float) != AXIS[name].default
 
 
+def persistent(cols: Mapping[str, np.ndarray]) -> dict[str, np.ndarray]:
+    """Each walker's *condition*: what still acts on it once its transients are over. An axis
+    that `lasts` a duration that ends (a push, the phi_m window, an ankle change of so many
+    seconds), and that duration, are back at their defaults; one held for the rest of the
+    run (`is_held`: a duration of `HELD_S` or more) is kept; the onset phase is the start,
+    not the condition. Every other axis (sustained kinds, ramps, steps, the controller,
+    ``params.*``, ``weights.*``) is kept as it is. (A duration that ends after the horizon is
+    not a condition: the walker never gets past it, and never settles.)"""
+    out = {k: np.array(v, copy=True) for k, v in cols.items()}
+    for a in AXES:
+        if a.sampling_unit and not a.perturbation and a.name in out:
+            out[a.name] = np.full_like(out[a.name], a.default)
+    for a in AXES:
+        if a.lasts is None or a.name not in out:
+            continue
+        held = is_held(cols[a.lasts])
+        out[a.name] = np.where(held, out[a.name], a.default)
+        out[a.lasts] = np.where(held, REST_OF_RUN_S, AXIS[a.lasts].default)
+    return out
+
+
+def own_values(reading: Reading, names: list[str]) -> dict[str, np.ndarray]:
+    """The reading's own value of each ``params.*`` and ``weights.*`` axis in `names` (one
+    element each): the unperturbed walker of a table that sweeps them."""
+    out: dict[str, np.ndarray] = {}
+    for a in dataset_axes([n for n in names if is_dynamic(n)]):
+        if a.param:
+            out[a.name] = np.array([float(getattr(reading.params, a.param))])
+        elif a.weight:
+            pattern = weight_pattern(reading.weights)
+            w = weight_vector(reading.weights, pattern)[pattern.index(a.weight)]
+            out[a.name] = np.array([float(w)])
+    return out
+
+
+def aperiodic(cols: Mapping[str, np.ndarray]) -> np.ndarray:
+    """Walkers under a perturbation that has no limit cycle (`Axis.periodic` False)."""
+    out = np.zeros(len(next(iter(cols.values()))), dtype=bool)
+    for a in AXES:
+        if not a.periodic and a.name in cols:
+            out |= perturbed(cols, a.name)
+    return out
+
+
+def drifting(cols: Mapping[str, np.ndarray]) -> dict[str, np.ndarray]:
+    """Per settle coordinate that some perturbation makes non-periodic (`Axis.drifts`), the
+    walkers it drifts for (the hip height on a ramp)."""
+    out: dict[str, np.ndarray] = {}
+    for a in AXES:
+        for c in a.drifts:
+            on = perturbed(cols, a.name)
+            out[c] = out[c] | on if c in out else on
+    return out
+
+
 def early_exit_inputs(
     cols: Mapping[str, np.ndarray],
     onset: np.ndarray,
-    horizon_s: float,
     eps: float,
     strides: int,
-    section: tuple[np.ndarray, np.ndarray],
+    ref: np.ndarray,
+    inv: np.ndarray,
+    has_cycle: np.ndarray,
 ) -> dict[str, Any]:
-    """The early exit's experiment inputs: compare leg A touchdowns with the limit cycle's
-    section state `section` (state, 1 / scale of `SETTLE_COORDS`) once every window after
-    onset (`Axis.waits`) and every perturbation that ends (`Axis.lasts`) is over. Under a
-    perturbation that lasts past `horizon_s` the walker never settles (eps 0)."""
+    """The early exit's experiment inputs: compare leg A touchdowns with each walker's limit
+    cycle on its section (`ref`, `inv`: (n, coordinates) state and 1 / scale of
+    `SETTLE_COORDS` + `SETTLE_DISC`; `pipeline.conditions`) once every window after onset
+    (`Axis.waits`) and every perturbation that ends (`Axis.lasts`) is over; one held for the
+    rest of the run is the walker's condition (`persistent`). A walker without
+    a cycle (`has_cycle` False: rough ground, a condition that does not settle) never
+    settles (eps 0)."""
     onset = np.asarray(onset, dtype=float)
     end = np.zeros_like(onset)
-    forever = np.zeros(len(onset), dtype=bool)
     for a in AXES:
         if a.waits:
-            end = np.maximum(end, np.asarray(cols[a.name], dtype=float))
-        if a.perturbation:
-            on = perturbed(cols, a.name)
-            if a.lasts is None:
-                forever |= on
-            else:
-                dur = np.asarray(cols[a.lasts], dtype=float)
-                forever |= on & (dur >= horizon_s)
-                end = np.maximum(end, np.where(on, dur, 0.0))
-    ref, inv = section
+            dur = np.asarray(cols[a.name], dtype=float)
+            end = np.maximum(end, np.where(is_held(dur), 0.0, dur))
+        if a.perturbation and a.lasts is not None:
+            dur = np.asarray(cols[a.lasts], dtype=float)
+            on = perturbed(cols, a.name) & ~is_held(dur)
+            end = np.maximum(end, np.where(on, dur, 0.0))
     return {
         "settle_from": onset + end,
-        "settle_eps": np.where(forever, 0.0, eps),
+        "settle_eps": np.where(has_cycle, eps, 0.0),
         "settle_k": float(strides),
-        **{f"ref_{c}": ref[k] for k, c in enumerate(SETTLE_COORDS)},
-        **{f"inv_{c}": inv[k] for k, c in enumerate(SETTLE_COORDS)},
+        **{f"ref_{c}": ref[:, k] for k, c in enumerate(SETTLE_COORDS + SETTLE_DISC)},
+        **{f"inv_{c}": inv[:, k] for k, c in enumerate(SETTLE_COORDS + SETTLE_DISC)},
     }

@@ -48,6 +48,8 @@ class Warmup:
     snapshots: np.ndarray  # (K, layout.NX) packed rows, one per step over one stride
     # `unperturbed_touchdowns` per (backend, h_fall): (t_end it covers, the times)
     touchdown_cache: dict = field(default_factory=dict, compare=False, repr=False)
+    # `pipeline.conditions`' cycle of each condition, per (backend, h_fall, settings, inputs)
+    cycle_cache: dict = field(default_factory=dict, compare=False, repr=False)
 
     @property
     def speed(self) -> float:

@@ -85,8 +85,8 @@ def test_derived_inputs_place_the_ankles_and_the_terrain():
     assert (unknown["slope_x"] == FAR_M).all() and (unknown["step_x"] >= FAR_M).all()
 
 
-def test_early_exit_waits_for_every_window_and_never_settles_under_a_lasting_kind():
-    cols = scenario.walker_columns(
+def _transients_and_lasting_kinds():
+    return scenario.walker_columns(
         {
             "force_N": [40.0, 0.0, 0.0, 0.0, 0.0, 40.0],
             "window_s": [2.0, 2.0, 0.5, 0.5, 0.5, 0.5],
@@ -94,14 +94,43 @@ def test_early_exit_waits_for_every_window_and_never_settles_under_a_lasting_kin
             "ankle_duration_s": [9.0, 3.0, 50.0, 9.0, 9.0, 9.0],
             "sustained_force_N": [0.0, 0.0, 0.0, 10.0, 0.0, 0.0],
             "push_duration_s": [0.5, 0.5, 0.5, 0.5, 0.5, 30.0],
+            "terrain_sigma_m": [0.0, 0.0, 0.0, 0.0, 0.01, 0.0],
         },
         6,
     )
-    ref = (np.zeros(len(scenario.SETTLE_COORDS)), np.ones(len(scenario.SETTLE_COORDS)))
-    x = scenario.early_exit_inputs(cols, np.full(6, 1.0), 20.0, 0.05, 3, ref)
+
+
+def test_early_exit_waits_for_every_window_that_ends_and_needs_a_cycle():
+    cols = _transients_and_lasting_kinds()
+    n = len(scenario.SETTLE_COORDS) + len(scenario.SETTLE_DISC)
+    ref, inv = np.zeros((6, n)), np.ones((6, n))
+    has = np.array([True, True, True, True, False, True])
+    x = scenario.early_exit_inputs(cols, np.full(6, 1.0), 0.05, 3, ref, inv, has)
+    # the window, the ankle changes (even one that ends after the horizon, 50 s), the 30 s
+    # push: the walkers settle on their condition's own cycle once every transient is over
     assert x["settle_from"].tolist() == [3.0, 4.0, 51.0, 1.5, 1.5, 31.0]
-    # an ankle change to past the horizon, a sustained force, a push longer than the run
-    assert x["settle_eps"].tolist() == [0.05, 0.05, 0.0, 0.0, 0.05, 0.0]
+    assert x["settle_eps"].tolist() == [0.05, 0.05, 0.05, 0.05, 0.0, 0.05]
+
+
+def test_a_walkers_condition_is_what_outlasts_the_horizon():
+    cols = _transients_and_lasting_kinds()
+    cols["ankle_duration_s"][2] = 1e9  # the rest of the run
+    c = scenario.persistent(cols)
+    # the pushes of 0.5 s and 30 s, the 2 s window and the 3 s ankle change end
+    assert c["force_N"].tolist() == [0.0] * 6
+    assert c["push_duration_s"].tolist() == [0.5] * 6
+    assert c["ankle_scale"].tolist() == [1.0, 1.0, 0.5, 1.0, 1.0, 1.0]
+    assert c["ankle_duration_s"][2] == 1e9
+    assert (c["window_s"] == 2.0).all() and (c["phi_m"] == cols["phi_m"][0]).all()
+    assert c["sustained_force_N"].tolist() == [0.0, 0.0, 0.0, 10.0, 0.0, 0.0]
+    assert (c["onset_phase"] == 0.0).all()
+    held = scenario.walker_columns({"phi_m": [0.0, 0.0], "window_s": [2.0, 1e9]}, 2)
+    h = scenario.persistent(held)  # phi_m held for the run is the walker's condition
+    assert h["phi_m"].tolist() == [scenario.AXIS["phi_m"].default, 0.0]
+    assert h["window_s"].tolist() == [2.0, 1e9]
+    assert scenario.aperiodic(cols).tolist() == [False] * 4 + [True, False]
+    slope = scenario.walker_columns({"slope_rad": [0.0, 0.04]}, 2)
+    assert scenario.drifting(slope)["x2"].tolist() == [False, True]
 
 
 # -- the physics the neutral values must leave alone (known answers, not self-comparisons) --

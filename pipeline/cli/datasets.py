@@ -55,6 +55,12 @@ def cmd_sweep(args) -> int:
             settings=replace(cfg.settings, early_exit=False),
             text=cfg.text + "\n# flexwalk sweep --no-early-exit\n",
         )
+    if args.friction_check and not cfg.settings.friction_check:
+        cfg = replace(
+            cfg,
+            settings=replace(cfg.settings, friction_check=True),
+            text=cfg.text + "\n# flexwalk sweep --friction-check\n",
+        )
     out = args.out or cfg.settings.output
     if not out:
         raise UsageError(f"{args.config}: settings.output: not set; pass --out")
@@ -293,6 +299,11 @@ def add_sweep(command, common, model_arg) -> None:
         "--no-early-exit",
         action="store_true",
         help="integrate every walker to the horizon (the reference for early exit)",
+    )
+    p.add_argument(
+        "--friction-check",
+        action="store_true",
+        help="measure each walker's peak friction ratio |F_t|/F_n (column friction_ratio_peak)",
     )
     p.add_argument(
         "--backend",

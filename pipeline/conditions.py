@@ -1,0 +1,202 @@
+"""Each walker's limit cycle: the reading's own, or its condition's (the early exit's
+reference and the recovery test's rhythm).
+
+A walker's *condition* is what still acts on it once its transients are over
+(`scenario.persistent`): a sustained force, a ramp, a step, an ankle changed for good, its
+own parameters or weights, the speed policy, phi_m held for the rest of the run. Walkers
+whose condition has the unperturbed walker's kernel inputs share the warm-up's cycle
+(`Warmup.section`, bit for bit what the early exit always compared with). Every other
+condition gets a cycle of its own, from its own warm-up: one walker of that condition,
+started on the reading's cycle at phase 0 with the condition acting from there, run
+`SETTLE_S`; the mean of its last `N_SECTIONS` leg A touchdown states is the condition's
+section state if each of them lies within `CYCLE_TOL` of it (else the condition has no cycle to settle on, and
+its walkers run their whole horizon). Random ground has none (`Axis.periodic`). The
+condition's step period is its walkers' reference rhythm: a walker under a sustained
+perturbation has recovered when it walks its condition's steady gait again.
+
+Conditions are told apart by their kernel inputs, bit for bit (two axis values that give the
+same inputs are one condition), and each cycle is computed once per warm-up, backend and
+setting (`Warmup.cycle_cache`), so a sweep's chunks share them.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass
+
+import numpy as np
+
+from kernels.layout import (
+    EXP,
+    N_EXP_WALKER,
+    SETTLE_COORDS,
+    SETTLE_DISC,
+    DiscView,
+    PackedView,
+    S,
+)
+from kernels.params import PI
+
+from . import scenario
+from .warmup import Warmup
+
+COORDS = SETTLE_COORDS + SETTLE_DISC
+# The controller's own coordinates have no range over a stride (they change only at
+# touchdowns); their early-exit scale: phi_cmd in units of 0.1 pi rad (half the walking band
+# [phi_b, phi_f] of the shipped readings), the filtered speed in the hip speed's range.
+PHI_CMD_SCALE_RAD = 0.1 * PI
+BATCH = 16  # condition warm-ups traced at once (each trace is about 4 MB)
+SETTLE_S = 30.0  # s, a condition's own warm-up (conditions converge more slowly than pushes)
+N_SECTIONS = 4  # leg A touchdowns that make a condition's section state (their mean)
+# a condition walker is on its cycle when each of its last `N_SECTIONS` touchdown states lies
+# within this (the early exit's scaled distance) of their mean: half the default
+# early_exit_eps, and independent of it, so the recovery rhythm does not depend on whether
+# early exit is on. The touchdown is sampled every dt, so even the unperturbed walker's
+# section states scatter by about 0.02 (docs/findings/early-exit.md).
+CYCLE_TOL = 0.025
+
+
+@dataclass(frozen=True)
+class Cycles:
+    """Per walker: its cycle's section state and early-exit scales (n, len(COORDS)), its
+    step period (s), whether it has a cycle to settle on, and its condition's index (0: the
+    reading's own cycle)."""
+
+    ref: np.ndarray
+    inv: np.ndarray
+    step_s: np.ndarray
+    has_cycle: np.ndarray
+    condition: np.ndarray
+
+
+def base_scales(warm: Warmup, speed_policy: bool) -> tuple[np.ndarray, np.ndarray]:
+    """(section state, 1 / scale) of the warm-up's own cycle over `COORDS`; the controller's
+    coordinates count (scale not 0) only for a speed-policy walker."""
+    ref, inv = warm.section()
+    v = PackedView(warm.snapshots)
+    ctrl_ref = np.array([v.phi_cmd[0], v.v_filt[0]])
+    ctrl_inv = np.array([1.0 / PHI_CMD_SCALE_RAD, 1.0 / max(float(np.ptp(v.dx1)), 1e-9)])
+    if not speed_policy:
+        ctrl_inv = np.zeros(2)
+    return np.concatenate([ref, ctrl_ref]), np.concatenate([inv, ctrl_inv])
+
+
+def _keys(warm: Warmup, cond: Mapping[str, np.ndarray]) -> tuple[np.ndarray, tuple]:
+    """Each condition's kernel inputs as bytes (a walker of it started at phase 0), and the
+    inputs themselves (parameter rows, experiment rows, start)."""
+    n = len(next(iter(cond.values())))
+    s, d, t0 = warm.snapshot(np.zeros(n))
+    p, e = scenario.kernel_inputs(
+        warm.reading,
+        cond,
+        t0,
+        x_onset=s[:, S["x1"]],
+        v_steady=warm.speed,
+        cpg_target=warm.cpg_target,
+    )
+    rows = np.ascontiguousarray(np.concatenate([p, e[:, :N_EXP_WALKER]], axis=1))
+    keys = rows.view(np.dtype((np.void, rows.itemsize * rows.shape[1]))).reshape(-1)
+    return keys, (p, e, s, d, t0)
+
+
+def walker_cycles(
+    warm: Warmup,
+    cols: Mapping[str, np.ndarray],
+    backend,
+    h_fall: float,
+    settle_s: float = SETTLE_S,
+) -> Cycles:
+    """Each walker's limit cycle (`Cycles`) for walkers `cols` (`scenario.walker_columns`);
+    condition cycles from `settle_s`-long warm-ups (see the module)."""
+    n = len(next(iter(cols.values())))
+    cond = scenario.persistent(cols)
+    keys, (p, e, s, d, t0) = _keys(warm, cond)
+    unperturbed = scenario.own_values(warm.reading, list(cols))
+    base_key, _ = _keys(warm, scenario.walker_columns(unperturbed, 1))
+    uniq, first, which = np.unique(keys, return_index=True, return_inverse=True)
+    which = which.reshape(-1)
+    speed = e[:, EXP["policy"]] > 0  # the speed policy, as the kernel reads it
+    none = scenario.aperiodic(cols)
+    drift = scenario.drifting(cols)
+    ref = np.zeros((n, len(COORDS)))
+    inv = np.zeros((n, len(COORDS)))
+    step_s = np.full(n, warm.step_s)
+    has = np.zeros(n, dtype=bool)
+    condition = np.zeros(n, dtype=np.int64)
+    todo = []
+    for u, k in enumerate(uniq):
+        idx = np.flatnonzero(which == u)
+        j = first[u]
+        if bytes(k) == bytes(base_key[0]):
+            r, i = base_scales(warm, False)
+            ref[idx], inv[idx], has[idx] = r, i, ~none[idx]
+            continue
+        condition[idx] = u + 1
+        _, i = base_scales(warm, bool(speed[j]))
+        for c, on in drift.items():  # coordinates that are not periodic under it
+            i[COORDS.index(c)] = 0.0 if on[j] else i[COORDS.index(c)]
+        inv[idx] = i
+        cache_key = (repr(backend), h_fall, settle_s, bytes(k))
+        if cache_key not in warm.cycle_cache:
+            todo.append((j, i, cache_key))
+    if todo:
+        rows = np.array([j for j, _, _ in todo])
+        scales = np.array([i for _, i, _ in todo])
+        found = _condition_cycles(warm, p[rows], e[rows], s[rows], d[rows], t0[rows], scales,
+                                  backend, h_fall, settle_s)  # fmt: skip
+        for (_, _, cache_key), got in zip(todo, found, strict=True):
+            warm.cycle_cache[cache_key] = got
+    for u, k in enumerate(uniq):
+        if bytes(k) == bytes(base_key[0]):
+            continue
+        idx = np.flatnonzero(which == u)
+        got = warm.cycle_cache[(repr(backend), h_fall, settle_s, bytes(k))]
+        if got is not None:
+            ref[idx], step_s[idx] = got
+            has[idx] = ~none[idx]
+    return Cycles(ref, inv, step_s, has, condition)
+
+
+def _condition_cycles(warm, p, e, s, d, t0, scales, backend, h_fall, settle_s) -> list:
+    """(section state over `COORDS`, step period in s) of each condition walker (rows of
+    `p`, `e` from phase-0 snapshots `s`, `d` at times `t0`), or None where it did not come
+    back to its cycle within `settle_s` (`scales`: each one's 1 / scale of `COORDS`)."""
+    e = e.copy()
+    e[:, EXP["t_stat"]] = t0 + settle_s / 2  # the step period over the second half
+    r = warm.reading
+    n1 = int(round(settle_s / warm.dt))
+    s, d, _ = backend.simulate(r, s, p, e, d, n1, warm.dt, h_fall=h_fall)
+    n2 = int(np.ceil((N_SECTIONS + 0.6) * 2 * warm.step_s / warm.dt))
+    out: list = []
+    for b in range(0, len(p), BATCH):
+        sl = slice(b, b + BATCH)
+        _, _, tr = backend.simulate(r, s[sl], p[sl], e[sl], d[sl], n2, warm.dt, h_fall=h_fall,
+                                    trace_every=1, n_trace=len(p[sl]))  # fmt: skip
+        assert tr is not None, "a traced run returns its trace"
+        for j in range(len(tr)):
+            out.append(_cycle_of(tr[j], DiscView(d[b + j]), scales[b + j]))
+    return out
+
+
+def _cycle_of(tr: np.ndarray, dv: DiscView, inv: np.ndarray):
+    """The section state and step period of one condition walker's trace `tr` (every step
+    over `N_SECTIONS` strides and more), or None if it is not on a cycle: it fell, stepped
+    twice with one leg, or its touchdown states scatter by more than `CYCLE_TOL` (scaled by
+    `inv`)."""
+    if dv.fallen or dv.diverged or dv.n_alt < 4 or dv.n_same > 0:
+        return None
+    tr = tr[np.isfinite(tr[:, 0])]
+    v = PackedView(tr)
+    at = np.flatnonzero(np.diff(v.t_td_a) != 0)  # the samples at leg A's touchdowns
+    if len(at) < N_SECTIONS:
+        return None
+    at = at[-N_SECTIONS:]
+    # the state compared at a touchdown (`events.settle`): phi_cmd as that touchdown set it
+    x = np.array([[v[c][i] for c in SETTLE_COORDS] + [v.phi_cmd[i + 1], v.v_filt[i]] for i in at])
+    ref = x.mean(axis=0)
+    if float(np.max(np.abs(x - ref) * inv)) > CYCLE_TOL:
+        return None
+    return ref, float(dv.step_sum / dv.n_alt)
+
+
+__all__ = ["COORDS", "Cycles", "base_scales", "walker_cycles"]
