@@ -28,7 +28,7 @@ from kernels.params import Reading
 
 from .analysis.floquet import Multipliers, crossing, fit_multipliers
 from .scenario import kernel_inputs, walker_columns
-from .warmup import run_warmup
+from .warmup import continued_warmup, run_warmup
 
 PX = {n: k for k, n in enumerate(PACKED_NAMES)}  # column of each name in a packed row
 H_SECTION_M = 0.005  # m, swing ankle height that defines the section
@@ -176,12 +176,21 @@ def limit_cycle(
     n_pairs: int | None = None,
     seed: int = 0,
     h_fall: float = 0.5,
+    continue_from: float | None = None,
 ) -> dict:
     """The periodic orbit of `reading` (φ_c held at `phi_c` rad from t = 0 if given) and its
-    Floquet multipliers. Returns the `flexwalk cycle --json` object (SI units)."""
-    if phi_c is not None:
-        reading = replace(reading, params=replace(reading.params, phi_normal=float(phi_c)))
-    warm = run_warmup(reading, backend, dt, warmup_s, h_fall)
+    Floquet multipliers. Returns the `flexwalk cycle --json` object (SI units).
+    `continue_from` (rad): reach `phi_c` by continuation from the gait at that φ_c instead
+    of from the reading's start (`warmup.continued_warmup`)."""
+    if continue_from is not None:
+        if phi_c is None:
+            raise ValueError("continue_from: needs a phi_c to continue to")
+        warm = continued_warmup(reading, backend, dt, phi_c, continue_from, warmup_s, h_fall)
+        reading = warm.reading
+    else:
+        if phi_c is not None:
+            reading = replace(reading, params=replace(reading.params, phi_normal=float(phi_c)))
+        warm = run_warmup(reading, backend, dt, warmup_s, h_fall)
     period = warm.stride_s
     probe = ReturnMap(reading, backend, dt, period, warm.snapshots[0], h_fall)
     row = probe.flow(warm.snapshots[:1])[0]
@@ -209,7 +218,9 @@ def limit_cycle(
     grad = _section_gradient(fmap, z)[sub]
     pairs = n_pairs or PAIRS_PER_DIM * (len(sub) - 1)
     mult = fit_multipliers(f_active, z[sub], scale[sub], grad=grad, h=h, n_pairs=pairs, seed=seed)
-    return _summary(reading, dt, period, stride, z, res, inert, mult, phi_c)
+    out = _summary(reading, dt, period, stride, z, res, inert, mult, phi_c)
+    out["continued_from_phi_c_rad"] = continue_from
+    return out
 
 
 def _section_gradient(fmap: ReturnMap, z: np.ndarray, eps: float = 1e-7) -> np.ndarray:

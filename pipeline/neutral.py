@@ -12,7 +12,7 @@ step run in one batched kernel call.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any
 
 import numpy as np
@@ -47,6 +47,9 @@ class NeutralSettings:
     n_scan: int = 31  # coarse scan points
     n_bisect: int = 6  # bisection steps per edge (range / 30 / 2^6 = 1.6e-4 pi)
     dt: float = 5e-4  # s
+    # measure each edge again at dt / 2 and with a 1.5x longer steady_s (`edge_sensitivity`):
+    # the resolution the chaos at the edge supports
+    sensitivity: bool = False
 
 
 def _walks(
@@ -212,6 +215,66 @@ def _interval(phis: np.ndarray, ok: np.ndarray, normal: float) -> tuple[int, int
     return max(runs, key=lambda r: r[1] - r[0])
 
 
+def _bisect(reading, backend, kind, sizes, inside, outside, st, steps) -> tuple:
+    """Refine brackets (`inside` walks, `outside` falls; rad, NaN: none) of every size at
+    once, `steps` times."""
+    inside, outside = inside.copy(), outside.copy()
+    for _ in range(steps):
+        mid = (inside + outside) / 2
+        live = np.isfinite(mid)
+        w = np.zeros(len(mid), dtype=bool)
+        if live.any():
+            w[live] = _walks(reading, backend, kind, sizes[live], mid[live], st)
+        inside = np.where(live & w, mid, inside)
+        outside = np.where(live & ~w, mid, outside)
+    return inside, outside
+
+
+def edge_sensitivity(reading, backend, kind, sizes, inside, outside, st, margin) -> dict:
+    """Each edge (brackets `inside`/`outside`, rad, of `sizes`) measured again at dt / 2 and
+    with a 1.5x longer steady stretch, from a bracket widened by `margin` rad on each side:
+    the shifts (rad; NaN where the widened bracket no longer brackets: the edge moved by
+    more than `margin`, or the set is not an interval there) and the resolution that they
+    support (the largest shift, at least the bisection's)."""
+    direction = np.sign(outside - inside)
+    out: dict = {}
+    for name, alt in (
+        ("dt_half", replace(st, dt=st.dt / 2)),
+        ("steady_x1.5", replace(st, steady_s=st.steady_s * 1.5)),
+    ):
+        a_in, a_out = inside - direction * margin, outside + direction * margin
+        live = np.isfinite(a_in) & np.isfinite(a_out)
+        both = np.concatenate([a_in, a_out])
+        lv = np.concatenate([live, live])
+        w = np.zeros(len(both), dtype=bool)
+        if lv.any():
+            w[lv] = _walks(reading, backend, kind, np.tile(sizes, 2)[lv], both[lv], alt)
+        ok = live & w[: len(sizes)] & ~w[len(sizes) :]
+        a_in, a_out = np.where(ok, a_in, np.nan), np.where(ok, a_out, np.nan)
+        steps = st.n_bisect + int(np.ceil(np.log2(max(1.0, 2 * margin / np.nanmax(
+            np.abs(outside - inside), initial=1e-12)))))  # fmt: skip
+        e_in, _ = _bisect(reading, backend, kind, sizes, a_in, a_out, alt, steps)
+        out[name] = np.where(ok, e_in - inside, np.nan)
+    return out
+
+
+def _sensitivity_rows(shifts: dict, k: int, z: int, resolution: float) -> dict:
+    """Per edge of size `k`: its shift (π rad) at each alternative setting (None: beyond the
+    widened bracket), and the resolution those support (π rad; None: not bounded)."""
+    out = {}
+    for edge, j in (("phi_b", k), ("phi_f", k + z)):
+        moved = {name: float(v[j]) for name, v in shifts.items()}
+        if all(np.isnan(x) for x in moved.values()):
+            continue  # no edge there (open, or no band)
+        worst = max((abs(x) for x in moved.values()), default=0.0)
+        bounded = not any(np.isnan(x) for x in moved.values())
+        out[edge] = {
+            "shift_over_pi": {n: None if np.isnan(x) else x / PI for n, x in moved.items()},
+            "supported_resolution_over_pi": max(worst, resolution) / PI if bounded else None,
+        }
+    return out
+
+
 def neutral_band(
     reading: Reading,
     backend: Backend,
@@ -237,22 +300,27 @@ def neutral_band(
     lo_out = np.array([grid[e[0] - 1] if e and e[0] > 0 else np.nan for e in edges])
     hi_in = np.array([grid[e[1]] if e else np.nan for e in edges])
     hi_out = np.array([grid[e[1] + 1] if e and e[1] + 1 < len(grid) else np.nan for e in edges])
-    for _ in range(st.n_bisect):
-        mid_lo, mid_hi = (lo_in + lo_out) / 2, (hi_in + hi_out) / 2
-        todo = np.concatenate([mid_lo, mid_hi])
-        live = np.isfinite(todo)
-        w = np.zeros(len(todo), dtype=bool)
-        if live.any():
-            w[live] = _walks(reading, backend, kind, np.tile(sizes, 2)[live], todo[live], st)
-        wl, wh = w[:z], w[z:]
-        lo_in = np.where(np.isfinite(mid_lo) & wl, mid_lo, lo_in)
-        lo_out = np.where(np.isfinite(mid_lo) & ~wl, mid_lo, lo_out)
-        hi_in = np.where(np.isfinite(mid_hi) & wh, mid_hi, hi_in)
-        hi_out = np.where(np.isfinite(mid_hi) & ~wh, mid_hi, hi_out)
+    both_in, both_out = _bisect(
+        reading,
+        backend,
+        kind,
+        np.tile(sizes, 2),
+        np.concatenate([lo_in, hi_in]),
+        np.concatenate([lo_out, hi_out]),
+        st,
+        st.n_bisect,
+    )
+    lo_in, hi_in, lo_out, hi_out = both_in[:z], both_in[z:], both_out[:z], both_out[z:]
+    resolution = float((grid[1] - grid[0]) / 2**st.n_bisect)
+    shifts: dict = {}
+    if st.sensitivity:
+        shifts = edge_sensitivity(
+            reading, backend, kind, np.tile(sizes, 2), both_in, both_out, st, grid[1] - grid[0]
+        )
     rows: list[dict[str, Any]] = []
     for k, size in enumerate(sizes):
         e = edges[k]
-        row = {
+        row: dict[str, Any] = {
             "size": float(size),
             "phi_b_over_pi": None if e is None or np.isnan(lo_out[k]) else float(lo_in[k] / PI),
             "phi_f_over_pi": None if e is None or np.isnan(hi_out[k]) else float(hi_in[k] / PI),
@@ -273,6 +341,8 @@ def neutral_band(
                 and ok[k][np.argmin(abs(grid - normal))]
             ),
         }
+        if shifts:
+            row["edge_sensitivity"] = _sensitivity_rows(shifts, k, z, resolution)
         rows.append(row)
     # the rescue: where the normal phi_c falls, switch to the middle of the shifted band
     need = [k for k, r in enumerate(rows) if not r["normal_walks"] and edges[k] is not None]

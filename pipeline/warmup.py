@@ -7,12 +7,20 @@ continues exactly (bitwise) the trajectory a cold-started walker would have foll
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
 from kernels import batch
-from kernels.layout import CPG_COORDS, NEVER_S, SETTLE_COORDS, D, DiscView, PackedView
+from kernels.layout import (
+    CPG_COORDS,
+    N_STATE,
+    NEVER_S,
+    SETTLE_COORDS,
+    D,
+    DiscView,
+    PackedView,
+)
 from kernels.params import PI, Reading
 
 from .scenario import kernel_inputs, walker_columns
@@ -117,11 +125,27 @@ def unperturbed_touchdowns(warm: Warmup, backend, t_end: float, h_fall: float) -
     return times
 
 
-def run_warmup(reading: Reading, backend, dt: float, warmup_s: float, h_fall: float) -> Warmup:
-    """Integrate one unperturbed walker for `warmup_s`, then record one stride of snapshots."""
-    s, d = batch.initial(reading, 1)
+def run_warmup(
+    reading: Reading,
+    backend,
+    dt: float,
+    warmup_s: float,
+    h_fall: float,
+    start: np.ndarray | None = None,
+) -> Warmup:
+    """Integrate one unperturbed walker for `warmup_s`, then record one stride of snapshots.
+    It starts from the reading's start, or from the packed row `start` (`layout.NX`: a gait
+    to continue, `continued_warmup`), whose clock goes on."""
+    if start is None:
+        s, d = batch.initial(reading, 1)
+    else:
+        row = PackedView(np.asarray(start, dtype=float)[None, :])
+        s, d = row.state.copy(), row.disc.copy()
+        d[:, [D[n] for n in STEADY_SUMS]] = 0.0
+    t0 = float(d[0, D["t"]])
     unperturbed = walker_columns({}, 1)  # every axis at its default, no onset
-    p, e = kernel_inputs(reading, unperturbed, np.array([NEVER_S]), t_stat=np.array([warmup_s / 2]))
+    t_stat = np.array([t0 + warmup_s / 2])
+    p, e = kernel_inputs(reading, unperturbed, np.array([NEVER_S]), t_stat=t_stat)
     n1 = int(round(warmup_s / dt))
     s, d, _ = backend.simulate(reading, s, p, e, d, n1, dt, h_fall=h_fall)
     dv = DiscView(d[0])
@@ -161,3 +185,48 @@ def run_warmup(reading: Reading, backend, dt: float, warmup_s: float, h_fall: fl
         step_s=float(step),
         snapshots=tr[i0:i1].copy(),
     )
+
+
+CONTINUE_STEP_RAD = 0.0025 * PI  # rad, the largest change of phi_c per continuation step
+CONTINUE_HOLD_S = 2.0  # s, each continuation step is held this long
+
+
+def continued_warmup(
+    reading: Reading,
+    backend,
+    dt: float,
+    phi_c: float,
+    from_phi_c: float,
+    warmup_s: float,
+    h_fall: float,
+    step_rad: float = CONTINUE_STEP_RAD,
+    hold_s: float = CONTINUE_HOLD_S,
+) -> Warmup:
+    """The warm-up of `reading` at a constant `phi_c` (rad) reached by continuation: the gait
+    at `from_phi_c` (its own warm-up from the reading's start), then phi_c moved to `phi_c` in
+    steps of at most `step_rad`, each held `hold_s` s, the state carried on; at `phi_c` the
+    usual `warmup_s` and a stride of snapshots. It follows the orbit where a start from rest
+    no longer converges (beyond phi_f, docs/findings/limit-cycle.md)."""
+
+    def at(phi: float) -> Reading:
+        return replace(reading, params=replace(reading.params, phi_normal=float(phi)))
+
+    w = run_warmup(at(from_phi_c), backend, dt, warmup_s, h_fall)
+    row = w.snapshots[-1]
+    n = max(1, int(np.ceil(abs(phi_c - from_phi_c) / step_rad)))
+    for phi in np.linspace(from_phi_c, phi_c, n + 1)[1:-1]:
+        s, d = row[None, :N_STATE].copy(), row[None, N_STATE:].copy()
+        r = at(float(phi))
+        t_stat = np.array([float(d[0, D["t"]])])
+        p, e = kernel_inputs(r, walker_columns({}, 1), np.array([NEVER_S]), t_stat=t_stat)
+        n_hold = int(round(hold_s / dt))
+        s, d, _ = backend.simulate(r, s, p, e, d, n_hold, dt, h_fall=h_fall)
+        dv = DiscView(d[0])
+        if dv.fallen or dv.diverged or dv.n_same > 0:
+            raise WarmupError(
+                f"model reading {reading.name!r}: the continuation from φ_c = "
+                f"{from_phi_c / PI:.4g}π lost the gait at φ_c = {phi / PI:.4g}π "
+                f"({'a fall' if dv.fallen else 'same-leg steps' if dv.n_same else 'diverged'})"
+            )
+        row = np.concatenate([s[0], d[0]])
+    return run_warmup(at(phi_c), backend, dt, warmup_s, h_fall, start=row)

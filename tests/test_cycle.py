@@ -183,3 +183,10 @@ def test_cycle_cli_bad_input(capsys):
 
     assert main(["cycle", "--pairs", "0"]) == 2
     assert "--pairs" in capsys.readouterr().err
+
+
+def test_cycle_cli_continue_from_needs_a_target(capsys):
+    from pipeline.cli import main
+
+    assert main(["cycle", "--continue-from", "0.08pi"]) == 2
+    assert "--continue-from: needs --phi-c" in capsys.readouterr().err

@@ -5,6 +5,7 @@ the air, level ground from other inputs) are in test_scenario.py."""
 from __future__ import annotations
 
 import json
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -289,3 +290,38 @@ def test_slopes_and_steps_reach_the_dataset_and_the_walker(ti_backend, tmp_path)
     bad = tmp_path / "bad.toml"
     bad.write_text("[axes]\nslope_rad = [0.5]\n")
     assert main(["sweep", str(bad), "--out", str(tmp_path / "b"), "--quiet"]) == 2
+
+
+def test_edge_sensitivity_finds_an_edge_that_moves_with_dt_and_horizon(monkeypatch):
+    """A synthetic walking rule whose edge sits at 0.06π, 0.001π higher at dt / 2 and
+    0.002π lower over a 1.5x longer run: the sensitivity reports those shifts, and the
+    supported resolution is the larger of them."""
+    from pipeline import neutral
+
+    def edge(st):
+        return (0.06 + (0.001 if st.dt < 5e-4 else 0) - (0.002 if st.steady_s > 20 else 0)) * PI
+
+    def walks(reading, backend, kind, sizes, phis, st, phi_m=None, window=None):
+        return np.asarray(phis) < edge(st)
+
+    monkeypatch.setattr(neutral, "_walks", walks)
+    st = neutral.NeutralSettings(sensitivity=True)
+    r = neutral.neutral_band(WALK, None, "sustained_force_N", [0.0], st)
+    b = r["bands"][0]
+    assert b["phi_f_over_pi"] == pytest.approx(0.06, abs=2e-4)
+    sens = b["edge_sensitivity"]["phi_f"]
+    assert sens["shift_over_pi"]["dt_half"] == pytest.approx(0.001, abs=3e-4)
+    assert sens["shift_over_pi"]["steady_x1.5"] == pytest.approx(-0.002, abs=3e-4)
+    assert sens["supported_resolution_over_pi"] == pytest.approx(0.002, abs=3e-4)
+    assert "phi_b" not in b["edge_sensitivity"]  # open below: no edge to measure
+
+
+def test_continuation_follows_the_gait_past_where_a_start_from_rest_converges(ti_backend):
+    from pipeline.warmup import WarmupError, continued_warmup, run_warmup
+
+    at = replace(WALK, params=replace(WALK.params, phi_normal=0.09 * PI))
+    with pytest.raises(WarmupError, match="not necessarily the end"):
+        run_warmup(at, ti_backend, 1e-4, 10.0, 0.5)
+    w = continued_warmup(WALK, ti_backend, 1e-4, 0.09 * PI, 0.08 * PI, 10.0, 0.5)
+    assert w.reading.params.phi_normal == 0.09 * PI
+    assert 0.3 < w.step_s < 0.4 and w.speed > 0.8  # a steady gait at 0.09π

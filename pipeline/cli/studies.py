@@ -38,6 +38,8 @@ def cmd_cycle(args) -> int:
     from ..warmup import WarmupError
 
     reading = load_reading(args.model)
+    if args.continue_from is not None and args.phi_c is None:
+        raise UsageError("--continue-from: needs --phi-c, the φ_c to continue the orbit to")
     backend = _backend(args)
     try:
         res = limit_cycle(
@@ -48,6 +50,7 @@ def cmd_cycle(args) -> int:
             h=args.fd_step,
             n_pairs=args.pairs,
             seed=args.seed,
+            continue_from=args.continue_from,
         )
     except (CycleError, WarmupError) as e:
         raise UsageError(str(e)) from None
@@ -88,7 +91,8 @@ def cmd_neutral(args) -> int:
         _out_file(args.figure, "--figure", PLOT_FORMATS)
     reading = load_reading(args.model)
     backend = _backend(args)
-    res = neutral_band(reading, backend, args.kind, sizes, NeutralSettings(dt=args.dt))
+    st = NeutralSettings(dt=args.dt, sensitivity=not args.no_sensitivity)
+    res = neutral_band(reading, backend, args.kind, sizes, st)
     if args.figure:
         from ..neutral import band_figure
 
@@ -113,6 +117,16 @@ def cmd_neutral(args) -> int:
             if key in r:
                 line += f"; φ_m {r[key]['phi_m_over_pi']:.3f}π {key[7:]}: {r[key]['walks']}"
         print(line)
+        for edge, sens in r.get("edge_sensitivity", {}).items():
+            moved = ", ".join(
+                f"{n}: " + ("beyond the scan step" if x is None else f"{x:+.1e}π")
+                for n, x in sens["shift_over_pi"].items()
+            )
+            res_ = sens["supported_resolution_over_pi"]
+            print(
+                f"            {edge} moves ({moved}); supported resolution "
+                + ("not bounded here" if res_ is None else f"±{res_:.1e}π")
+            )
     return 0
 
 
@@ -144,6 +158,13 @@ def add_cycle(command, common, model_arg) -> None:
         type=_angle,
         default=None,
         help="hold phi_c at this angle from t = 0 (rad, or e.g. 0.06pi)",
+    )
+    p.add_argument(
+        "--continue-from",
+        type=_angle,
+        default=None,
+        help="reach --phi-c by continuation from the gait at this phi_c (steps of 0.0025pi, "
+        "2 s each), following the orbit where a start from rest does not converge",
     )
     p.add_argument("--dt", type=_dt, default=DT_CYCLE_S, help="RK4 step (s)")
     p.add_argument(
@@ -185,6 +206,11 @@ def add_neutral(command, common, model_arg) -> None:
         help="comma-separated sizes of the perturbation, in its unit",
     )
     p.add_argument("--dt", type=_dt, default=Settings().dt_s, help="RK4 step (s)")
+    p.add_argument(
+        "--no-sensitivity",
+        action="store_true",
+        help="skip measuring each edge again at dt/2 and a 1.5x longer run (about 2x faster)",
+    )
     p.add_argument("--figure", default=None, help="also draw the band against the size")
     p.add_argument("--json", action="store_true", help="print one JSON object on stdout")
     p.set_defaults(func=cmd_neutral)
