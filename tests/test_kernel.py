@@ -5,7 +5,7 @@ import pytest
 
 from kernels import batch, reference, taichi_backend
 from kernels import equations as eq
-from kernels.params import Reading, Variant, load_reading
+from kernels.params import DEFAULT_READING, Reading, Variant, load_reading
 
 
 def _random_batch(r, rng, n=64):
@@ -132,6 +132,21 @@ def test_fallen_walkers_stop_integrating(ti_backend):
 
 
 def test_diverging_walker_is_flagged_not_walking(ti_backend):
+    """A walker whose state runs away (sum |state| > 1e8) is frozen as diverged."""
+    from pipeline.classify import Thresholds, outcome, summarize
+
+    r = load_reading(DEFAULT_READING)
+    s, d = batch.initial(r, 1)
+    s[0, 8] = 2e8  # rad/s: beyond the divergence test's bound
+    s, d, _ = ti_backend.simulate(r, s, batch.param_rows(r, 1), batch.exp_rows(1), d, 4000, 1e-3)
+    m = summarize(s, d, r.params)
+    assert outcome(m, Thresholds())[0] == "diverged"
+    assert m["t_end_s"][0] < 0.01  # at once, and the walker is frozen from then on
+    assert not m["fallen"][0]  # a divergence is not reported as a fall either
+
+
+@pytest.mark.slow  # a switch no shipped reading uses: its own kernel
+def test_the_literal_squared_damper_blows_up(ti_backend):
     from pipeline.classify import Thresholds, outcome, summarize
 
     r = Reading(variant=Variant(posture_damping="literal_square", gate="always"))
@@ -139,9 +154,8 @@ def test_diverging_walker_is_flagged_not_walking(ti_backend):
     s[0, 8] = 30.0
     s, d, _ = ti_backend.simulate(r, s, batch.param_rows(r, 1), batch.exp_rows(1), d, 4000, 1e-3)
     m = summarize(s, d, r.params)
-    assert outcome(m, Thresholds())[0] == "diverged"  # the literal squared damper blows up
-    assert m["t_end_s"][0] < 0.01  # at once, and the walker is frozen from then on
-    assert not m["fallen"][0]  # a divergence is not reported as a fall either
+    assert outcome(m, Thresholds())[0] == "diverged"
+    assert m["t_end_s"][0] < 0.01
 
 
 def test_polynomial_sincos_matches_libm_to_one_ulp():

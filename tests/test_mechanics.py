@@ -104,7 +104,9 @@ def _passive_state(n=1):
     return r, s, d
 
 
-@pytest.mark.parametrize("inertia", ["seed", "rod"])
+# the rod inertia is a switch no shipped reading uses: its own kernel, in test-slow (its mass
+# matrix is checked against sympy above in make test)
+@pytest.mark.parametrize("inertia", ["seed", pytest.param("rod", marks=pytest.mark.slow)])
 def test_passive_body_conserves_energy(sym, ti_backend, inertia):
     r, s, d = _passive_state()
     r = Reading(variant=Variant(inertia=inertia), params=r.params, start=r.start)

@@ -8,9 +8,9 @@ import numpy as np
 from kernels import batch, reference
 from kernels import equations as eq
 from kernels.layout import CPG_COORDS, EXP, D, S
-from kernels.params import load_reading
+from kernels.params import DEFAULT_READING, load_reading
 
-WALK = load_reading("walking")
+READING = load_reading(DEFAULT_READING)  # the kernel the suite compiles anyway
 TARGET = np.linspace(-1.0, 1.0, len(CPG_COORDS))
 
 
@@ -19,7 +19,7 @@ def _cols(a: np.ndarray) -> list:
 
 
 def _reset(r: float, touched: bool, t: float = 2.0, onset: float = 1.0) -> tuple:
-    s, d = batch.initial(WALK, 1)
+    s, d = batch.initial(READING, 1)
     s[0, S["u3"]], s[0, S["v7"]] = 0.37, -0.81
     d[0, D["t_td_a"]] = t if touched else t - 0.1
     e = batch.exp_rows(
@@ -46,7 +46,7 @@ def test_a_full_reset_lands_on_the_target_a_half_reset_halfway_and_zero_nowhere(
 
 def _batch(resets):
     n = len(resets)
-    s, d = batch.initial(WALK, n)
+    s, d = batch.initial(READING, n)
     e = batch.exp_rows(
         n,
         force=-120.0,
@@ -55,7 +55,7 @@ def _batch(resets):
         cpg_reset=np.asarray(resets, float),
         **{f"reset_{c}": v for c, v in zip(CPG_COORDS, TARGET * 0.1, strict=True)},
     )
-    return s, d, batch.param_rows(WALK, n), e
+    return s, d, batch.param_rows(READING, n), e
 
 
 def test_kernel_equals_the_reference_with_resets(ti_backend):
@@ -63,7 +63,7 @@ def test_kernel_equals_the_reference_with_resets(ti_backend):
     the reset happens (the two walkers part) and both backends agree to 1e-9."""
     from pipeline.warmup import run_warmup
 
-    w = run_warmup(WALK, ti_backend, 5e-4, 6.0, 0.5)
+    w = run_warmup(READING, ti_backend, 5e-4, 6.0, 0.5)
     s, d, t0 = w.snapshot(np.array([0.95, 0.95]))
     e = batch.exp_rows(
         2,
@@ -71,10 +71,10 @@ def test_kernel_equals_the_reference_with_resets(ti_backend):
         cpg_reset=np.array([1.0, 0.0]),
         **{f"reset_{c}": v for c, v in zip(CPG_COORDS, TARGET * 0.1, strict=True)},
     )
-    p = batch.param_rows(WALK, 2)
+    p = batch.param_rows(READING, 2)
     n = 200
-    s1, d1, _ = ti_backend.simulate(WALK, s, p, e, d, n, 5e-4)
-    s2, d2, _ = reference.simulate(WALK, s, p, e, d, n, 5e-4)
+    s1, d1, _ = ti_backend.simulate(READING, s, p, e, d, n, 5e-4)
+    s2, d2, _ = reference.simulate(READING, s, p, e, d, n, 5e-4)
     assert d1[0, D["t_td_a"]] > t0[0] and not np.array_equal(s1[0], s1[1])  # it reset
     assert np.max(np.abs(s1 - s2)) < 1e-9
 
@@ -82,10 +82,10 @@ def test_kernel_equals_the_reference_with_resets(ti_backend):
 def test_zero_reset_is_bitwise_no_reset_in_a_reset_kernel(ti_backend):
     s, d, p, e = _batch([0.0, 1.0])
     n = 3000
-    mixed = ti_backend.simulate(WALK, s, p, e, d, n, 5e-4)
+    mixed = ti_backend.simulate(READING, s, p, e, d, n, 5e-4)
     plain_e = e[:1].copy()
     plain_e[0, EXP["cpg_reset"]] = 0.0
-    plain = ti_backend.simulate(WALK, s[:1], p[:1], plain_e, d[:1], n, 5e-4)
+    plain = ti_backend.simulate(READING, s[:1], p[:1], plain_e, d[:1], n, 5e-4)
     assert np.array_equal(mixed[0][0], plain[0][0]) and np.array_equal(mixed[1][0], plain[1][0])
     # the mixed batch did run the reset: its resetting walker, same start, ends elsewhere
     assert mixed[1][1, D["n_td_a"]] >= 1 and not np.array_equal(mixed[0][1], mixed[0][0])

@@ -10,7 +10,7 @@ import pytest
 from kernels import batch, reference
 from kernels.body import rough_level
 from kernels.layout import EXP, D, S
-from kernels.params import load_reading
+from kernels.params import DEFAULT_READING, load_reading
 from pipeline.analysis.metastability import (
     exact_interval,
     geometric_mfpt,
@@ -18,7 +18,7 @@ from pipeline.analysis.metastability import (
     seed_bootstrap,
 )
 
-WALK = load_reading("walking")
+READING = load_reading(DEFAULT_READING)  # the kernel the suite compiles anyway
 
 
 def _levels(seed: float, sigma: float = 0.02, step: float = 0.3, n: int = 4000) -> np.ndarray:
@@ -43,11 +43,11 @@ def test_the_levels_are_a_seeds_standard_normal_numbers():
 
 def _rough_batch(sigmas, rough_x=0.3):
     n = len(sigmas)
-    s, d = batch.initial(WALK, n)
+    s, d = batch.initial(READING, n)
     e = batch.exp_rows(
         n, rough_x=rough_x, rough_sigma=np.asarray(sigmas, float), rough_step=0.3, rough_seed=7.0
     )
-    return s, d, batch.param_rows(WALK, n), e
+    return s, d, batch.param_rows(READING, n), e
 
 
 def test_kernel_equals_the_reference_on_rough_ground(ti_backend):
@@ -55,8 +55,8 @@ def test_kernel_equals_the_reference_on_rough_ground(ti_backend):
     Taichi kernel and the NumPy reference agree to 1e-9 (the level trajectory's tolerance)."""
     s, d, p, e = _rough_batch([0.02, 0.0], rough_x=-5.0)
     n = int(0.3 / 5e-4)
-    s1, d1, _ = ti_backend.simulate(WALK, s, p, e, d, n, 5e-4)
-    s2, d2, _ = reference.simulate(WALK, s, p, e, d, n, 5e-4)
+    s1, d1, _ = ti_backend.simulate(READING, s, p, e, d, n, 5e-4)
+    s2, d2, _ = reference.simulate(READING, s, p, e, d, n, 5e-4)
     assert d1[0, D["rough_a"]] != 0.0 or d1[0, D["rough_b"]] != 0.0  # it stood on rough ground
     assert np.max(np.abs(s1 - s2)) < 1e-9
     np.testing.assert_array_equal(d1[:, D["n_td_a"]], d2[:, D["n_td_a"]])
@@ -67,10 +67,10 @@ def test_zero_sigma_is_bitwise_level_ground_in_a_rough_kernel(ti_backend):
     bitwise where the level-ground kernel leaves it; the rough walker does not."""
     s, d, p, e = _rough_batch([0.0, 0.03])
     n = 6000
-    mixed = ti_backend.simulate(WALK, s, p, e, d, n, 5e-4)
-    alone = ti_backend.simulate(WALK, s[:1], p[:1], e[:1], d[:1], n, 5e-4)
+    mixed = ti_backend.simulate(READING, s, p, e, d, n, 5e-4)
+    alone = ti_backend.simulate(READING, s[:1], p[:1], e[:1], d[:1], n, 5e-4)
     level = batch.exp_rows(1)
-    plain = ti_backend.simulate(WALK, s[:1], p[:1], level, d[:1], n, 5e-4)
+    plain = ti_backend.simulate(READING, s[:1], p[:1], level, d[:1], n, 5e-4)
     assert e[0, EXP["rough_x"]] == 0.3 and level[0, EXP["rough_x"]] != 0.3  # inputs differ
     for k in (0, 1):
         assert np.array_equal(mixed[k][0], alone[k][0]) and np.array_equal(alone[k][0], plain[k][0])

@@ -94,7 +94,8 @@ def test_schema_and_provenance_round_trip(smoke_run):
     assert man["done"] == [0, 1, 2]
 
 
-@pytest.mark.parametrize("contact_force", ["flag", "seed"])
+# the seed's contact rule is a switch no shipped reading uses: its own kernel, in test-slow
+@pytest.mark.parametrize("contact_force", ["flag", pytest.param("seed", marks=pytest.mark.slow)])
 def test_warm_start_equals_cold_start(ti_backend, contact_force):
     r = load_reading("walking")
     r = replace(r, variant=replace(r.variant, contact_force=contact_force))
