@@ -6,10 +6,12 @@ A walker's *condition* is what still acts on it once its transients are over
 own parameters or weights, the speed policy, phi_m held for the rest of the run. Walkers
 whose condition has the unperturbed walker's kernel inputs share the warm-up's cycle
 (`Warmup.section`, bit for bit what the early exit always compared with). Every other
-condition gets a cycle of its own, from its own warm-up: one walker of that condition,
-started on the reading's cycle at phase 0 with the condition acting from there, run
-`SETTLE_S`; the mean of its last `N_SECTIONS` leg A touchdown states is the condition's
-section state if each of them lies within `CYCLE_TOL` of it (else the condition has no cycle to settle on, and
+condition gets a cycle of its own, from its own warm-up: walkers of that condition, started
+on the reading's cycle at the phases `START_PHASES` with the condition acting from there,
+run `SETTLE_S` or `HORIZONS` horizons, whichever is longer; each start's section state is
+the mean of its last `N_SECTIONS` leg A touchdown states, if each of them lies within
+`CYCLE_TOL` of it, and the condition's is their mean, if every start walked the whole run
+and all found the same state (else the condition has no cycle to settle on, and
 its walkers run their whole horizon). Random ground has none (`Axis.periodic`). The
 condition's step period is its walkers' reference rhythm: a walker under a sustained
 perturbation has recovered when it walks its condition's steady gait again.
@@ -46,7 +48,17 @@ COORDS = SETTLE_COORDS + SETTLE_DISC
 # [phi_b, phi_f] of the shipped readings), the filtered speed in the hip speed's range.
 PHI_CMD_SCALE_RAD = 0.1 * PI
 BATCH = 16  # condition warm-ups traced at once (each trace is about 4 MB)
-SETTLE_S = 30.0  # s, a condition's own warm-up (conditions converge more slowly than pushes)
+SETTLE_S = 30.0  # s, a condition's own warm-up at least (conditions converge more slowly)
+# ... and at least this many horizons: a condition's gait can be metastable (one under a
+# +40 N tailwind and the speed policy walked 54.7 s, then fell), and a walker retired on a
+# gait that falls within its horizon would be a wrong outcome
+HORIZONS = 3.0
+# the condition is run from these onset phases; every start must walk the whole run and come
+# to the same section state (within `CYCLE_TOL`): one attractor, reached from the gait cycle
+START_PHASES = (0.0, 0.25, 0.5, 0.75)
+# a start that falls within the first of those horizons fell in the transient (tripped on a
+# step it met at a bad phase), not off the cycle: it is left out, if two others agree
+TRANSIENT = "fell in the transient"
 N_SECTIONS = 4  # leg A touchdowns that make a condition's section state (their mean)
 # a condition walker is on its cycle when each of its last `N_SECTIONS` touchdown states lies
 # within this (the early exit's scaled distance) of their mean: half the default
@@ -102,12 +114,15 @@ def _keys(warm: Warmup, cond: Mapping[str, np.ndarray]) -> tuple[np.ndarray, tup
 def walker_cycles(
     warm: Warmup,
     cols: Mapping[str, np.ndarray],
+    horizon_s: float,
     backend,
     h_fall: float,
     settle_s: float = SETTLE_S,
 ) -> Cycles:
-    """Each walker's limit cycle (`Cycles`) for walkers `cols` (`scenario.walker_columns`);
-    condition cycles from `settle_s`-long warm-ups (see the module)."""
+    """Each walker's limit cycle (`Cycles`) for walkers `cols` (`scenario.walker_columns`)
+    of a `horizon_s` run; condition cycles from warm-ups of max(`settle_s`, `HORIZONS` x
+    `horizon_s`) from every phase of `START_PHASES` (see the module)."""
+    settle_s = max(settle_s, HORIZONS * horizon_s)
     n = len(next(iter(cols.values())))
     cond = scenario.persistent(cols)
     keys, (p, e, s, d, t0) = _keys(warm, cond)
@@ -140,12 +155,16 @@ def walker_cycles(
         if cache_key not in warm.cycle_cache:
             todo.append((j, i, cache_key))
     if todo:
+        m = len(START_PHASES)
         rows = np.array([j for j, _, _ in todo])
-        scales = np.array([i for _, i, _ in todo])
-        found = _condition_cycles(warm, p[rows], e[rows], s[rows], d[rows], t0[rows], scales,
-                                  backend, h_fall, settle_s)  # fmt: skip
-        for (_, _, cache_key), got in zip(todo, found, strict=True):
-            warm.cycle_cache[cache_key] = got
+        rep = {k: np.repeat(np.asarray(v)[rows], m) for k, v in cond.items()}
+        s_, d_, t_ = warm.snapshot(np.tile(START_PHASES, len(rows)))
+        p_, e_ = scenario.kernel_inputs(warm.reading, rep, t_, x_onset=s_[:, S["x1"]],
+                                        v_steady=warm.speed, cpg_target=warm.cpg_target)  # fmt: skip
+        scales = np.repeat(np.array([i for _, i, _ in todo]), m, axis=0)
+        found = _condition_cycles(warm, p_, e_, s_, d_, t_, scales, backend, h_fall, settle_s)
+        for q, (_, i, cache_key) in enumerate(todo):
+            warm.cycle_cache[cache_key] = _one_cycle(found[q * m : (q + 1) * m], i)
     for u, k in enumerate(uniq):
         if bytes(k) == bytes(base_key[0]):
             continue
@@ -155,6 +174,20 @@ def walker_cycles(
             ref[idx], step_s[idx] = got
             has[idx] = ~none[idx]
     return Cycles(ref, inv, step_s, has, condition)
+
+
+def _one_cycle(starts: list, inv: np.ndarray):
+    """The condition's section state and step period from its starts' (`_cycle_of` each), or
+    None unless every start that did not fall in the transient found a cycle, at least two
+    did, and all found the same one (within `CYCLE_TOL`)."""
+    starts = [x for x in starts if not isinstance(x, str)]
+    if len(starts) < 2 or any(x is None for x in starts):
+        return None
+    refs = np.array([r for r, _ in starts])
+    ref = refs.mean(axis=0)
+    if float(np.max(np.abs(refs - ref) * inv)) > CYCLE_TOL:
+        return None  # two gaits, or one still converging
+    return ref, float(np.mean([st for _, st in starts]))
 
 
 def _condition_cycles(warm, p, e, s, d, t0, scales, backend, h_fall, settle_s) -> list:
@@ -167,6 +200,7 @@ def _condition_cycles(warm, p, e, s, d, t0, scales, backend, h_fall, settle_s) -
     n1 = int(round(settle_s / warm.dt))
     s, d, _ = backend.simulate(r, s, p, e, d, n1, warm.dt, h_fall=h_fall)
     n2 = int(np.ceil((N_SECTIONS + 0.6) * 2 * warm.step_s / warm.dt))
+    early = t0 + settle_s / HORIZONS  # s: a fall before this is the transient's
     out: list = []
     for b in range(0, len(p), BATCH):
         sl = slice(b, b + BATCH)
@@ -174,7 +208,9 @@ def _condition_cycles(warm, p, e, s, d, t0, scales, backend, h_fall, settle_s) -
                                     trace_every=1, n_trace=len(p[sl]))  # fmt: skip
         assert tr is not None, "a traced run returns its trace"
         for j in range(len(tr)):
-            out.append(_cycle_of(tr[j], DiscView(d[b + j]), scales[b + j]))
+            dv = DiscView(d[b + j])
+            fell_early = dv.fallen and dv.t_fall < early[b + j]
+            out.append(TRANSIENT if fell_early else _cycle_of(tr[j], dv, scales[b + j]))
     return out
 
 

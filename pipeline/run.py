@@ -71,7 +71,7 @@ def run_chunk(
     table = axes.dataset_axes(list(cols))
     s, d, onset = scenario.start(warm, cols)
     # each walker's own limit cycle: its rhythm for the recovery test, and the early exit's
-    cyc = walker_cycles(warm, cols, backend, thresholds.h_fall_m)
+    cyc = walker_cycles(warm, cols, horizon_s, backend, thresholds.h_fall_m)
     fixed: dict = {
         "step_ref": cyc.step_s,
         "recover_tol": thresholds.recover_tol,

@@ -118,7 +118,7 @@ def test_a_lasting_condition_has_its_own_cycle_and_the_unperturbed_the_warmups(t
         },
         4,
     )
-    c = conditions.walker_cycles(w, cols, ti_backend, 0.5, settle_s=15.0)
+    c = conditions.walker_cycles(w, cols, 5.0, ti_backend, 0.5, settle_s=15.0)
     ref, inv = conditions.base_scales(w, False)
     assert np.array_equal(c.ref[0], ref) and np.array_equal(c.inv[0], inv)  # a push ends
     assert c.step_s[0] == w.step_s and c.condition[0] == 0
