@@ -153,6 +153,16 @@ def test_the_contact_gate_needs_contact_and_the_foot_at_the_ground():
     assert posture_gates(U, _K(), 0.0, d, PV, Variant(gate="always")) == (1.0, 1.0)
 
 
+def test_the_contact_gate_reads_each_legs_own_rough_level():
+    """On rough ground each ankle's ground is the level drawn under that leg: A at -0.01 m
+    is above a level of -0.02 m (shut), B at +0.02 m is below one of +0.03 m (open)."""
+    e, v = exp(), Variant(gate="contact", ground="rough")
+    d = disc(contact_a=1.0, contact_b=1.0, rough_a=-0.02, rough_b=0.03)
+    assert posture_gates(U, _K(), 0.0, d, PV, v, e) == (0.0, 1.0)
+    d = disc(contact_a=1.0, contact_b=1.0, rough_a=0.0, rough_b=0.0)
+    assert posture_gates(U, _K(), 0.0, d, PV, v, e) == (1.0, 0.0)  # the level ground's
+
+
 def test_a_latched_gate_opens_its_delay_after_the_latch_is_set():
     d = disc(latch_a=1.0, t_set_a=2.0, latch_b=0.0, t_set_b=2.0)
     v = Variant(gate="swing_extreme")
@@ -162,6 +172,9 @@ def test_a_latched_gate_opens_its_delay_after_the_latch_is_set():
     assert posture_gates(U, _K(), 2.0, d, PV, v) == (0.0, 1.0)
     d = disc(latch_a=0.0, t_set_a=2.0, latch_b=1.0, t_set_b=2.0)
     assert posture_gates(U, _K(), 2.05, d, PV, v) == (0.0, 1.0)  # B exactly at its delay
+    assert posture_gates(U, _K(), 2.049, d, PV, v) == (0.0, 0.0)  # B just before it
+    d = disc(latch_a=0.0, t_set_a=-5.0, latch_b=1.0, t_set_b=-5.0)  # set long ago
+    assert posture_gates(U, _K(), 1.0, d, PV, v) == (0.0, 1.0)
 
 
 def test_the_posture_torque_is_eq2_with_its_damper():
