@@ -30,6 +30,13 @@ def for_batch(reading: Reading, exp: np.ndarray) -> Reading:
     return reading if v == reading.variant else replace(reading, variant=v)
 
 
+def row_keys(rows: np.ndarray) -> np.ndarray:
+    """One hashable key per row of a 2-D float array, equal exactly where the rows are
+    equal bit for bit (for `np.unique` over rows)."""
+    rows = np.ascontiguousarray(rows, dtype=np.float64)
+    return rows.view(np.dtype((np.void, rows.itemsize * rows.shape[1]))).reshape(-1)
+
+
 def exp_rows(n: int, **values: float | np.ndarray) -> np.ndarray:
     """Experiment inputs, shape (n, len(EXP_NAMES)); unnamed inputs mean 'no push'. Walkers
     of a sweep's axes get theirs from `pipeline.scenario`, which owns the axis rules."""

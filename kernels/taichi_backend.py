@@ -341,9 +341,7 @@ def _table(rows: np.ndarray, fp) -> tuple[np.ndarray, np.ndarray]:
         same &= bits[:, k] == bits[0, k]
     if same.all():
         return np.ascontiguousarray(rows[:1], dtype=fp), np.zeros(len(rows), dtype=np.int32)
-    rows = np.ascontiguousarray(rows)
-    keys = rows.view(np.dtype((np.void, rows.itemsize * rows.shape[1]))).reshape(-1)
-    _, first, which = np.unique(keys, return_index=True, return_inverse=True)
+    _, first, which = np.unique(batch.row_keys(rows), return_index=True, return_inverse=True)
     table = np.ascontiguousarray(rows[first], dtype=fp)
     return table, np.ascontiguousarray(which.reshape(-1), dtype=np.int32)
 

@@ -28,6 +28,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from kernels import batch
 from kernels.layout import (
     EXP,
     N_EXP_WALKER,
@@ -64,7 +65,7 @@ N_SECTIONS = 4  # leg A touchdowns that make a condition's section state (their 
 # within this (the early exit's scaled distance) of their mean: half the default
 # early_exit_eps, and independent of it, so the recovery rhythm does not depend on whether
 # early exit is on. The touchdown is sampled every dt, so even the unperturbed walker's
-# section states scatter by about 0.02 (docs/findings/early-exit.md).
+# section states scatter by about 0.02 (docs/PERFORMANCE.md, "Every kind on its own cycle").
 CYCLE_TOL = 0.025
 
 
@@ -106,8 +107,7 @@ def _keys(warm: Warmup, cond: Mapping[str, np.ndarray]) -> tuple[np.ndarray, tup
         v_steady=warm.speed,
         cpg_target=warm.cpg_target,
     )
-    rows = np.ascontiguousarray(np.concatenate([p, e[:, :N_EXP_WALKER]], axis=1))
-    keys = rows.view(np.dtype((np.void, rows.itemsize * rows.shape[1]))).reshape(-1)
+    keys = batch.row_keys(np.concatenate([p, e[:, :N_EXP_WALKER]], axis=1))
     return keys, (p, e, s, d, t0)
 
 
@@ -192,8 +192,9 @@ def _one_cycle(starts: list, inv: np.ndarray):
 
 def _condition_cycles(warm, p, e, s, d, t0, scales, backend, h_fall, settle_s) -> list:
     """(section state over `COORDS`, step period in s) of each condition walker (rows of
-    `p`, `e` from phase-0 snapshots `s`, `d` at times `t0`), or None where it did not come
-    back to its cycle within `settle_s` (`scales`: each one's 1 / scale of `COORDS`)."""
+    `p`, `e` from the snapshots `s`, `d` at times `t0`, one per start), `TRANSIENT` where it
+    fell within the first horizon, or None where it did not come back to its cycle within
+    `settle_s` (`scales`: each one's 1 / scale of `COORDS`)."""
     e = e.copy()
     e[:, EXP["t_stat"]] = t0 + settle_s / 2  # the step period over the second half
     r = warm.reading
