@@ -30,7 +30,7 @@ test: setup
 test-slow: setup mutation
 	$(PY) -m pytest -q -m slow
 
-# mutants of pipeline/classify.py and kernels/control.py ([tool.mutmut] in pyproject.toml), about 1.5 minutes;
+# mutants of pipeline/stages/classify.py and kernels/control.py ([tool.mutmut] in pyproject.toml), about 1.5 minutes;
 # fails below a 90 % score for either file (scripts/mutation_score.py lists the survivors)
 mutation: setup
 	rm -rf mutants

@@ -36,12 +36,11 @@ from kernels.layout import (
     is_held,
 )
 from kernels.params import PARAM_INDEX, Reading, weight_pattern, weight_vector
-
-from .axes import AXES, AXIS, dataset_axes, get_axis, is_dynamic
+from pipeline.axes import AXES, AXIS, dataset_axes, get_axis, is_dynamic
 
 
 class Snapshots(Protocol):
-    """What a sweep walker starts from (`pipeline.warmup.Warmup`, which itself runs the
+    """What a sweep walker starts from (`pipeline.stages.warmup.Warmup`, which itself runs the
     unperturbed walker through this module)."""
 
     def snapshot(self, phase: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]: ...
@@ -276,7 +275,7 @@ def early_exit_inputs(
 ) -> dict[str, Any]:
     """The early exit's experiment inputs: compare leg A touchdowns with each walker's limit
     cycle on its section (`ref`, `inv`: (n, coordinates) state and 1 / scale of
-    `SETTLE_COORDS` + `SETTLE_DISC`; `pipeline.conditions`) once every window after onset
+    `SETTLE_COORDS` + `SETTLE_DISC`; `pipeline.stages.conditions`) once every window after onset
     (`Axis.waits`) and every perturbation that ends (`Axis.lasts`) is over; one held for the
     rest of the run is the walker's condition (`persistent`). A walker without
     a cycle (`has_cycle` False: rough ground, a condition that does not settle) never

@@ -56,10 +56,10 @@ def synthetic() -> dict:
 def walker(dense_dir: Path) -> list[dict]:
     from kernels.params import PI
     from kernels.taichi_backend import TaichiBackend
-    from pipeline import store
-    from pipeline.adaptive import run_adaptive
     from pipeline.analysis.thresholds import thresholds_table
-    from pipeline.config import load_config
+    from pipeline.stages import store
+    from pipeline.stages.adaptive import run_adaptive
+    from pipeline.stages.config import load_config
 
     backend = TaichiBackend("cpu", threads=2)
     df = store.read_dataset(dense_dir)

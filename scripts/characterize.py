@@ -17,8 +17,8 @@ from kernels import batch, reference
 from kernels import equations as eq
 from kernels import taichi_backend as tb
 from kernels.params import PI, Params, Variant, load_reading, with_params
-from pipeline.calibrate import closeness
-from pipeline.classify import Thresholds, outcome, summarize
+from pipeline.stages.classify import Thresholds, outcome, summarize
+from pipeline.tools.calibrate import closeness
 
 D = eq.D
 
@@ -128,7 +128,7 @@ def phi_band(walk, t_end=30.0, dt=5e-4):
 
 
 def main() -> None:
-    from pipeline.run import script_provenance
+    from pipeline.stages.run import script_provenance
 
     ap = argparse.ArgumentParser()
     ap.add_argument("--threads", type=int, default=2)

@@ -35,15 +35,15 @@ CONVERGENCE = ((5e-4, 3e-2), (2.5e-4, 3e-2), (1e-4, 3e-2), (1e-4, 1e-2), (5e-5, 
 def main() -> int:
     import matplotlib
 
-    from pipeline.run import script_provenance
+    from pipeline.stages.run import script_provenance
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
     from kernels.params import PI, load_reading
     from kernels.taichi_backend import TaichiBackend
-    from pipeline.cycle import CycleError, limit_cycle
-    from pipeline.warmup import WarmupError
+    from pipeline.stages.warmup import WarmupError
+    from pipeline.tools.cycle import CycleError, limit_cycle
 
     ap = argparse.ArgumentParser()
     ap.add_argument("--out", default=str(ROOT / "reports" / "cycle"))

@@ -37,7 +37,7 @@ from kernels import batch
 from kernels import taichi_backend as tb
 from kernels.layout import N_BODY
 from kernels.params import PARAM_INDEX, PARAM_NAMES, PI, Params, load_reading
-from pipeline.classify import Thresholds, summarize
+from pipeline.stages.classify import Thresholds, summarize
 
 SEED = Params()
 DT = 5e-4
@@ -119,7 +119,7 @@ def check(r, cands: list[Params], backend) -> list[dict]:
 
 
 def main() -> None:
-    from pipeline.run import script_provenance
+    from pipeline.stages.run import script_provenance
 
     ap = argparse.ArgumentParser()
     ap.add_argument("--model", default="walking")

@@ -18,7 +18,7 @@ sys.path.insert(0, str(ROOT))
 
 def main() -> int:
     from pipeline.analysis.perturbations import kind_of
-    from pipeline.store import provenance, read_dataset
+    from pipeline.stages.store import provenance, read_dataset
 
     print(
         "| dataset | reading | horizon (s) | kind | falls | > 5 s | > 8 s | 99 % (s) | latest (s) |"

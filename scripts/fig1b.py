@@ -30,8 +30,8 @@ from kernels import batch
 from kernels import taichi_backend as tb
 from kernels.layout import D
 from kernels.params import PI, load_reading
-from pipeline.simulate import trace_frame
-from pipeline.warmup import run_warmup
+from pipeline.stages.trace import trace_frame
+from pipeline.stages.warmup import run_warmup
 
 DT = 5e-4
 
@@ -79,7 +79,7 @@ KEYS = ("v_td", "decel_mps", "t_decel_s", "decel_impulse_mps", "v_step", "knee_b
 
 
 def main() -> None:
-    from pipeline.run import script_provenance
+    from pipeline.stages.run import script_provenance
 
     ap = argparse.ArgumentParser()
     ap.add_argument("--model", default="walking")

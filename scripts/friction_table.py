@@ -21,7 +21,7 @@ def main() -> int:
     import numpy as np
     import pandas as pd
 
-    from pipeline.store import provenance, read_dataset
+    from pipeline.stages.store import provenance, read_dataset
 
     for d in sys.argv[1:]:
         df = read_dataset(Path(d))

@@ -21,7 +21,7 @@ def main() -> None:
     from kernels import batch
     from kernels.params import load_reading
     from kernels.taichi_backend import TaichiBackend
-    from pipeline.warmup import run_warmup
+    from pipeline.stages.warmup import run_warmup
 
     be = TaichiBackend("cpu", threads=threads)
     r = load_reading("walking")

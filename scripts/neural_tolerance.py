@@ -5,7 +5,7 @@
 
 The neural-default issue asks for a reading whose gait survives tau'_14 and tau_14 within
 +-20 % and the CPG -> posture weights within +-20 %. This script measures that tolerance
-with the sweep's own machinery (`pipeline.run.run_sweep`, `sampling = "list"`): every walker
+with the sweep's own machinery (`pipeline.stages.run.run_sweep`, `sampling = "list"`): every walker
 starts from the reading's steady gait at one of 4 onset phases, with one number scaled
 (``params.*`` / ``weights.*`` axes replace it from the onset on), unpushed, and must walk
 `--horizon` s. The numbers, each scaled x 0.6 ... x 1.4 in 0.05 steps:
@@ -104,9 +104,9 @@ def _walkers(r) -> list[dict]:
 def tolerance(reading_path: Path, backend, horizon: float, out: Path) -> dict:
     """Walk fractions per target and factor, each target's tolerance and the corners'."""
     from kernels.params import load_reading
-    from pipeline.config import config_from_dict
-    from pipeline.run import run_sweep
-    from pipeline.store import read_dataset
+    from pipeline.stages.config import config_from_dict
+    from pipeline.stages.run import run_sweep
+    from pipeline.stages.store import read_dataset
 
     r = load_reading(reading_path)
     rows = _walkers(r)
@@ -165,11 +165,11 @@ def qualify(reading_path: Path, backend, out: Path) -> dict:
 
     from kernels.params import PI, load_reading
     from pipeline.analysis.survival import fit_survival
-    from pipeline.config import config_from_dict
-    from pipeline.draw import gate_timing
-    from pipeline.run import run_sweep
-    from pipeline.simulate import simulate_one
-    from pipeline.store import read_dataset
+    from pipeline.stages.config import config_from_dict
+    from pipeline.stages.report.draw import gate_timing
+    from pipeline.stages.run import run_sweep
+    from pipeline.stages.store import read_dataset
+    from pipeline.stages.trace import simulate_one
 
     r = load_reading(reading_path)
     s, tr = simulate_one(r, backend, t_end=60.0, trace_dt=5e-4)
@@ -278,8 +278,8 @@ def main() -> int:
 
     from kernels.params import load_reading, with_params
     from kernels.taichi_backend import TaichiBackend
-    from pipeline.run import script_provenance
-    from pipeline.warmup import WarmupError
+    from pipeline.stages.run import script_provenance
+    from pipeline.stages.warmup import WarmupError
 
     backend = TaichiBackend("cpu", threads=2)
     t0 = time.perf_counter()

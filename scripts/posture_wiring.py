@@ -30,8 +30,8 @@ from kernels import batch
 from kernels import taichi_backend as tb
 from kernels.layout import D
 from kernels.params import PI, load_reading
-from pipeline.classify import Thresholds, summarize
-from pipeline.simulate import trace_frame
+from pipeline.stages.classify import Thresholds, summarize
+from pipeline.stages.trace import trace_frame
 
 DT = 5e-4
 ONSETS = 10.0 + np.arange(16) / 16 * 0.645  # s, across one stride of the cold start's gait
@@ -99,7 +99,7 @@ def score(r, backend) -> dict:
 
 
 def main() -> None:
-    from pipeline.run import script_provenance
+    from pipeline.stages.run import script_provenance
 
     ap = argparse.ArgumentParser()
     ap.add_argument("--weight", type=float, default=0.5)

@@ -7,7 +7,7 @@ phases, 2 N steps, 0.5 s pushes, 2 s window), e.g.
 ``flexwalk sweep configs/survival.toml --model walking --out results/survival-walking``.
 Per reading it prints, as Markdown:
 
-* the gait of a 60 s unpushed walk (`pipeline.simulate.simulate_one`): speed, step period,
+* the gait of a 60 s unpushed walk (`pipeline.stages.trace.simulate_one`): speed, step period,
   knee at BSP, same-leg steps;
 * the gate duty: the fraction of the steady stride (t > 20 s) that leg A's knee spring is
   switched on, by the gate the reading uses (the seed's g(g(u13) - g(u14)) for a neural
@@ -33,8 +33,8 @@ from kernels.params import PI, load_reading  # noqa: E402
 
 def gait(model: str, backend) -> dict:
     """Gait and gate of a 60 s unpushed walk from the reading's start."""
-    from pipeline.draw import gate_timing
-    from pipeline.simulate import simulate_one
+    from pipeline.stages.report.draw import gate_timing
+    from pipeline.stages.trace import simulate_one
 
     r = load_reading(model)
     s, tr = simulate_one(r, backend, t_end=60.0, trace_dt=5e-4)
@@ -52,8 +52,8 @@ def gait(model: str, backend) -> dict:
 
 def f50s(results: Path) -> dict:
     """f50 [phase 95 %] per paper condition, from a survival-config dataset."""
-    from pipeline import store
     from pipeline.analysis.thresholds import PAPER, thresholds_table
+    from pipeline.stages import store
 
     df = store.read_dataset(results)
     df["outcome"] = df.outcome.astype(str)

@@ -32,7 +32,7 @@ def main() -> int:
     from kernels.params import load_reading, with_params
     from kernels.reference import burst_onsets, cpg_alone
     from kernels.taichi_backend import TaichiBackend
-    from pipeline.simulate import simulate_one, trace_frame
+    from pipeline.stages.trace import simulate_one, trace_frame
 
     backend = TaichiBackend("cpu", threads=2)
     r = load_reading("walking")

@@ -24,12 +24,13 @@ from kernels.params import (
     reading_names,
 )
 from kernels.registry import make_backend
-from pipeline import axes, store
-from pipeline.calibrate import load_calibration
+from pipeline import axes
 from pipeline.cli import main
-from pipeline.config import ConfigError, config_from_dict, load_config
-from pipeline.run import run_chunk, run_sweep
-from pipeline.warmup import run_warmup
+from pipeline.stages import store
+from pipeline.stages.config import ConfigError, config_from_dict, load_config
+from pipeline.stages.run import run_chunk, run_sweep
+from pipeline.stages.warmup import run_warmup
+from pipeline.tools.calibrate import load_calibration
 from tests.digest import BASELINE_COLUMNS, rows_digest
 
 ROOT = Path(__file__).resolve().parent.parent

@@ -8,7 +8,7 @@ import pytest
 from kernels import batch, reference
 from kernels import equations as eq
 from kernels.params import load_reading
-from pipeline import bench
+from pipeline.tools import bench
 from tests.conftest import bench_peer
 
 

@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from pipeline import classify as c
+from pipeline.stages import classify as c
 
 TH = c.Thresholds()
 

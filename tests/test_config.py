@@ -10,7 +10,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from pipeline.cli import main
-from pipeline.config import ConfigError, config_from_dict, load_config, parse_angle
+from pipeline.stages.config import ConfigError, config_from_dict, load_config, parse_angle
 
 ROOT = Path(__file__).resolve().parent.parent
 

@@ -1,4 +1,4 @@
-"""The limit cycle and its Floquet multipliers (`pipeline.cycle`, `pipeline.analysis.floquet`).
+"""The limit cycle and its Floquet multipliers (`pipeline.tools.cycle`, `pipeline.analysis.floquet`).
 
 The estimator is checked on two systems with closed-form multipliers, then on the gait."""
 
@@ -13,7 +13,7 @@ from scipy.linalg import expm
 from kernels.layout import S
 from kernels.params import load_reading
 from pipeline.analysis.floquet import crossing, fit_multipliers, tangent_basis
-from pipeline.cycle import (
+from pipeline.tools.cycle import (
     BODY_COORDS,
     CYCLE_COORDS,
     POSTURE_COORDS,
@@ -141,7 +141,7 @@ def test_posture_neurons_of_walking_are_inert_bitwise(ti_backend, walking_cycle)
     assert inert_coordinates(load_reading("walking-neural")) == []
     c = walking_cycle
     z0 = np.array([c["section_state"][n] for n in CYCLE_COORDS])
-    from pipeline.warmup import run_warmup
+    from pipeline.stages.warmup import run_warmup
 
     w = run_warmup(r, ti_backend, c["dt_s"], 10.0, 0.5)
     fmap = ReturnMap(r, ti_backend, c["dt_s"], c["period_s"], w.snapshots[0])

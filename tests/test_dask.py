@@ -9,8 +9,8 @@ from pathlib import Path
 import pandas as pd
 import pytest
 
-from pipeline import store
 from pipeline.cli import main
+from pipeline.stages import store
 
 distributed = pytest.importorskip("distributed", reason="the dask extra is not installed")
 
@@ -45,8 +45,8 @@ def test_killed_worker_chunk_is_retried(ti_backend, tmp_path):
     import dask
     from distributed import Client, LocalCluster
 
-    from pipeline.config import load_config
-    from pipeline.run import run_sweep
+    from pipeline.stages.config import load_config
+    from pipeline.stages.run import run_sweep
 
     cfg_path = tmp_path / "kill.toml"
     text = SMOKE.read_text().replace("chunk_size = 5", "chunk_size = 1")

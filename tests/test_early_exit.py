@@ -8,10 +8,10 @@ import numpy as np
 from kernels import batch
 from kernels.layout import SETTLE_COORDS, DiscView
 from kernels.params import load_reading
-from pipeline import store
-from pipeline.config import config_from_dict
-from pipeline.run import run_sweep
-from pipeline.warmup import run_warmup
+from pipeline.stages import store
+from pipeline.stages.config import config_from_dict
+from pipeline.stages.run import run_sweep
+from pipeline.stages.warmup import run_warmup
 
 SMALL = {
     "axes": {
@@ -106,7 +106,8 @@ def test_every_kind_settles_on_its_own_cycle_and_agrees_with_the_full_horizon(tm
 
 
 def test_a_lasting_condition_has_its_own_cycle_and_the_unperturbed_the_warmups(ti_backend):
-    from pipeline import conditions, scenario
+    from pipeline import scenario
+    from pipeline.stages import conditions
 
     w = run_warmup(load_reading("walking-neural"), ti_backend, 5e-4, 6.0, 0.5)
     cols = scenario.walker_columns(

@@ -8,8 +8,8 @@ from pathlib import Path
 import pandas as pd
 import pytest
 
-from pipeline import store
 from pipeline.cli import main
+from pipeline.stages import store
 from tests.digest import rows_digest
 
 ROOT = Path(__file__).resolve().parent.parent

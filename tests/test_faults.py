@@ -10,7 +10,7 @@ import pytest
 from kernels.layout import MAX_STEPS
 from kernels.validate import InputError
 from pipeline.cli import main
-from pipeline.config import config_from_dict
+from pipeline.stages.config import config_from_dict
 
 
 def test_a_horizon_beyond_the_kernels_step_count_is_refused_before_anything_runs(capsys):
@@ -68,7 +68,7 @@ def test_compare_warns_when_the_two_are_not_the_same_experiment(tmp_path, capsys
 
     import numpy as np
 
-    from pipeline import store
+    from pipeline.stages import store
     from tests.test_report import _synthetic
 
     df = _synthetic(np.arange(-100, 101, 20), [0.05])
@@ -100,9 +100,9 @@ def test_the_dataset_format_is_versioned_and_checked_on_read(tmp_path, capsys):
 
     import numpy as np
 
-    from pipeline import store
-    from pipeline.config import load_config
-    from pipeline.run import _resume_key
+    from pipeline.stages import store
+    from pipeline.stages.config import load_config
+    from pipeline.stages.run import _resume_key
     from tests.test_report import _synthetic
 
     out = tmp_path / "d"
@@ -213,7 +213,7 @@ def test_a_relative_out_reaches_a_worker_in_another_directory(small, tmp_path, m
     sends the resolved path. The stand-in cluster runs each task from another cwd."""
     import pandas as pd
 
-    from pipeline import dask_exec
+    from pipeline.stages import dask_exec
 
     cfg, ref = small
     elsewhere = tmp_path / "worker-cwd"
@@ -251,7 +251,7 @@ def test_a_cluster_with_no_worker_times_out_with_a_message():
 
     from distributed import Client, LocalCluster
 
-    from pipeline.dask_exec import DaskNoWorkers, run_tasks
+    from pipeline.stages.dask_exec import DaskNoWorkers, run_tasks
 
     with (
         LocalCluster(n_workers=0, processes=False, dashboard_address=None) as cluster,
@@ -304,7 +304,7 @@ def test_a_full_disk_is_one_line_and_the_sweep_resumes(small, tmp_path, capsys):
 
 
 def store_done(out):
-    from pipeline import store
+    from pipeline.stages import store
 
     return sorted((store.read_manifest(out) or {"done": []})["done"])
 

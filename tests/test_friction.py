@@ -8,7 +8,7 @@ from kernels.body import Kin, contact_forces
 from kernels.events import FRICTION_MIN_LOAD
 from kernels.layout import EXP, N_DISC, N_STATE, D, S
 from kernels.params import DEFAULT_READING, ParamView, load_reading
-from pipeline.warmup import run_warmup
+from pipeline.stages.warmup import run_warmup
 
 R = load_reading(DEFAULT_READING)
 

@@ -17,9 +17,9 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from pipeline import store
 from pipeline.cli import main
-from pipeline.config import config_from_dict
+from pipeline.stages import store
+from pipeline.stages.config import config_from_dict
 
 ROOT = Path(__file__).resolve().parent.parent
 SMOKE = ROOT / "configs" / "smoke.toml"
@@ -274,7 +274,7 @@ def test_json_stdout_is_only_json_and_a_short_run_is_walking(tmp_path):
 
 def test_simulate_allocates_only_what_it_writes(ti_backend):
     from kernels.params import load_reading
-    from pipeline.simulate import COARSE_SAMPLES, simulate_one
+    from pipeline.stages.trace import COARSE_SAMPLES, simulate_one
 
     _, tr = simulate_one(load_reading("walking"), ti_backend, t_end=120.0, full_trace=False)
     assert len(tr) <= COARSE_SAMPLES + 1

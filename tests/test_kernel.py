@@ -75,7 +75,7 @@ def test_cpg_alone_alternates_with_clamped_body(name, lo, hi):
 
 @pytest.mark.parametrize("force", [400.0, -400.0])
 def test_strong_push_topples_in_its_direction(ti_backend, force):
-    from pipeline.classify import Thresholds, outcome, summarize
+    from pipeline.stages.classify import Thresholds, outcome, summarize
 
     r = load_reading("walking")
     s, d = batch.initial(r, 1)
@@ -133,7 +133,7 @@ def test_fallen_walkers_stop_integrating(ti_backend):
 
 def test_diverging_walker_is_flagged_not_walking(ti_backend):
     """A walker whose state runs away (sum |state| > 1e8) is frozen as diverged."""
-    from pipeline.classify import Thresholds, outcome, summarize
+    from pipeline.stages.classify import Thresholds, outcome, summarize
 
     r = load_reading(DEFAULT_READING)
     s, d = batch.initial(r, 1)
@@ -147,7 +147,7 @@ def test_diverging_walker_is_flagged_not_walking(ti_backend):
 
 @pytest.mark.slow  # a switch no shipped reading uses: its own kernel
 def test_the_literal_squared_damper_blows_up(ti_backend):
-    from pipeline.classify import Thresholds, outcome, summarize
+    from pipeline.stages.classify import Thresholds, outcome, summarize
 
     r = Reading(variant=Variant(posture_damping="literal_square", gate="always"))
     s, d = batch.initial(r, 1)

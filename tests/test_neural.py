@@ -7,8 +7,8 @@ import numpy as np
 import pytest
 
 from kernels.params import DEFAULT_READING, PI, load_reading, with_params
-from pipeline.draw import touchdowns
-from pipeline.simulate import simulate_one
+from pipeline.stages.report.draw import touchdowns
+from pipeline.stages.trace import simulate_one
 
 
 @pytest.fixture(scope="module")
@@ -93,8 +93,8 @@ def test_the_speed_sense_alone_rescues_a_forward_push_with_phi_c_constant(ti_bac
     # +80 N topples walking-neural at every phase; with its timers sensing the hip speed
     # (walking-neural-speed) the knee lands extended and it walks on, phi_c = phi_normal
     from kernels import batch
-    from pipeline.classify import summarize
-    from pipeline.warmup import run_warmup
+    from pipeline.stages.classify import summarize
+    from pipeline.stages.warmup import run_warmup
 
     out = {}
     for name in ("walking-neural", "walking-neural-speed"):
@@ -136,7 +136,7 @@ def test_every_shipped_reading_is_marked_live_or_history(tmp_path):
     import tomllib
 
     from kernels.params import MODEL_DIR, READING_STATUS, ReadingError, reading_names
-    from pipeline.config import load_config
+    from pipeline.stages.config import load_config
 
     for n in reading_names():
         data = tomllib.loads((MODEL_DIR / f"{n}.toml").read_text())

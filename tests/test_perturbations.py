@@ -14,8 +14,8 @@ from kernels import batch
 from kernels.params import PARAM_INDEX, PI, load_reading
 from kernels.validate import InputError
 from pipeline.cli import main
-from pipeline.config import config_from_dict
-from pipeline.neutral import NeutralSettings, neutral_band
+from pipeline.stages.config import config_from_dict
+from pipeline.tools.neutral import NeutralSettings, neutral_band
 
 WALK = load_reading("walking")
 N_STEPS = 3000  # 1.5 s at 5e-4 s
@@ -178,7 +178,7 @@ def test_best_modulation_finds_the_sign_of_the_strategy():
 
 
 def test_report_has_a_section_per_kind(tmp_path):
-    from pipeline.report import write_report
+    from pipeline.stages.report import write_report
 
     df = _synthetic_kinds().assign(
         push_duration_s=0.5,
@@ -191,7 +191,7 @@ def test_report_has_a_section_per_kind(tmp_path):
     df["onset_s"] = 10.0
     res = tmp_path / "res"
     res.mkdir()
-    from pipeline import store
+    from pipeline.stages import store
 
     store.write_part(res, 0, df, {"config_text": "# synthetic", "dt_s": 5e-4})
     page = write_report(res, tmp_path / "rep").read_text()
@@ -296,7 +296,7 @@ def test_edge_sensitivity_finds_an_edge_that_moves_with_dt_and_horizon(monkeypat
     """A synthetic walking rule whose edge sits at 0.06π, 0.001π higher at dt / 2 and
     0.002π lower over a 1.5x longer run: the sensitivity reports those shifts, and the
     supported resolution is the larger of them."""
-    from pipeline import neutral
+    from pipeline.tools import neutral
 
     def edge(st):
         return (0.06 + (0.001 if st.dt < 5e-4 else 0) - (0.002 if st.steady_s > 20 else 0)) * PI
@@ -317,7 +317,7 @@ def test_edge_sensitivity_finds_an_edge_that_moves_with_dt_and_horizon(monkeypat
 
 
 def test_continuation_follows_the_gait_past_where_a_start_from_rest_converges(ti_backend):
-    from pipeline.warmup import WarmupError, continued_warmup, run_warmup
+    from pipeline.stages.warmup import WarmupError, continued_warmup, run_warmup
 
     at = replace(WALK, params=replace(WALK.params, phi_normal=0.09 * PI))
     with pytest.raises(WarmupError, match="not necessarily the end"):

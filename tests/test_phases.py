@@ -110,7 +110,7 @@ def test_the_adaptive_search_stops_when_the_phases_set_the_interval():
 def test_the_walking_set_is_a_list_of_intervals():
     """Under +20 N the walking set has a second band beside [φ_b, φ_f] (issue 24): every run
     of walking scan points is an interval, the bisected band replaces its own run's ends."""
-    from pipeline.neutral import walking_set
+    from pipeline.tools.neutral import walking_set
 
     phis = np.round(np.arange(0.0, 0.101, 0.005), 6)
     ok = np.zeros(len(phis), bool)

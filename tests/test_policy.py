@@ -8,7 +8,7 @@ import pytest
 from kernels import batch
 from kernels.layout import EXP, D
 from kernels.params import PI, load_reading
-from pipeline.warmup import run_warmup
+from pipeline.stages.warmup import run_warmup
 
 WALK = load_reading("walking")
 
@@ -105,7 +105,7 @@ def test_the_policy_axes_reach_the_kernel(ti_backend, tmp_path):
 
 
 def test_simulate_with_the_speed_policy(ti_backend, tmp_path):
-    from pipeline.simulate import simulate_one
+    from pipeline.stages.trace import simulate_one
 
     def run(**values):
         return simulate_one(

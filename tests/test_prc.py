@@ -7,7 +7,7 @@ import numpy as np
 import pandas as pd
 
 from pipeline.cli import main
-from pipeline.run import phase_shift
+from pipeline.stages.run import phase_shift
 
 
 def _oscillator(theta_p: float, delta: float, period: float = 0.8, n: int = 12):

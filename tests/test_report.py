@@ -10,9 +10,9 @@ import pandas as pd
 import pytest
 
 from kernels.params import PI
-from pipeline import store
 from pipeline.analysis.thresholds import thresholds_table
-from pipeline.report import largest_survived, summary_table, write_report
+from pipeline.stages import store
+from pipeline.stages.report import largest_survived, summary_table, write_report
 
 
 def _synthetic(forces, phims, phases=(0.0, 0.5), durs=(0.5,), limit=lambda pm, ph, sgn: 50.0):
@@ -330,7 +330,7 @@ def _rich(tmp_path):
 
 
 def test_no_figure_has_colliding_or_clipped_text(tmp_path):
-    from pipeline.report import TEXT_OVERLAPS
+    from pipeline.stages.report import TEXT_OVERLAPS
 
     TEXT_OVERLAPS.clear()
     page = _rich(tmp_path)
@@ -347,7 +347,7 @@ def test_the_collision_check_fails_on_the_old_f50_labels():
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from pipeline.report import text_overlaps
+    from pipeline.stages.report import text_overlaps
 
     fig, ax = plt.subplots(figsize=(7.5, 4.4))
     ax.set_xlim(-0.005, 0.085)
@@ -460,7 +460,7 @@ def test_no_negative_force_is_printed(tmp_path):
 
 def test_the_palette_is_okabe_ito_and_each_condition_keeps_its_colour():
     from pipeline.analysis.thresholds import PAPER
-    from pipeline.report.style import (
+    from pipeline.stages.report.style import (
         COLORS,
         CONDITION_COLORS,
         DIRECTION_COLORS,
@@ -487,7 +487,7 @@ def test_the_palette_is_okabe_ito_and_each_condition_keeps_its_colour():
 
 
 def test_the_page_names_each_readings_posture_controller():
-    from pipeline.report.page import _controllers
+    from pipeline.stages.report.page import _controllers
 
     prov = {
         "models": {

@@ -61,7 +61,7 @@ def _batch(resets):
 def test_kernel_equals_the_reference_with_resets(ti_backend):
     """From the steady gait just before a leg A touchdown (phase 0.95), 0.1 s through it:
     the reset happens (the two walkers part) and both backends agree to 1e-9."""
-    from pipeline.warmup import run_warmup
+    from pipeline.stages.warmup import run_warmup
 
     w = run_warmup(READING, ti_backend, 5e-4, 6.0, 0.5)
     s, d, t0 = w.snapshot(np.array([0.95, 0.95]))
@@ -95,8 +95,8 @@ def test_the_sweep_resets_to_its_warm_ups_touchdown_state(ti_backend):
     """A simulate walker with cpg_reset 1 gets the warm-up's first snapshot's CPG as its
     target, and a full reset rescues a backward push that the unreset walker falls under
     (-120 N at phase 0.3 on the default reading, measured)."""
-    from pipeline.simulate import simulate_one
-    from pipeline.warmup import run_warmup
+    from pipeline.stages.trace import simulate_one
+    from pipeline.stages.warmup import run_warmup
 
     r = load_reading("walking-neural")
     w = run_warmup(r, ti_backend, 5e-4, 10.0, 0.5)

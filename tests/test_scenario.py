@@ -16,9 +16,10 @@ from kernels import batch
 from kernels.body import centre_of_mass
 from kernels.layout import EXP, EXP_DEFAULTS, FAR_M, S
 from kernels.params import PARAM_INDEX, PI, ParamView, load_reading
-from pipeline import axes, scenario, store
+from pipeline import axes, scenario
 from pipeline.analysis.perturbations import KINDS, size_estimates
 from pipeline.cli import build_parser, main
+from pipeline.stages import store
 
 ROOT = Path(__file__).resolve().parent.parent
 WALK = load_reading("walking")
@@ -200,7 +201,7 @@ def test_a_flat_ramp_and_a_zero_step_are_level_ground(ti_backend):
 
 
 def test_kinds_and_neutral_kinds_come_from_the_axis_table():
-    from pipeline.neutral import KINDS as NEUTRAL
+    from pipeline.tools.neutral import KINDS as NEUTRAL
 
     assert [k.column for k in KINDS] == [a.column for a in axes.AXES if a.perturbation]
     assert set(NEUTRAL) == {
@@ -341,7 +342,7 @@ def kinds_dataset(tmp_path_factory):
 
 
 def test_every_walker_of_every_kind_replays_bit_for_bit(kinds_dataset, ti_backend):
-    from pipeline.replay import differences, replay, walker_row
+    from pipeline.tools.replay import differences, replay, walker_row
 
     df = pd.read_parquet(kinds_dataset)
     assert len(df) == 8 and df.outcome.nunique() > 1
@@ -377,8 +378,8 @@ def test_simulate_from_t0_is_the_sweeps_walker(kinds_dataset, ti_backend):
     """Cold from t = 0 with the walker's axis values and onset phase, `simulate` reaches the
     dataset's outcome, end time and distance bit for bit, for every kind, the speed policy
     and a params.* axis (which, as in the sweep, takes effect at the onset)."""
-    from pipeline.replay import walker_values
-    from pipeline.simulate import simulate_one
+    from pipeline.stages.trace import simulate_one
+    from pipeline.tools.replay import walker_values
 
     df = pd.read_parquet(kinds_dataset)
     prov = store.provenance(kinds_dataset)

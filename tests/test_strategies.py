@@ -1,4 +1,4 @@
-"""The strategies table (`pipeline.report.strategies`): labels from the axis table, the
+"""The strategies table (`pipeline.stages.report.strategies`): labels from the axis table, the
 knee's best phi_m per kind, and s50s outside the sizes tried named, not reported."""
 
 from __future__ import annotations
@@ -7,7 +7,7 @@ import numpy as np
 import pandas as pd
 
 from kernels.params import PI
-from pipeline.report.strategies import _best_knee, strategy_label
+from pipeline.stages.report.strategies import _best_knee, strategy_label
 
 
 def test_labels_name_the_knee_by_phi_m_and_add_the_reset():

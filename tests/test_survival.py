@@ -14,7 +14,7 @@ from pipeline.analysis.survival import (
     survival_estimates,
     wilson,
 )
-from pipeline.config import ConfigError, config_from_dict
+from pipeline.stages.config import ConfigError, config_from_dict
 
 
 def _draws(rng, forces, phases, f50, scale):

@@ -17,10 +17,10 @@ import pytest
 from kernels import batch
 from kernels import equations as eq
 from kernels.params import N_STATE, load_reading
-from pipeline import store
 from pipeline.cli import main
-from pipeline.config import load_config
-from pipeline.warmup import run_warmup
+from pipeline.stages import store
+from pipeline.stages.config import load_config
+from pipeline.stages.warmup import run_warmup
 
 ROOT = Path(__file__).resolve().parent.parent
 SMOKE = ROOT / "configs" / "smoke.toml"
@@ -145,7 +145,7 @@ def test_other_config_into_same_directory_is_refused(smoke_run, tmp_path, capsys
 
 
 def test_rerun_skips_done_chunks(smoke_run, ti_backend):
-    from pipeline.run import run_sweep
+    from pipeline.stages.run import run_sweep
 
     stats = run_sweep(load_config(SMOKE), smoke_run, ti_backend, quiet=True)
     assert stats["walkers_run"] == 0 and stats["chunks_skipped"] == 3
@@ -226,7 +226,7 @@ def test_model_axis_mixes_readings_in_one_chunk(ti_backend, tmp_path):
 def test_resume_key_covers_model_readings_and_kernel_code(monkeypatch):
     # an edited kernels/models/*.toml or kernels/*.py must not resume into old results
     import kernels.params as kp
-    from pipeline.run import _resume_key
+    from pipeline.stages.run import _resume_key
 
     cfg = load_config(SMOKE)
     key = _resume_key(cfg, 5)
@@ -262,14 +262,16 @@ def test_a_new_numeric_module_changes_the_resume_key(tmp_path):
     modules): a new module counts without being listed; a new estimator does not."""
     import shutil
 
-    from pipeline.run import ROOT, code_sha256, numeric_files
+    from pipeline.stages.run import ROOT, code_sha256, numeric_files
 
     for d in ("kernels", "pipeline"):
         shutil.copytree(ROOT / d, tmp_path / d, ignore=shutil.ignore_patterns("__pycache__"))
     key = code_sha256(tmp_path)
     assert key == code_sha256(ROOT)
     assert tmp_path / "pipeline" / "scenario.py" in numeric_files(tmp_path)
+    assert tmp_path / "pipeline" / "stages" / "run.py" in numeric_files(tmp_path)
     (tmp_path / "pipeline" / "analysis" / "new_estimator.py").write_text("X = 1\n")
+    (tmp_path / "pipeline" / "tools" / "new_tool.py").write_text("X = 1\n")
     assert code_sha256(tmp_path) == key
-    (tmp_path / "pipeline" / "new_stage.py").write_text("X = 1\n")
+    (tmp_path / "pipeline" / "stages" / "new_stage.py").write_text("X = 1\n")
     assert code_sha256(tmp_path) != key

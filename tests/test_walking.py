@@ -9,10 +9,10 @@ from kernels import equations as eq
 from kernels.layout import U0
 from kernels.neural import initial_state, neural_rest_state
 from kernels.params import PI, load_reading, reading_from_dict
-from pipeline.classify import Thresholds
-from pipeline.run import run_chunk
-from pipeline.simulate import simulate_one
-from pipeline.warmup import run_warmup
+from pipeline.stages.classify import Thresholds
+from pipeline.stages.run import run_chunk
+from pipeline.stages.trace import simulate_one
+from pipeline.stages.warmup import run_warmup
 
 
 def _gait(backend, t_end):
@@ -129,7 +129,7 @@ def test_phi_m_008pi_rescues_a_backward_push(pushed):
 def test_knee_at_bsp_follows_a_change_of_phi_c(ti_backend, phi_m_over_pi):
     """Switch phi_c without a push: from the second BSP in the window on, the knee at BSP
     sits within 0.02 pi of the new phi_c, and it returns to 0.05 pi afterwards."""
-    from pipeline.draw import touchdowns
+    from pipeline.stages.report.draw import touchdowns
 
     r = load_reading("walking")
     walker = {"force_N": 0.0, "push_duration_s": 0.5, "phi_m": phi_m_over_pi * PI, "window_s": 4.0}

@@ -11,8 +11,8 @@ import pytest
 
 from kernels import taichi_backend as tb
 from kernels.params import WEIGHT_PATTERN, load_reading, reading_names, weight_pattern
-from pipeline import store
 from pipeline.cli import main
+from pipeline.stages import store
 
 ROOT = __import__("pathlib").Path(__file__).resolve().parent.parent
 NEURAL = (ROOT / "kernels" / "models" / "walking-neural.toml").read_text()

@@ -1,4 +1,4 @@
 """Benchmark peers: the same equations compiled by other tools (numba, JAX, scipy).
 
-Each needs the ``bench`` extra; `pipeline.bench` times them against the Taichi kernel.
+Each needs the ``bench`` extra; `pipeline.tools.bench` times them against the Taichi kernel.
 """

@@ -31,7 +31,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .survival import SurvivalFit, fit_survival
+from pipeline.analysis.survival import SurvivalFit, fit_survival
 
 
 @dataclass(frozen=True)

@@ -128,7 +128,7 @@ def mfpt_table(df: pd.DataFrame, by: list[str]) -> pd.DataFrame:
     """Per condition `by` (which should include the ground's roughness): `mfpt_row` over
     its walkers, pooling only the sampling units (terrain seeds and onset phases); the
     bootstrap resamples the terrain seeds."""
-    from ..axes import PHASE, sampling_units
+    from pipeline.axes import PHASE, sampling_units
 
     (seed,) = [c for c in sampling_units() if c != PHASE]  # the terrain seed
     rows = []

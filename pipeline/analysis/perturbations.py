@@ -15,8 +15,8 @@ from dataclasses import asdict, dataclass
 import numpy as np
 import pandas as pd
 
-from ..axes import PHASE, Axis, axis_columns, perturbation_axes, sampling_units
-from .survival import fit_survival
+from pipeline.analysis.survival import fit_survival
+from pipeline.axes import PHASE, Axis, axis_columns, perturbation_axes, sampling_units
 
 
 @dataclass(frozen=True)

@@ -36,7 +36,7 @@ from dataclasses import asdict, dataclass
 import numpy as np
 import pandas as pd
 
-from ..axes import PHASE
+from pipeline.axes import PHASE
 
 LEVEL = 0.95
 DIRECTIONS = {"forward": +1, "backward": -1}
@@ -145,7 +145,7 @@ def fit_survival(
     """Fit P(walk | |F|) for one condition and direction (`forces` |F| in N, `walk` bool).
     With each walker's onset phase (`phases`, two or more distinct), the f50 interval takes
     the phase as the sampling unit (`analysis.phases`); the profile interval is kept."""
-    from .phases import crossings, phase_interval
+    from pipeline.analysis.phases import crossings, phase_interval
 
     fit = _fit(forces, walk, level)
     cr = crossings(forces, walk) if len(forces) else []

@@ -12,9 +12,8 @@ import numpy as np
 import pandas as pd
 
 from kernels.params import PI
-
-from ..axes import DEFAULTS, PHASE, axis_columns, sampling_units
-from .survival import by_condition, survival_estimates
+from pipeline.analysis.survival import by_condition, survival_estimates
+from pipeline.axes import DEFAULTS, PHASE, axis_columns, sampling_units
 
 
 @dataclass(frozen=True)

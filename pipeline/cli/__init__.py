@@ -11,9 +11,8 @@ import sys
 
 from kernels.params import DEFAULT_READING
 from kernels.validate import InputError
-
-from . import datasets, studies, walkers
-from .common import (
+from pipeline.cli import datasets, studies, walkers
+from pipeline.cli.common import (
     EXIT_FAILURE,
     EXIT_INTERRUPTED,
     EXIT_USAGE,
@@ -28,8 +27,7 @@ __all__ = ["EXIT_FAILURE", "EXIT_INTERRUPTED", "EXIT_USAGE", "UsageError", "buil
 
 def build_parser() -> argparse.ArgumentParser:
     from kernels.taichi_backend import ARCHES
-
-    from .. import __version__
+    from pipeline import __version__
 
     fmt = _HelpFormatter
     ap = argparse.ArgumentParser(
@@ -88,7 +86,7 @@ def main(argv: list[str] | None = None) -> int:
         print(f"flexwalk: error: {_os_error(e)}", file=sys.stderr)
         return EXIT_FAILURE
     except KeyboardInterrupt:
-        from ..store import Interrupted
+        from pipeline.stages.store import Interrupted
 
         msg = Interrupted.last or "interrupted"
         print(f"flexwalk: {msg}", file=sys.stderr)

@@ -43,7 +43,7 @@ def _number(v: str) -> float:
 
 
 def _angle(v: str) -> float:
-    from ..config import parse_angle
+    from pipeline.stages.config import parse_angle
 
     try:
         x = parse_angle(v)
@@ -89,7 +89,7 @@ _posint, _nonneg_int = _int_at_least(1), _int_at_least(0)
 def _axis(name: str):
     """An argument type that applies the sweep axis's own bounds (`pipeline.axes`), so that
     `simulate` and configs accept the same values."""
-    from ..axes import AXIS
+    from pipeline.axes import AXIS
 
     ax = AXIS[name]
 
@@ -105,7 +105,7 @@ def _axis(name: str):
 
 
 def _dt(v: str) -> float:
-    from ..config import DT_MAX_S
+    from pipeline.stages.config import DT_MAX_S
 
     x = _pos(v)
     if x > DT_MAX_S:

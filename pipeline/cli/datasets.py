@@ -10,8 +10,7 @@ from typing import Any
 
 from kernels.params import DEFAULT_READING, load_reading
 from kernels.registry import BACKENDS
-
-from .common import (
+from pipeline.cli.common import (
     EXIT_FAILURE,
     PLOT_FORMATS,
     UsageError,
@@ -25,11 +24,11 @@ from .common import (
 
 
 def cmd_sweep(args) -> int:
-    from ..config import load_config
-    from ..dask_exec import DaskNoWorkers, DaskUnavailable
-    from ..run import run_sweep
-    from ..store import StoreError
-    from ..warmup import WarmupError
+    from pipeline.stages.config import load_config
+    from pipeline.stages.dask_exec import DaskNoWorkers, DaskUnavailable
+    from pipeline.stages.run import run_sweep
+    from pipeline.stages.store import StoreError
+    from pipeline.stages.warmup import WarmupError
 
     cfg = load_config(args.config)
     if args.scheduler and args.executor != "dask":
@@ -67,7 +66,7 @@ def cmd_sweep(args) -> int:
     _out_dir(out, "--out")
     if args.report:
         _out_dir(args.report, "--report")
-        from ..store import dataset_holding, is_inside
+        from pipeline.stages.store import dataset_holding, is_inside
 
         if is_inside(args.report, out):
             raise UsageError(
@@ -80,7 +79,7 @@ def cmd_sweep(args) -> int:
                 f"--report {args.report}: inside another flexwalk dataset ({held}); "
                 "a report there would break that dataset's readers; write it elsewhere"
             )
-    from ..store import check_writable
+    from pipeline.stages.store import check_writable
 
     try:
         check_writable(out)  # the lock and a foreign directory, before Taichi starts
@@ -90,7 +89,7 @@ def cmd_sweep(args) -> int:
         print(_estimate(cfg, args.threads or os.cpu_count() or 1), file=sys.stderr)
     backend = _backend(args)
     if cfg.adaptive is not None:
-        from ..adaptive import run_adaptive
+        from pipeline.stages.adaptive import run_adaptive
 
         if args.workers > 1 or args.executor != "local":
             raise UsageError(
@@ -123,11 +122,11 @@ def cmd_sweep(args) -> int:
         return EXIT_FAILURE
     report = None
     if args.report:
-        from ..report import write_report
+        from pipeline.stages.report import write_report
 
         report = write_report(out, args.report, quiet=args.quiet)
     if not args.quiet:
-        from ..store import outcome_counts
+        from pipeline.stages.store import outcome_counts
 
         rate = stats["walkers_run"] / stats["wall_s"] if stats["wall_s"] else float("nan")
         counts = ", ".join(f"{k} {v}" for k, v in outcome_counts(out).items())
@@ -158,8 +157,8 @@ def _estimate(cfg, threads: int) -> str:
 
 
 def cmd_report(args) -> int:
-    from ..report import default_report_dir, write_report
-    from ..store import StoreError
+    from pipeline.stages.report import default_report_dir, write_report
+    from pipeline.stages.store import StoreError
 
     out = args.out or default_report_dir(args.results)
     _out_dir(str(out), "--out")
@@ -172,8 +171,8 @@ def cmd_report(args) -> int:
 
 
 def cmd_compare(args) -> int:
-    from ..compare import compare
-    from ..store import StoreError
+    from pipeline.stages.store import StoreError
+    from pipeline.tools.compare import compare
 
     if args.figure:
         _out_file(args.figure, "--figure", PLOT_FORMATS)
@@ -237,7 +236,7 @@ def cmd_models(args) -> int:
 
 
 def cmd_info(args) -> int:
-    from ..store import StoreError, dataset_info
+    from pipeline.stages.store import StoreError, dataset_info
 
     try:
         info = dataset_info(args.results)

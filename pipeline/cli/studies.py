@@ -6,8 +6,7 @@ import json
 import math
 
 from kernels.params import load_reading
-
-from .common import (
+from pipeline.cli.common import (
     PLOT_FORMATS,
     UsageError,
     _angle,
@@ -22,7 +21,7 @@ from .common import (
 
 
 def cmd_calibrate(args) -> int:
-    from ..calibrate import load_calibration, run_calibration
+    from pipeline.tools.calibrate import load_calibration, run_calibration
 
     cal = load_calibration(args.config)
     backend = _backend(args)
@@ -34,8 +33,8 @@ def cmd_calibrate(args) -> int:
 
 
 def cmd_cycle(args) -> int:
-    from ..cycle import CycleError, limit_cycle
-    from ..warmup import WarmupError
+    from pipeline.stages.warmup import WarmupError
+    from pipeline.tools.cycle import CycleError, limit_cycle
 
     reading = load_reading(args.model)
     if args.continue_from is not None and args.phi_c is None:
@@ -69,7 +68,7 @@ def cmd_cycle(args) -> int:
 
 
 def cmd_neutral(args) -> int:
-    from ..neutral import KINDS, NeutralSettings, neutral_band
+    from pipeline.tools.neutral import KINDS, NeutralSettings, neutral_band
 
     if args.kind not in KINDS:
         raise UsageError(f"--kind: must be one of {sorted(KINDS)}, got {args.kind!r}")
@@ -81,7 +80,7 @@ def cmd_neutral(args) -> int:
         ) from None
     if not all(math.isfinite(x) for x in sizes):
         raise UsageError("--sizes: must be finite")
-    from ..axes import AXIS
+    from pipeline.axes import AXIS
 
     for x in sizes:  # the kind's own axis bounds, as a sweep config checks them
         problem = AXIS[args.kind].check(x)
@@ -94,7 +93,7 @@ def cmd_neutral(args) -> int:
     st = NeutralSettings(dt=args.dt, sensitivity=not args.no_sensitivity)
     res = neutral_band(reading, backend, args.kind, sizes, st)
     if args.figure:
-        from ..neutral import band_figure
+        from pipeline.tools.neutral import band_figure
 
         band_figure([res], args.figure)
     if args.json:
@@ -131,7 +130,7 @@ def cmd_neutral(args) -> int:
 
 
 def cmd_bench(args) -> int:
-    from ..bench import main as bench_main
+    from pipeline.tools.bench import main as bench_main
 
     return bench_main(args)
 
@@ -148,7 +147,7 @@ def add_calibrate(command, common, model_arg) -> None:
 
 def add_cycle(command, common, model_arg) -> None:
     """The `flexwalk cycle` command and its arguments."""
-    from ..cycle import DT_CYCLE_S, FD_STEP
+    from pipeline.tools.cycle import DT_CYCLE_S, FD_STEP
 
     p = command("cycle", "the gait's limit cycle and its Floquet multipliers")
     common(p)
@@ -186,8 +185,8 @@ def add_cycle(command, common, model_arg) -> None:
 
 def add_neutral(command, common, model_arg) -> None:
     """The `flexwalk neutral` command and its arguments."""
-    from ..config import Settings
-    from ..neutral import KINDS as NEUTRAL_KINDS
+    from pipeline.stages.config import Settings
+    from pipeline.tools.neutral import KINDS as NEUTRAL_KINDS
 
     p = command(
         "neutral",

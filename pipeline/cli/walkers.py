@@ -6,8 +6,7 @@ import argparse
 import json
 
 from kernels.params import load_reading
-
-from .common import (
+from pipeline.cli.common import (
     PLOT_FORMATS,
     UsageError,
     _axis,
@@ -38,7 +37,7 @@ def _axis_flag(name: str) -> str:
 
 def _param_value(v: str) -> tuple[str, float]:
     """``NAME=VALUE`` of `--param`, checked against the parameter's axis bounds."""
-    from ..axes import PARAM_PREFIX, get_axis
+    from pipeline.axes import PARAM_PREFIX, get_axis
 
     name, eq, value = v.partition("=")
     if not eq:
@@ -58,7 +57,7 @@ def _param_value(v: str) -> tuple[str, float]:
 
 def _weight_value(v: str) -> tuple[str, float]:
     """``I->J=VALUE`` of `--weight`: the connection must be in the kernel's pattern."""
-    from ..axes import weight_axis
+    from pipeline.axes import weight_axis
 
     key, eq, value = v.rpartition("=")
     if not eq:
@@ -72,7 +71,7 @@ def _weight_value(v: str) -> tuple[str, float]:
 
 def _simulate_values(args) -> dict:
     """The walker's axis values that `simulate`'s flags name (the others: their defaults)."""
-    from ..axes import AXES
+    from pipeline.axes import AXES
 
     values = {a.name: getattr(args, f"ax_{a.name}") for a in AXES if hasattr(args, f"ax_{a.name}")}
     values.update(dict(args.param or []))
@@ -81,9 +80,9 @@ def _simulate_values(args) -> dict:
 
 
 def cmd_simulate(args) -> int:
-    from ..draw import plot_walker
-    from ..simulate import simulate_one
-    from ..warmup import WarmupError
+    from pipeline.stages.report.draw import plot_walker
+    from pipeline.stages.trace import simulate_one
+    from pipeline.stages.warmup import WarmupError
 
     _out_file(args.trace, "--trace", (".parquet",))
     _out_file(args.plot, "--plot", PLOT_FORMATS)
@@ -128,13 +127,13 @@ def cmd_simulate(args) -> int:
             f"the run at {args.t_end} s; use a longer --t-end"
         )
     if args.trace:
-        from ..simulate import write_trace
+        from pipeline.tools.simulate import write_trace
 
         write_trace(trace, summary, args.trace)
     if args.plot:
         plot_walker(trace, summary, args.plot)
     if args.animate:
-        from ..draw import animate_walker
+        from pipeline.stages.report.draw import animate_walker
 
         animate_walker(trace, summary, args.animate, reading)
     if args.json:
@@ -154,10 +153,10 @@ def cmd_simulate(args) -> int:
 
 
 def cmd_replay(args) -> int:
-    from ..replay import ReplayError, differences, replay, walker_row
-    from ..scenario import push_summary
-    from ..simulate import write_trace
-    from ..store import StoreError, require_dataset
+    from pipeline.scenario import push_summary
+    from pipeline.stages.store import StoreError, require_dataset
+    from pipeline.tools.replay import ReplayError, differences, replay, walker_row
+    from pipeline.tools.simulate import write_trace
 
     _out_file(args.trace, "--trace", (".parquet",))
     _out_file(args.plot, "--plot", PLOT_FORMATS)
@@ -185,11 +184,11 @@ def cmd_replay(args) -> int:
         if args.trace:
             write_trace(trace, {**summary, "walker_id": args.walker_id}, args.trace)
         if args.plot:
-            from ..draw import plot_walker
+            from pipeline.stages.report.draw import plot_walker
 
             plot_walker(trace, summary, args.plot, f"walker {args.walker_id}: {out['outcome']}")
         if args.animate:
-            from ..draw import animate_walker
+            from pipeline.stages.report.draw import animate_walker
 
             animate_walker(trace, summary, args.animate, warm.reading)
     if args.json:
@@ -208,15 +207,15 @@ def cmd_replay(args) -> int:
 
 
 def _axes_of(df):
-    from ..axes import dataset_axes, is_dynamic
+    from pipeline.axes import dataset_axes, is_dynamic
 
     return dataset_axes([c for c in df.columns if is_dynamic(c)])
 
 
 def add_simulate(command, common, model_arg) -> None:
     """The `flexwalk simulate` command and its arguments."""
-    from ..axes import AXES
-    from ..config import Settings
+    from pipeline.axes import AXES
+    from pipeline.stages.config import Settings
 
     p = command("simulate", "run one walker and summarize its gait")
     common(p)

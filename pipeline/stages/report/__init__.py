@@ -18,10 +18,15 @@ Modules: `page` (write_report and the page), `push` (the push figures), `kinds`
 `style` (sections, colours, the figure record, the text-collision check).
 """
 
-from ..analysis.thresholds import largest_survived
-from .page import default_report_dir, write_report
-from .style import TEXT_OVERLAPS, text_overlaps
-from .tables import facet_columns, replay_command, summary_table, threshold_pivot
+from pipeline.analysis.thresholds import largest_survived
+from pipeline.stages.report.page import default_report_dir, write_report
+from pipeline.stages.report.style import TEXT_OVERLAPS, text_overlaps
+from pipeline.stages.report.tables import (
+    facet_columns,
+    replay_command,
+    summary_table,
+    threshold_pivot,
+)
 
 __all__ = [
     "TEXT_OVERLAPS",

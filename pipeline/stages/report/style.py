@@ -9,8 +9,7 @@ from pathlib import Path
 import numpy as np
 
 from kernels.params import PI
-
-from ..classify import OUTCOMES
+from pipeline.stages.classify import OUTCOMES
 
 # Okabe & Ito (2008), colour-blind safe. Each colour keeps one meaning on the whole page:
 # forward is vermillion, backward is blue, walking is green.

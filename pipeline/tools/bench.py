@@ -252,7 +252,7 @@ def sweep_memory(n: int = 100_000, horizon: float = 1.0, grid: bool = False) -> 
             check=False,
             capture_output=True,
             text=True,
-            cwd=Path(__file__).resolve().parent.parent,
+            cwd=Path(__file__).resolve().parents[2],
         )
         if got.returncode:
             raise RuntimeError(got.stderr.strip().splitlines()[-1] if got.stderr else "failed")
@@ -277,7 +277,7 @@ def sweep_rates(config: str = "configs/default.toml") -> dict:
     import subprocess
     import sys
 
-    root = Path(__file__).resolve().parent.parent
+    root = Path(__file__).resolve().parents[2]
     name = Path(config).stem
     got = subprocess.run(
         [sys.executable, str(root / "scripts" / "early_exit_agreement.py"), name],
@@ -295,8 +295,7 @@ def run_bench(out: str | Path, quick: bool = False, reps: int = 3, memory: bool 
     from kernels import reference
     from kernels.codegen import trace_step
     from kernels.params import load_reading
-
-    from .warmup import run_warmup
+    from pipeline.stages.warmup import run_warmup
 
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)

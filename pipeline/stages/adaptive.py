@@ -18,13 +18,13 @@ import pandas as pd
 
 from kernels.backend import Backend
 from kernels.params import load_reading
-
-from . import axes, store
-from .analysis.adaptive import converged, initial_forces, next_forces
-from .analysis.survival import DIRECTIONS, fit_survival
-from .config import SweepConfig
-from .run import ChunkTask, EarlyExit, _provenance, _resume_key, chunk_frame
-from .warmup import run_warmup
+from pipeline import axes
+from pipeline.analysis.adaptive import converged, initial_forces, next_forces
+from pipeline.analysis.survival import DIRECTIONS, fit_survival
+from pipeline.stages import store
+from pipeline.stages.config import SweepConfig
+from pipeline.stages.run import ChunkTask, EarlyExit, _provenance, _resume_key, chunk_frame
+from pipeline.stages.warmup import run_warmup
 
 
 def _conditions(cfg: SweepConfig) -> tuple[pd.DataFrame, list[str]]:
@@ -130,7 +130,7 @@ def _search(cfg, out: Path, backend, warm, overwrite: bool, quiet: bool, t0: flo
             left = sum(v is not None for v in todo.values())
             print(f"{cfg.name}: round {r}: {len(df)} walkers; {left} of {len(todo)} searches go on")
     if st.fig3_traces and not store.has_fig3(out):
-        from .fig3 import record_fig3
+        from pipeline.stages.fig3 import record_fig3
 
         record_fig3(out, warm, backend, st.horizon_s, cfg.thresholds, prov)
     return {

@@ -12,21 +12,20 @@ import numpy as np
 import pandas as pd
 
 from kernels.params import PI
-
-from .. import store
-from ..analysis.perturbations import best_modulation, kind_of, present_kinds, size_estimates
-from ..analysis.survival import curves
-from ..analysis.thresholds import (
+from pipeline.analysis.perturbations import best_modulation, kind_of, present_kinds, size_estimates
+from pipeline.analysis.survival import curves
+from pipeline.analysis.thresholds import (
     boundary_walkers,
     condition_columns,
     thresholds_table,
 )
-from ..axes import PARAM_PREFIX, label, phi_normal_default
-from . import kinds as kfig
-from . import prc, push, rough, strategies
-from .paper import fig_boundary, fig_gate, fig_paper3
-from .style import SECTIONS, Figure, slug, val_text
-from .tables import (
+from pipeline.axes import PARAM_PREFIX, label, phi_normal_default
+from pipeline.stages import store
+from pipeline.stages.report import kinds as kfig
+from pipeline.stages.report import prc, push, rough, strategies
+from pipeline.stages.report.paper import fig_boundary, fig_gate, fig_paper3
+from pipeline.stages.report.style import SECTIONS, Figure, slug, val_text
+from pipeline.stages.report.tables import (
     boundary_html,
     facet_columns,
     facet_groups,

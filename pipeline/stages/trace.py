@@ -1,4 +1,5 @@
-"""Single walkers with a down-sampled trace: `flexwalk simulate` and the sweep's Fig. 3 walkers."""
+"""One walker from t = 0 with a down-sampled trace: the engine under `flexwalk simulate`,
+`flexwalk replay --trace` and the sweep's Fig. 3 and boundary walkers."""
 
 from __future__ import annotations
 
@@ -13,12 +14,11 @@ from kernels import batch
 from kernels.backend import Backend
 from kernels.layout import N_NEURON, NEVER_S, NX, Q_NAMES, PackedView, S
 from kernels.params import PI, Reading
-
-from . import scenario
-from .axes import perturbation_axes
-from .classify import Thresholds, outcome, summarize
-from .config import Settings
-from .warmup import run_warmup
+from pipeline import scenario
+from pipeline.axes import perturbation_axes
+from pipeline.stages.classify import Thresholds, outcome, summarize
+from pipeline.stages.config import Settings
+from pipeline.stages.warmup import run_warmup
 
 DT_S = Settings().dt_s  # s
 WARMUP_S = Settings().warmup_s  # s
@@ -215,22 +215,6 @@ def _summary(
 
 COARSE_SAMPLES = 20_000  # trace samples kept when no trace is written
 MAX_TRACE_BYTES = 2 * 2**30  # B
-
-
-def write_trace(trace: pd.DataFrame, summary: dict, path) -> None:
-    """The trace as Parquet, with the run's summary (model, push, dt) as provenance in the
-    schema metadata under b"flexwalk" (columns: docs/SCHEMA.md, "Traces")."""
-    import json
-
-    import pyarrow as pa
-    import pyarrow.parquet as pq
-
-    from . import __version__
-
-    table = pa.Table.from_pandas(trace, preserve_index=False)
-    prov = {"flexwalk_version": __version__, "summary": summary}
-    meta = {**(table.schema.metadata or {}), b"flexwalk": json.dumps(prov, default=str).encode()}
-    pq.write_table(table.replace_schema_metadata(meta), path)
 
 
 def _f(x) -> float | None:

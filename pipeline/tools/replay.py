@@ -17,13 +17,12 @@ import pandas as pd
 
 from kernels.backend import Backend
 from kernels.params import Reading, reading_from_dict
-
-from . import store
-from .classify import Thresholds
-from .run import EarlyExit, run_chunk
-from .scenario import row_values as walker_values
-from .simulate import trace_frame
-from .warmup import Warmup, run_warmup
+from pipeline.scenario import row_values as walker_values
+from pipeline.stages import store
+from pipeline.stages.classify import Thresholds
+from pipeline.stages.run import EarlyExit, run_chunk
+from pipeline.stages.trace import trace_frame
+from pipeline.stages.warmup import Warmup, run_warmup
 
 
 class ReplayError(ValueError):

@@ -13,7 +13,7 @@ Layout of a sweep file::
                  (`pipeline.analysis.adaptive.AdaptiveSettings`)
     [settings]   horizon_s, dt_s, warmup_s, chunk_size, output, fig3_traces, early_exit,
                  early_exit_eps, early_exit_strides, friction_check
-    [classify]   thresholds of `pipeline.classify.Thresholds`
+    [classify]   thresholds of `pipeline.stages.classify.Thresholds`
 
 Every value is checked against its axis's bounds; every message names the file and field.
 """
@@ -33,12 +33,11 @@ import numpy as np
 from kernels.layout import MAX_STEPS
 from kernels.params import MODEL_DIR, PARAM_FIELDS, PI, ReadingError, load_reading
 from kernels.validate import InputError, err, known_keys, load_toml, number, string, table
-
-from .analysis.adaptive import AdaptiveSettings
-from .axes import AXES as AXIS_TABLE
-from .axes import AXIS, PARAM_PREFIX, WEIGHT_PREFIX, Axis, get_axis, is_dynamic, weight_axis
-from .classify import Thresholds
-from .scenario import resolve_follows
+from pipeline.analysis.adaptive import AdaptiveSettings
+from pipeline.axes import AXES as AXIS_TABLE
+from pipeline.axes import AXIS, PARAM_PREFIX, WEIGHT_PREFIX, Axis, get_axis, is_dynamic, weight_axis
+from pipeline.scenario import resolve_follows
+from pipeline.stages.classify import Thresholds
 
 MAX_WALKERS = 10**8  # walkers one sweep may hold; beyond it the table alone needs many GiB
 

@@ -10,8 +10,7 @@ import numpy as np
 import pandas as pd
 
 from kernels.params import PI
-
-from .axes import phi_normal_default
+from pipeline.axes import phi_normal_default
 
 
 def touchdowns(trace: pd.DataFrame, leg: str = "a") -> np.ndarray:

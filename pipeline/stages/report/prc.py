@@ -7,10 +7,10 @@ from pathlib import Path
 
 import pandas as pd
 
-from ..analysis.perturbations import KINDS, kind_of
-from ..analysis.thresholds import condition_columns
-from ..axes import PHASE
-from .style import Figure, plt, save_panels
+from pipeline.analysis.perturbations import KINDS, kind_of
+from pipeline.analysis.thresholds import condition_columns
+from pipeline.axes import PHASE
+from pipeline.stages.report.style import Figure, plt, save_panels
 
 PUSH = next(k for k in KINDS if k.name == "push")
 FORCE = PUSH.column  # N

@@ -13,9 +13,9 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from . import store
-from .analysis.thresholds import condition_columns, thresholds_table
-from .axes import axis_columns
+from pipeline.analysis.thresholds import condition_columns, thresholds_table
+from pipeline.axes import axis_columns
+from pipeline.stages import store
 
 
 def compare(a: str | Path, b: str | Path, figure: str | Path | None = None) -> dict:

@@ -4,7 +4,7 @@ The seed's walking band [φ_b, φ_f] is the range of a constant φ_c that walks 
 says perturbations shift it ("surfacing of the neutral state"). Here, for each size of one
 sustained perturbation kind (a sustained force, or an ankle impairment for the rest of the
 run), a walker holds φ_c constant from t = 0, the perturbation begins at `onset_s`, and it
-walks steadily when it is still walking `steady_s` later (`pipeline.classify`). A coarse scan
+walks steadily when it is still walking `steady_s` later (`pipeline.stages.classify`). A coarse scan
 of φ_c finds the walking set; bisection then refines the edges of the walking interval that
 holds the normal φ_c (or, where the normal φ_c falls, the widest one). All walkers of one
 step run in one batched kernel call.
@@ -21,10 +21,9 @@ from kernels import batch
 from kernels.backend import Backend
 from kernels.layout import NEVER_S, REST_OF_RUN_S, S
 from kernels.params import PI, Reading
-
-from . import scenario
-from .axes import AXIS, PARAM_PREFIX, Axis, perturbation_axes
-from .classify import Thresholds, outcome, summarize
+from pipeline import scenario
+from pipeline.axes import AXIS, PARAM_PREFIX, Axis, perturbation_axes
+from pipeline.stages.classify import Thresholds, outcome, summarize
 
 
 def _sustained(a: Axis) -> bool:

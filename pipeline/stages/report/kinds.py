@@ -11,11 +11,10 @@ import pandas as pd
 
 from kernels.layout import is_held
 from kernels.params import PI
-
-from ..analysis.perturbations import kind_of, present_kinds
-from ..axes import DEFAULTS, phi_normal_default
-from .push import pwalk_map
-from .style import DIRECTION_COLORS, Figure, pi_text, plt, policy_color, save
+from pipeline.analysis.perturbations import kind_of, present_kinds
+from pipeline.axes import DEFAULTS, phi_normal_default
+from pipeline.stages.report.push import pwalk_map
+from pipeline.stages.report.style import DIRECTION_COLORS, Figure, pi_text, plt, policy_color, save
 
 
 def policy_label(cond: dict) -> str:
@@ -43,8 +42,8 @@ def fig_policy_curves(
     walk, with its 95 % Wilson interval, against the size) of every controller condition:
     no modulation, the window policy at each phi_m, the speed policy at each gain. Returns
     the curves as a table (policy_curves.csv) and the figures."""
-    from ..analysis.perturbations import size_rows
-    from ..analysis.survival import wilson
+    from pipeline.analysis.perturbations import size_rows
+    from pipeline.analysis.survival import wilson
 
     rows, figs = [], []
     for k in present_kinds(df):
@@ -172,7 +171,7 @@ def fig_kinds(est: pd.DataFrame, out: Path, source: str) -> list[Figure]:
 def fig_kind_maps(df: pd.DataFrame, out: Path, source: str) -> list[Figure]:
     """Per perturbation kind other than the push and per window: P(walk) over the kind's
     signed size x phi_m, the onset phases pooled (the unperturbed walkers are size 0)."""
-    from ..analysis.perturbations import KINDS
+    from pipeline.analysis.perturbations import KINDS
 
     kinds = kind_of(df)
     figs = []

@@ -49,12 +49,11 @@ from kernels.params import (
     load_reading,
 )
 from kernels.validate import bounded, err, known_keys, load_toml, number, string, table
-
-from . import scenario
-from .axes import AXES, AXIS, DEFAULTS, PARAM_PREFIX, WEIGHT_PREFIX, weight_axis
-from .classify import Thresholds, summarize
-from .config import ConfigError, parse_angle
-from .warmup import run_warmup
+from pipeline import scenario
+from pipeline.axes import AXES, AXIS, DEFAULTS, PARAM_PREFIX, WEIGHT_PREFIX, weight_axis
+from pipeline.stages.classify import Thresholds, summarize
+from pipeline.stages.config import ConfigError, parse_angle
+from pipeline.stages.warmup import run_warmup
 
 
 @dataclass(frozen=True)

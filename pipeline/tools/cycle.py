@@ -8,7 +8,7 @@ stance foot's anchor relative to the hip (`layout`'s ``ax_b``: the ground spring
 is state too). Each crossing is interpolated linearly between the two RK4 steps that bracket
 it.
 
-The orbit is found by shooting from the warmed-up gait (`pipeline.warmup`); its multipliers
+The orbit is found by shooting from the warmed-up gait (`pipeline.stages.warmup`); its multipliers
 come from `pipeline.analysis.floquet` on the batched kernel. Coordinates that cannot reach the
 body (the posture neurons of a reading whose gate is a kinematic latch) form a driven block
 of their own; they are named in ``inert_coordinates`` and left out of the multipliers.
@@ -25,10 +25,9 @@ from kernels.backend import Backend
 from kernels.body import Kin
 from kernels.layout import N_NEURON, N_STATE, NEVER_S, PACKED_NAMES, Q_NAMES, PackedView, S
 from kernels.params import Reading
-
-from .analysis.floquet import Multipliers, crossing, fit_multipliers
-from .scenario import kernel_inputs, walker_columns
-from .warmup import continued_warmup, run_warmup
+from pipeline.analysis.floquet import Multipliers, crossing, fit_multipliers
+from pipeline.scenario import kernel_inputs, walker_columns
+from pipeline.stages.warmup import continued_warmup, run_warmup
 
 PX = {n: k for k, n in enumerate(PACKED_NAMES)}  # column of each name in a packed row
 H_SECTION_M = 0.005  # m, swing ankle height that defines the section

@@ -14,12 +14,11 @@ import numpy as np
 import pandas as pd
 
 from kernels.params import DEFAULT_READING, PI
-
-from ..analysis.metastability import fell_of, mfpt_row
-from ..analysis.perturbations import KINDS, kind_of, size_estimates
-from ..axes import AXES, PHASE, phi_normal_default, sampling_units
-from .kinds import policy_label
-from .style import Figure, plt, save
+from pipeline.analysis.metastability import fell_of, mfpt_row
+from pipeline.analysis.perturbations import KINDS, kind_of, size_estimates
+from pipeline.axes import AXES, PHASE, phi_normal_default, sampling_units
+from pipeline.stages.report.kinds import policy_label
+from pipeline.stages.report.style import Figure, plt, save
 
 RESET = next(a.column for a in AXES if a.strategy == "reset")
 PHI_M = next(a.column for a in AXES if a.strategy == "knee" and a.kind == "angle")

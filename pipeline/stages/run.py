@@ -21,12 +21,12 @@ from kernels.backend import Backend, BackendSpec
 from kernels.layout import DiscView, S
 from kernels.params import PI
 from kernels.registry import make_backend
-
-from . import axes, scenario, store
-from .classify import OUTCOMES, Thresholds, outcome, recovered, summarize
-from .conditions import walker_cycles
-from .config import SweepConfig
-from .warmup import Warmup, unperturbed_touchdowns
+from pipeline import axes, scenario
+from pipeline.stages import store
+from pipeline.stages.classify import OUTCOMES, Thresholds, outcome, recovered, summarize
+from pipeline.stages.conditions import walker_cycles
+from pipeline.stages.config import SweepConfig
+from pipeline.stages.warmup import Warmup, unperturbed_touchdowns
 
 
 @dataclass(frozen=True)
@@ -193,7 +193,7 @@ def script_provenance() -> dict:
     import shlex
     import sys
 
-    from . import __version__
+    from pipeline import __version__
 
     return {
         "git_commit": git_commit(),
@@ -206,7 +206,7 @@ def script_provenance() -> dict:
 def git_commit() -> str | None:
     """The checkout's commit (with "-dirty" for uncommitted changes), or None outside git."""
 
-    root = Path(__file__).resolve().parent.parent
+    root = Path(__file__).resolve().parents[2]
     try:
         sha = subprocess.run(
             ["git", "rev-parse", "HEAD"],
@@ -234,7 +234,7 @@ def _provenance(cfg: SweepConfig, warm: dict[str, Warmup], spec: BackendSpec) ->
     import numpy
     import taichi
 
-    from . import __version__
+    from pipeline import __version__
 
     return {
         "flexwalk_version": __version__,
@@ -323,25 +323,18 @@ def _worker_chunk(task: ChunkTask) -> int:
     return task.chunk
 
 
-# the modules whose code changes the numbers a dataset holds (comments and docstrings aside)
 # The code whose changes change a dataset's rows is every module of kernels/ and pipeline/
 # (a new module counts without being listed) but these, which never shape a row: the tools
-# beside the sweep, the estimators and the report over finished datasets, the peers.
+# beside the sweep, the estimators and the report over finished datasets, the CLI, the peers.
 NOT_NUMERIC = (
     "kernels/peers/*.py",
     "kernels/derive.py",
     "pipeline/analysis/*.py",
-    "pipeline/bench.py",
-    "pipeline/calibrate.py",
     "pipeline/cli/*.py",
-    "pipeline/compare.py",
-    "pipeline/cycle.py",
-    "pipeline/draw.py",
-    "pipeline/neutral.py",
-    "pipeline/replay.py",
-    "pipeline/report/*.py",
+    "pipeline/stages/report/*.py",
+    "pipeline/tools/*.py",
 )
-ROOT = Path(__file__).resolve().parent.parent
+ROOT = Path(__file__).resolve().parents[2]
 
 
 def numeric_files(root: Path = ROOT) -> list[Path]:
@@ -415,7 +408,7 @@ def run_sweep(
     same backend (arch and lanes included) from its spec. `out` is resolved here, so that a
     worker in another directory writes to the same place."""
 
-    from .warmup import run_warmup
+    from pipeline.stages.warmup import run_warmup
 
     out = Path(out)
     t0 = time.perf_counter()
@@ -455,11 +448,11 @@ def run_sweep(
         )
         t_sweep -= t0
         if st.fig3_traces and not store.has_fig3(out):
-            from .fig3 import record_fig3
+            from pipeline.stages.fig3 import record_fig3
 
             record_fig3(out, warm, backend, st.horizon_s, cfg.thresholds, prov)
         if st.fig3_traces and not store.has_boundary(out):
-            from .fig3 import record_boundary
+            from pipeline.stages.fig3 import record_boundary
 
             record_boundary(out, warm, backend, st.horizon_s, cfg.thresholds, prov, st.warmup_s)
     wall = time.perf_counter() - t0
@@ -536,7 +529,7 @@ def _run_chunks(
 
     try:
         if executor == "dask":
-            from .dask_exec import NO_WORKER_TIMEOUT_S, run_tasks
+            from pipeline.stages.dask_exec import NO_WORKER_TIMEOUT_S, run_tasks
 
             run_tasks(
                 {c: task(c) for c in todo},

@@ -10,12 +10,11 @@ import numpy as np
 import pandas as pd
 
 from kernels.params import PI
-
-from ..analysis.thresholds import FIG3_FORCE_N, PAPER, PaperClaim
-from ..axes import is_dynamic, label
-from ..classify import OUTCOMES
-from .push import default_duration, f50_text
-from .style import val_text
+from pipeline.analysis.thresholds import FIG3_FORCE_N, PAPER, PaperClaim
+from pipeline.axes import is_dynamic, label
+from pipeline.stages.classify import OUTCOMES
+from pipeline.stages.report.push import default_duration, f50_text
+from pipeline.stages.report.style import val_text
 
 
 def facet_columns(df: pd.DataFrame) -> list[str]:

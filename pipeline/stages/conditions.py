@@ -39,9 +39,8 @@ from kernels.layout import (
     S,
 )
 from kernels.params import PI
-
-from . import scenario
-from .warmup import Warmup
+from pipeline import scenario
+from pipeline.stages.warmup import Warmup
 
 COORDS = SETTLE_COORDS + SETTLE_DISC
 # The controller's own coordinates have no range over a stride (they change only at

@@ -22,8 +22,7 @@ from kernels.layout import (
     PackedView,
 )
 from kernels.params import PI, Reading
-
-from .scenario import kernel_inputs, walker_columns
+from pipeline.scenario import kernel_inputs, walker_columns
 
 # The summaries the kernel sums after t_stat (steps, knee angles, contact times). The warm-up
 # sums its own over its second half; a walker started from a snapshot starts them afresh, as
@@ -56,7 +55,7 @@ class Warmup:
     snapshots: np.ndarray  # (K, layout.NX) packed rows, one per step over one stride
     # `unperturbed_touchdowns` per (backend, h_fall): (t_end it covers, the times)
     touchdown_cache: dict = field(default_factory=dict, compare=False, repr=False)
-    # `pipeline.conditions`' cycle of each condition, per (backend, h_fall, settings, inputs)
+    # `pipeline.stages.conditions`' cycle of each condition, per (backend, h_fall, settings, inputs)
     cycle_cache: dict = field(default_factory=dict, compare=False, repr=False)
 
     @property

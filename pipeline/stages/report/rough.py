@@ -9,10 +9,10 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from ..analysis.metastability import fell_of, km_curve, mfpt_table
-from ..analysis.perturbations import KINDS, condition_of, kind_of
-from .kinds import policy_label
-from .style import Figure, plt, save_panels
+from pipeline.analysis.metastability import fell_of, km_curve, mfpt_table
+from pipeline.analysis.perturbations import KINDS, condition_of, kind_of
+from pipeline.stages.report.kinds import policy_label
+from pipeline.stages.report.style import Figure, plt, save_panels
 
 ROUGH = next(k for k in KINDS if k.name == "rough_terrain")
 SIGMA = ROUGH.column  # the ground's roughness, m

@@ -16,14 +16,13 @@ import numpy as np
 import pandas as pd
 
 from kernels.backend import Backend
-
-from . import store
-from .analysis.thresholds import FIG3_PANELS as PANELS
-from .analysis.thresholds import largest_survived, rescue_forces
-from .axes import AXIS, DEFAULTS, PHASE, axis_columns
-from .classify import Thresholds
-from .simulate import simulate_one
-from .warmup import Warmup
+from pipeline.analysis.thresholds import FIG3_PANELS as PANELS
+from pipeline.analysis.thresholds import largest_survived, rescue_forces
+from pipeline.axes import AXIS, DEFAULTS, PHASE, axis_columns
+from pipeline.stages import store
+from pipeline.stages.classify import Thresholds
+from pipeline.stages.trace import simulate_one
+from pipeline.stages.warmup import Warmup
 
 _PHI_M, _DURATION = AXIS["phi_m"], AXIS["push_duration_s"]  # Fig. 3's two condition axes
 
@@ -85,7 +84,7 @@ def record_fig3(
 def boundary_choice(df: pd.DataFrame) -> pd.DataFrame:
     """Per model reading and paper condition (`analysis.thresholds.PAPER`) at the default push
     duration: the walking and the fallen walker nearest its f50 (`boundary_walkers`)."""
-    from .analysis.thresholds import PAPER, boundary_walkers, thresholds_table
+    from pipeline.analysis.thresholds import PAPER, boundary_walkers, thresholds_table
 
     own = df[_DURATION.column].to_numpy() == _DURATION.default
     keep = np.zeros(len(df), dtype=bool)
@@ -118,7 +117,7 @@ def record_boundary(
     """Trace the walkers of `boundary_choice` into ``out/_boundary.parquet``, each run
     again from its own row (`simulate_one` from its onset phase: bitwise the sweep's walker;
     its outcome must be the dataset's)."""
-    from .scenario import row_values
+    from pipeline.scenario import row_values
 
     df = store.read_dataset(out)
     df["outcome"] = df.outcome.astype(str)
