@@ -128,7 +128,7 @@ def phi_band(walk, t_end=30.0, dt=5e-4):
 
 
 def main() -> None:
-    from pipeline.stages.run import script_provenance
+    from pipeline.stages.provenance import script_provenance
 
     ap = argparse.ArgumentParser()
     ap.add_argument("--threads", type=int, default=2)

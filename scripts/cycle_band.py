@@ -35,7 +35,7 @@ CONVERGENCE = ((5e-4, 3e-2), (2.5e-4, 3e-2), (1e-4, 3e-2), (1e-4, 1e-2), (5e-5, 
 def main() -> int:
     import matplotlib
 
-    from pipeline.stages.run import script_provenance
+    from pipeline.stages.provenance import script_provenance
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt

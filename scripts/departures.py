@@ -119,7 +119,7 @@ def check(r, cands: list[Params], backend) -> list[dict]:
 
 
 def main() -> None:
-    from pipeline.stages.run import script_provenance
+    from pipeline.stages.provenance import script_provenance
 
     ap = argparse.ArgumentParser()
     ap.add_argument("--model", default="walking")

@@ -62,8 +62,9 @@ def compare(a, b) -> dict:
 def main() -> int:
     from kernels.taichi_backend import TaichiBackend
     from pipeline.stages.config import load_config
-    from pipeline.stages.run import run_sweep, script_provenance
+    from pipeline.stages.provenance import script_provenance
     from pipeline.stages.store import read_dataset
+    from pipeline.stages.sweep import run_sweep
 
     backend = TaichiBackend("cpu", threads=2)
     out: dict = {"provenance": script_provenance()}

@@ -24,7 +24,8 @@ def main() -> int:
     from kernels import equations as eq
     from pipeline.stages import store
     from pipeline.stages.config import load_config
-    from pipeline.stages.run import run_sweep, script_provenance
+    from pipeline.stages.provenance import script_provenance
+    from pipeline.stages.sweep import run_sweep
 
     mode = sys.argv[1] if len(sys.argv) > 1 else "f32"
     ref_dir = Path(sys.argv[2] if len(sys.argv) > 2 else ROOT / "results" / "default")

@@ -79,7 +79,7 @@ KEYS = ("v_td", "decel_mps", "t_decel_s", "decel_impulse_mps", "v_step", "knee_b
 
 
 def main() -> None:
-    from pipeline.stages.run import script_provenance
+    from pipeline.stages.provenance import script_provenance
 
     ap = argparse.ArgumentParser()
     ap.add_argument("--model", default="walking")

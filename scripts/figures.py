@@ -136,9 +136,9 @@ FIGURES: dict[str, tuple[list[str], str]] = {
 
 
 def checked_commit(allow_dirty: bool) -> str:
-    """The checkout's commit (`pipeline.stages.run.git_commit`, as every dataset records it); a tree
+    """The checkout's commit (`pipeline.stages.provenance.git_commit`, as every dataset records it); a tree
     with uncommitted changes is refused (exit 1) unless `allow_dirty`."""
-    from pipeline.stages.run import git_commit
+    from pipeline.stages.provenance import git_commit
 
     commit = git_commit()
     if commit is None:

@@ -39,7 +39,7 @@ def main() -> int:
     b.simulate(r, s, p, e, d, 1, 5e-4)
     _, peak = tracemalloc.get_traced_memory()
     tracemalloc.stop()
-    from pipeline.stages.run import script_provenance
+    from pipeline.stages.provenance import script_provenance
 
     out = {
         "provenance": script_provenance(),

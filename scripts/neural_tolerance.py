@@ -5,7 +5,7 @@
 
 The neural-default issue asks for a reading whose gait survives tau'_14 and tau_14 within
 +-20 % and the CPG -> posture weights within +-20 %. This script measures that tolerance
-with the sweep's own machinery (`pipeline.stages.run.run_sweep`, `sampling = "list"`): every walker
+with the sweep's own machinery (`pipeline.stages.sweep.run_sweep`, `sampling = "list"`): every walker
 starts from the reading's steady gait at one of 4 onset phases, with one number scaled
 (``params.*`` / ``weights.*`` axes replace it from the onset on), unpushed, and must walk
 `--horizon` s. The numbers, each scaled x 0.6 ... x 1.4 in 0.05 steps:
@@ -105,8 +105,8 @@ def tolerance(reading_path: Path, backend, horizon: float, out: Path) -> dict:
     """Walk fractions per target and factor, each target's tolerance and the corners'."""
     from kernels.params import load_reading
     from pipeline.stages.config import config_from_dict
-    from pipeline.stages.run import run_sweep
     from pipeline.stages.store import read_dataset
+    from pipeline.stages.sweep import run_sweep
 
     r = load_reading(reading_path)
     rows = _walkers(r)
@@ -167,8 +167,8 @@ def qualify(reading_path: Path, backend, out: Path) -> dict:
     from pipeline.analysis.survival import fit_survival
     from pipeline.stages.config import config_from_dict
     from pipeline.stages.report.draw import gate_timing
-    from pipeline.stages.run import run_sweep
     from pipeline.stages.store import read_dataset
+    from pipeline.stages.sweep import run_sweep
     from pipeline.stages.trace import simulate_one
 
     r = load_reading(reading_path)
@@ -278,7 +278,7 @@ def main() -> int:
 
     from kernels.params import load_reading, with_params
     from kernels.taichi_backend import TaichiBackend
-    from pipeline.stages.run import script_provenance
+    from pipeline.stages.provenance import script_provenance
     from pipeline.stages.warmup import WarmupError
 
     backend = TaichiBackend("cpu", threads=2)

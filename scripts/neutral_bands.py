@@ -25,7 +25,7 @@ FILES = {"sustained_force_N": "sustained_force", "ankle_scale": "ankle_scale", "
 def main() -> int:
     from kernels.params import load_reading
     from kernels.taichi_backend import TaichiBackend
-    from pipeline.stages.run import script_provenance
+    from pipeline.stages.provenance import script_provenance
     from pipeline.tools.neutral import band_figure, neutral_band, protocol_phi_f
 
     out = ROOT / "reports" / "neutral"

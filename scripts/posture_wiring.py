@@ -99,7 +99,7 @@ def score(r, backend) -> dict:
 
 
 def main() -> None:
-    from pipeline.stages.run import script_provenance
+    from pipeline.stages.provenance import script_provenance
 
     ap = argparse.ArgumentParser()
     ap.add_argument("--weight", type=float, default=0.5)

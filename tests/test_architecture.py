@@ -28,9 +28,10 @@ from pipeline import axes
 from pipeline.cli import main
 from pipeline.stages import store
 from pipeline.stages.config import ConfigError, config_from_dict, load_config
-from pipeline.stages.run import run_chunk, run_sweep
+from pipeline.stages.run import run_chunk
+from pipeline.stages.sweep import run_sweep
 from pipeline.stages.warmup import run_warmup
-from pipeline.tools.calibrate import load_calibration
+from pipeline.tools.calibration import load_calibration
 from tests.digest import BASELINE_COLUMNS, rows_digest
 
 ROOT = Path(__file__).resolve().parent.parent

@@ -8,7 +8,7 @@ import pytest
 from kernels import batch, reference
 from kernels import equations as eq
 from kernels.params import load_reading
-from pipeline.tools import bench
+from pipeline.tools import bench, bench_report
 from tests.conftest import bench_peer
 
 
@@ -55,7 +55,7 @@ def test_markdown_reports_the_target_ratios():
         },
         "errors": [],
     }
-    md = bench._markdown(doc)
+    md = bench_report._markdown(doc)
     assert "1500 walkers/s with early exit, 600 without (2.50x; 100.0 % same outcomes)" in md
     assert "taichi / numba = 2.00" in md
     assert "| 2048 | 4e+06 | 25 |" in md and "| 2048 | 2e+06 | – |" in md  # spread %

@@ -7,7 +7,8 @@ import numpy as np
 import pytest
 
 from kernels.params import MODEL_DIR, PI, load_reading
-from pipeline.tools.calibrate import Calibration, evaluate, run_calibration
+from pipeline.tools.calibrate import evaluate, run_calibration
+from pipeline.tools.calibration import Calibration
 
 
 def test_calibration_improves_on_a_detuned_reading(ti_backend, tmp_path: Path):
@@ -41,7 +42,8 @@ def test_calibration_improves_on_a_detuned_reading(ti_backend, tmp_path: Path):
 
 def test_linear_parameters_search_signed_values_and_knee_cases_score_the_knee(ti_backend, tmp_path):
     from pipeline.stages.config import ConfigError
-    from pipeline.tools.calibrate import PushCase, _coordinates, load_calibration
+    from pipeline.tools.calibrate import _coordinates
+    from pipeline.tools.calibration import PushCase, load_calibration
 
     cal = Calibration(
         path="<test>",
@@ -85,7 +87,7 @@ def test_linear_parameters_search_signed_values_and_knee_cases_score_the_knee(ti
 
 def test_calibration_can_search_the_speed_policys_inputs(ti_backend, tmp_path):
     from pipeline.stages.config import ConfigError
-    from pipeline.tools.calibrate import PushCase, load_calibration
+    from pipeline.tools.calibration import PushCase, load_calibration
 
     f = tmp_path / "c.toml"
     f.write_text(
@@ -124,7 +126,8 @@ def test_calibration_takes_a_connection_weight_as_a_freedom(ti_backend, tmp_path
     candidates' weights reach the kernel (they score differently), and best.toml writes it
     as a [weights] override; a connection outside the kernel's pattern is refused."""
     from pipeline.stages.config import ConfigError
-    from pipeline.tools.calibrate import _base_value, load_calibration, run_calibration
+    from pipeline.tools.calibrate import _base_value, run_calibration
+    from pipeline.tools.calibration import load_calibration
 
     base = load_reading("walking-neural")
     assert _base_value(base, "weights.1->14") == 0.5

@@ -46,7 +46,7 @@ def test_killed_worker_chunk_is_retried(ti_backend, tmp_path):
     from distributed import Client, LocalCluster
 
     from pipeline.stages.config import load_config
-    from pipeline.stages.run import run_sweep
+    from pipeline.stages.sweep import run_sweep
 
     cfg_path = tmp_path / "kill.toml"
     text = SMOKE.read_text().replace("chunk_size = 5", "chunk_size = 1")

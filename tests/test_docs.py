@@ -83,7 +83,7 @@ def test_each_study_opens_with_the_commands_that_reproduce_it(page):
 
 def test_every_script_that_writes_json_records_its_provenance():
     """Script outputs carry the commit, command and date, as datasets and figures do."""
-    from pipeline.stages.run import script_provenance
+    from pipeline.stages.provenance import script_provenance
 
     writers = [
         p

@@ -10,7 +10,7 @@ from kernels.layout import SETTLE_COORDS, DiscView
 from kernels.params import load_reading
 from pipeline.stages import store
 from pipeline.stages.config import config_from_dict
-from pipeline.stages.run import run_sweep
+from pipeline.stages.sweep import run_sweep
 from pipeline.stages.warmup import run_warmup
 
 SMALL = {

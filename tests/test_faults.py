@@ -100,18 +100,18 @@ def test_the_dataset_format_is_versioned_and_checked_on_read(tmp_path, capsys):
 
     import numpy as np
 
-    from pipeline.stages import store
+    from pipeline.stages import resume, store
     from pipeline.stages.config import load_config
-    from pipeline.stages.run import _resume_key
+    from pipeline.stages.provenance import resume_key
     from tests.test_report import _synthetic
 
     out = tmp_path / "d"
     out.mkdir()
     df = _synthetic(np.arange(-40, 41, 20), [0.05])
-    key = _resume_key(load_config(Path(__file__).parent.parent / "configs" / "smoke.toml"), 5)
-    store.prepare(out, key, 1, overwrite=False)
+    key = resume_key(load_config(Path(__file__).parent.parent / "configs" / "smoke.toml"), 5)
+    resume.prepare(out, key, 1, overwrite=False)
     store.write_part(out, 0, df, {"dt_s": 5e-4})
-    store.mark_done(out, 0)
+    resume.mark_done(out, 0)
     man = json.loads((out / "_manifest.json").read_text())
     assert man["format_version"] == store.FORMAT_VERSION == 2
     assert main(["info", str(out), "--json"]) == 0
@@ -125,7 +125,7 @@ def test_the_dataset_format_is_versioned_and_checked_on_read(tmp_path, capsys):
     assert main(["info", str(out), "--json"]) == 0
     assert json.loads(capsys.readouterr().out)["format_version"] == 1
     with pytest.raises(store.StoreError, match="format_version 1, written by an older"):
-        store.prepare(out, key, 1, overwrite=False)
+        resume.prepare(out, key, 1, overwrite=False)
 
 
 # --- the dataset's files: N1, N2, N4, N5, N9, N10 (a 12-walker sweep in 3 parts) -----------

@@ -407,7 +407,7 @@ def test_simulate_from_t0_is_the_sweeps_walker(kinds_dataset, ti_backend):
 # -- one owner -------------------------------------------------------------------------------
 
 # modules allowed to name axes in code: the table, the translation, and the config reader
-OWNERS = {"axes.py", "scenario.py", "config.py"}
+OWNERS = ("axes/", "scenario.py", "stages/config.py", "stages/axis_values.py")
 # axis-name literals elsewhere in pipeline/ at this commit: they may only go down
 LITERAL_BUDGET = json.loads((ROOT / "tests" / "data" / "axis_literals.json").read_text())
 
@@ -417,7 +417,7 @@ def axis_literals() -> dict[str, int]:
     out = {}
     for f in sorted((ROOT / "pipeline").rglob("*.py")):
         rel = str(f.relative_to(ROOT / "pipeline"))
-        if rel in OWNERS:
+        if rel.startswith(OWNERS):
             continue
         tree = ast.parse(f.read_text())
         n = sum(
@@ -434,5 +434,5 @@ def test_axis_names_are_literals_only_in_their_owners():
         k: (v, LITERAL_BUDGET.get(k, 0)) for k, v in got.items() if v > LITERAL_BUDGET.get(k, 0)
     }
     assert not grown, f"axis-name literals outside the owners grew (file: now, budget): {grown}"
-    for owner in ("run.py", "replay.py"):  # the sweep and replay: none left
+    for owner in ("stages/run.py", "tools/replay.py"):  # the sweep and replay: none left
         assert got.get(owner, 0) == 0, owner

@@ -145,7 +145,7 @@ def test_other_config_into_same_directory_is_refused(smoke_run, tmp_path, capsys
 
 
 def test_rerun_skips_done_chunks(smoke_run, ti_backend):
-    from pipeline.stages.run import run_sweep
+    from pipeline.stages.sweep import run_sweep
 
     stats = run_sweep(load_config(SMOKE), smoke_run, ti_backend, quiet=True)
     assert stats["walkers_run"] == 0 and stats["chunks_skipped"] == 3
@@ -226,14 +226,14 @@ def test_model_axis_mixes_readings_in_one_chunk(ti_backend, tmp_path):
 def test_resume_key_covers_model_readings_and_kernel_code(monkeypatch):
     # an edited kernels/models/*.toml or kernels/*.py must not resume into old results
     import kernels.params as kp
-    from pipeline.stages.run import _resume_key
+    from pipeline.stages.provenance import resume_key
 
     cfg = load_config(SMOKE)
-    key = _resume_key(cfg, 5)
-    assert key == _resume_key(cfg, 5) and key != _resume_key(cfg, 4)
+    key = resume_key(cfg, 5)
+    assert key == resume_key(cfg, 5) and key != resume_key(cfg, 4)
     orig = kp.load_reading
     monkeypatch.setattr(kp, "load_reading", lambda m: kp.with_params(orig(m), tau=0.5))
-    assert _resume_key(cfg, 5) != key
+    assert resume_key(cfg, 5) != key
     monkeypatch.setattr(kp, "load_reading", orig)
     real = Path.read_text
 
@@ -242,7 +242,7 @@ def test_resume_key_covers_model_readings_and_kernel_code(monkeypatch):
 
     # a comment or a docstring does not change the numbers: the dataset stays resumable
     monkeypatch.setattr(Path, "read_text", edited("\n# a comment\n"))
-    assert _resume_key(cfg, 5) == key
+    assert resume_key(cfg, 5) == key
 
     def redoc(p, *a, **k):  # the module's docstring reworded, nothing else
         text = real(p, *a, **k)
@@ -250,9 +250,9 @@ def test_resume_key_covers_model_readings_and_kernel_code(monkeypatch):
 
     monkeypatch.setattr(Path, "read_text", redoc)
     assert real(ROOT / "kernels" / "equations.py") != redoc(ROOT / "kernels" / "equations.py")
-    assert _resume_key(cfg, 5)["code_sha256"] == key["code_sha256"]
+    assert resume_key(cfg, 5)["code_sha256"] == key["code_sha256"]
     monkeypatch.setattr(Path, "read_text", edited("\nTINY = 2e-300\n"))  # code: not resumable
-    changed = _resume_key(cfg, 5)
+    changed = resume_key(cfg, 5)
     assert changed != key and changed["code_sha256"] != key["code_sha256"]
     assert {k for k in key if key[k] != changed[k]} == {"code_sha256"}
 
@@ -262,7 +262,7 @@ def test_a_new_numeric_module_changes_the_resume_key(tmp_path):
     modules): a new module counts without being listed; a new estimator does not."""
     import shutil
 
-    from pipeline.stages.run import ROOT, code_sha256, numeric_files
+    from pipeline.stages.provenance import ROOT, code_sha256, numeric_files
 
     for d in ("kernels", "pipeline"):
         shutil.copytree(ROOT / d, tmp_path / d, ignore=shutil.ignore_patterns("__pycache__"))

@@ -26,8 +26,8 @@ from pipeline.cli.common import (
 def cmd_sweep(args) -> int:
     from pipeline.stages.config import load_config
     from pipeline.stages.dask_exec import DaskNoWorkers, DaskUnavailable
-    from pipeline.stages.run import run_sweep
     from pipeline.stages.store import StoreError
+    from pipeline.stages.sweep import run_sweep
     from pipeline.stages.warmup import WarmupError
 
     cfg = load_config(args.config)

@@ -21,7 +21,8 @@ from pipeline.cli.common import (
 
 
 def cmd_calibrate(args) -> int:
-    from pipeline.tools.calibrate import load_calibration, run_calibration
+    from pipeline.tools.calibrate import run_calibration
+    from pipeline.tools.calibration import load_calibration
 
     cal = load_calibration(args.config)
     backend = _backend(args)

@@ -21,9 +21,11 @@ from kernels.params import load_reading
 from pipeline import axes
 from pipeline.analysis.adaptive import converged, initial_forces, next_forces
 from pipeline.analysis.survival import DIRECTIONS, fit_survival
-from pipeline.stages import store
+from pipeline.stages import resume, store
 from pipeline.stages.config import SweepConfig
-from pipeline.stages.run import ChunkTask, EarlyExit, _provenance, _resume_key, chunk_frame
+from pipeline.stages.files import DirLock
+from pipeline.stages.provenance import resume_key, sweep_provenance
+from pipeline.stages.run import ChunkTask, EarlyExit, chunk_frame
 from pipeline.stages.warmup import run_warmup
 
 
@@ -48,7 +50,7 @@ def run_adaptive(
         m: run_warmup(load_reading(m), backend, st.dt_s, st.warmup_s, cfg.thresholds.h_fall_m)
         for m in cfg.models
     }
-    with store.DirLock(out):
+    with DirLock(out):
         return _search(cfg, out, backend, warm, overwrite, quiet, t0)
 
 
@@ -56,9 +58,9 @@ def _search(cfg, out: Path, backend, warm, overwrite: bool, quiet: bool, t0: flo
     s = cfg.adaptive
     assert s is not None and cfg.force_range is not None
     st = cfg.settings
-    key = {**_resume_key(cfg, 0), "adaptive": True}
-    done = store.prepare(out, key, s.max_rounds, overwrite)
-    prov = {**_provenance(cfg, warm, backend.spec), "adaptive": s.__dict__}
+    key = {**resume_key(cfg, 0), "adaptive": True}
+    done = resume.prepare(out, key, s.max_rounds, overwrite)
+    prov = {**sweep_provenance(cfg, warm, backend.spec), "adaptive": s.__dict__}
     schema = axes.schema(cfg.axis_names)
     base, keys = _conditions(cfg)
     groups = [(k if isinstance(k, tuple) else (k,), g) for k, g in base.groupby(keys, sort=True)]
@@ -103,7 +105,7 @@ def _search(cfg, out: Path, backend, warm, overwrite: bool, quiet: bool, t0: flo
             )
             df = chunk_frame(task, backend)
             store.write_part(out, r, df, prov, schema)
-            store.mark_done(out, r)
+            resume.mark_done(out, r)
             n_run += len(df)
         rows.append(df)
         rounds = r + 1

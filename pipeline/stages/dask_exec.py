@@ -1,7 +1,7 @@
 """Run sweep chunks as dask.distributed tasks (the optional ``dask`` extra).
 
 Each task runs one chunk in a worker process: Taichi starts lazily there, once
-(`run._worker_backend`, from the task's backend spec), and the task writes its part file straight into the output directory
+(`sweep._worker_backend`, from the task's backend spec), and the task writes its part file straight into the output directory
 (a shared filesystem), atomically. The client keeps the manifest. A task whose worker dies
 is retried by Dask; a rerun only rewrites the same part file, so no walker is duplicated.
 """

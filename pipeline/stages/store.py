@@ -22,32 +22,22 @@ import pandas as pd
 import pyarrow as pa
 import pyarrow.parquet as pq
 
+from pipeline.stages.files import (
+    LOCK,
+    StoreError,
+    _atomic_write_bytes,
+    _busy,
+    _file_sha256,
+    _fsync_dir,
+    _lock_holder,
+    _tmp_name,
+)
+
 MANIFEST = "_manifest.json"
-
-
-class StoreError(RuntimeError):
-    """The output directory cannot take this sweep (e.g. it holds another config's results)."""
 
 
 def part_name(chunk: int) -> str:
     return f"part-{chunk:05d}.parquet"
-
-
-def _tmp_name(path: Path) -> Path:
-    return path.with_name(f".{path.name}.tmp-{os.getpid()}")
-
-
-def _atomic_write_bytes(path: Path, data: bytes) -> None:
-    tmp = _tmp_name(path)
-    try:
-        with open(tmp, "wb") as f:
-            f.write(data)
-            f.flush()
-            os.fsync(f.fileno())
-        os.replace(tmp, path)
-    except OSError:
-        tmp.unlink(missing_ok=True)  # a full disk or a file-size limit leaves nothing half-made
-        raise
 
 
 def _write_table(path: Path, table: pa.Table, provenance: dict) -> Path:
@@ -124,7 +114,6 @@ class Interrupted:
     last: str | None = None
 
 
-LOCK = "_lock.json"
 OURS_FIXED = (MANIFEST, LOCK, FIG3, BOUNDARY)  # besides part-NNNNN.parquet, .*.tmp-* files
 
 
@@ -172,55 +161,6 @@ def write_manifest(out: Path, manifest: dict) -> None:
     _fsync_dir(out)
 
 
-def _fsync_dir(d: Path) -> None:
-    fd = os.open(d, os.O_RDONLY)
-    try:
-        os.fsync(fd)
-    finally:
-        os.close(fd)
-
-
-def _pid_alive(pid: int) -> bool:
-    try:
-        os.kill(pid, 0)
-    except ProcessLookupError:
-        return False
-    except PermissionError:
-        return True
-    return True
-
-
-def _lock_holder(out: Path) -> dict | None:
-    """The live writer holding `out`'s lock, or None (no lock, or a stale one)."""
-    p = out / LOCK
-    try:
-        info = json.loads(p.read_text())
-    except FileNotFoundError:
-        return None
-    except ValueError:
-        return None  # half-written by a writer killed at that moment: stale
-    import socket
-
-    if info.get("host") == socket.gethostname() and not _pid_alive(int(info.get("pid", -1))):
-        return None
-    return info
-
-
-def _busy(out: Path, holder: dict) -> StoreError:
-    import socket
-
-    msg = (
-        f"{out}: already being written by PID {holder.get('pid')} on "
-        f"{holder.get('host')} since {holder.get('since')}"
-    )
-    if holder.get("host") != socket.gethostname():  # this host cannot see whether it lives
-        msg += (
-            f"; if that process is gone (a batch system's kill, a lost node), delete "
-            f"{out / LOCK} and run the same command again to resume"
-        )
-    return StoreError(msg)
-
-
 def _refuse_foreign(out: Path) -> None:
     foreign = _foreign(out)
     if foreign:
@@ -244,121 +184,6 @@ def check_writable(out: str | Path) -> None:
     _refuse_foreign(out)
 
 
-class DirLock:
-    """An exclusive writer's lock on a dataset directory (a `_lock.json` made with O_EXCL).
-    A lock whose process is gone (same host) is stale and is taken over."""
-
-    def __init__(self, out: str | Path):
-        self.out = Path(out)
-        self.created_dir = False
-
-    def __enter__(self) -> DirLock:
-        import socket
-        import time
-
-        if not self.out.exists():
-            self.out.mkdir(parents=True)
-            self.created_dir = True
-        info = {
-            "pid": os.getpid(),
-            "host": socket.gethostname(),
-            "since": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
-        }
-        p = self.out / LOCK
-        for _ in range(2):
-            try:
-                fd = os.open(p, os.O_CREAT | os.O_EXCL | os.O_WRONLY, 0o644)
-            except FileExistsError:
-                holder = _lock_holder(self.out)
-                if holder is not None:
-                    raise _busy(self.out, holder) from None
-                p.unlink(missing_ok=True)  # stale: its writer is gone
-                continue
-            with os.fdopen(fd, "w") as f:
-                json.dump(info, f)
-            return self
-        raise StoreError(f"{self.out}: could not take the lock")
-
-    def __exit__(self, *exc) -> None:
-        (self.out / LOCK).unlink(missing_ok=True)
-        if self.created_dir and self.out.is_dir() and not any(self.out.iterdir()):
-            self.out.rmdir()  # nothing was written: leave nothing behind
-
-
-def _file_sha256(path: Path) -> str:
-    import hashlib
-
-    h = hashlib.sha256()
-    with open(path, "rb") as f:
-        for block in iter(lambda: f.read(1 << 20), b""):
-            h.update(block)
-    return h.hexdigest()
-
-
-KEY_WHAT = {  # manifest key -> what it means and how to proceed
-    "config_sha256": "the config text",
-    "chunking": "the chunking (--chunk-size or settings.chunk_size)",
-    "models_sha256": "the model reading(s)",
-    "code_sha256": "the kernel or pipeline code that computes the numbers",
-}
-
-
-def _differences(man: dict, key: dict) -> list[str]:
-    if "code_sha256" not in man or man.get("format_version", 1) != FORMAT_VERSION:
-        return [f"the dataset's format (format_version {man.get('format_version', 1)}, written "
-                f"by an older flexwalk; this one writes {FORMAT_VERSION})"]  # fmt: skip
-    return [KEY_WHAT[k] for k in KEY_WHAT if man.get(k) != key.get(k)]
-
-
-def prepare(out: Path, key: dict, n_chunks: int, overwrite: bool, n_walkers: int = 0) -> set[int]:
-    """Open `out` for this sweep (under `DirLock`); return the chunks already done and
-    intact. A resume needs the same `key` (config, chunking, readings, code); `overwrite`
-    replaces another key's results, deleting only files flexwalk wrote. Parts the manifest
-    lists are checked (size, sha256, Parquet footer, row count); a damaged one is reported on
-    stderr and recomputed."""
-    import sys
-
-    out = Path(out)
-    _refuse_foreign(out)
-    man = read_manifest(out)
-    key = {**key, "chunking": {**key.get("chunking", {}), "n_chunks": n_chunks}}
-    if man is None and any(p.name != LOCK for p in out.iterdir()) and not overwrite:
-        raise StoreError(
-            f"{out}: holds part files but no manifest; use --overwrite to replace them"
-        )
-    if man is not None and not overwrite:
-        diff = _differences(man, key)
-        if diff:
-            raise StoreError(
-                f"{out}: holds results of another sweep: {'; '.join(diff)} changed. To keep "
-                "them, give another --out (make sweep: make sweep OUT=DIR); to replace them, "
-                "add --overwrite (make sweep: remove the directory first)"
-            )
-    if man is None or overwrite:
-        for f in out.iterdir():
-            if f.name != LOCK and _is_ours(f):
-                f.unlink()
-        man = {**key, "format_version": FORMAT_VERSION, "n_walkers": n_walkers, "done": [],
-               "parts": {}}  # fmt: skip
-        write_manifest(out, man)
-    for f in out.glob(".*.tmp-*"):  # left by a writer killed mid-write
-        f.unlink()
-    done, bad = set(), []
-    for c in man["done"]:
-        problem = _part_problem(out, c, man.get("parts", {}).get(str(c)))
-        if problem:
-            bad.append(f"{part_name(c)}: {problem}")
-        else:
-            done.add(c)
-    if bad:
-        for b in bad:
-            print(f"flexwalk: {out}/{b}; recomputing it", file=sys.stderr)
-        man["done"] = sorted(done)
-        man["parts"] = {k: v for k, v in man.get("parts", {}).items() if int(k) in done}
-        write_manifest(out, man)
-    return done
-
-
 def _part_problem(out: Path, chunk: int, rec: dict | None) -> str | None:
     """Why the part of `chunk` is not intact, or None."""
     p = out / part_name(chunk)
@@ -377,23 +202,6 @@ def _part_problem(out: Path, chunk: int, rec: dict | None) -> str | None:
     if rows != rec.get("rows"):
         return f"{rows} rows, {rec.get('rows')} recorded"
     return None
-
-
-def mark_done(out: Path, chunk: int) -> None:
-    """Record chunk `chunk` as done, with its part's size, sha256 and row count (the part
-    file is already fsynced and renamed into place)."""
-    out = Path(out)
-    man = read_manifest(out)
-    assert man is not None
-    p = out / part_name(chunk)
-    _fsync_dir(out)
-    man.setdefault("parts", {})[str(chunk)] = {
-        "bytes": p.stat().st_size,
-        "sha256": _file_sha256(p),
-        "rows": pq.read_metadata(p).num_rows,
-    }
-    man["done"] = sorted(set(man["done"]) | {chunk})
-    write_manifest(out, man)
 
 
 def is_dataset(d: str | Path) -> bool:

@@ -1,0 +1,59 @@
+"""The one table of experiment axes (`table`), what an axis says (`axis`), the lookups and
+the axes made on demand (`dynamic`), and the dataset columns (`columns`).
+
+Each `Axis` says once: its name in a sweep config, unit, dtype, bounds, default, the kernel
+input it feeds, its dataset column and its report label. Config validation, the kernel
+inputs (`run.py`), the dataset columns, the explicit Parquet schema (`store.py`) and the
+report's grouping all read this table. Any model parameter is an axis too: ``params.<name>``
+for every field of `kernels.params.Params`, with that field's unit and bounds.
+
+A new perturbation kind is one `Axis` row here (with `perturbation`, `directions` and
+`lasts`), its experiment input in `kernels.layout.EXP_NAMES`, and its physics in `kernels/`;
+`pipeline.scenario` turns the row into kernel inputs for every tool. A new output column is
+one `Column` row plus the metric that fills it (`run.run_chunk`).
+"""
+
+from pipeline.axes.axis import INF, PARAM_PREFIX, WEIGHT_PREFIX, Axis
+from pipeline.axes.columns import OUTCOME_TYPE, OUTPUTS, WALKER_ID, Column, schema
+from pipeline.axes.dynamic import (
+    AXIS,
+    DEFAULTS,
+    PHASE,
+    axis_columns,
+    dataset_axes,
+    get_axis,
+    is_dynamic,
+    label,
+    param_axis,
+    perturbation_axes,
+    phi_normal_default,
+    sampling_units,
+    weight_axis,
+)
+from pipeline.axes.table import AXES
+
+__all__ = [
+    "AXES",
+    "AXIS",
+    "DEFAULTS",
+    "INF",
+    "OUTCOME_TYPE",
+    "OUTPUTS",
+    "PARAM_PREFIX",
+    "PHASE",
+    "WALKER_ID",
+    "WEIGHT_PREFIX",
+    "Axis",
+    "Column",
+    "axis_columns",
+    "dataset_axes",
+    "get_axis",
+    "is_dynamic",
+    "label",
+    "param_axis",
+    "perturbation_axes",
+    "phi_normal_default",
+    "sampling_units",
+    "schema",
+    "weight_axis",
+]

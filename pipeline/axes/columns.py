@@ -1,0 +1,84 @@
+"""The dataset's columns: the outputs after the axis columns, and the explicit Parquet
+schema with units in the field metadata."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import pyarrow as pa
+
+from pipeline.axes.dynamic import dataset_axes
+
+
+@dataclass(frozen=True)
+class Column:
+    """One output column of the dataset."""
+
+    name: str
+    dtype: pa.DataType
+    unit: str
+    doc: str
+
+
+OUTCOME_TYPE = pa.dictionary(pa.int8(), pa.string())
+
+# Written after the axis columns, in this order.
+OUTPUTS: tuple[Column, ...] = (
+    Column("onset_s", pa.float64(), "s", "absolute push onset time"),
+    Column("outcome", OUTCOME_TYPE, "", "walking, fell_forward, fell_backward, stopped, diverged"),
+    Column("t_fall_s", pa.float64(), "s", "fall time (NaN if none)"),
+    Column("recovered", pa.bool_(), "", "walking and back on the steady step rhythm"),
+    Column("recovery_time_s", pa.float64(), "s", "last off-rhythm step after onset"),
+    Column("distance_m", pa.float64(), "m", "hip x travelled over the run"),
+    Column("mean_speed_mps", pa.float64(), "m/s", "mean hip speed after the push ends"),
+    Column("n_steps", pa.int64(), "", "alternating steps after the push ends"),
+    Column("step_period_s", pa.float64(), "s", "mean step period after the push ends"),
+    Column("knee_at_bsp_mean_rad", pa.float64(), "rad", "mean knee angle at touchdowns"),
+    Column("knee_at_bsp_last_rad", pa.float64(), "rad", "knee angle at the last touchdown"),
+    Column("min_hip_height_m", pa.float64(), "m", "lowest hip height of the run"),
+    Column(
+        "t_end_s",
+        pa.float64(),
+        "s",
+        "time at the end of the run (the fall, the horizon, or the early exit)",
+    ),
+    Column("settled", pa.bool_(), "", "retired early: back on the limit cycle (early exit)"),
+    Column(
+        "steps_to_fall",
+        pa.float64(),
+        "",
+        "touchdowns of either leg from onset to the fall; for a walker that did not fall, "
+        "to the end of its run (censored there: the outcome is not a fall)",
+    ),
+    Column(
+        "phase_shift",
+        pa.float64(),
+        "cycles",
+        "a recovered walker's leg-A touchdown phase against the unperturbed walker's "
+        "(positive: advanced), in [-0.5, 0.5); NaN if not recovered",
+    ),
+    Column(
+        "friction_ratio_peak",
+        pa.float64(),
+        "1",
+        "the largest |F_t| / F_n the ground supplied after onset, on a foot loaded with at "
+        "least 5 % of body weight (the friction coefficient a real ground would need; the "
+        "model's has no limit); NaN unless [settings] friction_check = true",
+    ),
+)
+WALKER_ID = Column("walker_id", pa.int64(), "", "row of the sweep's walker table")
+
+
+def schema(axis_names: list[str] | tuple[str, ...]) -> pa.Schema:
+    """The explicit Parquet schema of a sweep's dataset, units in the field metadata."""
+    fields = [_field(WALKER_ID.name, WALKER_ID.dtype, WALKER_ID.unit, WALKER_ID.doc)]
+    for a in dataset_axes(axis_names):
+        fields.append(_field(a.column, a.dtype, a.unit, a.doc))
+        if a.over_pi_column:
+            fields.append(_field(a.over_pi_column, pa.float64(), "pi rad", f"{a.column} / pi"))
+    fields += [_field(c.name, c.dtype, c.unit, c.doc) for c in OUTPUTS]
+    return pa.schema(fields)
+
+
+def _field(name: str, dtype: pa.DataType, unit: str, doc: str) -> pa.Field:
+    return pa.field(name, dtype, metadata={"unit": unit, "doc": doc})
