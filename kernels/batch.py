@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 
 from . import layout
@@ -15,7 +17,6 @@ def for_batch(reading: Reading, exp: np.ndarray) -> Reading:
     "rough"`` when any walker has rough ground (rough_sigma != 0), ``cpg_reset = "on"`` when
     any walker resets its CPG (cpg_reset != 0), ``friction = "on"`` when any walker measures
     its friction ratio (friction_check != 0)."""
-    from dataclasses import replace
 
     exp = np.asarray(exp)
     rough = bool(np.any(exp[..., layout.EXP["rough_sigma"]] != 0.0))

@@ -78,6 +78,7 @@ def neural_rest_state(
     every du/dt = dv/dt = 0 of Eq. 1 with the sensory feedback (A1) of that posture. v
     follows from u (v = (u + a) / b); u solves the remaining 16 equations (scipy's hybrid
     Powell method from u = 0). Raises ValueError if no fixed point is found."""
+    # deferred: loads scipy
     from scipy.optimize import fsolve
 
     pv = ParamView(p.vector())

@@ -26,6 +26,7 @@ def _xp(x: Num):
     """The array module for `x`: jax.numpy for JAX values (the benchmark's JAX peer), else
     NumPy."""
     if type(x).__module__.startswith(("jax", "jaxlib")):
+        # deferred: loads jax
         import jax.numpy as jnp
 
         return jnp
@@ -34,6 +35,7 @@ def _xp(x: Num):
 
 def sin(x: Num) -> Num:
     if _is_taichi(x):
+        # deferred: loads taichi
         import taichi as ti
 
         return ti.sin(x)
@@ -44,6 +46,7 @@ def sin(x: Num) -> Num:
 
 def cos(x: Num) -> Num:
     if _is_taichi(x):
+        # deferred: loads taichi
         import taichi as ti
 
         return ti.cos(x)
@@ -68,6 +71,7 @@ def sincos_poly(x: Num) -> tuple[Num, Num]:
     vectorize it; agrees with libm to ~1 ulp on the angles of a walking body.
     """
     if _is_taichi(x):
+        # deferred: loads taichi
         import taichi as ti
 
         rnd, flo, sel = ti.round, ti.floor, ti.select
@@ -118,6 +122,7 @@ def cosine(x: Num) -> Num:
 def floor(x: Num) -> Num:
     """The largest integer <= x, as a float (exact in IEEE arithmetic on every backend)."""
     if _is_taichi(x):
+        # deferred: loads taichi
         import taichi as ti
 
         return ti.floor(x)
@@ -130,6 +135,7 @@ def let(x: Num) -> Num:
     """Bind a value to a variable: in Taichi this materializes the expression once, so
     shared sub-expressions are not re-expanded at every use (NumPy: identity)."""
     if _is_taichi(x):
+        # deferred: loads taichi
         from taichi.lang import impl
 
         return impl.expr_init(x)
@@ -144,6 +150,7 @@ def lets(xs) -> list:
 def relu(x: Num) -> Num:
     """The seed's f(z) = max(0, z)."""
     if _is_taichi(x):
+        # deferred: loads taichi
         import taichi as ti
 
         return ti.max(x, 0.0)
@@ -160,6 +167,7 @@ def step(z: Num) -> Num:
 def select(c: Num, a: Num, b: Num) -> Num:
     """a where c == 1, b where c == 0 (c is a 0/1 float)."""
     if _is_taichi(c):
+        # deferred: loads taichi
         import taichi as ti
 
         return ti.select(c > 0.5, a, b)

@@ -15,6 +15,7 @@ import math
 import re
 from collections.abc import Callable
 from dataclasses import asdict, dataclass, field, fields, replace
+from importlib.resources import files
 from pathlib import Path
 from typing import Any
 
@@ -301,7 +302,6 @@ class Reading:
 def _model_dir() -> Path:
     """The shipped readings: package data of `kernels.models` (works from any directory and
     from a non-editable install)."""
-    from importlib.resources import files
 
     return Path(str(files("kernels.models")))
 

@@ -11,6 +11,9 @@ and precision are per process (a Taichi limit); the lane count is an argument of
 and `TaichiBackend` carries it (the `kernels.backend.Backend` contract).
 """
 
+import contextlib
+import os
+import sys
 import warnings
 from typing import Any, no_type_check
 
@@ -68,14 +71,12 @@ def init(
         raise BackendError(f"precision: must be 'f64' or 'f32', got {precision!r}")
     if threads is not None and int(threads) < 1:
         raise BackendError(f"--threads: must be >= 1, got {threads}")
-    import contextlib
-    import os
-    import sys
 
     quiet = "TI_LOG_LEVEL" not in os.environ
     if quiet:  # no info line about the redirected stdout while Taichi is imported
         os.environ["TI_LOG_LEVEL"] = "warn"
     with contextlib.redirect_stdout(sys.stderr):  # Taichi's banner: stdout stays for data
+        # deferred: loads taichi
         import taichi as ti
     if quiet:
         del os.environ["TI_LOG_LEVEL"]
@@ -126,6 +127,7 @@ def _step_fn(variant: Variant, pattern):
 
 
 def _build(variant: Variant, pattern, lanes: int):
+    # deferred: loads taichi
     import taichi as ti
 
     step = _step_fn(variant, pattern)
@@ -413,6 +415,7 @@ def derivative(
     disc: np.ndarray,
 ) -> np.ndarray:
     """ds/dt evaluated by a Taichi kernel (block solve), for comparison with the reference."""
+    # deferred: loads taichi
     import taichi as ti
 
     pattern = weight_pattern(reading.weights)

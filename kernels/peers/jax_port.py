@@ -24,7 +24,10 @@ def build(reading: Reading):
     key = (reading.variant, reading.weights)
     if key in _cache:
         return _cache[key]
+    # deferred: loads jax
     import jax
+
+    # deferred: loads jax
     import jax.numpy as jnp
 
     jax.config.update("jax_enable_x64", True)
@@ -55,6 +58,7 @@ def build(reading: Reading):
 
 def simulate(reading, states, params, exp, disc, n_steps, dt, h_fall=0.5):
     """Same contract as `kernels.reference.simulate` (no trace)."""
+    # deferred: loads jax
     import jax.numpy as jnp
 
     run = build(reading)

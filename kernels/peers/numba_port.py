@@ -23,6 +23,7 @@ def build(reading: Reading, poly_trig: bool = False):
     key = (reading.variant, reading.weights, poly_trig)
     if key in _cache:
         return _cache[key]
+    # deferred: loads numba, scipy
     import numba
 
     tr = trace_step(reading, poly_trig)

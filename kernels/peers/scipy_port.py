@@ -18,6 +18,7 @@ from kernels.params import Reading
 
 def _integrate_solve_ivp(s, t, dt, d, c):
     """`equations.rk4_step`'s signature, integrated by scipy's RK45 over one fixed step."""
+    # deferred: loads scipy
     from scipy.integrate import solve_ivp
 
     def f(tt, y):

@@ -23,6 +23,8 @@ from __future__ import annotations
 import numpy as np
 import pandas as pd
 
+from pipeline.axes import PHASE, sampling_units
+
 LEVEL = 0.95
 N_BOOT = 2000
 SEED = 20090901  # the bootstrap's generator (fixed: the table is reproducible)
@@ -38,6 +40,7 @@ def geometric_mfpt(steps: np.ndarray, fell: np.ndarray) -> float:
 def exact_interval(steps: np.ndarray, fell: np.ndarray, level: float = LEVEL) -> tuple:
     """Garwood's interval for the MFPT under the geometric (constant-rate) model: the
     chi-square interval of a Poisson count of falls over the steps as exposure."""
+    # deferred: loads scipy
     from scipy.stats import chi2
 
     total, d = float(np.sum(steps)), int(np.sum(fell))
@@ -72,6 +75,7 @@ def seed_bootstrap(
 def km_curve(steps: np.ndarray, fell: np.ndarray) -> pd.DataFrame:
     """Kaplan–Meier survival over steps (statsmodels `SurvfuncRight`): columns steps,
     survival, ci_low, ci_high (log-log 95 % pointwise)."""
+    # deferred: loads polars, scipy, statsmodels
     from statsmodels.duration.survfunc import SurvfuncRight
 
     if not np.any(fell):
@@ -128,7 +132,6 @@ def mfpt_table(df: pd.DataFrame, by: list[str]) -> pd.DataFrame:
     """Per condition `by` (which should include the ground's roughness): `mfpt_row` over
     its walkers, pooling only the sampling units (terrain seeds and onset phases); the
     bootstrap resamples the terrain seeds."""
-    from pipeline.axes import PHASE, sampling_units
 
     (seed,) = [c for c in sampling_units() if c != PHASE]  # the terrain seed
     rows = []

@@ -66,6 +66,7 @@ def phase_brackets(forces: np.ndarray, walk: np.ndarray, phases: np.ndarray) -> 
 def median_order_k(n: int, level: float = 0.95) -> tuple[int, float]:
     """(k, coverage): the largest k with P(t_(k) <= median <= t_(n+1-k)) >= level, and that
     coverage; k = 1 (the full range) when no k reaches the level."""
+    # deferred: loads scipy
     from scipy.stats import binom
 
     k, cover = 1, 1 - 2 * binom.cdf(0, n, 0.5)

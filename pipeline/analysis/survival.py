@@ -36,6 +36,7 @@ from dataclasses import asdict, dataclass
 import numpy as np
 import pandas as pd
 
+from pipeline.analysis.phases import crossings, phase_interval
 from pipeline.axes import PHASE
 
 LEVEL = 0.95
@@ -44,6 +45,7 @@ DIRECTIONS = {"forward": +1, "backward": -1}
 
 def wilson(k: np.ndarray, n: np.ndarray, level: float = LEVEL) -> tuple[np.ndarray, np.ndarray]:
     """Wilson score interval (lo, hi) of k successes in n trials, element-wise."""
+    # deferred: loads polars, scipy, statsmodels
     from statsmodels.stats.proportion import proportion_confint
 
     lo, hi = proportion_confint(np.asarray(k), np.asarray(n), alpha=1 - level, method="wilson")
@@ -110,6 +112,7 @@ def _glm(x: np.ndarray, counts: np.ndarray, intercept: bool = True) -> tuple:
     """Binomial GLM (logit link) of `counts` (walking, fell) per distinct force on `x`:
     (coefficients, log-likelihood). Grouped counts give the same fit and likelihood ratios
     as one row per walker, at a fraction of the cost."""
+    # deferred: loads polars, scipy, statsmodels
     import statsmodels.api as sm
 
     exog = sm.add_constant(x, has_constant="add") if intercept else x[:, None]
@@ -121,6 +124,7 @@ def _glm(x: np.ndarray, counts: np.ndarray, intercept: bool = True) -> tuple:
 
 def isotonic_f50(forces: np.ndarray, walk: np.ndarray) -> float:
     """The 0.5 crossing (N) of the decreasing isotonic regression of walking on |F|."""
+    # deferred: loads scipy
     from scipy.optimize import isotonic_regression
 
     c = survival_curve(forces, walk)
@@ -145,7 +149,6 @@ def fit_survival(
     """Fit P(walk | |F|) for one condition and direction (`forces` |F| in N, `walk` bool).
     With each walker's onset phase (`phases`, two or more distinct), the f50 interval takes
     the phase as the sampling unit (`analysis.phases`); the profile interval is kept."""
-    from pipeline.analysis.phases import crossings, phase_interval
 
     fit = _fit(forces, walk, level)
     cr = crossings(forces, walk) if len(forces) else []
@@ -170,7 +173,10 @@ def fit_survival(
 
 
 def _fit(forces: np.ndarray, walk: np.ndarray, level: float) -> SurvivalFit:
+    # deferred: loads scipy
     from scipy.optimize import brentq
+
+    # deferred: loads scipy
     from scipy.stats import chi2
 
     f = np.asarray(forces, dtype=float)

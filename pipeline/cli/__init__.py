@@ -10,7 +10,9 @@ import argparse
 import sys
 
 from kernels.params import DEFAULT_READING
+from kernels.taichi_backend import ARCHES
 from kernels.validate import InputError
+from pipeline import __version__
 from pipeline.cli import datasets, studies, walkers
 from pipeline.cli.common import (
     EXIT_FAILURE,
@@ -26,8 +28,6 @@ __all__ = ["EXIT_FAILURE", "EXIT_INTERRUPTED", "EXIT_USAGE", "UsageError", "buil
 
 
 def build_parser() -> argparse.ArgumentParser:
-    from kernels.taichi_backend import ARCHES
-    from pipeline import __version__
 
     fmt = _HelpFormatter
     ap = argparse.ArgumentParser(
@@ -86,6 +86,7 @@ def main(argv: list[str] | None = None) -> int:
         print(f"flexwalk: error: {_os_error(e)}", file=sys.stderr)
         return EXIT_FAILURE
     except KeyboardInterrupt:
+        # deferred: loads pandas, pyarrow
         from pipeline.stages.store import Interrupted
 
         msg = Interrupted.last or "interrupted"

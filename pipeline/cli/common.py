@@ -4,10 +4,16 @@ paths, number formatting and the one-line OS error."""
 from __future__ import annotations
 
 import argparse
+import errno
 import math
 import os
+from pathlib import Path
 
-from kernels.backend import Backend
+import numpy as np
+
+from kernels import taichi_backend
+from kernels.backend import Backend, BackendSpec
+from kernels.registry import make_backend
 
 EXIT_USAGE = 2
 
@@ -43,6 +49,7 @@ def _number(v: str) -> float:
 
 
 def _angle(v: str) -> float:
+    # deferred: loads pandas, pyarrow
     from pipeline.stages.config import parse_angle
 
     try:
@@ -89,6 +96,7 @@ _posint, _nonneg_int = _int_at_least(1), _int_at_least(0)
 def _axis(name: str):
     """An argument type that applies the sweep axis's own bounds (`pipeline.axes`), so that
     `simulate` and configs accept the same values."""
+    # deferred: loads pyarrow
     from pipeline.axes import AXIS
 
     ax = AXIS[name]
@@ -105,6 +113,7 @@ def _axis(name: str):
 
 
 def _dt(v: str) -> float:
+    # deferred: loads pandas, pyarrow
     from pipeline.stages.config import DT_MAX_S
 
     x = _pos(v)
@@ -115,9 +124,6 @@ def _dt(v: str) -> float:
 
 def _backend(args) -> Backend:
     """The backend the arguments ask for (`kernels.backend`): Taichi on --arch, or NumPy."""
-    from kernels import taichi_backend
-    from kernels.backend import BackendSpec
-    from kernels.registry import make_backend
 
     kind = getattr(args, "backend", "taichi")
     if kind == "numpy" and getattr(args, "arch", "cpu") != "cpu":
@@ -136,7 +142,6 @@ def _out_file(path: str | None, flag: str, suffixes: tuple[str, ...]) -> None:
     """Refuse an output file before any work: wrong suffix, or no directory to write it in."""
     if path is None:
         return
-    from pathlib import Path
 
     p = Path(path)
     if p.suffix.lower() not in suffixes:
@@ -152,7 +157,6 @@ def _out_file(path: str | None, flag: str, suffixes: tuple[str, ...]) -> None:
 
 def _out_dir(path: str, flag: str) -> None:
     """Refuse an output directory that cannot be one: a file, or under a file."""
-    from pathlib import Path
 
     p = Path(path).absolute()
     for q in (p, *p.parents):
@@ -175,7 +179,6 @@ def _g(v) -> str:
 
 def _plain(v):
     """A dataset value as JSON: floats keep every bit (repr), NaN as null."""
-    import numpy as np
 
     if isinstance(v, bool | np.bool_):
         return bool(v)
@@ -188,7 +191,6 @@ def _plain(v):
 
 def _os_error(e: OSError) -> str:
     """One line for an OS error, with what is safe to do next."""
-    import errno
 
     where = f"writing {e.filename}" if e.filename else "input/output"
     why = e.strerror or str(e)

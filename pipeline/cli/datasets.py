@@ -8,7 +8,7 @@ import sys
 from dataclasses import replace
 from typing import Any
 
-from kernels.params import DEFAULT_READING, load_reading
+from kernels.params import DEFAULT_READING, is_calibrated, load_reading, reading_names
 from kernels.registry import BACKENDS
 from pipeline.cli.common import (
     EXIT_FAILURE,
@@ -21,13 +21,20 @@ from pipeline.cli.common import (
     _pos,
     _posint,
 )
+from pipeline.stages.dask_exec import DaskNoWorkers, DaskUnavailable
 
 
 def cmd_sweep(args) -> int:
+    # deferred: loads pandas, pyarrow
     from pipeline.stages.config import load_config
-    from pipeline.stages.dask_exec import DaskNoWorkers, DaskUnavailable
+
+    # deferred: loads pandas, pyarrow
     from pipeline.stages.store import StoreError
+
+    # deferred: loads pandas, pyarrow
     from pipeline.stages.sweep import run_sweep
+
+    # deferred: loads pyarrow
     from pipeline.stages.warmup import WarmupError
 
     cfg = load_config(args.config)
@@ -66,6 +73,7 @@ def cmd_sweep(args) -> int:
     _out_dir(out, "--out")
     if args.report:
         _out_dir(args.report, "--report")
+        # deferred: loads pandas, pyarrow
         from pipeline.stages.store import dataset_holding, is_inside
 
         if is_inside(args.report, out):
@@ -79,6 +87,7 @@ def cmd_sweep(args) -> int:
                 f"--report {args.report}: inside another flexwalk dataset ({held}); "
                 "a report there would break that dataset's readers; write it elsewhere"
             )
+    # deferred: loads pandas, pyarrow
     from pipeline.stages.store import check_writable
 
     try:
@@ -89,6 +98,7 @@ def cmd_sweep(args) -> int:
         print(_estimate(cfg, args.threads or os.cpu_count() or 1), file=sys.stderr)
     backend = _backend(args)
     if cfg.adaptive is not None:
+        # deferred: loads pandas, pyarrow
         from pipeline.stages.adaptive import run_adaptive
 
         if args.workers > 1 or args.executor != "local":
@@ -122,10 +132,12 @@ def cmd_sweep(args) -> int:
         return EXIT_FAILURE
     report = None
     if args.report:
+        # deferred: loads pandas, pyarrow
         from pipeline.stages.report import write_report
 
         report = write_report(out, args.report, quiet=args.quiet)
     if not args.quiet:
+        # deferred: loads pandas, pyarrow
         from pipeline.stages.store import outcome_counts
 
         rate = stats["walkers_run"] / stats["wall_s"] if stats["wall_s"] else float("nan")
@@ -157,7 +169,10 @@ def _estimate(cfg, threads: int) -> str:
 
 
 def cmd_report(args) -> int:
+    # deferred: loads pandas, pyarrow
     from pipeline.stages.report import default_report_dir, write_report
+
+    # deferred: loads pandas, pyarrow
     from pipeline.stages.store import StoreError
 
     out = args.out or default_report_dir(args.results)
@@ -171,7 +186,10 @@ def cmd_report(args) -> int:
 
 
 def cmd_compare(args) -> int:
+    # deferred: loads pandas, pyarrow
     from pipeline.stages.store import StoreError
+
+    # deferred: loads pandas, pyarrow
     from pipeline.tools.compare import compare
 
     if args.figure:
@@ -204,7 +222,6 @@ def cmd_compare(args) -> int:
 
 
 def cmd_models(args) -> int:
-    from kernels.params import is_calibrated, reading_names
 
     rows: list[dict[str, Any]] = []
     for name in reading_names():
@@ -236,6 +253,7 @@ def cmd_models(args) -> int:
 
 
 def cmd_info(args) -> int:
+    # deferred: loads pandas, pyarrow
     from pipeline.stages.store import StoreError, dataset_info
 
     try:

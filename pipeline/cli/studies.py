@@ -18,10 +18,14 @@ from pipeline.cli.common import (
     _pos,
     _posint,
 )
+from pipeline.tools.bench import main as bench_main
 
 
 def cmd_calibrate(args) -> int:
+    # deferred: loads pandas, pyarrow
     from pipeline.tools.calibrate import run_calibration
+
+    # deferred: loads pandas, pyarrow
     from pipeline.tools.calibration import load_calibration
 
     cal = load_calibration(args.config)
@@ -34,7 +38,10 @@ def cmd_calibrate(args) -> int:
 
 
 def cmd_cycle(args) -> int:
+    # deferred: loads pyarrow
     from pipeline.stages.warmup import WarmupError
+
+    # deferred: loads pyarrow
     from pipeline.tools.cycle import CycleError, limit_cycle
 
     reading = load_reading(args.model)
@@ -69,6 +76,7 @@ def cmd_cycle(args) -> int:
 
 
 def cmd_neutral(args) -> int:
+    # deferred: loads pyarrow
     from pipeline.tools.neutral import KINDS, NeutralSettings, neutral_band
 
     if args.kind not in KINDS:
@@ -81,6 +89,7 @@ def cmd_neutral(args) -> int:
         ) from None
     if not all(math.isfinite(x) for x in sizes):
         raise UsageError("--sizes: must be finite")
+    # deferred: loads pyarrow
     from pipeline.axes import AXIS
 
     for x in sizes:  # the kind's own axis bounds, as a sweep config checks them
@@ -94,6 +103,7 @@ def cmd_neutral(args) -> int:
     st = NeutralSettings(dt=args.dt, sensitivity=not args.no_sensitivity)
     res = neutral_band(reading, backend, args.kind, sizes, st)
     if args.figure:
+        # deferred: loads pyarrow
         from pipeline.tools.neutral import band_figure
 
         band_figure([res], args.figure)
@@ -131,7 +141,6 @@ def cmd_neutral(args) -> int:
 
 
 def cmd_bench(args) -> int:
-    from pipeline.tools.bench import main as bench_main
 
     return bench_main(args)
 
@@ -148,6 +157,7 @@ def add_calibrate(command, common, model_arg) -> None:
 
 def add_cycle(command, common, model_arg) -> None:
     """The `flexwalk cycle` command and its arguments."""
+    # deferred: loads pyarrow
     from pipeline.tools.cycle import DT_CYCLE_S, FD_STEP
 
     p = command("cycle", "the gait's limit cycle and its Floquet multipliers")
@@ -186,7 +196,10 @@ def add_cycle(command, common, model_arg) -> None:
 
 def add_neutral(command, common, model_arg) -> None:
     """The `flexwalk neutral` command and its arguments."""
+    # deferred: loads pandas, pyarrow
     from pipeline.stages.config import Settings
+
+    # deferred: loads pyarrow
     from pipeline.tools.neutral import KINDS as NEUTRAL_KINDS
 
     p = command(

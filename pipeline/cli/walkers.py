@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import json
 
+from kernels.layout import MAX_STEPS
 from kernels.params import load_reading
 from pipeline.cli.common import (
     PLOT_FORMATS,
@@ -37,6 +38,7 @@ def _axis_flag(name: str) -> str:
 
 def _param_value(v: str) -> tuple[str, float]:
     """``NAME=VALUE`` of `--param`, checked against the parameter's axis bounds."""
+    # deferred: loads pyarrow
     from pipeline.axes import PARAM_PREFIX, get_axis
 
     name, eq, value = v.partition("=")
@@ -57,6 +59,7 @@ def _param_value(v: str) -> tuple[str, float]:
 
 def _weight_value(v: str) -> tuple[str, float]:
     """``I->J=VALUE`` of `--weight`: the connection must be in the kernel's pattern."""
+    # deferred: loads pyarrow
     from pipeline.axes import weight_axis
 
     key, eq, value = v.rpartition("=")
@@ -71,6 +74,7 @@ def _weight_value(v: str) -> tuple[str, float]:
 
 def _simulate_values(args) -> dict:
     """The walker's axis values that `simulate`'s flags name (the others: their defaults)."""
+    # deferred: loads pyarrow
     from pipeline.axes import AXES
 
     values = {a.name: getattr(args, f"ax_{a.name}") for a in AXES if hasattr(args, f"ax_{a.name}")}
@@ -80,8 +84,13 @@ def _simulate_values(args) -> dict:
 
 
 def cmd_simulate(args) -> int:
+    # deferred: loads pandas, pyarrow
     from pipeline.stages.report.draw import plot_walker
+
+    # deferred: loads pandas, pyarrow
     from pipeline.stages.trace import simulate_one
+
+    # deferred: loads pyarrow
     from pipeline.stages.warmup import WarmupError
 
     _out_file(args.trace, "--trace", (".parquet",))
@@ -94,7 +103,6 @@ def cmd_simulate(args) -> int:
     wants_onset = any(not k.startswith("params.") for k in values)
     if args.onset is None and "onset_phase" not in values and wants_onset:
         values["onset_phase"] = 0.0  # an experiment without an onset: at leg A's touchdown
-    from kernels.layout import MAX_STEPS
 
     if round(args.t_end / args.dt) > MAX_STEPS:
         raise UsageError(
@@ -127,12 +135,14 @@ def cmd_simulate(args) -> int:
             f"the run at {args.t_end} s; use a longer --t-end"
         )
     if args.trace:
+        # deferred: loads pandas, pyarrow
         from pipeline.tools.simulate import write_trace
 
         write_trace(trace, summary, args.trace)
     if args.plot:
         plot_walker(trace, summary, args.plot)
     if args.animate:
+        # deferred: loads pandas, pyarrow
         from pipeline.stages.report.draw import animate_walker
 
         animate_walker(trace, summary, args.animate, reading)
@@ -153,9 +163,16 @@ def cmd_simulate(args) -> int:
 
 
 def cmd_replay(args) -> int:
+    # deferred: loads pyarrow
     from pipeline.scenario import push_summary
+
+    # deferred: loads pandas, pyarrow
     from pipeline.stages.store import StoreError, require_dataset
+
+    # deferred: loads pandas, pyarrow
     from pipeline.tools.replay import ReplayError, differences, replay, walker_row
+
+    # deferred: loads pandas, pyarrow
     from pipeline.tools.simulate import write_trace
 
     _out_file(args.trace, "--trace", (".parquet",))
@@ -184,10 +201,12 @@ def cmd_replay(args) -> int:
         if args.trace:
             write_trace(trace, {**summary, "walker_id": args.walker_id}, args.trace)
         if args.plot:
+            # deferred: loads pandas, pyarrow
             from pipeline.stages.report.draw import plot_walker
 
             plot_walker(trace, summary, args.plot, f"walker {args.walker_id}: {out['outcome']}")
         if args.animate:
+            # deferred: loads pandas, pyarrow
             from pipeline.stages.report.draw import animate_walker
 
             animate_walker(trace, summary, args.animate, warm.reading)
@@ -207,6 +226,7 @@ def cmd_replay(args) -> int:
 
 
 def _axes_of(df):
+    # deferred: loads pyarrow
     from pipeline.axes import dataset_axes, is_dynamic
 
     return dataset_axes([c for c in df.columns if is_dynamic(c)])
@@ -214,7 +234,10 @@ def _axes_of(df):
 
 def add_simulate(command, common, model_arg) -> None:
     """The `flexwalk simulate` command and its arguments."""
+    # deferred: loads pyarrow
     from pipeline.axes import AXES
+
+    # deferred: loads pandas, pyarrow
     from pipeline.stages.config import Settings
 
     p = command("simulate", "run one walker and summarize its gait")

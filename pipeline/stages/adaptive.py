@@ -23,6 +23,7 @@ from pipeline.analysis.adaptive import converged, initial_forces, next_forces
 from pipeline.analysis.survival import DIRECTIONS, fit_survival
 from pipeline.stages import resume, store
 from pipeline.stages.config import SweepConfig
+from pipeline.stages.fig3 import record_fig3
 from pipeline.stages.files import DirLock
 from pipeline.stages.provenance import resume_key, sweep_provenance
 from pipeline.stages.run import ChunkTask, EarlyExit, chunk_frame
@@ -132,8 +133,6 @@ def _search(cfg, out: Path, backend, warm, overwrite: bool, quiet: bool, t0: flo
             left = sum(v is not None for v in todo.values())
             print(f"{cfg.name}: round {r}: {len(df)} walkers; {left} of {len(todo)} searches go on")
     if st.fig3_traces and not store.has_fig3(out):
-        from pipeline.stages.fig3 import record_fig3
-
         record_fig3(out, warm, backend, st.horizon_s, cfg.thresholds, prov)
     return {
         "walkers": next_id,

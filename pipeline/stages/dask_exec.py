@@ -8,6 +8,7 @@ is retried by Dask; a rerun only rewrites the same part file, so no walker is du
 
 from __future__ import annotations
 
+import time
 from collections.abc import Callable
 from typing import Any
 
@@ -43,7 +44,10 @@ def run_tasks(
     worker for `no_worker_timeout_s` (every worker killed or pre-empted) raises
     DaskNoWorkers instead of waiting for ever."""
     try:
+        # deferred: loads dask
         import dask
+
+        # deferred: loads dask, distributed
         from distributed import Client, LocalCluster
     except ImportError:
         raise DaskUnavailable(
@@ -80,8 +84,8 @@ def run_tasks(
 
 def _collect(client, futs: list, finished, no_worker_timeout_s: float, poll_s: float) -> None:
     """Hand each finished future's chunk to `finished`, watching that some worker is left."""
-    import time
 
+    # deferred: loads dask, distributed
     from distributed import wait
 
     pending = set(futs)

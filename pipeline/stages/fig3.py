@@ -17,8 +17,15 @@ import pandas as pd
 
 from kernels.backend import Backend
 from pipeline.analysis.thresholds import FIG3_PANELS as PANELS
-from pipeline.analysis.thresholds import largest_survived, rescue_forces
+from pipeline.analysis.thresholds import (
+    PAPER,
+    boundary_walkers,
+    largest_survived,
+    rescue_forces,
+    thresholds_table,
+)
 from pipeline.axes import AXIS, DEFAULTS, PHASE, axis_columns
+from pipeline.scenario import row_values
 from pipeline.stages import store
 from pipeline.stages.classify import Thresholds
 from pipeline.stages.trace import simulate_one
@@ -84,7 +91,6 @@ def record_fig3(
 def boundary_choice(df: pd.DataFrame) -> pd.DataFrame:
     """Per model reading and paper condition (`analysis.thresholds.PAPER`) at the default push
     duration: the walking and the fallen walker nearest its f50 (`boundary_walkers`)."""
-    from pipeline.analysis.thresholds import PAPER, boundary_walkers, thresholds_table
 
     own = df[_DURATION.column].to_numpy() == _DURATION.default
     keep = np.zeros(len(df), dtype=bool)
@@ -117,7 +123,6 @@ def record_boundary(
     """Trace the walkers of `boundary_choice` into ``out/_boundary.parquet``, each run
     again from its own row (`simulate_one` from its onset phase: bitwise the sweep's walker;
     its outcome must be the dataset's)."""
-    from pipeline.scenario import row_values
 
     df = store.read_dataset(out)
     df["outcome"] = df.outcome.astype(str)

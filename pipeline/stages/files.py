@@ -4,8 +4,11 @@ gone)."""
 
 from __future__ import annotations
 
+import hashlib
 import json
 import os
+import socket
+import time
 from pathlib import Path
 
 
@@ -60,7 +63,6 @@ def _lock_holder(out: Path) -> dict | None:
         return None
     except ValueError:
         return None  # half-written by a writer killed at that moment: stale
-    import socket
 
     if info.get("host") == socket.gethostname() and not _pid_alive(int(info.get("pid", -1))):
         return None
@@ -68,7 +70,6 @@ def _lock_holder(out: Path) -> dict | None:
 
 
 def _busy(out: Path, holder: dict) -> StoreError:
-    import socket
 
     msg = (
         f"{out}: already being written by PID {holder.get('pid')} on "
@@ -91,8 +92,6 @@ class DirLock:
         self.created_dir = False
 
     def __enter__(self) -> DirLock:
-        import socket
-        import time
 
         if not self.out.exists():
             self.out.mkdir(parents=True)
@@ -124,7 +123,6 @@ class DirLock:
 
 
 def _file_sha256(path: Path) -> str:
-    import hashlib
 
     h = hashlib.sha256()
     with open(path, "rb") as f:

@@ -4,18 +4,23 @@ versions, the commit), and the resume key: the code whose changes change a datas
 from __future__ import annotations
 
 import ast
+import datetime as dt
 import hashlib
 import json
+import platform
+import shlex
 import subprocess
 import sys
 import time
 from pathlib import Path
 
+import numpy
 import pandas as pd
 import pyarrow as pa
 
 from kernels import params as kparams
 from kernels.backend import BackendSpec
+from pipeline import __version__
 from pipeline.stages.config import SweepConfig
 from pipeline.stages.warmup import Warmup
 
@@ -25,10 +30,6 @@ _RUN_STARTED = time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())  # this proces
 def script_provenance() -> dict:
     """What a script's JSON output records of where it came from: the commit, the command
     line, the UTC date and flexwalk's version (`scripts/*.py` put it under "provenance")."""
-    import datetime as dt
-    import shlex
-
-    from pipeline import __version__
 
     return {
         "git_commit": git_commit(),
@@ -64,12 +65,9 @@ def git_commit() -> str | None:
 
 
 def sweep_provenance(cfg: SweepConfig, warm: dict[str, Warmup], spec: BackendSpec) -> dict:
-    import platform
 
-    import numpy
+    # deferred: loads taichi
     import taichi
-
-    from pipeline import __version__
 
     return {
         "flexwalk_version": __version__,

@@ -3,6 +3,7 @@ the chunks already done and intact, and each chunk marked done as it lands."""
 
 from __future__ import annotations
 
+import sys
 from pathlib import Path
 
 import pyarrow.parquet as pq
@@ -44,7 +45,6 @@ def prepare(out: Path, key: dict, n_chunks: int, overwrite: bool, n_walkers: int
     replaces another key's results, deleting only files flexwalk wrote. Parts the manifest
     lists are checked (size, sha256, Parquet footer, row count); a damaged one is reported on
     stderr and recomputed."""
-    import sys
 
     out = Path(out)
     _refuse_foreign(out)

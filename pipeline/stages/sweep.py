@@ -4,8 +4,12 @@ finished."""
 
 from __future__ import annotations
 
+import multiprocessing as mp
+import signal
 import sys
 import time
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -16,9 +20,12 @@ from kernels.registry import make_backend
 from pipeline import axes
 from pipeline.stages import resume, store
 from pipeline.stages.config import SweepConfig
+from pipeline.stages.dask_exec import NO_WORKER_TIMEOUT_S, run_tasks
+from pipeline.stages.fig3 import record_boundary, record_fig3
 from pipeline.stages.files import DirLock
 from pipeline.stages.provenance import resume_key, sweep_provenance
 from pipeline.stages.run import ChunkTask, EarlyExit, chunk_frame
+from pipeline.stages.warmup import run_warmup
 
 _WORKER: dict = {}
 
@@ -64,8 +71,6 @@ def run_sweep(
     same backend (arch and lanes included) from its spec. `out` is resolved here, so that a
     worker in another directory writes to the same place."""
 
-    from pipeline.stages.warmup import run_warmup
-
     out = Path(out)
     t0 = time.perf_counter()
     chunk = chunk_size or cfg.settings.chunk_size
@@ -104,12 +109,8 @@ def run_sweep(
         )
         t_sweep -= t0
         if st.fig3_traces and not store.has_fig3(out):
-            from pipeline.stages.fig3 import record_fig3
-
             record_fig3(out, warm, backend, st.horizon_s, cfg.thresholds, prov)
         if st.fig3_traces and not store.has_boundary(out):
-            from pipeline.stages.fig3 import record_boundary
-
             record_boundary(out, warm, backend, st.horizon_s, cfg.thresholds, prov, st.warmup_s)
     wall = time.perf_counter() - t0
     return {
@@ -141,8 +142,6 @@ def _run_chunks(
     """Run the chunks not `done`; returns (walkers run, perf_counter at the end). Ctrl-C
     stops every worker, keeps the chunks that finished, and re-raises KeyboardInterrupt
     with `store.Interrupted.last` set to a one-line account."""
-    import sys
-    from dataclasses import replace
 
     n = cfg.n_walkers
     n_chunks = -(-n // chunk)
@@ -185,8 +184,6 @@ def _run_chunks(
 
     try:
         if executor == "dask":
-            from pipeline.stages.dask_exec import NO_WORKER_TIMEOUT_S, run_tasks
-
             run_tasks(
                 {c: task(c) for c in todo},
                 _worker_chunk,
@@ -215,7 +212,6 @@ def _run_chunks(
 
 
 def _ignore_sigint() -> None:
-    import signal
 
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # the parent stops the pool
 
@@ -223,8 +219,6 @@ def _ignore_sigint() -> None:
 def _run_pool(todo: list[int], task, workers: int, finished) -> None:
     """Spawned worker processes (never forked: Taichi). On Ctrl-C the parent terminates
     them at once; chunks already finished stay recorded."""
-    import multiprocessing as mp
-    from concurrent.futures import ProcessPoolExecutor, as_completed
 
     ctx = mp.get_context("spawn")
     ex = ProcessPoolExecutor(workers, mp_context=ctx, initializer=_ignore_sigint)
@@ -244,19 +238,17 @@ class _Progress:
     """tqdm on a terminal; in a log (not a terminal), a line about every 10 %."""
 
     def __init__(self, name: str, total: int, initial: int, quiet: bool):
-        import sys
 
         self.name, self.total, self.done, self.quiet = name, total, initial, quiet
         self.bar = None
         self.next_pct = 10 * (100 * initial // max(1, total) // 10 + 1)
         if not quiet and sys.stderr.isatty():
+            # deferred: loads tqdm
             from tqdm import tqdm
 
             self.bar = tqdm(total=total, initial=initial, unit="walker", desc=name, smoothing=0.1)
 
     def update(self, k: int) -> None:
-        import sys
-        import time
 
         self.done += k
         if self.bar:

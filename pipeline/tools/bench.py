@@ -11,6 +11,7 @@ fixed at ti.init. Writes bench.json, bench.md and bench.png.
 
 from __future__ import annotations
 
+import functools
 import json
 import multiprocessing as mp
 import os
@@ -23,15 +24,17 @@ from pathlib import Path
 
 import numpy as np
 
+from kernels import batch, reference, taichi_backend
+from kernels.codegen import trace_step
+from kernels.layout import DiscView, PackedView
+from kernels.params import load_reading
+from kernels.peers import jax_port, numba_port, scipy_port
 from pipeline.tools.bench_report import PEAK_GFLOPS, SAME_STEP, TOL, _markdown, _plot
 
 DT = 5e-4
 
 
 def _inputs(n: int, snaps: np.ndarray):
-    from kernels import batch
-    from kernels.layout import PackedView
-    from kernels.params import load_reading
 
     r = load_reading("walking")
     x = PackedView(snaps[np.arange(n) % len(snaps)])
@@ -39,32 +42,23 @@ def _inputs(n: int, snaps: np.ndarray):
 
 
 def _backend(tool: str, threads: int):
-    import functools
 
     if tool in ("taichi", "taichi-f32", "taichi-1lane"):
-        from kernels import taichi_backend
-
         precision = "f32" if tool == "taichi-f32" else "f64"
         # float32: 8 lanes fill the same 256-bit vectors as 4 float64 lanes
         lanes = {"taichi-1lane": 1, "taichi-f32": 8}.get(tool)
         taichi_backend.init("cpu", threads=threads, precision=precision)
         return functools.partial(taichi_backend.simulate, lanes=lanes)
     if tool in ("numba", "numba-poly"):
+        # deferred: loads numba, scipy
         import numba
-
-        from kernels.peers import numba_port
 
         numba.set_num_threads(threads)
         return functools.partial(numba_port.simulate, poly_trig=tool == "numba-poly")
     if tool == "jax":
-        from kernels.peers import jax_port
-
         return jax_port.simulate
     if tool == "scipy":
-        from kernels.peers import scipy_port
-
         return scipy_port.simulate
-    from kernels import reference
 
     return reference.simulate
 
@@ -144,8 +138,6 @@ def _worker(
 
 def _scaling_checks(sim, snaps) -> dict:
     """Cost against simulated time, and what early falls save (N = 2048)."""
-    from kernels import batch
-    from kernels.layout import DiscView
 
     n = 2048
     r, s, p, e, d = _inputs(n, snaps)
@@ -251,7 +243,6 @@ def sweep_memory(n: int = 100_000, horizon: float = 1.0, grid: bool = False) -> 
     """Peak resident memory (MiB) and wall time (s) of a `flexwalk sweep` of `n` walkers
     (random, or a grid of n / 1000 forces x 1000 onset phases), run as a child process:
     the walker table is expanded chunk by chunk and results stream to Parquet."""
-    import sys
 
     with tempfile.TemporaryDirectory() as tmp:
         cfg = Path(tmp) / "memory.toml"
@@ -263,6 +254,7 @@ def sweep_memory(n: int = 100_000, horizon: float = 1.0, grid: bool = False) -> 
             cfg.write_text(_MEMORY_TOML.format(n=n, horizon=horizon, out=res.as_posix()))
         sweep = [sys.executable, "-m", "pipeline.cli", "sweep", str(cfg), "--quiet"]
         wall, peak_mib = child_peak(sweep)
+        # deferred: loads pandas, pyarrow
         import pyarrow.dataset as ds
 
         rows = ds.dataset(res, format="parquet").count_rows()
@@ -280,8 +272,6 @@ def sweep_rates(config: str = "configs/default.toml") -> dict:
     """Sweep-level throughput: the default sweep's sweep phase (no Fig. 3 walkers), walkers
     per second with early exit and with the full horizon, in one child process on 2
     threads (`scripts/early_exit_agreement.py`), with the outcomes' agreement."""
-    import subprocess
-    import sys
 
     root = Path(__file__).resolve().parents[2]
     name = Path(config).stem
@@ -298,9 +288,7 @@ def sweep_rates(config: str = "configs/default.toml") -> dict:
 
 
 def run_bench(out: str | Path, quick: bool = False, reps: int = 3, memory: bool = True) -> dict:
-    from kernels import reference
-    from kernels.codegen import trace_step
-    from kernels.params import load_reading
+    # deferred: loads pyarrow
     from pipeline.stages.warmup import run_warmup
 
     out = Path(out)
@@ -316,7 +304,6 @@ def run_bench(out: str | Path, quick: bool = False, reps: int = 3, memory: bool 
         except ImportError:
             print(f"bench: {mod} not installed (pip install -e '.[bench]'); skipping {needs}")
             tools = [t for t in tools if t not in needs]
-    from kernels import taichi_backend
 
     warm = run_warmup(
         load_reading("walking"), taichi_backend.TaichiBackend("cpu", threads=2), DT, 6.0, 0.5

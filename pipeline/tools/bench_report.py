@@ -111,9 +111,11 @@ def _markdown(doc: dict) -> str:
 
 
 def _plot(doc: dict, path: Path) -> None:
+    # deferred: loads PIL, matplotlib
     import matplotlib
 
     matplotlib.use("Agg")
+    # deferred: loads PIL, matplotlib
     import matplotlib.pyplot as plt
 
     fig, ax = plt.subplots(figsize=(8.5, 4.8))

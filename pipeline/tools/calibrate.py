@@ -44,6 +44,8 @@ from kernels.params import (
     Params,
     Reading,
     load_reading,
+    weight_pattern,
+    weight_vector,
 )
 from pipeline import scenario
 from pipeline.axes import DEFAULTS, PARAM_PREFIX, WEIGHT_PREFIX, weight_axis
@@ -61,8 +63,6 @@ SEED = Params()
 def _base_value(base, name: str) -> float:
     """The base reading's value of a freedom: a parameter or a connection's weight."""
     if name.startswith(WEIGHT_PREFIX):
-        from kernels.params import weight_pattern, weight_vector
-
         pattern = weight_pattern(base.weights)
         ij = weight_axis(name[len(WEIGHT_PREFIX) :]).weight
         return float(weight_vector(base.weights, pattern)[pattern.index(ij)])
@@ -214,6 +214,7 @@ def run_calibration(
     generations: int | None = None,
 ) -> dict:
     """Run CMA-ES; write candidates.parquet and best.toml into `out`. Returns the best."""
+    # deferred: loads PIL, cma, matplotlib, scipy
     import cma
 
     base = load_reading(cal.model)

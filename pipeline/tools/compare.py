@@ -13,6 +13,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from kernels.params import PI
 from pipeline.analysis.thresholds import condition_columns, thresholds_table
 from pipeline.axes import axis_columns
 from pipeline.stages import store
@@ -86,12 +87,12 @@ def differences(pa: dict, pb: dict, da: pd.DataFrame, db: pd.DataFrame) -> list[
 
 
 def _figure(th: pd.DataFrame, path: str | Path) -> None:
+    # deferred: loads PIL, matplotlib
     import matplotlib
 
     matplotlib.use("Agg")
+    # deferred: loads PIL, matplotlib
     import matplotlib.pyplot as plt
-
-    from kernels.params import PI
 
     fig, axes = plt.subplots(1, 2, figsize=(10, 4), sharey=True)
     for ax, direction in zip(axes, ("forward", "backward"), strict=True):

@@ -127,9 +127,11 @@ def protocol_phi_f(
 def band_figure(results: list[dict], path) -> None:
     """[φ_b, φ_f] against the size, one panel per kind, the normal φ_c as a line; every
     interval of each size's walking set as a bar (islands apart from the band too)."""
+    # deferred: loads PIL, matplotlib
     import matplotlib
 
     matplotlib.use("Agg")
+    # deferred: loads PIL, matplotlib
     import matplotlib.pyplot as plt
 
     fig, axes = plt.subplots(1, len(results), figsize=(4.2 * len(results), 3.6), squeeze=False)

@@ -41,9 +41,11 @@ STICK_WINDOW_S = 6.0  # s of stick figures in `plot_walker`: more is unreadable
 
 def plot_walker(trace: pd.DataFrame, summary: dict, path: str, title: str = "") -> None:
     """Stick figure (like the seed's Fig. 3a) and knee angle with BSP marks (Fig. 3b)."""
+    # deferred: loads PIL, matplotlib
     import matplotlib
 
     matplotlib.use("Agg")
+    # deferred: loads PIL, matplotlib
     import matplotlib.pyplot as plt
 
     fig, (ax1, ax2) = plt.subplots(2, 1, figsize=(11, 6.5), gridspec_kw={"height_ratios": [1.1, 1]})
@@ -145,10 +147,14 @@ def animate_walker(
 ) -> None:
     """A stick-figure animation (GIF, matplotlib.animation with Pillow) of the first `max_s`
     s of the trace, in real time at `fps` frames per second; the camera follows the hip."""
+    # deferred: loads PIL, matplotlib
     import matplotlib
 
     matplotlib.use("Agg")
+    # deferred: loads PIL, matplotlib
     import matplotlib.pyplot as plt
+
+    # deferred: loads PIL, matplotlib
     from matplotlib.animation import FuncAnimation, PillowWriter
 
     p = reading.params if reading is not None else None

@@ -11,7 +11,8 @@ import pandas as pd
 
 from kernels.layout import is_held
 from kernels.params import PI
-from pipeline.analysis.perturbations import kind_of, present_kinds
+from pipeline.analysis.perturbations import KINDS, kind_of, present_kinds, size_rows
+from pipeline.analysis.survival import wilson
 from pipeline.axes import DEFAULTS, phi_normal_default
 from pipeline.stages.report.push import pwalk_map
 from pipeline.stages.report.style import DIRECTION_COLORS, Figure, pi_text, plt, policy_color, save
@@ -42,8 +43,6 @@ def fig_policy_curves(
     walk, with its 95 % Wilson interval, against the size) of every controller condition:
     no modulation, the window policy at each phi_m, the speed policy at each gain. Returns
     the curves as a table (policy_curves.csv) and the figures."""
-    from pipeline.analysis.perturbations import size_rows
-    from pipeline.analysis.survival import wilson
 
     rows, figs = [], []
     for k in present_kinds(df):
@@ -87,6 +86,7 @@ def fig_policy_curves(
             ax.set_xlabel(f"size ({k.unit})" + ("" if dname == "-" else f", {dname}"))
             ax.set_ylim(-0.05, 1.05)
         axes[0][0].set_ylabel("P(walk)")
+        # deferred: loads PIL, matplotlib
         from matplotlib.lines import Line2D
 
         fig.legend(
@@ -171,7 +171,6 @@ def fig_kinds(est: pd.DataFrame, out: Path, source: str) -> list[Figure]:
 def fig_kind_maps(df: pd.DataFrame, out: Path, source: str) -> list[Figure]:
     """Per perturbation kind other than the push and per window: P(walk) over the kind's
     signed size x phi_m, the onset phases pooled (the unperturbed walkers are size 0)."""
-    from pipeline.analysis.perturbations import KINDS
 
     kinds = kind_of(df)
     figs = []

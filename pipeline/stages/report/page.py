@@ -11,7 +11,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from kernels.params import PI
+from kernels.params import PI, is_calibrated
 from pipeline.analysis.perturbations import best_modulation, kind_of, present_kinds, size_estimates
 from pipeline.analysis.survival import curves
 from pipeline.analysis.thresholds import (
@@ -307,7 +307,6 @@ def _figure_html(f: Figure, out_svgs: bool) -> str:
 
 
 def _page(name: str, df: pd.DataFrame, status, figs: list[Figure], blocks: dict, src: str):
-    from kernels.params import is_calibrated
 
     e = html.escape
     banner = []

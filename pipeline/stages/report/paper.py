@@ -8,6 +8,8 @@ import numpy as np
 import pandas as pd
 
 from kernels.params import PI, Params
+from pipeline.analysis.thresholds import FIG3_PANELS as PANELS
+from pipeline.stages.report.draw import draw_knee, draw_sticks, touchdowns, walker_summary
 from pipeline.stages.report.style import Figure, pi_text, plt, save, slug
 
 
@@ -16,8 +18,6 @@ def fig_paper3(
 ) -> list[Figure]:
     """Fig. 3a-d from the walkers the sweep recorded (``_fig3.parquet``): unmodulated and
     modulated walkers under the same push, for one model reading. Nothing is simulated."""
-    from pipeline.analysis.thresholds import FIG3_PANELS as PANELS
-    from pipeline.stages.report.draw import draw_knee, draw_sticks, walker_summary
 
     p = prov.get("models", {}).get(model, {}).get("params", {})
     seg = Params()  # the reading's own lengths, else the seed's (B.1)
@@ -52,6 +52,7 @@ def fig_paper3(
         axes[2].set_title(
             "knee angle of leg A, modulated walker (● at BSP, dotted φ_c)", fontsize=9
         )
+        # deferred: loads PIL, matplotlib
         from matplotlib.lines import Line2D
 
         axes[0].legend(
@@ -81,7 +82,6 @@ def fig_paper3(
 def fig_boundary(out: Path, traces: pd.DataFrame, prov: dict, source: str) -> list[Figure]:
     """Stick figures of the boundary walkers the sweep traced (``_boundary.parquet``): per
     paper condition, the walking and the fallen walker whose force lies nearest its f50."""
-    from pipeline.stages.report.draw import draw_sticks
 
     figs = []
     for model, mine in traces.groupby("model", sort=True):
@@ -128,7 +128,6 @@ def fig_gate(out: Path, traces: pd.DataFrame, model: str, prov: dict, source: st
     unmodulated Fig. 3 walker: the seed's neural gate g(g(u13) - g(u14)) (leg A) and
     g(g(u15) - g(u16)) (leg B), the reading's own gate where it is a latch, and the knee
     angles with the touchdowns (BSP) marked."""
-    from pipeline.stages.report.draw import touchdowns
 
     mine = traces[(traces.model == model) & (traces.panel == "a_b") & (~traces.modulated)]
     if mine.empty:

@@ -13,7 +13,9 @@ import pandas as pd
 from kernels.params import PI
 from pipeline.analysis.thresholds import PAPER
 from pipeline.axes import DEFAULTS, phi_normal_default
+from pipeline.stages.classify import OUTCOMES
 from pipeline.stages.report.style import (
+    COLORS,
     CONDITION_COLORS,
     DIRECTION_COLORS,
     Figure,
@@ -245,10 +247,8 @@ def fig_pwalk_maps(df: pd.DataFrame, fc: Facet) -> list[Figure]:
 
 def heat(ax, g: pd.DataFrame, xcol: str, ycol: str):
     """Categorical outcome map; a cell of mixed outcomes shows the most common one."""
+    # deferred: loads PIL, matplotlib
     from matplotlib.colors import ListedColormap
-
-    from pipeline.stages.classify import OUTCOMES
-    from pipeline.stages.report.style import COLORS
 
     xs, ys = np.sort(g[xcol].unique()), np.sort(g[ycol].unique())
     code = {o: k for k, o in enumerate(OUTCOMES)}
@@ -322,7 +322,6 @@ def fig_fall_time(df: pd.DataFrame, fc: Facet) -> list[Figure]:
     fell = df[df.t_fall_s.notna()]
     if fell.empty:
         return []
-    from pipeline.stages.report.style import COLORS
 
     fig, ax = plt().subplots(figsize=(6, 3.4))
     t_after = fell.t_fall_s - fell.onset_s

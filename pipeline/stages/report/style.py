@@ -94,10 +94,12 @@ def slug(v) -> str:
 
 
 def plt():
+    # deferred: loads PIL, matplotlib
     import matplotlib
 
     matplotlib.use("Agg")
     matplotlib.rcParams["svg.hashsalt"] = "flexwalk"  # stable SVG ids: same data, same file
+    # deferred: loads PIL, matplotlib
     import matplotlib.pyplot as pyplot
 
     return pyplot
@@ -106,6 +108,7 @@ def plt():
 def _drawn_texts(fig) -> list:
     """The texts `fig` draws: every visible Text but tick labels, and the tick labels of
     the ticks inside their axis's view (matplotlib keeps others, undrawn)."""
+    # deferred: loads PIL, matplotlib
     from matplotlib.text import Text
 
     tick_labels, shown = set(), []
@@ -172,6 +175,7 @@ def save(fig, out: Path, name: str, svg: bool = False) -> str:
 
 
 def outcome_legend(fig) -> None:
+    # deferred: loads PIL, matplotlib
     from matplotlib.patches import Patch
 
     fig.legend(
