@@ -26,8 +26,6 @@ def build(reading: Reading):
         return _cache[key]
     # deferred: loads jax
     import jax
-
-    # deferred: loads jax
     import jax.numpy as jnp
 
     jax.config.update("jax_enable_x64", True)

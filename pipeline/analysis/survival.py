@@ -175,8 +175,6 @@ def fit_survival(
 def _fit(forces: np.ndarray, walk: np.ndarray, level: float) -> SurvivalFit:
     # deferred: loads scipy
     from scipy.optimize import brentq
-
-    # deferred: loads scipy
     from scipy.stats import chi2
 
     f = np.asarray(forces, dtype=float)

@@ -27,104 +27,35 @@ from pipeline.stages.dask_exec import DaskNoWorkers, DaskUnavailable
 def cmd_sweep(args) -> int:
     # deferred: loads pandas, pyarrow
     from pipeline.stages.config import load_config
-
-    # deferred: loads pandas, pyarrow
     from pipeline.stages.store import StoreError
-
-    # deferred: loads pandas, pyarrow
     from pipeline.stages.sweep import run_sweep
-
-    # deferred: loads pyarrow
     from pipeline.stages.warmup import WarmupError
 
-    cfg = load_config(args.config)
-    if args.scheduler and args.executor != "dask":
-        raise UsageError("--scheduler: needs --executor dask")
-    if args.dask_worker_timeout is not None and args.executor != "dask":
-        raise UsageError("--dask-worker-timeout: needs --executor dask")
-    if args.workers < 1:
-        raise UsageError(f"--workers: must be >= 1, got {args.workers}")
-    if args.model:
-        load_reading(args.model)
-        walkers = cfg.walkers.with_constant("model", args.model)
-        # the override is part of the config text, so its hash and provenance record it
-        cfg = replace(
-            cfg,
-            walkers=walkers,
-            models=(args.model,),
-            text=cfg.text + f"\n# flexwalk sweep --model {args.model}\n",
-        )
-    if args.no_early_exit and cfg.settings.early_exit:
-        # part of the config text, so the hash and the provenance record it
-        cfg = replace(
-            cfg,
-            settings=replace(cfg.settings, early_exit=False),
-            text=cfg.text + "\n# flexwalk sweep --no-early-exit\n",
-        )
-    if args.friction_check and not cfg.settings.friction_check:
-        cfg = replace(
-            cfg,
-            settings=replace(cfg.settings, friction_check=True),
-            text=cfg.text + "\n# flexwalk sweep --friction-check\n",
-        )
+    cfg = _with_flags(load_config(args.config), args)
     out = args.out or cfg.settings.output
     if not out:
         raise UsageError(f"{args.config}: settings.output: not set; pass --out")
-    _out_dir(out, "--out")
-    if args.report:
-        _out_dir(args.report, "--report")
-        # deferred: loads pandas, pyarrow
-        from pipeline.stages.store import dataset_holding, is_inside
-
-        if is_inside(args.report, out):
-            raise UsageError(
-                f"--report {args.report}: inside the dataset {out}; a report "
-                "there would break pd.read_parquet; write it elsewhere"
-            )
-        held = dataset_holding(args.report)
-        if held is not None:
-            raise UsageError(
-                f"--report {args.report}: inside another flexwalk dataset ({held}); "
-                "a report there would break that dataset's readers; write it elsewhere"
-            )
-    # deferred: loads pandas, pyarrow
-    from pipeline.stages.store import check_writable
-
-    try:
-        check_writable(out)  # the lock and a foreign directory, before Taichi starts
-    except StoreError as e:
-        raise UsageError(str(e)) from None
+    _check_outputs(out, args.report)
     if not args.quiet:
         print(_estimate(cfg, args.threads or os.cpu_count() or 1), file=sys.stderr)
     backend = _backend(args)
-    if cfg.adaptive is not None:
-        # deferred: loads pandas, pyarrow
-        from pipeline.stages.adaptive import run_adaptive
-
-        if args.workers > 1 or args.executor != "local":
-            raise UsageError(
-                "sampling = 'adaptive' runs in this process: drop --workers/--executor"
-            )
-        try:
-            stats = run_adaptive(cfg, out, backend, overwrite=args.overwrite, quiet=args.quiet)
-        except (StoreError, WarmupError) as e:
-            raise UsageError(str(e)) from None
-    else:
-        stats = None
     try:
-        stats = stats or run_sweep(
-            cfg,
-            out,
-            backend,
-            workers=args.workers,
-            threads=args.threads or 2,
-            overwrite=args.overwrite,
-            quiet=args.quiet,
-            chunk_size=args.chunk_size,
-            executor=args.executor,
-            scheduler=args.scheduler,
-            dask_worker_timeout_s=args.dask_worker_timeout,
-        )
+        if cfg.adaptive is not None:
+            stats = _run_adaptive(cfg, out, backend, args)
+        else:
+            stats = run_sweep(
+                cfg,
+                out,
+                backend,
+                workers=args.workers,
+                threads=args.threads or 2,
+                overwrite=args.overwrite,
+                quiet=args.quiet,
+                chunk_size=args.chunk_size,
+                executor=args.executor,
+                scheduler=args.scheduler,
+                dask_worker_timeout_s=args.dask_worker_timeout,
+            )
     except (StoreError, WarmupError, DaskUnavailable) as e:
         raise UsageError(str(e)) from None
     except DaskNoWorkers as e:
@@ -137,19 +68,94 @@ def cmd_sweep(args) -> int:
 
         report = write_report(out, args.report, quiet=args.quiet)
     if not args.quiet:
-        # deferred: loads pandas, pyarrow
-        from pipeline.stages.store import outcome_counts
-
-        rate = stats["walkers_run"] / stats["wall_s"] if stats["wall_s"] else float("nan")
-        counts = ", ".join(f"{k} {v}" for k, v in outcome_counts(out).items())
-        print(
-            f"{cfg.name}: {stats['walkers']} walkers in {stats['chunks']} chunks "
-            f"({stats['chunks_skipped']} already done), {stats['wall_s']:.1f} s wall, "
-            f"{rate:.0f} walkers/s\n  outcomes: {counts}\n  dataset: {out}"
-            + (f"\n  report: {report}" if report else ""),
-            file=sys.stderr,
-        )
+        _print_summary(cfg, stats, out, report)
     return 0
+
+
+def _with_flags(cfg, args):
+    """The config with the command line's overrides (--model, --no-early-exit,
+    --friction-check), each appended to the config text so that its hash and the
+    dataset's provenance record it; UsageError for flags that do not go together."""
+    if args.scheduler and args.executor != "dask":
+        raise UsageError("--scheduler: needs --executor dask")
+    if args.dask_worker_timeout is not None and args.executor != "dask":
+        raise UsageError("--dask-worker-timeout: needs --executor dask")
+    if args.workers < 1:
+        raise UsageError(f"--workers: must be >= 1, got {args.workers}")
+    if args.model:
+        load_reading(args.model)
+        cfg = replace(
+            cfg,
+            walkers=cfg.walkers.with_constant("model", args.model),
+            models=(args.model,),
+            text=cfg.text + f"\n# flexwalk sweep --model {args.model}\n",
+        )
+    if args.no_early_exit and cfg.settings.early_exit:
+        cfg = replace(
+            cfg,
+            settings=replace(cfg.settings, early_exit=False),
+            text=cfg.text + "\n# flexwalk sweep --no-early-exit\n",
+        )
+    if args.friction_check and not cfg.settings.friction_check:
+        cfg = replace(
+            cfg,
+            settings=replace(cfg.settings, friction_check=True),
+            text=cfg.text + "\n# flexwalk sweep --friction-check\n",
+        )
+    return cfg
+
+
+def _check_outputs(out: str, report: str | None) -> None:
+    """Before Taichi starts: the dataset directory is writable (no live writer, no foreign
+    files) and the report goes neither inside it nor inside another dataset."""
+    # deferred: loads pandas, pyarrow
+    from pipeline.stages.store import StoreError, check_writable, dataset_holding, is_inside
+
+    _out_dir(out, "--out")
+    if report:
+        _out_dir(report, "--report")
+        if is_inside(report, out):
+            raise UsageError(
+                f"--report {report}: inside the dataset {out}; a report "
+                "there would break pd.read_parquet; write it elsewhere"
+            )
+        held = dataset_holding(report)
+        if held is not None:
+            raise UsageError(
+                f"--report {report}: inside another flexwalk dataset ({held}); "
+                "a report there would break that dataset's readers; write it elsewhere"
+            )
+    try:
+        check_writable(out)
+    except StoreError as e:
+        raise UsageError(str(e)) from None
+
+
+def _run_adaptive(cfg, out, backend, args) -> dict:
+    """sampling = 'adaptive': rounds of forces per condition, in this process."""
+    # deferred: loads pandas, pyarrow
+    from pipeline.stages.adaptive import run_adaptive
+
+    if args.workers > 1 or args.executor != "local":
+        raise UsageError("sampling = 'adaptive' runs in this process: drop --workers/--executor")
+    return run_adaptive(cfg, out, backend, overwrite=args.overwrite, quiet=args.quiet)
+
+
+def _print_summary(cfg, stats: dict, out: str, report) -> None:
+    """The sweep's one-paragraph account on stderr: walkers, chunks, wall time, rate,
+    outcome counts, where the dataset and the report are."""
+    # deferred: loads pandas, pyarrow
+    from pipeline.stages.store import outcome_counts
+
+    rate = stats["walkers_run"] / stats["wall_s"] if stats["wall_s"] else float("nan")
+    counts = ", ".join(f"{k} {v}" for k, v in outcome_counts(out).items())
+    print(
+        f"{cfg.name}: {stats['walkers']} walkers in {stats['chunks']} chunks "
+        f"({stats['chunks_skipped']} already done), {stats['wall_s']:.1f} s wall, "
+        f"{rate:.0f} walkers/s\n  outcomes: {counts}\n  dataset: {out}"
+        + (f"\n  report: {report}" if report else ""),
+        file=sys.stderr,
+    )
 
 
 STEPS_PER_S_PER_THREAD = 5.0e6  # walker-steps/s, this kernel on one 2.6 GHz core (make bench)
@@ -171,8 +177,6 @@ def _estimate(cfg, threads: int) -> str:
 def cmd_report(args) -> int:
     # deferred: loads pandas, pyarrow
     from pipeline.stages.report import default_report_dir, write_report
-
-    # deferred: loads pandas, pyarrow
     from pipeline.stages.store import StoreError
 
     out = args.out or default_report_dir(args.results)
@@ -188,8 +192,6 @@ def cmd_report(args) -> int:
 def cmd_compare(args) -> int:
     # deferred: loads pandas, pyarrow
     from pipeline.stages.store import StoreError
-
-    # deferred: loads pandas, pyarrow
     from pipeline.tools.compare import compare
 
     if args.figure:

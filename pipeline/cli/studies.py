@@ -24,8 +24,6 @@ from pipeline.tools.bench import main as bench_main
 def cmd_calibrate(args) -> int:
     # deferred: loads pandas, pyarrow
     from pipeline.tools.calibrate import run_calibration
-
-    # deferred: loads pandas, pyarrow
     from pipeline.tools.calibration import load_calibration
 
     cal = load_calibration(args.config)
@@ -40,8 +38,6 @@ def cmd_calibrate(args) -> int:
 def cmd_cycle(args) -> int:
     # deferred: loads pyarrow
     from pipeline.stages.warmup import WarmupError
-
-    # deferred: loads pyarrow
     from pipeline.tools.cycle import CycleError, limit_cycle
 
     reading = load_reading(args.model)
@@ -198,8 +194,6 @@ def add_neutral(command, common, model_arg) -> None:
     """The `flexwalk neutral` command and its arguments."""
     # deferred: loads pandas, pyarrow
     from pipeline.stages.config import Settings
-
-    # deferred: loads pyarrow
     from pipeline.tools.neutral import KINDS as NEUTRAL_KINDS
 
     p = command(

@@ -86,11 +86,7 @@ def _simulate_values(args) -> dict:
 def cmd_simulate(args) -> int:
     # deferred: loads pandas, pyarrow
     from pipeline.stages.report.draw import plot_walker
-
-    # deferred: loads pandas, pyarrow
     from pipeline.stages.trace import simulate_one
-
-    # deferred: loads pyarrow
     from pipeline.stages.warmup import WarmupError
 
     _out_file(args.trace, "--trace", (".parquet",))
@@ -163,16 +159,10 @@ def cmd_simulate(args) -> int:
 
 
 def cmd_replay(args) -> int:
-    # deferred: loads pyarrow
+    # deferred: loads pyarrow, pandas
     from pipeline.scenario import push_summary
-
-    # deferred: loads pandas, pyarrow
     from pipeline.stages.store import StoreError, require_dataset
-
-    # deferred: loads pandas, pyarrow
     from pipeline.tools.replay import ReplayError, differences, replay, walker_row
-
-    # deferred: loads pandas, pyarrow
     from pipeline.tools.simulate import write_trace
 
     _out_file(args.trace, "--trace", (".parquet",))
@@ -234,10 +224,8 @@ def _axes_of(df):
 
 def add_simulate(command, common, model_arg) -> None:
     """The `flexwalk simulate` command and its arguments."""
-    # deferred: loads pyarrow
+    # deferred: loads pyarrow, pandas
     from pipeline.axes import AXES
-
-    # deferred: loads pandas, pyarrow
     from pipeline.stages.config import Settings
 
     p = command("simulate", "run one walker and summarize its gait")

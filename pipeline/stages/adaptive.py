@@ -55,6 +55,47 @@ def run_adaptive(
         return _search(cfg, out, backend, warm, overwrite, quiet, t0)
 
 
+def _run_round(cfg, out: Path, backend, warm, prov, schema, r: int, walkers, ids) -> pd.DataFrame:
+    """Round `r`'s walkers, one kernel call per model reading, written as part `r`."""
+    st = cfg.settings
+    parts = []
+    for m in sorted(walkers.model.unique()):
+        sel = (walkers.model == m).to_numpy()
+        tab = {k: walkers[k].to_numpy()[sel] for k in cfg.axis_names}
+        parts.append((warm[m], tab, ids[sel]))
+    ee = EarlyExit.from_settings(st)
+    task = ChunkTask(
+        r, parts, st.horizon_s, cfg.thresholds, str(out), prov, schema, backend.spec, ee
+    )
+    df = chunk_frame(task, backend)
+    store.write_part(out, r, df, prov, schema)
+    resume.mark_done(out, r)
+    return df
+
+
+def _next_round(allr: pd.DataFrame, todo: dict, groups, keys, f_max: dict, s, r: int) -> None:
+    """Fit each search's survival curve on every round so far (phases as the sampling unit)
+    and set its next forces in `todo`, or None once it has converged or the rounds end."""
+    for (ci, d), forces in list(todo.items()):
+        if forces is None:
+            continue
+        mine = allr
+        for k, v in zip(keys, groups[ci][0], strict=True):
+            mine = mine[mine[axes.get_axis(k).column] == v]
+        sign = DIRECTIONS[d]
+        mine = mine[(np.sign(mine.force_N) == sign) | (mine.force_N == 0)]
+        fit = fit_survival(
+            mine.force_N.abs().to_numpy(),
+            (mine.outcome == "walking").to_numpy(),
+            phases=mine.onset_phase.to_numpy(),
+        )
+        if converged(fit, s) or r == s.max_rounds - 1:
+            todo[ci, d] = None
+        else:
+            nxt = next_forces(mine.force_N.abs().to_numpy(), fit, f_max[d], s)
+            todo[ci, d] = nxt if len(nxt) else None
+
+
 def _search(cfg, out: Path, backend, warm, overwrite: bool, quiet: bool, t0: float) -> dict:
     s = cfg.adaptive
     assert s is not None and cfg.force_range is not None
@@ -95,40 +136,11 @@ def _search(cfg, out: Path, backend, warm, overwrite: bool, quiet: bool, t0: flo
         if r in done:
             df = pd.read_parquet(out / store.part_name(r))
         else:
-            parts = []
-            for m in sorted(walkers.model.unique()):
-                sel = (walkers.model == m).to_numpy()
-                tab = {k: walkers[k].to_numpy()[sel] for k in cfg.axis_names}
-                parts.append((warm[m], tab, ids[sel]))
-            ee = EarlyExit.from_settings(st)
-            task = ChunkTask(
-                r, parts, st.horizon_s, cfg.thresholds, str(out), prov, schema, backend.spec, ee
-            )
-            df = chunk_frame(task, backend)
-            store.write_part(out, r, df, prov, schema)
-            resume.mark_done(out, r)
+            df = _run_round(cfg, out, backend, warm, prov, schema, r, walkers, ids)
             n_run += len(df)
         rows.append(df)
         rounds = r + 1
-        allr = pd.concat(rows, ignore_index=True)
-        for (ci, d), forces in list(todo.items()):
-            if forces is None:
-                continue
-            mine = allr
-            for k, v in zip(keys, groups[ci][0], strict=True):
-                mine = mine[mine[axes.get_axis(k).column] == v]
-            sign = DIRECTIONS[d]
-            mine = mine[(np.sign(mine.force_N) == sign) | (mine.force_N == 0)]
-            fit = fit_survival(
-                mine.force_N.abs().to_numpy(),
-                (mine.outcome == "walking").to_numpy(),
-                phases=mine.onset_phase.to_numpy(),
-            )
-            if converged(fit, s) or r == s.max_rounds - 1:
-                todo[ci, d] = None
-            else:
-                nxt = next_forces(mine.force_N.abs().to_numpy(), fit, f_max[d], s)
-                todo[ci, d] = nxt if len(nxt) else None
+        _next_round(pd.concat(rows, ignore_index=True), todo, groups, keys, f_max, s, r)
         if not quiet:
             left = sum(v is not None for v in todo.values())
             print(f"{cfg.name}: round {r}: {len(df)} walkers; {left} of {len(todo)} searches go on")

@@ -249,88 +249,106 @@ def _read_axes(src: str, ax: dict, where: str, sampling: str, base_model: str) -
 def _sample(
     src: str, data: dict, sampling: str, sw: dict, axes: dict, check_walkers: bool = True
 ) -> WalkerTable:
+    """The walker table of [axes] (and [[walkers]]): a grid, a random sample or a list."""
     names = list(axes)
     if sampling == "grid":
-        for a in names:
-            if any(isinstance(v, tuple) for v in axes[a]):
-                raise _err(src, f"axes.{a}", "{min, max} ranges need sampling = 'random'")
-        if check_walkers and "walkers" in data:
-            raise _err(src, "walkers", "an explicit list needs sampling = 'list'")
-        n = math.prod(len(axes[a]) for a in names)
-        if n > MAX_WALKERS:
-            raise _err(src, "axes", f"the grid has {n:.3g} walkers; at most {MAX_WALKERS:.0e}")
-        if n == 0:
-            raise _err(src, "axes", "the sweep has no walkers")
-        return WalkerTable(grid={a: axes[a] for a in names})
-    elif sampling == "random":
-        n_given = sw.get("n")
-        if n_given is None:
-            raise _err(src, "sweep.n", "random sampling needs n")
-        n = int(_number(src, "sweep.n", n_given, integer=True))
-        if n <= 0:
-            raise _err(src, "sweep.n", f"must be > 0, got {n}")
-        if n > MAX_WALKERS:
-            raise _err(src, "sweep.n", f"must be <= {MAX_WALKERS:.0e}, got {n}")
-        seed = int(_number(src, "sweep.seed", sw.get("seed", 0), integer=True))
-        if seed < 0:
-            raise _err(src, "sweep.seed", f"must be >= 0, got {seed}")
-        need = n * len(names) * 8 * 2  # B: the columns, and one draw in flight
-        avail = _memory_available()
-        if avail is not None and need > avail // 2:
-            raise _err(
-                src,
-                "sweep.n",
-                f"{n:.3g} random walkers need about {need / 2**30:.1f} "
-                f"GiB for the walker table; this machine has {avail / 2**30:.1f} GiB "
-                f"available, enough for about {avail // 2 // (len(names) * 16):.2g} "
-                "walkers (a grid needs no table: it is expanded chunk by chunk)",
-            )
-        rng = np.random.default_rng(seed)
-        cols: list[Any] = []
-        for a in names:
-            vals = axes[a]
-            if len(vals) == 1 and isinstance(vals[0], tuple):
-                cols.append(rng.uniform(vals[0][1], vals[0][2], n))
-            else:
-                if any(isinstance(v, tuple) for v in vals):
-                    raise _err(src, f"axes.{a}", "mix of list and range")
-                cols.append(_column(a, vals)[rng.integers(0, len(vals), n)])
+        return _grid(src, data, axes, check_walkers)
+    if sampling == "random":
+        cols = _random(src, sw, names, axes)
     else:
-        rows = data.get("walkers")
-        if not isinstance(rows, list) or not rows:
-            raise _err(src, "walkers", "sampling = 'list' needs a non-empty [[walkers]] list")
-        row_params: list[dict] = []
-        for k, row in enumerate(rows):
-            if not isinstance(row, dict):
-                raise _err(src, f"walkers[{k}]", "must be a table")
-            row_params.append(_param_axes(src, row, f"walkers[{k}]"))
-            plain = {c: v for c, v in row.items() if not _dynamic_key(c)}
-            known_keys(src, f"walkers[{k}]", plain, _fixed_keys(), ConfigError)
-        for n_ in sorted({n_ for rp in row_params for n_ in rp} - set(names)):
-            names.append(n_)  # a parameter set per walker: default to the reading's value
-            axes[n_] = [None]
-        cols_d: dict[str, list] = {a: [] for a in names}
-        for k, row in enumerate(rows):
-            for a in names:
-                ax = get_axis(a)
-                where = f"walkers[{k}].{a}"
-                alias = ax.over_pi_column
-                if alias and alias in row:
-                    v = _scaled(_axis_values(src, ax, [row[alias]], "list", key=alias), PI)
-                elif a in row_params[k]:
-                    v = _axis_values(src, ax, [row_params[k][a]], "list")
-                elif a in row:
-                    v = _axis_values(src, ax, [row[a]], "list")
-                else:
-                    v = [axes[a][0]]
-                if v[0] is not None:
-                    _check_axis(src, ax, v, where)
-                cols_d[a].append(v[0])
-        for a in names:  # unset parameters of a partly swept params axis: the reading's value
-            if _dynamic_key(a) and any(v is None for v in cols_d[a]):
-                raise _err(src, f"walkers.{a}", "give it on every walker, or in [axes]")
-        cols = [cols_d[a] for a in names]
+        cols = _listed(src, data, names, axes)
     out = {a: _column(a, c) for a, c in zip(names, cols, strict=True)}
     if len(out["force_N"]) == 0:
         raise _err(src, "axes", "the sweep has no walkers")
     return WalkerTable(columns=out)
+
+
+def _grid(src: str, data: dict, axes: dict, check_walkers: bool) -> WalkerTable:
+    """Every combination of the axes' values, kept as the axes (expanded chunk by chunk)."""
+    for a in axes:
+        if any(isinstance(v, tuple) for v in axes[a]):
+            raise _err(src, f"axes.{a}", "{min, max} ranges need sampling = 'random'")
+    if check_walkers and "walkers" in data:
+        raise _err(src, "walkers", "an explicit list needs sampling = 'list'")
+    n = math.prod(len(axes[a]) for a in axes)
+    if n > MAX_WALKERS:
+        raise _err(src, "axes", f"the grid has {n:.3g} walkers; at most {MAX_WALKERS:.0e}")
+    if n == 0:
+        raise _err(src, "axes", "the sweep has no walkers")
+    return WalkerTable(grid=dict(axes))
+
+
+def _random(src: str, sw: dict, names: list[str], axes: dict) -> list[Any]:
+    """`sweep.n` walkers drawn with `sweep.seed`: uniform on a {min, max} range, else one of
+    the listed values; refused if the table would not fit in half the available memory."""
+    n_given = sw.get("n")
+    if n_given is None:
+        raise _err(src, "sweep.n", "random sampling needs n")
+    n = int(_number(src, "sweep.n", n_given, integer=True))
+    if n <= 0:
+        raise _err(src, "sweep.n", f"must be > 0, got {n}")
+    if n > MAX_WALKERS:
+        raise _err(src, "sweep.n", f"must be <= {MAX_WALKERS:.0e}, got {n}")
+    seed = int(_number(src, "sweep.seed", sw.get("seed", 0), integer=True))
+    if seed < 0:
+        raise _err(src, "sweep.seed", f"must be >= 0, got {seed}")
+    need = n * len(names) * 8 * 2  # B: the columns, and one draw in flight
+    avail = _memory_available()
+    if avail is not None and need > avail // 2:
+        raise _err(
+            src,
+            "sweep.n",
+            f"{n:.3g} random walkers need about {need / 2**30:.1f} "
+            f"GiB for the walker table; this machine has {avail / 2**30:.1f} GiB "
+            f"available, enough for about {avail // 2 // (len(names) * 16):.2g} "
+            "walkers (a grid needs no table: it is expanded chunk by chunk)",
+        )
+    rng = np.random.default_rng(seed)
+    cols: list[Any] = []
+    for a in names:
+        vals = axes[a]
+        if len(vals) == 1 and isinstance(vals[0], tuple):
+            cols.append(rng.uniform(vals[0][1], vals[0][2], n))
+        else:
+            if any(isinstance(v, tuple) for v in vals):
+                raise _err(src, f"axes.{a}", "mix of list and range")
+            cols.append(_column(a, vals)[rng.integers(0, len(vals), n)])
+    return cols
+
+
+def _listed(src: str, data: dict, names: list[str], axes: dict) -> list[Any]:
+    """The [[walkers]] list, one table per walker; an axis a walker does not give takes
+    [axes]'s single value. `names` gains the ``params.*`` a walker sets."""
+    rows = data.get("walkers")
+    if not isinstance(rows, list) or not rows:
+        raise _err(src, "walkers", "sampling = 'list' needs a non-empty [[walkers]] list")
+    row_params: list[dict] = []
+    for k, row in enumerate(rows):
+        if not isinstance(row, dict):
+            raise _err(src, f"walkers[{k}]", "must be a table")
+        row_params.append(_param_axes(src, row, f"walkers[{k}]"))
+        plain = {c: v for c, v in row.items() if not _dynamic_key(c)}
+        known_keys(src, f"walkers[{k}]", plain, _fixed_keys(), ConfigError)
+    for n_ in sorted({n_ for rp in row_params for n_ in rp} - set(names)):
+        names.append(n_)  # a parameter set per walker: default to the reading's value
+        axes[n_] = [None]
+    cols_d: dict[str, list] = {a: [] for a in names}
+    for k, row in enumerate(rows):
+        for a in names:
+            ax = get_axis(a)
+            alias = ax.over_pi_column
+            if alias and alias in row:
+                v = _scaled(_axis_values(src, ax, [row[alias]], "list", key=alias), PI)
+            elif a in row_params[k]:
+                v = _axis_values(src, ax, [row_params[k][a]], "list")
+            elif a in row:
+                v = _axis_values(src, ax, [row[a]], "list")
+            else:
+                v = [axes[a][0]]
+            if v[0] is not None:
+                _check_axis(src, ax, v, f"walkers[{k}].{a}")
+            cols_d[a].append(v[0])
+    for a in names:  # unset parameters of a partly swept params axis: the reading's value
+        if _dynamic_key(a) and any(v is None for v in cols_d[a]):
+            raise _err(src, f"walkers.{a}", "give it on every walker, or in [axes]")
+    return [cols_d[a] for a in names]

@@ -44,10 +44,8 @@ def run_tasks(
     worker for `no_worker_timeout_s` (every worker killed or pre-empted) raises
     DaskNoWorkers instead of waiting for ever."""
     try:
-        # deferred: loads dask
-        import dask
-
         # deferred: loads dask, distributed
+        import dask
         from distributed import Client, LocalCluster
     except ImportError:
         raise DaskUnavailable(

@@ -14,7 +14,7 @@ from kernels.layout import DiscView, S
 from kernels.params import PI
 from pipeline import axes, scenario
 from pipeline.stages.classify import OUTCOMES, Thresholds, outcome, recovered, summarize
-from pipeline.stages.conditions import walker_cycles
+from pipeline.stages.conditions import Cycles, walker_cycles
 from pipeline.stages.warmup import Warmup, unperturbed_touchdowns
 
 
@@ -55,39 +55,11 @@ def run_chunk(
     onset) is in ``df.attrs["trace"]``. `friction`: measure the peak friction ratio (else its
     column is NaN)."""
     r = warm.reading
-    n = len(ids)
-    cols = scenario.walker_columns({k: np.asarray(v)[ids] for k, v in walkers.items()}, n)
-    table = axes.dataset_axes(list(cols))
+    cols = scenario.walker_columns({k: np.asarray(v)[ids] for k, v in walkers.items()}, len(ids))
     s, d, onset = scenario.start(warm, cols)
     # each walker's own limit cycle: its rhythm for the recovery test, and the early exit's
     cyc = walker_cycles(warm, cols, horizon_s, backend, thresholds.h_fall_m)
-    fixed: dict = {
-        "step_ref": cyc.step_s,
-        "recover_tol": thresholds.recover_tol,
-        "friction_check": float(friction),
-    }
-    if early_exit.eps > 0:
-        fixed.update(
-            scenario.early_exit_inputs(
-                cols,
-                onset,
-                early_exit.eps,
-                early_exit.strides,
-                cyc.ref,
-                cyc.inv,
-                cyc.has_cycle,
-            )
-        )
-    p, e = scenario.kernel_inputs(
-        r,
-        cols,
-        onset,
-        x_onset=s[:, S["x1"]],
-        v_steady=warm.speed,
-        cpg_target=warm.cpg_target(),
-        **fixed,
-    )
-    n_steps = int(round(horizon_s / warm.dt))
+    p, e = _kernel_inputs(warm, cols, onset, s, cyc, thresholds, early_exit, friction)
     td0 = _touchdowns(d)
     s, d, tr = backend.simulate(
         r,
@@ -95,7 +67,7 @@ def run_chunk(
         p,
         e,
         d,
-        n_steps,
+        int(round(horizon_s / warm.dt)),
         warm.dt,
         h_fall=thresholds.h_fall_m,
         trace_every=trace_every,
@@ -103,29 +75,17 @@ def run_chunk(
     )
     m = summarize(s, d, p)
     rec, t_rec = recovered(m, onset, cyc.step_s, thresholds)
-    out = outcome(m, thresholds)
     ids_out = ids if walker_ids is None else np.asarray(walker_ids)
-    data: dict[str, object] = {axes.WALKER_ID.name: ids_out.astype(np.int64)}
-    for a in table:
-        v = cols[a.name]
-        data[a.column] = v.astype(object).astype(str) if a.is_text else v.astype(float)
-        if a.over_pi_column:
-            data[a.over_pi_column] = v.astype(float) / PI
+    data = _axis_columns(cols, ids_out)
     metrics = {
         "onset_s": onset,
-        "outcome": pd.Categorical(out, categories=list(OUTCOMES)),
+        "outcome": pd.Categorical(outcome(m, thresholds), categories=list(OUTCOMES)),
         "t_fall_s": m["t_fall_s"],
         "recovered": rec,
         "recovery_time_s": t_rec,
-        "distance_m": m["distance_m"],
-        "mean_speed_mps": m["mean_speed_mps"],
+        **{k: m[k] for k in ("distance_m", "mean_speed_mps")},
         "n_steps": m["n_steps"].astype(np.int64),
-        "step_period_s": m["step_period_s"],
-        "knee_at_bsp_mean_rad": m["knee_at_bsp_mean_rad"],
-        "knee_at_bsp_last_rad": m["knee_at_bsp_last_rad"],
-        "min_hip_height_m": m["min_hip_height_m"],
-        "t_end_s": m["t_end_s"],
-        "settled": m["settled"],
+        **{k: m[k] for k in SUMMARY_COLUMNS},
         "steps_to_fall": _touchdowns(d) - td0,
         "phase_shift": _phase_shifts(d, rec, warm, backend, onset, horizon_s, thresholds),
         "friction_ratio_peak": np.where(friction, m["friction_ratio_peak"], np.nan),
@@ -137,6 +97,63 @@ def run_chunk(
         assert tr is not None, "a traced run returns its trace"
         df.attrs["trace"] = tr[0]
     return df
+
+
+# summaries that are dataset columns as they are, in `axes.OUTPUTS` order
+SUMMARY_COLUMNS = (
+    "step_period_s",
+    "knee_at_bsp_mean_rad",
+    "knee_at_bsp_last_rad",
+    "min_hip_height_m",
+    "t_end_s",
+    "settled",
+)
+
+
+def _kernel_inputs(
+    warm: Warmup,
+    cols: dict[str, np.ndarray],
+    onset: np.ndarray,
+    s: np.ndarray,
+    cyc: Cycles,
+    thresholds: Thresholds,
+    early_exit: EarlyExit,
+    friction: bool,
+) -> tuple[np.ndarray, np.ndarray]:
+    """The chunk's (param rows, experiment rows): the scenario's translation of its axis
+    values, with the sweep's fixed inputs (the condition's step period, the recovery
+    tolerance, the friction check) and, with early exit, each walker's cycle section."""
+    fixed: dict = {
+        "step_ref": cyc.step_s,
+        "recover_tol": thresholds.recover_tol,
+        "friction_check": float(friction),
+    }
+    if early_exit.eps > 0:
+        fixed.update(
+            scenario.early_exit_inputs(
+                cols, onset, early_exit.eps, early_exit.strides, cyc.ref, cyc.inv, cyc.has_cycle
+            )
+        )
+    return scenario.kernel_inputs(
+        warm.reading,
+        cols,
+        onset,
+        x_onset=s[:, S["x1"]],
+        v_steady=warm.speed,
+        cpg_target=warm.cpg_target(),
+        **fixed,
+    )
+
+
+def _axis_columns(cols: dict[str, np.ndarray], ids: np.ndarray) -> dict[str, object]:
+    """The walker id and the axis columns of a chunk's rows (angles also over pi)."""
+    data: dict[str, object] = {axes.WALKER_ID.name: ids.astype(np.int64)}
+    for a in axes.dataset_axes(list(cols)):
+        v = cols[a.name]
+        data[a.column] = v.astype(object).astype(str) if a.is_text else v.astype(float)
+        if a.over_pi_column:
+            data[a.over_pi_column] = v.astype(float) / PI
+    return data
 
 
 def phase_shift(t_td: np.ndarray, ref: np.ndarray, period: float) -> np.ndarray:

@@ -9,10 +9,11 @@ import signal
 import sys
 import time
 from concurrent.futures import ProcessPoolExecutor, as_completed
-from dataclasses import replace
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
+import pyarrow as pa
 
 from kernels import params as kparams
 from kernels.backend import Backend, BackendSpec
@@ -150,27 +151,7 @@ def _run_chunks(
     early_exit = EarlyExit.from_settings(st)
     schema = axes.schema(cfg.axis_names)
 
-    def task(c: int) -> ChunkTask:
-        ids = np.arange(c * chunk, min((c + 1) * chunk, n))
-        table = cfg.walkers.take(ids)
-        models = table["model"]
-        parts = []
-        for m in sorted(set(models)):  # one kernel call per model reading in the chunk
-            sel = models == m
-            parts.append((warm[m], {k: v[sel] for k, v in table.items()}, ids[sel]))
-        return ChunkTask(
-            c,
-            parts,
-            st.horizon_s,
-            cfg.thresholds,
-            str(out.resolve()),
-            prov,
-            schema,
-            worker_spec,
-            early_exit,
-            st.friction_check,
-        )
-
+    task = _TaskMaker(cfg, warm, str(out.resolve()), prov, schema, worker_spec, early_exit, chunk)
     todo = [c for c in range(n_chunks) if c not in done]
     size = {c: min((c + 1) * chunk, n) - c * chunk for c in range(n_chunks)}
     progress = _Progress(cfg.name, n, sum(size[c] for c in done), quiet)
@@ -209,6 +190,43 @@ def _run_chunks(
         raise
     progress.close()
     return n_run, time.perf_counter()
+
+
+@dataclass(frozen=True)
+class _TaskMaker:
+    """Chunk c's self-contained `ChunkTask`: its rows of the walker table, one part per
+    model reading (one kernel call each), and everything a worker needs besides."""
+
+    cfg: SweepConfig
+    warm: dict
+    out: str
+    prov: dict
+    schema: pa.Schema
+    spec: BackendSpec
+    early_exit: EarlyExit
+    chunk: int
+
+    def __call__(self, c: int) -> ChunkTask:
+        ids = np.arange(c * self.chunk, min((c + 1) * self.chunk, self.cfg.n_walkers))
+        table = self.cfg.walkers.take(ids)
+        models = table["model"]
+        parts = []
+        for m in sorted(set(models)):
+            sel = models == m
+            parts.append((self.warm[m], {k: v[sel] for k, v in table.items()}, ids[sel]))
+        st = self.cfg.settings
+        return ChunkTask(
+            c,
+            parts,
+            st.horizon_s,
+            self.cfg.thresholds,
+            self.out,
+            self.prov,
+            self.schema,
+            self.spec,
+            self.early_exit,
+            st.friction_check,
+        )
 
 
 def _ignore_sigint() -> None:

@@ -71,15 +71,7 @@ def simulate_one(
             cache["w"] = run_warmup(reading, backend, dt, warmup_s, thresholds.h_fall_m)
         return cache["w"]
 
-    x_onset = None
-    if onset_s is not None:
-        onset = float(onset_s)
-    elif phase is not None:
-        cols["onset_phase"] = np.array([float(phase)])
-        snap, _, t_snap = warm().snapshot(cols["onset_phase"])
-        onset, x_onset = float(t_snap[0]), snap[:, S["x1"]]
-    else:
-        onset = NEVER_S
+    onset, x_onset = _onset(cols, onset_s, phase, warm)
     speed_policy = cols["phi_c_policy"][0] == "speed"
     v_steady = warm().speed if speed_policy and cols["v_ref_mps"][0] <= 0 else 0.0
     kinds = any(scenario.perturbed(cols, a.name)[0] for a in perturbation_axes())
@@ -96,20 +88,8 @@ def simulate_one(
         # act (the terrain placed under the hip there), the run continued bit for bit
         own = scenario.walker_columns({"phi_m": cols["phi_m"]}, 1)
         p0, e0 = scenario.kernel_inputs(reading, own, on, t_stat=ts)
-        s, d, tr0 = backend.simulate(
-            reading,
-            s,
-            p0,
-            e0,
-            d,
-            k_on,
-            dt,
-            h_fall=thresholds.h_fall_m,
-            trace_every=every,
-            n_trace=1,
-        )
-        assert tr0 is not None, "a traced run returns its trace"
-        parts.append(tr0[0])
+        s, d, tr0 = _traced(reading, backend, s, p0, e0, d, k_on, dt, thresholds, every)
+        parts.append(tr0)
         x_onset = s[:, S["x1"]] if x_onset is None else x_onset
     p, e = scenario.kernel_inputs(  # the CPG reset's target: the warm-up's, if one is needed
         reading,
@@ -120,20 +100,8 @@ def simulate_one(
         t_stat=ts,
         cpg_target=lambda: warm().cpg_target(),
     )
-    s1, d1, tr = backend.simulate(
-        reading,
-        s,
-        p,
-        e,
-        d,
-        n_steps - k_on,
-        dt,
-        h_fall=thresholds.h_fall_m,
-        trace_every=every,
-        n_trace=1,
-    )
-    assert tr is not None, "a traced run returns its trace"
-    parts.append(tr[0])
+    s1, d1, tr = _traced(reading, backend, s, p, e, d, n_steps - k_on, dt, thresholds, every)
+    parts.append(tr)
     trace = trace_frame(np.concatenate(parts), reading)
     summary = _summary(reading, summarize(s1, d1, p), thresholds, trace, t_stat, dt)
     summary["push"] = scenario.push_summary(cols, onset)
@@ -141,6 +109,27 @@ def simulate_one(
     if note:
         summary["note"] = note
     return summary, trace
+
+
+def _onset(cols: dict, onset_s: float | None, phase, warm) -> tuple[float, np.ndarray | None]:
+    """The walker's onset (s) and, from an onset phase, its hip x there (m): at `onset_s`,
+    at that phase of the warm-up's steady cycle (`cols` gets the phase), or never."""
+    if onset_s is not None:
+        return float(onset_s), None
+    if phase is not None:
+        cols["onset_phase"] = np.array([float(phase)])
+        snap, _, t_snap = warm().snapshot(cols["onset_phase"])
+        return float(t_snap[0]), snap[:, S["x1"]]
+    return NEVER_S, None
+
+
+def _traced(reading, backend, s, p, e, d, n_steps, dt, thresholds, every):
+    """`n_steps` of one walker, traced every `every` steps: (state, discrete, trace rows)."""
+    s, d, tr = backend.simulate(
+        reading, s, p, e, d, n_steps, dt, h_fall=thresholds.h_fall_m, trace_every=every, n_trace=1
+    )
+    assert tr is not None, "a traced run returns its trace"
+    return s, d, tr[0]
 
 
 def _trace_every(n_steps: int, dt: float, t_end: float, trace_dt: float, full: bool) -> int:

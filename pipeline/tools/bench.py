@@ -287,6 +287,48 @@ def sweep_rates(config: str = "configs/default.toml") -> dict:
     return json.loads(got.stdout[got.stdout.index("{") :])[name]
 
 
+def _run_tools(tools: list[str], quick: bool, reps: int, snaps, ref):
+    """Each tool at its sizes and thread counts, in a spawned process of its own; returns
+    (rate rows, scaling extras, errors, agreement with the NumPy reference per tool)."""
+    results, extra, errors, agree = [], {}, [], {}
+    ctx = mp.get_context("spawn")
+    for tool in tools:
+        sizes, secs, thread_counts = PLAN[tool]
+        if quick:
+            sizes = [n for n in sizes if n <= 512] or sizes[:1]
+        for threads in thread_counts:
+            q = ctx.Queue()
+            proc = ctx.Process(
+                target=_worker,
+                args=(tool, threads, sizes, secs, 1 if quick else reps, snaps, ref, q),
+            )
+            proc.start()
+            msg = q.get()
+            proc.join()
+            if "error" in msg:
+                errors.append(msg["error"])
+                continue
+            results += msg["results"]
+            agree[tool] = msg["agreement"]
+            if msg["extra"]:
+                extra[f"{tool}_{threads}threads"] = msg["extra"]
+    return results, extra, errors, agree
+
+
+def _sweeps(doc: dict, errors: list[str]) -> None:
+    """The whole-sweep numbers into `doc`: peak memory at 1e5 random and 1e6 grid walkers,
+    and the default config's rates; a failure is recorded in `errors`, not raised."""
+    for key, what, run in (
+        ("memory", "memory sweep", sweep_memory),
+        ("memory_1e6", "1e6 memory sweep", lambda: sweep_memory(1_000_000, 0.2, grid=True)),
+        ("sweep", "sweep rates", sweep_rates),
+    ):
+        try:
+            doc[key] = run()
+        except Exception as exc:  # reported with the timings, not raised
+            errors.append(f"{what}: {type(exc).__name__}: {exc}")
+
+
 def run_bench(out: str | Path, quick: bool = False, reps: int = 3, memory: bool = True) -> dict:
     # deferred: loads pyarrow
     from pipeline.stages.warmup import run_warmup
@@ -311,28 +353,7 @@ def run_bench(out: str | Path, quick: bool = False, reps: int = 3, memory: bool 
     snaps = warm.snapshots
     r4, s4, p4, e4, d4 = _inputs(4, snaps)
     ref = reference.simulate(r4, s4, p4, e4, d4, int(round(1.0 / DT)), DT)
-    results, extra, errors, agree = [], {}, [], {}
-    ctx = mp.get_context("spawn")
-    for tool in tools:
-        sizes, secs, thread_counts = PLAN[tool]
-        if quick:
-            sizes = [n for n in sizes if n <= 512] or sizes[:1]
-        for threads in thread_counts:
-            q = ctx.Queue()
-            proc = ctx.Process(
-                target=_worker,
-                args=(tool, threads, sizes, secs, 1 if quick else reps, snaps, ref, q),
-            )
-            proc.start()
-            msg = q.get()
-            proc.join()
-            if "error" in msg:
-                errors.append(msg["error"])
-                continue
-            results += msg["results"]
-            agree[tool] = msg["agreement"]
-            if msg["extra"]:
-                extra[f"{tool}_{threads}threads"] = msg["extra"]
+    results, extra, errors, agree = _run_tools(tools, quick, reps, snaps, ref)
     tr = trace_step(load_reading("walking"))
     trp = trace_step(load_reading("walking"), poly_trig=True)
     for row in results:
@@ -354,18 +375,7 @@ def run_bench(out: str | Path, quick: bool = False, reps: int = 3, memory: bool 
         "dt_s": DT,
     }
     if memory and not quick:
-        try:
-            doc["memory"] = sweep_memory()
-        except Exception as exc:  # reported with the timings, not raised
-            errors.append(f"memory sweep: {type(exc).__name__}: {exc}")
-        try:
-            doc["memory_1e6"] = sweep_memory(1_000_000, horizon=0.2, grid=True)
-        except Exception as exc:
-            errors.append(f"1e6 memory sweep: {type(exc).__name__}: {exc}")
-        try:
-            doc["sweep"] = sweep_rates()
-        except Exception as exc:
-            errors.append(f"sweep rates: {type(exc).__name__}: {exc}")
+        _sweeps(doc, errors)
     (out / "bench.json").write_text(json.dumps(doc, indent=1))
     (out / "bench.md").write_text(_markdown(doc))
     _plot(doc, out / "bench.png")

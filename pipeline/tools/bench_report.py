@@ -23,42 +23,11 @@ def _spread(row: dict) -> str:
     return f"{100 * row['spread']:.0f}" if "spread" in row else "–"
 
 
-def _markdown(doc: dict) -> str:
+def _targets(doc: dict) -> list[str]:
+    """The target ratios of the same run (taichi against numba, NumPy, one lane, f32), the
+    peak memory of the large sweeps and the default sweep's rates, one line each."""
     res = doc["results"]
-    lines = [
-        "# flexwalk benchmark",
-        "",
-        f"Machine: {doc['machine'].get('cpu', '?')}, {doc['machine']['cpus']} CPUs; f64 peak "
-        f"{PEAK_GFLOPS:.0f} GFLOP/s. One walker-step = {doc['flops_per_walker_step']} flops + "
-        f"{doc['sincos_per_walker_step']} sin/cos (counted from the traced equations).",
-        "",
-        "| tool | threads | N | walker-steps/s | spread % | × NumPy | × numba | % of f64 peak "
-        "| compile s |",
-        "|---|---|---|---|---|---|---|---|---|",
-    ]
-    for r in sorted(res, key=lambda r: (r["tool"], r["threads"], r["N"])):
-        base_np = _rate(res, "numpy", r["N"], 1)
-        base_nb = _rate(res, "numba", r["N"], r["threads"])
-        x_np = f"{r['walker_steps_per_s'] / base_np:.0f}" if base_np else "–"
-        x_nb = f"{r['walker_steps_per_s'] / base_nb:.2f}" if base_nb else "–"
-        lines.append(
-            f"| {r['tool']} | {r['threads']} | {r['N']} | {r['walker_steps_per_s']:.3g} | "
-            f"{_spread(r)} | {x_np} | "
-            f"{x_nb} | {100 * r['peak_fraction']:.2f} | {r['compile_s']:.2f} |"
-        )
-    lines += [
-        "",
-        "spread: (slowest − fastest) / median of the repetitions; a large spread means the "
-        "machine was busy while that row was timed: rerun it before reading a ratio from it.",
-    ]
-    lines += [
-        "",
-        "Agreement with the NumPy reference after 1 s of gait (max |Δstate|; "
-        f"{', '.join(SAME_STEP)} must be < {TOL:g}; scipy integrates with another "
-        "Runge-Kutta scheme, taichi-f32 in float32): "
-        + ", ".join(f"{k} {v:.1e}" for k, v in doc["agreement_with_numpy_after_1s"].items()),
-    ]
-    lines += ["", "Targets (same run):"]
+    lines: list[str] = []
     for thr in (1, 2):
         for n in (2048, 8192):
             a, b = _rate(res, "taichi", n, thr), _rate(res, "numba", n, thr)
@@ -98,6 +67,45 @@ def _markdown(doc: dict) -> str:
             f"{full['walkers_per_s']:.0f} without ({sw['speedup']:.2f}x; "
             f"{100 * sw['outcome_agreement']:.1f} % same outcomes)"
         )
+    return lines
+
+
+def _markdown(doc: dict) -> str:
+    res = doc["results"]
+    lines = [
+        "# flexwalk benchmark",
+        "",
+        f"Machine: {doc['machine'].get('cpu', '?')}, {doc['machine']['cpus']} CPUs; f64 peak "
+        f"{PEAK_GFLOPS:.0f} GFLOP/s. One walker-step = {doc['flops_per_walker_step']} flops + "
+        f"{doc['sincos_per_walker_step']} sin/cos (counted from the traced equations).",
+        "",
+        "| tool | threads | N | walker-steps/s | spread % | × NumPy | × numba | % of f64 peak "
+        "| compile s |",
+        "|---|---|---|---|---|---|---|---|---|",
+    ]
+    for r in sorted(res, key=lambda r: (r["tool"], r["threads"], r["N"])):
+        base_np = _rate(res, "numpy", r["N"], 1)
+        base_nb = _rate(res, "numba", r["N"], r["threads"])
+        x_np = f"{r['walker_steps_per_s'] / base_np:.0f}" if base_np else "–"
+        x_nb = f"{r['walker_steps_per_s'] / base_nb:.2f}" if base_nb else "–"
+        lines.append(
+            f"| {r['tool']} | {r['threads']} | {r['N']} | {r['walker_steps_per_s']:.3g} | "
+            f"{_spread(r)} | {x_np} | "
+            f"{x_nb} | {100 * r['peak_fraction']:.2f} | {r['compile_s']:.2f} |"
+        )
+    lines += [
+        "",
+        "spread: (slowest − fastest) / median of the repetitions; a large spread means the "
+        "machine was busy while that row was timed: rerun it before reading a ratio from it.",
+    ]
+    lines += [
+        "",
+        "Agreement with the NumPy reference after 1 s of gait (max |Δstate|; "
+        f"{', '.join(SAME_STEP)} must be < {TOL:g}; scipy integrates with another "
+        "Runge-Kutta scheme, taichi-f32 in float32): "
+        + ", ".join(f"{k} {v:.1e}" for k, v in doc["agreement_with_numpy_after_1s"].items()),
+    ]
+    lines += ["", "Targets (same run):"] + _targets(doc)
     for k, v in doc["scaling"].items():
         lines.append("")
         lines.append(f"Scaling ({k}, N = 2048): " + ", ".join(f"{a} {b:.3g}" for a, b in v.items()))

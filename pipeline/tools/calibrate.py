@@ -98,7 +98,60 @@ def evaluate(
     steady_onset = onsets[0] if cal.phi_c_policy == "speed" else NEVER_S
     cases = [(None, steady_onset)] + [(c, t) for c in cal.pushes for t in onsets]
     k = len(cases)
-    row: dict = {}  # the candidates' walkers as axis values (`pipeline.scenario`)
+    cols, onset, t_stat = _case_walkers(cal, base, values, cases, steady_onset)
+    prm, e = scenario.kernel_inputs(base, cols, onset, v_steady=v_ref, t_stat=t_stat)
+    s, d = batch.initial(base, n_c * k)
+    n_steps = int(round(cal.t_end_s / cal.dt_s))
+    s, d, _ = backend.simulate(base, s, prm, e, d, n_steps, cal.dt_s, h_fall=Thresholds().h_fall_m)
+    m = summarize(s, d, prm)
+    survive = np.where(
+        m["fallen"] | m["diverged"], np.nan_to_num(m["t_fall_s"], nan=0.0), cal.t_end_s
+    )
+    fell_any = (np.asarray(m["fallen"]) | np.asarray(m["diverged"])).reshape(n_c, k)
+    # the fraction of the time after its onset that a case survived (0 if it fell at once)
+    after = np.clip((survive - onset) / np.maximum(cal.t_end_s - onset, 1e-9), 0.0, 1.0)
+    after = after.reshape(n_c, k)
+    survive = (survive / cal.t_end_s).reshape(n_c, k)
+    walk = {key: np.asarray(v).reshape(n_c, k)[:, 0] for key, v in m.items()}
+    speed = np.nan_to_num(walk["mean_speed_mps"], nan=0.0)
+    alt = walk["n_same_leg"] / np.maximum(walk["n_steps"], 1)
+    cv = np.nan_to_num(walk["step_period_cv"], nan=1.0)
+    fell = 1.0 - survive[:, 0]
+    walking_score = _walking_score(cal, base, walk, speed, alt, cv, fell, v_ref, step_ref)
+    push_score = np.zeros(n_c)
+    knee_all = np.asarray(m["knee_at_bsp_mean_rad"]).reshape(n_c, k)
+    for j, (c, _) in enumerate(cases[1:]):
+        assert c is not None, "every case after the steady one is a push"
+        if c.expect == "knee":
+            off = np.abs(np.nan_to_num(knee_all[:, j + 1], nan=1.0) - c.phi_m_rad) / (0.01 * PI)
+            bad = np.minimum(off, 5.0) + 10 * (1.0 - survive[:, j + 1])
+        elif c.expect == "survive":  # graded: how long after the onset it kept walking
+            bad = 1.0 - after[:, j + 1]
+        else:  # "fall": whether it fell after all
+            bad = 1.0 - fell_any[:, j + 1]
+        push_score += c.weight * bad / len(onsets)
+    close = closeness(values, cal.names)
+    fitness = walking_score + push_score + cal.closeness_weight * close
+    df = pd.DataFrame({n: values[:, j] for j, n in enumerate(cal.names)})
+    df["fitness"] = fitness
+    df["walk_fell"] = fell
+    df["speed_mps"] = speed
+    df["step_period_s"] = walk["step_period_s"]
+    df["step_cv"] = cv
+    df["same_leg_frac"] = alt
+    df["knee_bsp_over_pi"] = walk["knee_at_bsp_mean_rad"] / PI
+    df["push_score"] = push_score
+    df["closeness"] = close
+    return df
+
+
+def _case_walkers(
+    cal: Calibration, base: Reading, values: np.ndarray, cases: list, steady_onset: float
+) -> tuple[dict[str, np.ndarray], np.ndarray, np.ndarray]:
+    """Every candidate x case as a walker's axis values (`pipeline.scenario`), with its
+    onset (s) and the time its statistics start (s)."""
+    n_c, k = values.shape[0], len(cases)
+    row: dict = {}
     for j, name in enumerate(cal.names):
         key = name if name in INPUTS or name.startswith(WEIGHT_PREFIX) else f"{PARAM_PREFIX}{name}"
         row[key] = np.repeat(values[:, j], k)
@@ -114,36 +167,34 @@ def evaluate(
         window_s=np.where(is_knee, REST_OF_RUN_S, DEFAULTS["window_s"]),
         phi_c_policy=cal.phi_c_policy,
     )
-    cols = scenario.walker_columns(row, n_c * k)
     t_stat = np.where(is_knee | late, onset + KNEE_SETTLE_S, cal.t_stat_s)
-    prm, e = scenario.kernel_inputs(base, cols, onset, v_steady=v_ref, t_stat=t_stat)
-    s, d = batch.initial(base, n_c * k)
-    n_steps = int(round(cal.t_end_s / cal.dt_s))
-    s, d, _ = backend.simulate(base, s, prm, e, d, n_steps, cal.dt_s, h_fall=Thresholds().h_fall_m)
-    m = summarize(s, d, prm)
-    survive = np.where(
-        m["fallen"] | m["diverged"], np.nan_to_num(m["t_fall_s"], nan=0.0), cal.t_end_s
-    )
-    fell_any = (np.asarray(m["fallen"]) | np.asarray(m["diverged"])).reshape(n_c, k)
-    # the fraction of the time after its onset that a case survived (0 if it fell at once)
-    after = np.clip((survive - onset) / np.maximum(cal.t_end_s - onset, 1e-9), 0.0, 1.0)
-    after = after.reshape(n_c, k)
-    survive = (survive / cal.t_end_s).reshape(n_c, k)
-    walk = {key: np.asarray(v).reshape(n_c, k)[:, 0] for key, v in m.items()}
+    return scenario.walker_columns(row, n_c * k), onset, t_stat
+
+
+def _walking_score(
+    cal: Calibration,
+    base: Reading,
+    walk: dict,
+    speed: np.ndarray,
+    alt: np.ndarray,
+    cv: np.ndarray,
+    fell: np.ndarray,
+    v_ref: float,
+    step_ref: float,
+) -> np.ndarray:
+    """The unpushed walker's penalty: a fall (10), speed and step period outside their
+    ranges, same-leg steps, the step period's spread (5, capped), the knee at BSP away from
+    phi_c (capped at 5), and with `steady_tol` the gait away from the reading's own."""
     lo, hi = cal.speed_range
-    speed = np.nan_to_num(walk["mean_speed_mps"], nan=0.0)
     speed_pen = np.maximum(lo - speed, 0) + np.maximum(speed - hi, 0)
-    alt = walk["n_same_leg"] / np.maximum(walk["n_steps"], 1)
     step_s = np.nan_to_num(walk["step_period_s"], nan=0.0)
     step_pen = 5 * (
         np.maximum(cal.step_range[0] - step_s, 0) + np.maximum(step_s - cal.step_range[1], 0)
     )
-    cv = np.nan_to_num(walk["step_period_cv"], nan=1.0)
     knee = np.abs(np.nan_to_num(walk["knee_at_bsp_mean_rad"], nan=1.0) - base.params.phi_normal) / (
         0.02 * PI
     )
-    fell = 1.0 - survive[:, 0]
-    walking_score = (
+    score = (
         10 * fell
         + speed_pen
         + step_pen
@@ -151,43 +202,16 @@ def evaluate(
         + 5 * np.minimum(cv, 1)
         + cal.knee_weight * np.minimum(knee, 5)
     )
-    push_score = np.zeros(n_c)
-    knee_all = np.asarray(m["knee_at_bsp_mean_rad"]).reshape(n_c, k)
-    for j, (c, _) in enumerate(cases[1:]):
-        assert c is not None, "every case after the steady one is a push"
-        if c.expect == "knee":
-            off = np.abs(np.nan_to_num(knee_all[:, j + 1], nan=1.0) - c.phi_m_rad) / (0.01 * PI)
-            bad = np.minimum(off, 5.0) + 10 * (1.0 - survive[:, j + 1])
-        elif c.expect == "survive":  # graded: how long after the onset it kept walking
-            bad = 1.0 - after[:, j + 1]
-        else:  # "fall": whether it fell after all
-            bad = 1.0 - fell_any[:, j + 1]
-        push_score += c.weight * bad / len(onsets)
-    close = closeness(values, cal.names)
     if cal.steady_tol > 0:  # the unpushed gait stays the reading's own
+        n_c = len(speed)
         dv = np.abs(speed / v_ref - 1.0) if v_ref > 0 else np.zeros(n_c)
-        ds = (
-            np.abs(np.nan_to_num(walk["step_period_s"], nan=0.0) / step_ref - 1.0)
-            if (step_ref > 0)
-            else np.zeros(n_c)
-        )
-        walking_score = (
-            walking_score
+        ds = np.abs(step_s / step_ref - 1.0) if (step_ref > 0) else np.zeros(n_c)
+        score = (
+            score
             + (np.maximum(dv - cal.steady_tol, 0) + np.maximum(ds - cal.steady_tol, 0))
             / cal.steady_tol
         )
-    fitness = walking_score + push_score + cal.closeness_weight * close
-    df = pd.DataFrame({n: values[:, j] for j, n in enumerate(cal.names)})
-    df["fitness"] = fitness
-    df["walk_fell"] = fell
-    df["speed_mps"] = speed
-    df["step_period_s"] = walk["step_period_s"]
-    df["step_cv"] = cv
-    df["same_leg_frac"] = alt
-    df["knee_bsp_over_pi"] = walk["knee_at_bsp_mean_rad"] / PI
-    df["push_score"] = push_score
-    df["closeness"] = close
-    return df
+    return score
 
 
 def _coordinates(cal: Calibration, x_base: np.ndarray):

@@ -276,6 +276,45 @@ def _sensitivity_rows(shifts: dict, k: int, z: int, resolution: float) -> dict:
     return out
 
 
+def _band_row(size, grid, ok, e, lo_in, hi_in, lo_out, hi_out, normal) -> dict[str, Any]:
+    """One size's band: phi_b and phi_f over pi (None where the scan found no edge), whether
+    it is open at a scan edge, the phi_c that walk, the walking set, and the normal phi_c."""
+    return {
+        "size": size,
+        "phi_b_over_pi": None if e is None or np.isnan(lo_out) else float(lo_in / PI),
+        "phi_f_over_pi": None if e is None or np.isnan(hi_out) else float(hi_in / PI),
+        "band_open_below": bool(e is not None and np.isnan(lo_out)),
+        "band_open_above": bool(e is not None and np.isnan(hi_out)),
+        "walks_at_phi_over_pi": [float(g / PI) for g, o in zip(grid, ok, strict=True) if o],
+        "walking_set_over_pi": [
+            [lo / PI, hi / PI]
+            for lo, hi in walking_set(grid, ok, None if e is None else (float(lo_in), float(hi_in)))
+        ],
+        "normal_walks": bool(
+            e is not None and lo_in <= normal <= hi_in and ok[np.argmin(abs(grid - normal))]
+        ),
+    }
+
+
+def _rescues(reading, backend, kind, sizes, mids, st, rows) -> None:
+    """Whether phi_m at the middle of each shifted band rescues a walker the normal phi_c
+    lets fall, for 2 s and for the rest of the run; written into its row."""
+    normal = reading.params.phi_normal
+    for label, win in (("rescue_2s", 2.0), ("rescue_rest_of_run", REST_OF_RUN_S)):
+        w = _walks(
+            reading,
+            backend,
+            kind,
+            sizes,
+            np.full(len(sizes), normal),
+            st,
+            phi_m=mids,
+            window=np.full(len(sizes), win),
+        )
+        for row, m, wk in zip(rows, mids, w, strict=True):
+            row[label] = {"phi_m_over_pi": float(m / PI), "walks": bool(wk)}
+
+
 def neutral_band(
     reading: Reading,
     backend: Backend,
@@ -321,27 +360,9 @@ def neutral_band(
     rows: list[dict[str, Any]] = []
     for k, size in enumerate(sizes):
         e = edges[k]
-        row: dict[str, Any] = {
-            "size": float(size),
-            "phi_b_over_pi": None if e is None or np.isnan(lo_out[k]) else float(lo_in[k] / PI),
-            "phi_f_over_pi": None if e is None or np.isnan(hi_out[k]) else float(hi_in[k] / PI),
-            "band_open_below": bool(e is not None and np.isnan(lo_out[k])),
-            "band_open_above": bool(e is not None and np.isnan(hi_out[k])),
-            "walks_at_phi_over_pi": [float(g / PI) for g, o in zip(grid, ok[k], strict=True) if o],
-            "walking_set_over_pi": [
-                [lo / PI, hi / PI]
-                for lo, hi in walking_set(
-                    grid,
-                    ok[k],
-                    None if e is None else (float(lo_in[k]), float(hi_in[k])),
-                )
-            ],
-            "normal_walks": bool(
-                e is not None
-                and lo_in[k] <= normal <= hi_in[k]
-                and ok[k][np.argmin(abs(grid - normal))]
-            ),
-        }
+        row = _band_row(
+            float(size), grid, ok[k], e, lo_in[k], hi_in[k], lo_out[k], hi_out[k], normal
+        )
         if shifts:
             row["edge_sensitivity"] = _sensitivity_rows(shifts, k, z, resolution)
         rows.append(row)
@@ -349,20 +370,7 @@ def neutral_band(
     need = [k for k, r in enumerate(rows) if not r["normal_walks"] and edges[k] is not None]
     if need:
         mids = np.array([(lo_in[k] + hi_in[k]) / 2 for k in need])
-        sz = sizes[need]
-        for label, win in (("rescue_2s", 2.0), ("rescue_rest_of_run", REST_OF_RUN_S)):
-            w = _walks(
-                reading,
-                backend,
-                kind,
-                sz,
-                np.full(len(need), normal),
-                st,
-                phi_m=mids,
-                window=np.full(len(need), win),
-            )
-            for k, m, wk in zip(need, mids, w, strict=True):
-                rows[k][label] = {"phi_m_over_pi": float(m / PI), "walks": bool(wk)}
+        _rescues(reading, backend, kind, sizes[need], mids, st, [rows[k] for k in need])
     return {
         "model": reading.name,
         "kind": kind,

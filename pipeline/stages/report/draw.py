@@ -153,8 +153,6 @@ def animate_walker(
     matplotlib.use("Agg")
     # deferred: loads PIL, matplotlib
     import matplotlib.pyplot as plt
-
-    # deferred: loads PIL, matplotlib
     from matplotlib.animation import FuncAnimation, PillowWriter
 
     p = reading.params if reading is not None else None

@@ -115,15 +115,7 @@ def write_report(
     th = thresholds_table(df, by)
     cv = curves(df, by)
     figs = _push_figures(df, th, cv, facets, out, src)
-    traces = store.read_fig3(results)
-    if traces is not None:
-        for model in sorted(traces.model.unique()):
-            figs += fig_paper3(out, traces, model, prov, src)
-            figs += fig_gate(out, traces, model, prov, src)
-    strips = store.read_boundary(results)
-    if strips is not None and not strips.empty:
-        figs += fig_boundary(out, strips, prov, src)
-    blocks: dict[str, str] = {}
+    figs += _traced_figures(results, out, prov, src)
     th_out = th.assign(
         perturbation="push",
         size_unit="N",
@@ -131,34 +123,12 @@ def write_report(
         size_50_ci_low=th.get("f50_ci_low_N"),
         size_50_ci_high=th.get("f50_ci_high_N"),
     )
+    blocks: dict[str, str] = {}
     if other:
-        est = size_estimates(full)
-        best = best_modulation(est, phi_normal_default())
-        figs += kfig.fig_kinds(est, out, src) + kfig.fig_kind_maps(full, out, src)
-        rest = est[est.perturbation != "push"].rename(
-            columns={
-                "s50": "size_50",
-                "s50_ci_low": "size_50_ci_low",
-                "s50_ci_high": "size_50_ci_high",
-            }
-        )
+        rest, kfigs = _kind_sections(full, other, out, src, blocks)
         th_out = pd.concat([th_out, rest], ignore_index=True)
-        best.to_csv(out / "perturbations.csv", index=False)
-        blocks["kinds"] = kfig.kinds_html(best)
-    if RESET_STRATEGY in full and full[RESET_STRATEGY].nunique() > 1:
-        st = strategies.strategies_table(full)
-        st.to_csv(out / "strategies.csv", index=False)
-        figs += strategies.fig_strategies(st, out, src)
-    ptab, pfigs = prc.fig_prc(full, out, src)
-    figs += pfigs
-    if any(k.column == rough.SIGMA for k in other):
-        mfpt, rfigs = rough.write_mfpt(full, out, src)
-        figs += rfigs
-        blocks["rough"] = rough.mfpt_html(mfpt)
-    if "phi_c_policy" in full and full.phi_c_policy.nunique() > 1:
-        pol, pfigs = kfig.fig_policy_curves(full, out, src)
-        pol.to_csv(out / "policy_curves.csv", index=False)
-        figs += pfigs
+        figs += kfigs
+    figs += _strategy_figures(full, out, src)
     bw = boundary_walkers(df, th, by)
     if not bw.empty:
         bw = bw.assign(replay=[replay_command(results, i) for i in bw.walker_id])
@@ -173,6 +143,57 @@ def write_report(
     gates = _controllers(prov, full)
     path.write_text(_page(name, full, status, figs, blocks, f"{src}. {gates}" if gates else src))
     return path
+
+
+def _traced_figures(results, out: Path, prov: dict, src: str) -> list[Figure]:
+    """The figures of the walkers the sweep traced: Fig. 3 and the gate per reading, and
+    the boundary walkers' strips."""
+    figs: list[Figure] = []
+    traces = store.read_fig3(results)
+    if traces is not None:
+        for model in sorted(traces.model.unique()):
+            figs += fig_paper3(out, traces, model, prov, src)
+            figs += fig_gate(out, traces, model, prov, src)
+    strips = store.read_boundary(results)
+    if strips is not None and not strips.empty:
+        figs += fig_boundary(out, strips, prov, src)
+    return figs
+
+
+def _kind_sections(full, other, out: Path, src: str, blocks: dict) -> tuple[pd.DataFrame, list]:
+    """The perturbation kinds other than the push: their s50 rows (for thresholds.csv),
+    figures, perturbations.csv and, for rough ground, the mean first-passage times; their
+    HTML blocks go into `blocks`."""
+    est = size_estimates(full)
+    best = best_modulation(est, phi_normal_default())
+    figs = kfig.fig_kinds(est, out, src) + kfig.fig_kind_maps(full, out, src)
+    rest = est[est.perturbation != "push"].rename(
+        columns={"s50": "size_50", "s50_ci_low": "size_50_ci_low", "s50_ci_high": "size_50_ci_high"}
+    )
+    best.to_csv(out / "perturbations.csv", index=False)
+    blocks["kinds"] = kfig.kinds_html(best)
+    if any(k.column == rough.SIGMA for k in other):
+        mfpt, rfigs = rough.write_mfpt(full, out, src)
+        figs += rfigs
+        blocks["rough"] = rough.mfpt_html(mfpt)
+    return rest, figs
+
+
+def _strategy_figures(full, out: Path, src: str) -> list[Figure]:
+    """The strategies' table and figures (where a strategy axis varies), the phase response
+    curves, and the policies' curves (where the phi_c policy varies)."""
+    figs: list[Figure] = []
+    if RESET_STRATEGY in full and full[RESET_STRATEGY].nunique() > 1:
+        st = strategies.strategies_table(full)
+        st.to_csv(out / "strategies.csv", index=False)
+        figs += strategies.fig_strategies(st, out, src)
+    ptab, pfigs = prc.fig_prc(full, out, src)
+    figs += pfigs
+    if "phi_c_policy" in full and full.phi_c_policy.nunique() > 1:
+        pol, pfigs = kfig.fig_policy_curves(full, out, src)
+        pol.to_csv(out / "policy_curves.csv", index=False)
+        figs += pfigs
+    return figs
 
 
 def _push_figures(df, th, cv, facets, out: Path, src: str) -> list[Figure]:
