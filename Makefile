@@ -30,8 +30,9 @@ test: setup
 test-slow: setup mutation
 	$(PY) -m pytest -q -m slow
 
-# mutants of pipeline/stages/classify.py and kernels/control.py ([tool.mutmut] in pyproject.toml), about 1.5 minutes;
-# fails below a 90 % score for either file (scripts/mutation_score.py lists the survivors)
+# mutants of pipeline/stages/classify.py, kernels/control.py and kernels/events.py
+# ([tool.mutmut] in pyproject.toml), a few minutes;
+# fails below a 90 % score for any of them (scripts/mutation_score.py lists the survivors)
 mutation: setup
 	rm -rf mutants
 	$(PY) -m mutmut run --max-children 2 > /dev/null

@@ -19,84 +19,18 @@ def events(s: list, t: Num, p: ParamView, e: list, d: list, v: Variant) -> list:
     q, qd, u = s[0:6], s[6:12], s[12:28]
     k = Kin(q, qd, p)
     stat = let(step(t - e[EXP["t_stat"]] + ONSET_EPS))
-    win_end = e[EXP["onset"]] + e[EXP["window"]]
     legs = (
         ("a", 0.0, 1.0, k.xa, k.ya, q[2] - q[3], qd[2], u[HIP_FLEX_A]),
         ("b", 1.0, 0.0, k.xb, k.yb, q[4] - q[5], qd[4], u[HIP_FLEX_B]),
     )
     td_a = 0.0
     for leg, me, other, xf, yf, knee, thigh_w, u_flex in legs:
-        c = d[D[f"contact_{leg}"]]
-        if v.ground == "rough":  # the level under the ankle, drawn once a step
-            rough = let(rough_level(xf, e))
-            d[D[f"rough_{leg}"]] = rough
-            ground = let(smooth_terrain(xf, e) + rough)
-        else:
-            ground = let(smooth_terrain(xf, e))
-        below = let(step(ground - yf))
-        onset = let(below * (1.0 - c))
-        lift = let((1.0 - below) * c)
-        td = let(
-            onset
-            * step(t - d[D[f"t_lo_{leg}"]] - p.td_min_air)
-            * step(t - d[D[f"t_td_{leg}"]] - p.td_min_interval)
-        )
-        real_lift = let(lift * step(t - d[D[f"t_td_{leg}"]] - p.td_min_interval))
+        d, td, below, real_lift = _contact(d, leg, xf, yf, t, p, e, v)
         if leg == "a":
             td_a = td
-        d[D[f"ax_{leg}"]] = select(onset, xf, d[D[f"ax_{leg}"]])
-        d[D[f"ay_{leg}"]] = select(onset, ground, d[D[f"ay_{leg}"]])
-        d[D[f"t_lo_{leg}"]] = select(lift, t, d[D[f"t_lo_{leg}"]])
-        d[D[f"contact_{leg}"]] = below
-        # touchdown bookkeeping
-        is_alt = let(step(0.5 - abs(d[D["last_leg"]] - other)))
-        interval = let(t - d[D["t_last_td"]])
-        # the speed policy (seed, Discussion): a touchdown with one before it, not in this
-        # same step (both feet landing at once), sets phi_c from the hip speed
-        real = let(td * step(d[D["t_last_td"]] + 100.0) * step(interval - TINY))
-        v_new, cmd = speed_command(q[0], interval, real, e, d, p)
-        d[D["v_step"]] = select(real, v_new, d[D["v_step"]])
-        d[D["phi_cmd"]] = select(real, cmd, d[D["phi_cmd"]])
-        d[D["cmd_set"]] = select(real, 1.0, d[D["cmd_set"]])
-        d[D["x_last_td"]] = select(td, q[0], d[D["x_last_td"]])
-        n_alt = let(td * is_alt * stat)
-        d[D["n_alt"]] = d[D["n_alt"]] + n_alt
-        d[D["n_same"]] = d[D["n_same"]] + td * (1.0 - is_alt) * stat
-        d[D["step_sum"]] = d[D["step_sum"]] + n_alt * interval
-        d[D["step_sumsq"]] = d[D["step_sumsq"]] + n_alt * interval * interval
-        ref = e[EXP["step_ref"]]
-        off = step(abs(interval - ref) - e[EXP["recover_tol"]] * ref)
-        bad = td * step(t - win_end) * (1.0 - is_alt * (1.0 - off)) * step(ref)
-        d[D["t_last_bad"]] = select(bad, t, d[D["t_last_bad"]])
-        d[D["last_leg"]] = select(td, me, d[D["last_leg"]])
-        d[D["t_last_td"]] = select(td, t, d[D["t_last_td"]])
-        d[D[f"n_td_{leg}"]] = d[D[f"n_td_{leg}"]] + td
-        kb = let(td * stat)
-        d = lets(d)
-        d[D["knee_n"]] = d[D["knee_n"]] + kb
-        d[D["knee_sum"]] = d[D["knee_sum"]] + kb * knee
-        d[D["knee_sumsq"]] = d[D["knee_sumsq"]] + kb * knee * knee
-        d[D["knee_last"]] = select(td, knee, d[D["knee_last"]])
-        d[D[f"t_td_{leg}"]] = select(td, t, d[D[f"t_td_{leg}"]])
-        # posture-gate latch
+        d = _touchdown(d, leg, me, other, td, knee, q[0], t, stat, p, e)
         if v.gate in ("swing_extreme", "flexor_offset", "liftoff"):
-            latch, prev = d[D[f"latch_{leg}"]], d[D[f"prev_{leg}"]]
-            if v.gate == "swing_extreme":  # swing thigh turns back: its forward extreme
-                trig = (1.0 - below) * step(prev) * step(-thigh_w + TINY)
-                sig = thigh_w
-            elif v.gate == "flexor_offset":  # the hip flexor's burst ends
-                trig = step(prev) * step(-u_flex + TINY)
-                sig = u_flex
-            else:
-                trig = real_lift
-                sig = thigh_w
-            set_now = let(trig * (1.0 - latch))
-            d[D[f"t_set_{leg}"]] = select(set_now, t, d[D[f"t_set_{leg}"]])
-            latch = let(select(set_now, 1.0, latch))
-            t_td = d[D[f"t_td_{leg}"]]
-            clear = latch * step(t_td - d[D[f"t_set_{leg}"]]) * step(t - t_td - p.gate_off_delay)
-            d[D[f"latch_{leg}"]] = latch * (1.0 - clear)
-            d[D[f"prev_{leg}"]] = sig
+            d = _latch(d, leg, below, real_lift, thigh_w, u_flex, t, p, v)
         d = lets(d)
     d = settle(s, t, e, d, td_a)
     d[D["hip_min"]] = select(step(d[D["hip_min"]] - q[1]), q[1], d[D["hip_min"]])
@@ -104,6 +38,117 @@ def events(s: list, t: Num, p: ParamView, e: list, d: list, v: Variant) -> list:
     d[D["x_stat"]] = select(pre, q[0], d[D["x_stat"]])
     d[D["t_stat_reached"]] = select(pre, t, d[D["t_stat_reached"]])
     return lets(d)
+
+
+def _contact(
+    d: list, leg: str, xf: Num, yf: Num, t: Num, p: ParamView, e: list, v: Variant
+) -> tuple[list, Num, Num, Num]:
+    """Leg `leg`'s contact at the ankle (xf, yf) (m): the anchor set where the ankle goes
+    below the ground, the lift-off time, the contact flag; returns (d, a debounced touchdown
+    (0/1), below the ground (0/1), a debounced lift-off (0/1))."""
+    c = d[D[f"contact_{leg}"]]
+    if v.ground == "rough":  # the level under the ankle, drawn once a step
+        rough = let(rough_level(xf, e))
+        d[D[f"rough_{leg}"]] = rough
+        ground = let(smooth_terrain(xf, e) + rough)
+    else:
+        ground = let(smooth_terrain(xf, e))
+    below = let(step(ground - yf))
+    onset = let(below * (1.0 - c))
+    lift = let((1.0 - below) * c)
+    td = let(
+        onset
+        * step(t - d[D[f"t_lo_{leg}"]] - p.td_min_air)
+        * step(t - d[D[f"t_td_{leg}"]] - p.td_min_interval)
+    )
+    real_lift = let(lift * step(t - d[D[f"t_td_{leg}"]] - p.td_min_interval))
+    d[D[f"ax_{leg}"]] = select(onset, xf, d[D[f"ax_{leg}"]])
+    d[D[f"ay_{leg}"]] = select(onset, ground, d[D[f"ay_{leg}"]])
+    d[D[f"t_lo_{leg}"]] = select(lift, t, d[D[f"t_lo_{leg}"]])
+    d[D[f"contact_{leg}"]] = below
+    return d, td, below, real_lift
+
+
+def _touchdown(
+    d: list,
+    leg: str,
+    me: float,
+    other: float,
+    td: Num,
+    knee: Num,
+    x_hip: Num,
+    t: Num,
+    stat: Num,
+    p: ParamView,
+    e: list,
+) -> list:
+    """A touchdown's bookkeeping (`td` 0/1): the speed policy's command, the step counts
+    and sums over the steady part, the last off-rhythm step, the knee angle at BSP."""
+    is_alt = let(step(0.5 - abs(d[D["last_leg"]] - other)))
+    interval = let(t - d[D["t_last_td"]])
+    # the speed policy (seed, Discussion): a touchdown with one before it, not in this
+    # same step (both feet landing at once), sets phi_c from the hip speed
+    real = let(td * step(d[D["t_last_td"]] + 100.0) * step(interval - TINY))
+    v_new, cmd = speed_command(x_hip, interval, real, e, d, p)
+    d[D["v_step"]] = select(real, v_new, d[D["v_step"]])
+    d[D["phi_cmd"]] = select(real, cmd, d[D["phi_cmd"]])
+    d[D["cmd_set"]] = select(real, 1.0, d[D["cmd_set"]])
+    d[D["x_last_td"]] = select(td, x_hip, d[D["x_last_td"]])
+    n_alt = let(td * is_alt * stat)
+    d[D["n_alt"]] = d[D["n_alt"]] + n_alt
+    d[D["n_same"]] = d[D["n_same"]] + td * (1.0 - is_alt) * stat
+    d[D["step_sum"]] = d[D["step_sum"]] + n_alt * interval
+    d[D["step_sumsq"]] = d[D["step_sumsq"]] + n_alt * interval * interval
+    ref = e[EXP["step_ref"]]
+    off = step(abs(interval - ref) - e[EXP["recover_tol"]] * ref)
+    win_end = e[EXP["onset"]] + e[EXP["window"]]
+    bad = td * step(t - win_end) * (1.0 - is_alt * (1.0 - off)) * step(ref)
+    d[D["t_last_bad"]] = select(bad, t, d[D["t_last_bad"]])
+    d[D["last_leg"]] = select(td, me, d[D["last_leg"]])
+    d[D["t_last_td"]] = select(td, t, d[D["t_last_td"]])
+    d[D[f"n_td_{leg}"]] = d[D[f"n_td_{leg}"]] + td
+    kb = let(td * stat)
+    d = lets(d)
+    d[D["knee_n"]] = d[D["knee_n"]] + kb
+    d[D["knee_sum"]] = d[D["knee_sum"]] + kb * knee
+    d[D["knee_sumsq"]] = d[D["knee_sumsq"]] + kb * knee * knee
+    d[D["knee_last"]] = select(td, knee, d[D["knee_last"]])
+    d[D[f"t_td_{leg}"]] = select(td, t, d[D[f"t_td_{leg}"]])
+    return d
+
+
+def _latch(
+    d: list,
+    leg: str,
+    below: Num,
+    real_lift: Num,
+    thigh_w: Num,
+    u_flex: Num,
+    t: Num,
+    p: ParamView,
+    v: Variant,
+) -> list:
+    """The posture gate's latch of leg `leg` (`Variant.gate`): set at its trigger (the swing
+    thigh's forward extreme, the end of the hip flexor's burst, or the lift-off), cleared
+    `gate_off_delay` s after the next touchdown."""
+    latch, prev = d[D[f"latch_{leg}"]], d[D[f"prev_{leg}"]]
+    if v.gate == "swing_extreme":  # swing thigh turns back: its forward extreme
+        trig = (1.0 - below) * step(prev) * step(-thigh_w + TINY)
+        sig = thigh_w
+    elif v.gate == "flexor_offset":  # the hip flexor's burst ends
+        trig = step(prev) * step(-u_flex + TINY)
+        sig = u_flex
+    else:
+        trig = real_lift
+        sig = thigh_w
+    set_now = let(trig * (1.0 - latch))
+    d[D[f"t_set_{leg}"]] = select(set_now, t, d[D[f"t_set_{leg}"]])
+    latch = let(select(set_now, 1.0, latch))
+    t_td = d[D[f"t_td_{leg}"]]
+    clear = latch * step(t_td - d[D[f"t_set_{leg}"]]) * step(t - t_td - p.gate_off_delay)
+    d[D[f"latch_{leg}"]] = latch * (1.0 - clear)
+    d[D[f"prev_{leg}"]] = sig
+    return d
 
 
 def settle(s: list, t: Num, e: list, d: list, td_a: Num) -> list:

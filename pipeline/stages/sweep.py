@@ -19,9 +19,8 @@ from kernels import params as kparams
 from kernels.backend import Backend, BackendSpec
 from kernels.registry import make_backend
 from pipeline import axes
-from pipeline.stages import resume, store
+from pipeline.stages import dask_exec, resume, store
 from pipeline.stages.config import SweepConfig
-from pipeline.stages.dask_exec import NO_WORKER_TIMEOUT_S, run_tasks
 from pipeline.stages.fig3 import record_boundary, record_fig3
 from pipeline.stages.files import DirLock
 from pipeline.stages.provenance import resume_key, sweep_provenance
@@ -165,13 +164,13 @@ def _run_chunks(
 
     try:
         if executor == "dask":
-            run_tasks(
+            dask_exec.run_tasks(
                 {c: task(c) for c in todo},
                 _worker_chunk,
                 finished,
                 scheduler=scheduler,
                 workers=workers,
-                no_worker_timeout_s=dask_worker_timeout_s or NO_WORKER_TIMEOUT_S,
+                no_worker_timeout_s=dask_worker_timeout_s or dask_exec.NO_WORKER_TIMEOUT_S,
             )
         elif workers <= 1:
             for c in todo:
