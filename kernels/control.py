@@ -18,16 +18,23 @@ from .neural import (
     POSTURE_15,
     POSTURE_16,
 )
-from .ops import ONSET_EPS, Num, let, lets, relu, select, step
+from .ops import ONSET_EPS, Num, floor, let, lets, relu, select, step
 from .params import ParamView, Variant
 
 
 def push_force(t: Num, e: list) -> Num:
     """External horizontal hip force (N): the push in [onset, onset + duration), plus the
-    sustained force from onset on."""
+    sustained force from onset on, plus the gusts: from onset on, the gust force in the
+    first half of each gust period and none in the second (a square wave)."""
     on = e[EXP["onset"]]
     after = let(step(t - on + ONSET_EPS))
-    return e[EXP["force"]] * after * step(on + e[EXP["duration"]] - t) + e[EXP["sustained"]] * after
+    half = floor(2.0 * (t - on + ONSET_EPS) / e[EXP["gust_period"]])  # half-periods since onset
+    blowing = 1.0 - (half - 2.0 * floor(0.5 * half))  # 1 in the even half-periods
+    return (
+        e[EXP["force"]] * after * step(on + e[EXP["duration"]] - t)
+        + e[EXP["sustained"]] * after
+        + e[EXP["gust"]] * after * blowing
+    )
 
 
 def ankle_levels(t: Num, e: list) -> tuple[Num, Num]:

@@ -64,6 +64,8 @@ EXP_NAMES: tuple[str, ...] = (
     "settle_eps",  # 1, early exit: scaled distance from the cycle's section state (0: off)
     "settle_k",  # early exit: retire after this many consecutive close touchdowns
     "sustained",  # N, constant horizontal hip force from onset on (head- or tailwind)
+    "gust",  # N, periodic gusts from onset on: this hip force for the first half of each period
+    "gust_period",  # s, the gusts' period
     "ankle_a",  # 1, ankle torque level of leg A (x alpha_l) in [onset, onset + ankle_duration)
     "ankle_b",  # 1, of leg B (x alpha_r)
     "ankle_duration",  # s, how long the ankle change lasts (REST_OF_RUN_S: the rest of the run)
@@ -121,6 +123,8 @@ EXP_DEFAULTS = {  # 'no push': what an unnamed input means
     "settle_eps": 0.0,
     "settle_k": 1e9,
     "sustained": 0.0,
+    "gust": 0.0,
+    "gust_period": 1.0,
     "ankle_a": 1.0,
     "ankle_b": 1.0,
     "ankle_duration": REST_OF_RUN_S,

@@ -52,6 +52,21 @@ def disc(**kw: float) -> list:
     return d
 
 
+def test_gusts_blow_in_the_first_half_of_each_period_from_onset():
+    e = exp(onset=2.0, gust=30.0, gust_period=0.8, sustained=-7.0)
+    assert push_force(1.999, e) == 0.0
+    assert push_force(2.0, e) == 23.0  # on from the onset itself
+    assert push_force(2.399, e) == 23.0
+    assert push_force(2.4, e) == -7.0  # the second half: off
+    assert push_force(2.799, e) == -7.0
+    assert push_force(2.8, e) == 23.0  # the next period
+    assert push_force(2.0 + 0.8 * 1000 + 0.1, e) == 23.0
+    assert push_force(2.0 + 0.8 * 1000 + 0.5, e) == -7.0
+    assert push_force(2.7, exp(onset=2.0, gust=30.0)) == 0.0  # default period 1 s: off
+    assert push_force(3.0, exp(onset=2.0, gust=30.0)) == 30.0  # and on again
+    assert push_force(2.0, exp(onset=2.0, gust_period=0.8)) == 0.0  # no gust, no force
+
+
 def test_the_push_acts_in_its_window_and_a_sustained_force_from_onset():
     e = exp(force=80.0, onset=2.0, duration=0.5, sustained=-7.0)
     assert push_force(1.999, e) == 0.0

@@ -19,6 +19,10 @@ def _random_batch(r, rng, n=64):
     d[:, eq.D["ax_a"]] = rng.normal(0, 0.3, n)
     d[:, eq.D["ax_b"]] = rng.normal(0, 0.3, n)
     e = batch.exp_rows(n, force=rng.normal(0, 100, n), onset=0.0, duration=1.0, window=1.0)
+    # half of the walkers under gusts, blowing or not at t = 0.25 s
+    e[:, eq.EXP["gust"]] = rng.normal(0, 50, n) * (np.arange(n) % 2)
+    e[:, eq.EXP["gust_period"]] = rng.uniform(0.2, 2.0, n)
+    e[:, eq.EXP["sustained"]] = rng.normal(0, 20, n)
     return s, d, batch.param_rows(r, n), e
 
 

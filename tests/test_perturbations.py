@@ -38,6 +38,19 @@ def test_a_sustained_force_is_a_push_that_never_ends(ti_backend):
     assert not np.array_equal(a[0], c[0])
 
 
+def test_gusts_longer_than_the_run_are_a_sustained_force_and_shorter_ones_are_not(ti_backend):
+    """The gust kind (three code files: its axis rows, its experiment inputs, its term in
+    `control.push_force`): a period longer than twice the run blows for all of it."""
+    a = _run(ti_backend, {"gust": 30.0, "gust_period": 1e6, "onset": 0.4})
+    b = _run(ti_backend, {"sustained": 30.0, "onset": 0.4})
+    assert np.array_equal(a[0], b[0]) and np.array_equal(a[1], b[1])
+    c = _run(ti_backend, {"gust": 30.0, "gust_period": 0.3, "onset": 0.4})
+    assert not np.array_equal(a[0], c[0])
+    # half of each period on: the hip moves between the unpushed walker's and the sustained
+    x0 = _run(ti_backend, {"onset": 0.4})[0][0, 0]
+    assert x0 < c[0][0, 0] < a[0][0, 0]
+
+
 def test_an_ankle_scale_from_t0_is_the_ankle_parameter(ti_backend):
     a = _run(ti_backend, {"ankle_a": 0.5, "ankle_b": 0.25, "onset": 0.0})
     b = _run(ti_backend, {}, {"alpha_l": 0.5, "alpha_r": 0.25})

@@ -206,6 +206,7 @@ def test_kinds_and_neutral_kinds_come_from_the_axis_table():
     assert [k.column for k in KINDS] == [a.column for a in axes.AXES if a.perturbation]
     assert set(NEUTRAL) == {
         "sustained_force_N",
+        "gust_force_N",
         "ankle_scale",
         "slope_rad",
         "step_height_m",

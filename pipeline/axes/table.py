@@ -89,6 +89,29 @@ AXES: tuple[Axis, ...] = (
         directions=("forward", "backward"),
     ),
     Axis(
+        "gust_force_N",
+        "N",
+        "gust force (N)",
+        0.0,
+        exp="gust",
+        doc="periodic gusts from onset on: this horizontal hip force for the first half of "
+        "each gust period, none for the second (a square wave), forward positive",
+        perturbation="gust",
+        directions=("forward", "backward"),
+        periodic=False,  # forced, the walker has no autonomous cycle to settle on
+    ),
+    Axis(
+        "gust_period_s",
+        "s",
+        "gust period (s)",
+        1.0,
+        exp="gust_period",
+        lo=0.0,
+        lo_open=True,
+        hi=60.0,
+        doc="period of the gusts (gust_force_N): on for its first half, off for its second",
+    ),
+    Axis(
         "ankle_scale",
         "1",
         "ankle torque level",
