@@ -17,7 +17,7 @@ from kernels.body import centre_of_mass
 from kernels.layout import EXP, EXP_DEFAULTS, FAR_M, S
 from kernels.params import PARAM_INDEX, PI, ParamView, load_reading
 from pipeline import axes, scenario
-from pipeline.analysis.perturbations import KINDS, size_estimates
+from pipeline.analysis.perturbations import KINDS, best_modulation, size_estimates
 from pipeline.cli import build_parser, main
 from pipeline.stages import store
 
@@ -253,6 +253,12 @@ def test_a_params_axis_and_a_time_constant_are_conditions_not_pooled():
     assert len(est) == 8  # 2 gains x 2 taus x 2 directions
     assert set(est["params.fb_gain"]) == {1.0, 2.0} and set(est.speed_tau_s) == {0.0, 0.5}
     assert (est.groupby(["params.fb_gain", "speed_tau_s"]).size() == 2).all()
+    # the best-phi_m table keeps them apart too (it pooled everything but the window, the
+    # model and the ankle side before: one row a side here, two gust periods alike)
+    modulated = est.assign(phi_m_rad=0.08 * PI, s50=est.s50 + 1.0)
+    best = best_modulation(pd.concat([est, modulated], ignore_index=True), 0.05 * PI)
+    assert len(best) == 8 and set(best["params.fb_gain"]) == {1.0, 2.0}
+    assert (best.gain == 1.0).all() and (best.modulation_sign == 1).all()
 
 
 # -- the command line ------------------------------------------------------------------------

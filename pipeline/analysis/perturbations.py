@@ -16,7 +16,7 @@ import numpy as np
 import pandas as pd
 
 from pipeline.analysis.survival import fit_survival
-from pipeline.axes import PHASE, Axis, axis_columns, perturbation_axes, sampling_units
+from pipeline.axes import AXIS, PHASE, Axis, axis_columns, perturbation_axes, sampling_units
 
 
 @dataclass(frozen=True)
@@ -131,14 +131,18 @@ def size_estimates(df: pd.DataFrame) -> pd.DataFrame:
 
 
 def best_modulation(est: pd.DataFrame, phi_normal: float) -> pd.DataFrame:
-    """Per kind, direction and window: the phi_m with the largest s50, its gain over the
-    unmodulated s50 (phi_m = phi_normal), whether their intervals are disjoint, and the
-    sign of the modulation (+1: a more flexed knee, -1: a more extended one)."""
-    if est.empty or "phi_m_rad" not in est:
+    """Per kind, direction and condition (every axis column of `est` but phi_m: the window,
+    the model, a gust's period, ``params.*``, ...; nothing pooled): the phi_m with the
+    largest s50, its gain over the unmodulated s50 (phi_m = phi_normal), whether their
+    intervals are disjoint, and the sign of the modulation (+1: a more flexed knee, -1: a
+    more extended one)."""
+    phim = AXIS["phi_m"]
+    if est.empty or phim.column not in est:
         return pd.DataFrame()
-    keys = [c for c in ("perturbation", "direction", "window_s", "model", "ankle_side") if c in est]
+    skip = set(phim.columns)
+    keys = ["perturbation", "direction"] + [c for c in axis_columns(est.columns) if c not in skip]
     rows = []
-    for key, g in est.groupby(keys, sort=True):
+    for key, g in est.groupby(keys, sort=True, dropna=False):
         key = key if isinstance(key, tuple) else (key,)
         base = g[np.isclose(g.phi_m_rad, phi_normal)]
         if base.empty:

@@ -13,9 +13,12 @@ from kernels.layout import is_held
 from kernels.params import PI
 from pipeline.analysis.perturbations import KINDS, kind_of, present_kinds, size_rows
 from pipeline.analysis.survival import wilson
-from pipeline.axes import DEFAULTS, phi_normal_default
+from pipeline.axes import AXIS, DEFAULTS, axis_columns, phi_normal_default
 from pipeline.stages.report.push import pwalk_map
 from pipeline.stages.report.style import DIRECTION_COLORS, Figure, pi_text, plt, policy_color, save
+
+# the phi_m window's axis (its column is its name)
+WINDOW = str(AXIS["phi_m"].lasts)
 
 
 def policy_label(cond: dict) -> str:
@@ -32,7 +35,7 @@ def policy_label(cond: dict) -> str:
     phim = cond.get("phi_m_rad", phi_normal_default())
     if np.isclose(phim, phi_normal_default()):
         return "no modulation"
-    w = cond.get("window_s", DEFAULTS["window_s"])
+    w = cond.get(WINDOW, DEFAULTS[WINDOW])
     return f"window, φ_m = {pi_text(phim)} ({'held' if is_held(w) else f'{w:g} s'})"
 
 
@@ -117,16 +120,16 @@ def fig_kinds(est: pd.DataFrame, out: Path, source: str) -> list[Figure]:
     figs = []
     for kind, g in est[est.perturbation != "push"].groupby("perturbation", sort=True):
         fig, ax = plt().subplots(figsize=(8.4, 4))
-        keys = [c for c in ("direction", "window_s") if c in g]
+        keys = [c for c in ("direction", WINDOW) if c in g]
         for key, h in g.groupby(keys, sort=True):
             key = key if isinstance(key, tuple) else (key,)
             h = h.sort_values("phi_m_rad")
             lab = ", ".join(
                 (
                     "window rest of run"
-                    if k == "window_s" and is_held(v)
+                    if k == WINDOW and is_held(v)
                     else f"window {v:g} s"
-                    if k == "window_s"
+                    if k == WINDOW
                     else str(v)
                 )
                 for k, v in zip(keys, key, strict=True)
@@ -136,7 +139,7 @@ def fig_kinds(est: pd.DataFrame, out: Path, source: str) -> list[Figure]:
             lo = (y - h.s50_ci_low).clip(lower=0).fillna(0)
             hi = (h.s50_ci_high - y).clip(lower=0).replace(np.inf, 0).fillna(0)
             col = DIRECTION_COLORS.get(str(key[0])) if keys[0] == "direction" else None
-            ls = ":" if "window_s" in keys and is_held(key[-1]) else "-"
+            ls = ":" if WINDOW in keys and is_held(key[-1]) else "-"
             ax.errorbar(
                 h.phi_m_rad / PI,
                 y,
@@ -201,12 +204,24 @@ def fig_kind_maps(df: pd.DataFrame, out: Path, source: str) -> list[Figure]:
     return figs
 
 
+def _cell(v) -> str:
+    """A table cell: '–' where the condition does not apply to the row's kind."""
+    if isinstance(v, str):
+        return v
+    return "–" if pd.isna(v) else f"{v:g}"
+
+
 def kinds_html(best: pd.DataFrame) -> str:
     """The table kind x best phi_m x gain, and what its signs say."""
     if best.empty:
         return ""
+    win = WINDOW  # its column
+    # the other conditions each row is taken per (a gust's period, params.*, ...): shown
+    conds = [c for c in axis_columns(best.columns) if c != win]
+    shown = {c: best[c].map(_cell) for c in conds}
     t = best.assign(
-        window=np.where(is_held(best.window_s), "rest of run", best.window_s.map("{:g} s".format)),
+        **shown,
+        window=np.where(is_held(best[win]), "rest of run", best[win].map("{:g} s".format)),
         best_phi_m=(best.best_phi_m_rad / PI).map("{:.2f}π".format),
         s50_unmod=best.s50_unmodulated.map("{:.3g}".format),
         s50_at_best=[
@@ -221,6 +236,7 @@ def kinds_html(best: pd.DataFrame) -> str:
             "perturbation",
             "direction",
             "window",
+            *conds,
             "size_unit",
             "s50_unmod",
             "best_phi_m",
