@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 from .backend import Backend, BackendSpec
+from .reference import ReferenceBackend
+from .taichi_backend import TaichiBackend  # Taichi itself starts in TaichiBackend()
 
 BACKENDS = ("taichi", "numpy")
 
@@ -10,11 +12,7 @@ BACKENDS = ("taichi", "numpy")
 def make_backend(spec: BackendSpec) -> Backend:
     """The backend `spec` describes (starts Taichi in this process if needed)."""
     if spec.kind == "numpy":
-        from .reference import ReferenceBackend
-
         return ReferenceBackend()
     if spec.kind == "taichi":
-        from .taichi_backend import TaichiBackend
-
         return TaichiBackend(spec.arch, spec.threads, spec.lanes, spec.precision)
     raise ValueError(f"backend: must be one of {BACKENDS}, got {spec.kind!r}")

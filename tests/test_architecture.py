@@ -396,3 +396,49 @@ def test_digest_sees_a_last_bit_change():
     df = pd.DataFrame({"walker_id": [0, 1], "x": [1.0, 2.0], "model": ["a", "b"]})
     df2 = df.assign(x=[1.0, math.nextafter(2.0, 3.0)])
     assert rows_digest(df) != rows_digest(df2) and rows_digest(df) == rows_digest(df.copy())
+
+
+# -- the house's own rules (scripts/house_counts.py measures them) ---------------------------
+
+
+def _house():
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location(
+        "house_counts", ROOT / "scripts" / "house_counts.py"
+    )
+    assert spec is not None and spec.loader is not None
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+def test_no_import_circle_no_long_module_no_long_function_and_every_deferred_import_says_so():
+    c = _house().counts(ROOT)
+    assert c["import_circles"] == []
+    assert c["pipeline_modules_over_400_lines"] == []
+    long = [f for f, _ in c["functions_over_80_lines"] if f.startswith("pipeline/")]
+    assert long == [], long
+    # a function-local import defers a heavy package, and its comment says which
+    assert c["function_local_imports"] == c["of_them_marked_deferred"]
+    assert c["fmt_skip_markers"] < 20
+
+
+def test_the_house_counts_see_a_circle_a_long_function_and_an_unmarked_import(tmp_path):
+    """The rules above can fail: a copy with a circle, an 81-line function and a bare
+    function-local import is caught on each count."""
+    import shutil
+
+    for d in ("kernels", "pipeline"):
+        shutil.copytree(ROOT / d, tmp_path / d, ignore=shutil.ignore_patterns("__pycache__"))
+    (tmp_path / "pipeline" / "tools" / "loop_a.py").write_text(
+        "from pipeline.tools import loop_b\n"
+    )
+    body = "\n".join(f"    x{i} = {i}" for i in range(80))
+    (tmp_path / "pipeline" / "tools" / "loop_b.py").write_text(
+        f"from pipeline.tools import loop_a\n\n\ndef f():\n    import json\n{body}\n"
+    )
+    c = _house().counts(tmp_path)
+    assert c["import_circles"] == [["pipeline.tools.loop_a", "pipeline.tools.loop_b"]]
+    assert ("pipeline/tools/loop_b.py:f", 82) in c["functions_over_80_lines"]
+    assert c["function_local_imports"] == c["of_them_marked_deferred"] + 1
