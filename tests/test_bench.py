@@ -65,10 +65,21 @@ def test_markdown_reports_the_target_ratios():
     assert "peak RSS 500 MiB" in md
 
 
+def test_the_memory_probe_measures_the_child_not_its_parent():
+    """`child_peak` reports the child's own peak: 400 MiB touched in the child show, and a
+    bare interpreter stays far below (the probing parent holds neither)."""
+    import sys
+
+    touch = "b = bytearray(400 * 2**20); b[::4096] = b'x' * len(b[::4096])"
+    _, big = bench.child_peak([sys.executable, "-c", touch])
+    _, bare = bench.child_peak([sys.executable, "-c", "pass"])
+    assert big > 400 and bare < 100 < big - bare
+
+
 def test_memory_probe_runs_a_real_sweep():
     m = bench.sweep_memory(n=300, horizon=0.2)
-    assert m["rows"] == 300
-    assert 50 < m["peak_rss_mib"] < 4096
+    assert m["rows"] == 300  # every walker of the probed sweep reached the dataset
+    assert m["peak_rss_mib"] > 100  # a sweep holds Taichi, pandas and pyarrow at least
 
 
 def test_scipy_peer_runs_the_same_model():

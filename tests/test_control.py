@@ -65,6 +65,8 @@ def test_gusts_blow_in_the_first_half_of_each_period_from_onset():
     assert push_force(2.7, exp(onset=2.0, gust=30.0)) == 0.0  # default period 1 s: off
     assert push_force(3.0, exp(onset=2.0, gust=30.0)) == 30.0  # and on again
     assert push_force(2.0, exp(onset=2.0, gust_period=0.8)) == 0.0  # no gust, no force
+    e = exp(onset=2.1, gust=30.0, gust_period=0.8)  # counted from the onset, not from t = 0
+    assert push_force(2.35, e) == 30.0 and push_force(2.55, e) == 0.0
 
 
 def test_the_push_acts_in_its_window_and_a_sustained_force_from_onset():

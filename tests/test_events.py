@@ -373,6 +373,8 @@ def test_on_rough_ground_the_fall_check_uses_the_levels_under_both_ankles():
     assert fall_check(state(x2=0.54), PV, 0.5, exp(), d, rough)[0] == 1.0
     assert fall_check(state(x2=0.56), PV, 0.5, exp(), d, rough)[0] == 0.0
     assert fall_check(state(x2=0.54), PV, 0.5, exp(), d, V)[0] == 0.0  # smooth: ignored
+    other = disc(rough_a=0.0, rough_b=0.1)  # the same mean from the other ankle
+    assert fall_check(state(x2=0.54), PV, 0.5, exp(), other, rough)[0] == 1.0
 
 
 # -- boundaries the tests above leave open ------------------------------------------------
@@ -386,9 +388,10 @@ def test_a_contact_held_below_the_ground_is_no_new_onset_and_keeps_its_anchor():
 
 
 def test_leg_b_touches_down_after_leg_a_as_an_alternating_step():
-    b = state(x3=0.5, x4=0.5, x5=0.0, x6=0.0)  # leg B down, leg A up
+    b = state(x3=0.5, x4=0.5, x5=0.05, x6=-0.02)  # leg B down, leg A up
     d = events(b, 3.0, PV, exp(), disc(last_leg=0.0, t_last_td=2.6), V)
     assert d[D["n_td_b"]] == 1.0 and d[D["last_leg"]] == 1.0
+    assert d[D["knee_last"]] == pytest.approx(0.07)  # leg B's knee: x5 - x6
     assert d[D["n_alt"]] == 1.0 and d[D["n_same"]] == 0.0
     again = events(b, 3.0, PV, exp(), disc(last_leg=1.0, t_last_td=2.6), V)
     assert again[D["n_same"]] == 1.0 and again[D["n_alt"]] == 0.0

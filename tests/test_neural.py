@@ -21,11 +21,30 @@ def walk60(neural, ti_backend):
     return simulate_one(neural, ti_backend, t_end=60.0, trace_dt=5e-4)
 
 
-def test_the_gate_is_the_seeds_formula_on_neural_states(neural):
-    assert neural.name == "walking-neural"
-    assert neural.variant.gate == "literal"  # g(g(u13) - g(u14)), no kinematic latch
-    w = {(i, j): x for i, j, x in neural.weights}
-    assert w[7, 13] == -1.0 and w[1, 14] == 0.5 and (13, 14) not in w
+@pytest.mark.parametrize(
+    "u13, u14, u15, u16, open_a, open_b",
+    [
+        (0.2, -0.1, -0.2, 0.3, 1.0, 0.0),  # 13 on, 14 off: leg A's gate open
+        (0.2, 0.3, 0.2, -0.1, 0.0, 1.0),  # 14 on too: closed; 15 on, 16 off: leg B's open
+        (-0.2, -0.1, 0.2, 0.3, 0.0, 0.0),  # 13 off: closed whatever 14 does
+        (0.0, -0.1, 1e-9, -0.1, 0.0, 1.0),  # g(z) = 1 only for z > 0
+    ],
+)
+def test_the_gate_is_the_seeds_formula_on_neural_states(neural, u13, u14, u15, u16, open_a, open_b):
+    """The default reading's gate is Eq. 2's g(g(u13) - g(u14)) (leg A; 15, 16 for leg B) on
+    the posture neurons' states, evaluated by the kernel's own `posture_gates`."""
+    from kernels.body import Kin
+    from kernels.control import posture_gates
+    from kernels.layout import initial_discrete
+    from kernels.params import ParamView
+
+    u = [0.0] * 16
+    u[12], u[13], u[14], u[15] = u13, u14, u15, u16
+    pv = ParamView(list(neural.params.vector()))
+    k = Kin([0.0, 0.9, 0.0, 0.0, 0.0, 0.0], [0.0] * 6, pv)
+    d = [float(x) for x in initial_discrete(0.0)]
+    gates = posture_gates(u, k, 1.0, d, pv, neural.variant)
+    assert (float(gates[0]), float(gates[1])) == (open_a, open_b)
 
 
 def test_it_walks_60s_alternating_at_a_human_pace(walk60):
