@@ -92,21 +92,8 @@ def run_sweep(
         # never mixes chunkings, readings or code versions
         done = resume.prepare(out, resume_key(cfg, chunk), n_chunks, overwrite, n)
         prov = sweep_provenance(cfg, warm, backend.spec)  # once: it runs git
-        n_run, t_sweep = _run_chunks(
-            cfg,
-            out,
-            backend,
-            warm,
-            prov,
-            done,
-            chunk,
-            workers,
-            threads,
-            quiet,
-            executor,
-            scheduler,
-            dask_worker_timeout_s=dask_worker_timeout_s,
-        )
+        how = Execution(workers, threads, quiet, executor, scheduler, dask_worker_timeout_s)
+        n_run, t_sweep = _run_chunks(cfg, out, backend, warm, prov, done, chunk, how)
         t_sweep -= t0
         if st.fig3_traces and not store.has_fig3(out):
             record_fig3(out, warm, backend, st.horizon_s, cfg.thresholds, prov)
@@ -123,21 +110,29 @@ def run_sweep(
     }
 
 
+@dataclass(frozen=True)
+class Execution:
+    """How a sweep's chunks run: `workers` processes (1: this one) sharing `threads`, on
+    `executor` "local" or "dask" (at `scheduler`, waiting at most `dask_worker_timeout_s`
+    for a worker), with progress lines unless `quiet`."""
+
+    workers: int = 1
+    threads: int = 2
+    quiet: bool = False
+    executor: str = "local"
+    scheduler: str | None = None
+    dask_worker_timeout_s: float | None = None
+
+
 def _run_chunks(
-    cfg,
-    out,
-    backend,
-    warm,
-    prov,
-    done,
-    chunk,
-    workers,
-    threads,
-    quiet,
-    executor,
-    scheduler,
-    *,
-    dask_worker_timeout_s: float | None = None,
+    cfg: SweepConfig,
+    out: Path,
+    backend: Backend,
+    warm: dict,
+    prov: dict,
+    done: set[int],
+    chunk: int,
+    how: Execution,
 ) -> tuple[int, float]:
     """Run the chunks not `done`; returns (walkers run, perf_counter at the end). Ctrl-C
     stops every worker, keeps the chunks that finished, and re-raises KeyboardInterrupt
@@ -146,14 +141,14 @@ def _run_chunks(
     n = cfg.n_walkers
     n_chunks = -(-n // chunk)
     st = cfg.settings
-    worker_spec = replace(backend.spec, threads=max(1, threads // max(1, workers)))
+    worker_spec = replace(backend.spec, threads=max(1, how.threads // max(1, how.workers)))
     early_exit = EarlyExit.from_settings(st)
     schema = axes.schema(cfg.axis_names)
 
     task = _TaskMaker(cfg, warm, str(out.resolve()), prov, schema, worker_spec, early_exit, chunk)
     todo = [c for c in range(n_chunks) if c not in done]
     size = {c: min((c + 1) * chunk, n) - c * chunk for c in range(n_chunks)}
-    progress = _Progress(cfg.name, n, sum(size[c] for c in done), quiet)
+    progress = _Progress(cfg.name, n, sum(size[c] for c in done), how.quiet)
     n_run = 0
 
     def finished(c: int) -> None:
@@ -163,21 +158,21 @@ def _run_chunks(
         progress.update(size[c])
 
     try:
-        if executor == "dask":
+        if how.executor == "dask":
             dask_exec.run_tasks(
                 {c: task(c) for c in todo},
                 _worker_chunk,
                 finished,
-                scheduler=scheduler,
-                workers=workers,
-                no_worker_timeout_s=dask_worker_timeout_s or dask_exec.NO_WORKER_TIMEOUT_S,
+                scheduler=how.scheduler,
+                workers=how.workers,
+                no_worker_timeout_s=how.dask_worker_timeout_s or dask_exec.NO_WORKER_TIMEOUT_S,
             )
-        elif workers <= 1:
+        elif how.workers <= 1:
             for c in todo:
                 store.write_part(out, c, chunk_frame(task(c), backend), prov, schema)
                 finished(c)
         else:
-            _run_pool(todo, task, workers, finished)
+            _run_pool(todo, task, how.workers, finished)
     except KeyboardInterrupt:
         k = len((store.read_manifest(out) or {}).get("done", []))
         store.Interrupted.last = (
