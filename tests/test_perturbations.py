@@ -190,6 +190,53 @@ def test_best_modulation_finds_the_sign_of_the_strategy():
     assert ank.modulation_sign == 1 and ank.gain > 0
 
 
+def test_a_curve_that_is_not_monotone_is_ranked_by_its_first_crossing():
+    """A phi_m whose walkers mostly fall unperturbed and walk in a band of sizes (crossings
+    at 0.5 and 79 N) has an extrapolated s50 of 212 N: it must not win as a 'gain'."""
+    import pandas as pd
+
+    from pipeline.analysis.perturbations import best_modulation, tolerated
+
+    row = dict(perturbation="gust", size_unit="N", direction="backward", window_s=1e9)
+    est = pd.DataFrame(
+        [
+            {
+                **row,
+                "phi_m_rad": 0.05 * PI,
+                "s50": 53.75,
+                "s50_ci_low": 52.5,
+                "s50_ci_high": 55.0,
+                "fit": "separated",
+                "n_crossings": 1,
+                "crossings": "53.75",
+            },
+            {
+                **row,
+                "phi_m_rad": 0.08 * PI,
+                "s50": 211.7,
+                "s50_ci_low": -np.inf,
+                "s50_ci_high": 80.0,
+                "fit": "logit",
+                "n_crossings": 2,
+                "crossings": "0.5;78.75",
+            },
+            {
+                **row,
+                "phi_m_rad": 0.0,
+                "s50": np.nan,
+                "s50_ci_low": 40.0,
+                "s50_ci_high": np.inf,
+                "fit": "all_walk",
+                "n_crossings": 0,
+                "crossings": "",
+            },
+        ]
+    )
+    assert tolerated(est).tolist() == [53.75, 0.5, 40.0]
+    best = best_modulation(est, 0.05 * PI).iloc[0]
+    assert best.best_phi_m_rad == 0.05 * PI and best.gain == 0.0 and not best.disjoint
+
+
 def test_report_has_a_section_per_kind(tmp_path):
     from pipeline.stages.report import write_report
 

@@ -130,12 +130,35 @@ def size_estimates(df: pd.DataFrame) -> pd.DataFrame:
     return pd.DataFrame(out)
 
 
+def monotone(row) -> bool:
+    """Whether a size estimate's survival curve crosses one half at most once."""
+    return not (row.n_crossings > 1)
+
+
+def tolerated(est: pd.DataFrame) -> np.ndarray:
+    """The size each s50 row tolerates, to rank the phi_m: its s50; for an all-walk fit
+    (censored: s50 lies above every size tried) its interval's lower end; for a curve that
+    is not monotone its first crossing of one half (it falls below one half there, whatever
+    it does at larger sizes: its fitted s50 can lie far outside the sizes tried)."""
+
+    def first(c) -> float:
+        s = str(c)
+        return float(s.split(";")[0]) if s not in ("", "nan", "None") else np.nan
+
+    rank = np.where(
+        np.isfinite(est.s50), est.s50, np.where(est.fit == "all_walk", est.s50_ci_low, -np.inf)
+    )
+    out = np.where(est.n_crossings > 1, est.crossings.map(first), rank).astype(float)
+    return np.where(np.isnan(out), -np.inf, out)  # never ranked above a real size
+
+
 def best_modulation(est: pd.DataFrame, phi_normal: float) -> pd.DataFrame:
     """Per kind, direction and condition (every axis column of `est` but phi_m: the window,
     the model, a gust's period, ``params.*``, ...; nothing pooled): the phi_m with the
-    largest s50, its gain over the unmodulated s50 (phi_m = phi_normal), whether their
-    intervals are disjoint, and the sign of the modulation (+1: a more flexed knee, -1: a
-    more extended one)."""
+    largest tolerated size (`tolerated`), its gain over the unmodulated one (phi_m =
+    phi_normal), whether their intervals are disjoint (never, where either curve is not
+    monotone), and the sign of the modulation (+1: a more flexed knee, -1: a more extended
+    one)."""
     phim = AXIS["phi_m"]
     if est.empty or phim.column not in est:
         return pd.DataFrame()
@@ -147,10 +170,7 @@ def best_modulation(est: pd.DataFrame, phi_normal: float) -> pd.DataFrame:
         base = g[np.isclose(g.phi_m_rad, phi_normal)]
         if base.empty:
             continue
-        # an all-walk fit is censored: s50 lies above every size tried (its lower bound)
-        rank = np.where(
-            np.isfinite(g.s50), g.s50, np.where(g.fit == "all_walk", g.s50_ci_low, -np.inf)
-        )
+        rank = tolerated(g)
         b_rank = float(rank[np.flatnonzero(np.isclose(g.phi_m_rad, phi_normal))[0]])
         best = g.iloc[int(np.argmax(rank))]
         gain = float(np.max(rank)) - b_rank
@@ -166,7 +186,9 @@ def best_modulation(est: pd.DataFrame, phi_normal: float) -> pd.DataFrame:
                 "s50_best": b_rank + gain,
                 "best_censored": best.fit == "all_walk",
                 "gain": gain,
-                "disjoint": bool(best.s50_ci_low > b.s50_ci_high),
+                "disjoint": bool(
+                    monotone(best) and monotone(b) and best.s50_ci_low > b.s50_ci_high
+                ),
                 "modulation_sign": int(np.sign(round((best.phi_m_rad - phi_normal) / np.pi, 6))),
             }
         )
