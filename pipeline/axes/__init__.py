@@ -3,14 +3,15 @@ the axes made on demand (`dynamic`), and the dataset columns (`columns`).
 
 Each `Axis` says once: its name in a sweep config, unit, dtype, bounds, default, the kernel
 input it feeds, its dataset column and its report label. Config validation, the kernel
-inputs (`run.py`), the dataset columns, the explicit Parquet schema (`store.py`) and the
-report's grouping all read this table. Any model parameter is an axis too: ``params.<name>``
+inputs (`pipeline.scenario`), the dataset columns, the explicit Parquet schema
+(`columns.schema`, written by `stages.store`) and the report's grouping all read this table. Any model parameter is an axis too: ``params.<name>``
 for every field of `kernels.params.Params`, with that field's unit and bounds.
 
-A new perturbation kind is one `Axis` row here (with `perturbation`, `directions` and
-`lasts`), its experiment input in `kernels.layout.EXP_NAMES`, and its physics in `kernels/`;
-`pipeline.scenario` turns the row into kernel inputs for every tool. A new output column is
-one `Column` row plus the metric that fills it (`run.run_chunk`).
+A new perturbation kind is one `Axis` row in `table.py` (with `perturbation`, `directions`
+and `lasts`), its experiment input in `kernels.layout.EXP_NAMES`, and its physics in
+`kernels/`; `pipeline.scenario` turns the row into kernel inputs for every tool. A new
+output column is one `Column` row in `columns.py` plus the metric that fills it
+(`stages.run.run_chunk`).
 """
 
 from pipeline.axes.axis import INF, PARAM_PREFIX, WEIGHT_PREFIX, Axis

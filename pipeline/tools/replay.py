@@ -49,7 +49,7 @@ def replay(
 ) -> tuple[pd.DataFrame, Warmup]:
     """(the replayed row as a one-row DataFrame in the dataset's columns, the warm-up).
     With `trace_dt` (s) the walker's trace from its onset is in ``df.attrs["trace"]`` as
-    a tidy frame (`simulate.trace_frame`)."""
+    a tidy frame (`stages.trace.trace_frame`)."""
     row = walker_row(results, walker_id)
     values = walker_values(row)
     reading, prov = _setup(results, str(values["model"][0]))
