@@ -329,6 +329,10 @@ onset_phase = [0.5]
 terrain_sigma_m = [0.01]
 terrain_seed = [3.0]
 onset_phase = [0.45]
+[[grids]]
+gust_force_N = [-40.0]
+gust_period_s = [0.5]
+onset_phase = [0.7]
 [settings]
 horizon_s = 4.0
 warmup_s = 6.0
@@ -352,7 +356,8 @@ def test_every_walker_of_every_kind_replays_bit_for_bit(kinds_dataset, ti_backen
     from pipeline.tools.replay import differences, replay, walker_row
 
     df = pd.read_parquet(kinds_dataset)
-    assert len(df) == 8 and df.outcome.nunique() > 1
+    assert len(df) == 9 and df.outcome.nunique() > 1
+    assert (df.gust_force_N != 0).sum() == 1  # the gusts replay too
     assert (df.terrain_sigma_m > 0).sum() == 1  # rough ground shares a chunk with a level walker
     for wid in df.walker_id:
         got, _ = replay(kinds_dataset, int(wid), ti_backend)
