@@ -24,21 +24,25 @@ from pathlib import Path
 
 import numpy as np
 
-from kernels import batch, reference, taichi_backend
+from kernels import reference, taichi_backend
 from kernels.codegen import trace_step
-from kernels.layout import DiscView, PackedView
+from kernels.layout import NEVER_S, DiscView, PackedView
 from kernels.params import load_reading
 from kernels.peers import jax_port, numba_port, scipy_port
+from pipeline import scenario
 from pipeline.tools.bench_report import PEAK_GFLOPS, SAME_STEP, TOL, _markdown, _plot
 
 DT = 5e-4
 
 
 def _inputs(n: int, snaps: np.ndarray):
-
+    """`n` unperturbed `walking` walkers from the warm-up's snapshots (their axes at the
+    defaults, through `pipeline.scenario` as every tool's), summaries from t = 0."""
     r = load_reading("walking")
     x = PackedView(snaps[np.arange(n) % len(snaps)])
-    return r, x.state.copy(), batch.param_rows(r, n), batch.exp_rows(n), x.disc.copy()
+    cols = scenario.walker_columns({}, n)
+    p, e = scenario.kernel_inputs(r, cols, np.full(n, NEVER_S), t_stat=np.zeros(n))
+    return r, x.state.copy(), p, e, x.disc.copy()
 
 
 def _backend(tool: str, threads: int):
@@ -148,7 +152,8 @@ def _scaling_checks(sim, snaps) -> dict:
         res[f"time_{secs:g}s_sim"] = time.perf_counter() - t0
     now = DiscView(d).t  # the snapshots' own times: push at once
     force = np.where(np.arange(n) % 2 == 0, 600.0, 0.0)
-    e2 = batch.exp_rows(n, force=force, onset=now, duration=0.5)
+    pushed = scenario.walker_columns(dict(force_N=force), n)  # 0.5 s pushes, the default
+    _, e2 = scenario.kernel_inputs(r, pushed, now)
     t0 = time.perf_counter()
     _, d2, _ = sim(r, s, p, e2, d, int(2.0 / DT), DT)
     res["time_2s_half_fall_early"] = time.perf_counter() - t0
