@@ -1,6 +1,6 @@
-"""`flexwalk simulate`: one walker, described by its axis values, traced from t = 0
-(`pipeline.stages.trace.simulate_one`, the sweep's own translation), and its trace written
-as Parquet with the run's summary as provenance."""
+"""`flexwalk simulate`'s output: the trace of one walker (traced from t = 0 by
+`pipeline.stages.trace.simulate_one`, the sweep's own translation) written as Parquet, with
+the run's summary as provenance."""
 
 from __future__ import annotations
 
@@ -11,9 +11,6 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 
 from pipeline import __version__
-from pipeline.stages.trace import MAX_TRACE_BYTES, simulate_one, trace_frame
-
-__all__ = ["MAX_TRACE_BYTES", "simulate_one", "trace_frame", "write_trace"]
 
 
 def write_trace(trace: pd.DataFrame, summary: dict, path) -> None:
