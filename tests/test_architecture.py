@@ -442,3 +442,27 @@ def test_the_house_counts_see_a_circle_a_long_function_and_an_unmarked_import(tm
     assert c["import_circles"] == [["pipeline.tools.loop_a", "pipeline.tools.loop_b"]]
     assert ("pipeline/tools/loop_b.py:f", 82) in c["functions_over_80_lines"]
     assert c["function_local_imports"] == c["of_them_marked_deferred"] + 1
+
+
+def test_the_wheel_holds_every_module_and_reading_of_the_source_tree(tmp_path):
+    """`pip install .`, a Dask worker and `pip install git+...` get the wheel: every module
+    under kernels/ and pipeline/ must be in it (a package left out of pyproject.toml's list
+    once made `flexwalk` fail on its first import), and the readings as package data."""
+    import zipfile
+
+    p = subprocess.run(
+        [sys.executable, "-m", "pip", "wheel", "--quiet", "--no-deps", "-w", str(tmp_path),
+         str(ROOT)],
+        capture_output=True, text=True, timeout=600,
+    )  # fmt: skip
+    assert p.returncode == 0, p.stderr[-2000:]
+    (wheel,) = tmp_path.glob("flexwalk-*.whl")
+    names = set(zipfile.ZipFile(wheel).namelist())
+    src = {
+        str(f.relative_to(ROOT))
+        for top in ("kernels", "pipeline")
+        for f in (ROOT / top).rglob("*")
+        if f.suffix in (".py", ".toml") and "__pycache__" not in f.parts
+    }
+    assert src <= names, sorted(src - names)
+    assert not {n for n in names if n.startswith(("tests/", "scripts/", "configs/"))}
