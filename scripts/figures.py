@@ -24,6 +24,8 @@ ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))  # run as a script from any directory
 OUT = ROOT / "docs" / "figures"
 FW = [sys.executable, "-m", "pipeline.cli"]
+# the sweeps behind the figures write here, never into the user's results/ or reports/
+BUILD = "build/figures"
 
 
 def _sweep(config: str, name: str, *extra: str) -> list[str]:
@@ -32,9 +34,9 @@ def _sweep(config: str, name: str, *extra: str) -> list[str]:
         "sweep",
         config,
         "--out",
-        f"results/{name}",
+        f"{BUILD}/results/{name}",
         "--report",
-        f"reports/{name}",
+        f"{BUILD}/reports/{name}",
         "--quiet",
         "--overwrite",
         *extra,
@@ -43,27 +45,36 @@ def _sweep(config: str, name: str, *extra: str) -> list[str]:
 
 # name in docs/figures -> (the command, the file it writes, relative to the repository)
 FIGURES: dict[str, tuple[list[str], str]] = {
-    "default_f50.png": (_sweep("configs/default.toml", "default"), "reports/default/f50.png"),
-    "default_gate.png": ([], "reports/default/gate.png"),  # the same run: the neural gate
+    "default_f50.png": (
+        _sweep("configs/default.toml", "default"),
+        f"{BUILD}/reports/default/f50.png",
+    ),
+    "default_gate.png": ([], f"{BUILD}/reports/default/gate.png"),  # the same run: the neural gate
     "paper_fig3a_b.png": (
         _sweep("configs/paper.toml", "paper-walking", "--model", "walking"),
-        "reports/paper-walking/fig3a_b.png",
+        f"{BUILD}/reports/paper-walking/fig3a_b.png",
     ),
-    "paper_fig3c_d.png": ([], "reports/paper-walking/fig3c_d.png"),  # the same run
+    "paper_fig3c_d.png": ([], f"{BUILD}/reports/paper-walking/fig3c_d.png"),  # the same run
     "paper-walking-paper_fig3a_b.png": (
         _sweep("configs/paper.toml", "paper-walking-paper", "--model", "walking-paper"),
-        "reports/paper-walking-paper/fig3a_b.png",
+        f"{BUILD}/reports/paper-walking-paper/fig3a_b.png",
     ),
-    "survival.png": (_sweep("configs/survival.toml", "survival"), "reports/survival/survival.png"),
-    "rough_mfpt.png": (_sweep("configs/rough.toml", "rough"), "reports/rough/mfpt_survival.png"),
-    "prc.png": (_sweep("configs/prc.toml", "prc"), "reports/prc/prc.png"),
+    "survival.png": (
+        _sweep("configs/survival.toml", "survival"),
+        f"{BUILD}/reports/survival/survival.png",
+    ),
+    "rough_mfpt.png": (
+        _sweep("configs/rough.toml", "rough"),
+        f"{BUILD}/reports/rough/mfpt_survival.png",
+    ),
+    "prc.png": (_sweep("configs/prc.toml", "prc"), f"{BUILD}/reports/prc/prc.png"),
     "strategies.png": (
         _sweep("configs/strategies.toml", "strategies"),
-        "reports/strategies/strategies.png",
+        f"{BUILD}/reports/strategies/strategies.png",
     ),
     "autonomous_policy_push.png": (
         _sweep("configs/autonomous.toml", "autonomous"),
-        "reports/autonomous/policy_push.png",
+        f"{BUILD}/reports/autonomous/policy_push.png",
     ),
     "knee_speed_policy.png": (
         [
@@ -114,7 +125,7 @@ FIGURES: dict[str, tuple[list[str], str]] = {
         [
             sys.executable,
             "scripts/report_screenshot.py",
-            "reports/default",
+            f"{BUILD}/reports/default",
             "docs/figures/report_default_top.png",
         ],
         "docs/figures/report_default_top.png",
@@ -123,7 +134,7 @@ FIGURES: dict[str, tuple[list[str], str]] = {
         [
             sys.executable,
             "scripts/report_screenshot.py",
-            "reports/default",
+            f"{BUILD}/reports/default",
             "docs/figures/report_default_survival.png",
             "--section",
             "fig-survival",
