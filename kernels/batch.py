@@ -8,22 +8,30 @@ import numpy as np
 
 from . import layout
 from .neural import initial_state
-from .params import Reading
+from .params import PARAM_INDEX, Reading
 
 
-def for_batch(reading: Reading, exp: np.ndarray) -> Reading:
+def for_batch(reading: Reading, exp: np.ndarray, params: np.ndarray | None = None) -> Reading:
     """`reading` with the switches of its optional terms set to what the batch's experiment
     rows need, so that each is compiled only into the kernels that use it: ``ground =
     "rough"`` when any walker has rough ground (rough_sigma != 0), ``cpg_reset = "on"`` when
     any walker resets its CPG (cpg_reset != 0), ``friction = "on"`` when any walker measures
-    its friction ratio (friction_check != 0)."""
+    its friction ratio (friction_check != 0), ``contact_friction = "cone"`` when the ground
+    of any walker has a finite friction coefficient (the reading's mu_g, a walker's
+    parameter row `params`, or a slippery patch)."""
 
     exp = np.asarray(exp)
     rough = bool(np.any(exp[..., layout.EXP["rough_sigma"]] != 0.0))
     reset = bool(np.any(exp[..., layout.EXP["cpg_reset"]] != 0.0))
     friction = bool(np.any(exp[..., layout.EXP["friction_check"]] != 0.0))
+    mu = np.asarray(params)[..., PARAM_INDEX["mu_g"]] if params is not None else reading.params.mu_g
+    patch = exp[..., layout.EXP["patch_end"]] > exp[..., layout.EXP["patch_x"]]
+    cone = bool(
+        np.any(np.isfinite(mu)) or np.any(patch & np.isfinite(exp[..., layout.EXP["patch_mu"]]))
+    )
     v = replace(
         reading.variant,
+        contact_friction="cone" if cone else "unlimited",
         ground="rough" if rough else "smooth",
         cpg_reset="on" if reset else "off",
         friction="on" if friction else "off",

@@ -6,7 +6,7 @@ P(x) a = Q (Appendix A). Units: m, kg, N, N m, rad.
 from __future__ import annotations
 
 from .layout import EXP, D
-from .ops import Num, floor, let, lets, relu, select, sincos, step
+from .ops import TINY, Num, floor, let, lets, relu, select, sincos, step
 from .params import ParamView, Variant
 
 
@@ -209,11 +209,42 @@ def ground_reaction(
     return tuple(lets(out))
 
 
-def contact_forces(k: Kin, d: list, p: ParamView, e: list, v: Variant | None = None) -> list:
-    """Per leg (A, B): (1 while the ground force acts, else 0; the sin and cos of the ground's
-    angle where the foot touched down; the tangential and the normal force in that frame, N,
-    before the on switch). `ground_reaction` rotates them back to x, y."""
+MU_CAP = 1e6  # a friction coefficient above this is the unlimited ground's (no inf * 0)
+
+
+def ground_mu(ax: Num, p: ParamView, e: list) -> Num:
+    """The friction coefficient (1) under an anchor at ground x `ax` (m): the slippery
+    patch's on [patch_x, patch_end), else the reading's mu_g; at most `MU_CAP`."""
+    on = step(ax - e[EXP["patch_x"]] + 1e-12) * step(e[EXP["patch_end"]] - ax)
+    mu = let(select(on, e[EXP["patch_mu"]], p.mu_g))
+    return let(select(step(mu - MU_CAP), MU_CAP, mu))
+
+
+def _clamp(x: Num, c: Num) -> Num:
+    """x limited to [-c, c] (c >= 0)."""
+    return select(step(x - c), c, select(step(-c - x), -c, x))
+
+
+def friction_cone(stretch: Num, vt: Num, fn: Num, mu: Num, p: ParamView) -> tuple[Num, Num]:
+    """The stick-slip ("bristle") contact of departure D7: (the stretch the tangential spring
+    keeps, m; the tangential force, N). The spring's stretch is held within mu F_n / k_g,
+    the anchor sliding the rest (`events.ground_grip` moves it), and the spring-damper force
+    is then capped at mu F_n: the damper's share is clamped in the force but never stored in
+    the spring, so a sliding foot is not pushed on by stretch its speed put there. Both are
+    continuous where slip starts and stops; under the cap the seed's -k_g s - b_g v_t."""
+    cap = let(mu * relu(fn))
+    kept = let(_clamp(stretch, cap / (p.kg + TINY)))
+    return kept, let(_clamp(-p.kg * kept - p.bg * vt, cap))
+
+
+def contact_terms(k: Kin, d: list, p: ParamView, e: list, v: Variant | None = None) -> list:
+    """Per leg (A, B), a dict: ``on`` (1 while the ground force acts, else 0), ``sn``, ``cs``
+    (the ground's angle where the foot touched down), ``stretch`` (m, the ankle's tangential
+    distance from its anchor), ``kept`` (m, the stretch the spring keeps: all of it on the
+    unlimited ground), ``ft``, ``fn`` (N, the tangential and normal force in that frame,
+    before the on switch)."""
     seed_rule = v is not None and v.contact_force == "seed"
+    cone = v is not None and v.contact_friction == "cone"
     out = []
     for leg, xf, yf, vx, vy in (("a", k.xa, k.ya, k.vxa, k.vya), ("b", k.xb, k.yb, k.vxb, k.vyb)):
         flag = d[D[f"contact_{leg}"]]
@@ -227,10 +258,20 @@ def contact_forces(k: Kin, d: list, p: ParamView, e: list, v: Variant | None = N
         dx, dy = xf - ax, yf - ay
         dt_, dn = let(cs * dx + sn * dy), let(cs * dy - sn * dx)  # tangential, normal
         vt, vn = let(cs * vx + sn * vy), let(cs * vy - sn * vx)
-        ft = -p.kg * dt_ - p.bg * vt
         fn = -p.kg * dn + p.bg * relu(-vn)
-        out.append((on, sn, cs, ft, fn))
+        if cone:
+            fn = let(fn)
+            kept, ft = friction_cone(dt_, vt, fn, ground_mu(ax, p, e), p)
+        else:
+            kept, ft = dt_, -p.kg * dt_ - p.bg * vt
+        out.append({"on": on, "sn": sn, "cs": cs, "stretch": dt_, "kept": kept, "ft": ft, "fn": fn})
     return out
+
+
+def contact_forces(k: Kin, d: list, p: ParamView, e: list, v: Variant | None = None) -> list:
+    """Per leg (A, B): (on, sin, cos, F_t, F_n) of `contact_terms`; `ground_reaction`
+    rotates them back to x, y."""
+    return [(c["on"], c["sn"], c["cs"], c["ft"], c["fn"]) for c in contact_terms(k, d, p, e, v)]
 
 
 def ground_generalized(k: Kin, fg: tuple, p: ParamView) -> list[Num]:

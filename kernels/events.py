@@ -5,7 +5,7 @@ a fallen walker must stop costing time, so the hip height is tested every step).
 
 from __future__ import annotations
 
-from .body import Kin, contact_forces, rough_level, smooth_terrain
+from .body import Kin, contact_forces, contact_terms, rough_level, smooth_terrain
 from .control import speed_command
 from .layout import EXP, SETTLE_COORDS, SETTLE_DISC, D, S
 from .neural import HIP_FLEX_A, HIP_FLEX_B
@@ -32,6 +32,7 @@ def events(s: list, t: Num, p: ParamView, e: list, d: list, v: Variant) -> list:
         if v.gate in ("swing_extreme", "flexor_offset", "liftoff"):
             d = _latch(d, leg, below, real_lift, thigh_w, u_flex, t, p, v)
         d = lets(d)
+    d = ground_grip(d, k, t, p, e, v)
     d = settle(s, t, e, d, td_a)
     d[D["hip_min"]] = select(step(d[D["hip_min"]] - q[1]), q[1], d[D["hip_min"]])
     pre = 1.0 - stat
@@ -169,6 +170,42 @@ def settle(s: list, t: Num, e: list, d: list, td_a: Num) -> list:
     d[D["n_close"]] = n_close
     d[D["last_dist"]] = select(check, dist, d[D["last_dist"]])
     d[D["settled"]] = select(step(n_close - e[EXP["settle_k"]] + 0.5), 1.0, d[D["settled"]])
+    return lets(d)
+
+
+RCOF_LOAD = 0.3  # of body weight: a foot carrying less gives no required friction
+RCOF_LIMIT = 0.8  # 1: dry rubber on concrete, the ratio whose excess `rcof_above` counts
+
+
+def ground_grip(d: list, k: Kin, t: Num, p: ParamView, e: list, v: Variant) -> list:
+    """The friction the ground supplies, once a step, after the contact events. With the
+    friction cone (`Variant.contact_friction` "cone") each anchor slides along the ground
+    so that the spring keeps only the stretch the cone allows (`body.friction_cone`): the
+    slid distance from the measurement start on adds to slip_m, and a stance's first slip
+    to slip_steps. Always: the required coefficient of friction |F_t| / F_n on feet carrying
+    at least `RCOF_LOAD` of body weight (its peak, and how many such foot-steps exceed
+    `RCOF_LIMIT`). Measured from the earlier of the onset and t_stat on."""
+    d = list(d)
+    after = let(step(t - select(step(e[EXP["onset"]] - e[EXP["t_stat"]]), e[EXP["t_stat"]],
+                                e[EXP["onset"]]) + ONSET_EPS))  # fmt: skip
+    load = RCOF_LOAD * p.grav * (p.m1 + p.m2 + p.m3 + p.m4 + p.m5)
+    peak = d[D["rcof_peak"]]
+    for leg, c in zip("ab", contact_terms(k, d, p, e, v), strict=True):
+        on = c["on"]
+        if v.contact_friction == "cone":
+            slid = let(on * (c["stretch"] - c["kept"]))  # m, along the ground
+            d[D[f"ax_{leg}"]] = d[D[f"ax_{leg}"]] + slid * c["cs"]
+            d[D[f"ay_{leg}"]] = d[D[f"ay_{leg}"]] + slid * c["sn"]
+            slips = let(step(abs(slid) - 1e-12) * after)
+            d[D["slip_m"]] = d[D["slip_m"]] + abs(slid) * after
+            d[D["slip_steps"]] = d[D["slip_steps"]] + slips * (1.0 - d[D[f"slipped_{leg}"]])
+            d[D[f"slipped_{leg}"]] = select(slips, 1.0, d[D[f"slipped_{leg}"]]) * on
+        loaded = let(on * step(c["fn"] - load) * after)
+        ratio = let(abs(c["ft"]) / select(loaded, c["fn"], 1.0))
+        peak = let(select(loaded * step(ratio - peak), ratio, peak))
+        d[D["rcof_n"]] = d[D["rcof_n"]] + loaded
+        d[D["rcof_above"]] = d[D["rcof_above"]] + loaded * step(ratio - RCOF_LIMIT)
+    d[D["rcof_peak"]] = peak
     return lets(d)
 
 

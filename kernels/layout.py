@@ -18,6 +18,7 @@ The kernel works on flat float64 rows for speed (SIMD lanes, ndarrays). Everythi
 
 from __future__ import annotations
 
+import math
 from typing import Any
 
 import numpy as np
@@ -87,6 +88,9 @@ EXP_NAMES: tuple[str, ...] = (
     "phi_c_min",  # rad, the speed policy's clamp
     "phi_c_max",  # rad
     "friction_check",  # 1: measure the friction ratio (`Variant.friction`); 0: not
+    "patch_mu",  # 1, friction coefficient of the slippery patch (`Variant.contact_friction`)
+    "patch_x",  # m, the patch starts here (ground x)
+    "patch_end",  # m, and ends here
 )
 # Early exit compares these state coordinates with the limit cycle's on its section (leg A
 # touchdown): the body but hip x (which is not periodic) and the neuron potentials ...
@@ -146,6 +150,9 @@ EXP_DEFAULTS = {  # 'no push': what an unnamed input means
     "phi_c_min": -3.141592653589793,
     "phi_c_max": 3.141592653589793,
     "friction_check": 0.0,
+    "patch_mu": math.inf,
+    "patch_x": FAR_M,
+    "patch_end": FAR_M,
     **{f"ref_{n}": 0.0 for n in SETTLE_COORDS + SETTLE_DISC},
     **{f"inv_{n}": 0.0 for n in SETTLE_COORDS + SETTLE_DISC},
     **{f"reset_{n}": 0.0 for n in CPG_COORDS},
@@ -154,7 +161,8 @@ EXP_DEFAULTS = {  # 'no push': what an unnamed input means
 # Discrete state slots. Per leg: contact flag, anchor x/y, last touchdown, last lift-off,
 # gate latch, its set time, the previous value of the latch's trigger signal, and the rough
 # ground's level under the ankle at the step's start (m; `body.rough_level`, drawn once a step).
-LEG_SLOTS = ("contact", "ax", "ay", "t_td", "t_lo", "latch", "t_set", "prev", "rough")
+# `slipped`: 1 once the anchor has slid in this stance (`events.ground_grip`).
+LEG_SLOTS = ("contact", "ax", "ay", "t_td", "t_lo", "latch", "t_set", "prev", "rough", "slipped")
 GLOBAL_SLOTS = (
     "last_leg",  # 0 = A, 1 = B, -1 none
     "t_last_td",  # s
@@ -189,6 +197,11 @@ GLOBAL_SLOTS = (
     "cmd_set",  # 1 once phi_cmd holds a measured step
     "v_filt",  # m/s, the hip speed low-passed with time constant speed_tau (every step)
     "friction_peak",  # 1, the largest |F_t| / F_n since onset (`events.friction_peak`)
+    "slip_m",  # m, distance the anchors slid since onset (`events.ground_grip`)
+    "slip_steps",  # stances with any slip since onset
+    "rcof_peak",  # 1, largest |F_t| / F_n on a foot with >= RCOF_LOAD of body weight
+    "rcof_n",  # steps with a foot so loaded (each foot counts)
+    "rcof_above",  # of those, steps whose ratio exceeds RCOF_LIMIT
 )
 D_NAMES = tuple(f"{s}_{leg}" for leg in "ab" for s in LEG_SLOTS) + GLOBAL_SLOTS
 D = {n: k for k, n in enumerate(D_NAMES)}

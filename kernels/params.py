@@ -110,6 +110,9 @@ class Params:
     # Contact event detection (not dynamics): debounce of the chattering ground model
     td_min_air: float = _nonneg(0.03, "s", "a touchdown counts after this long airborne")
     td_min_interval: float = _nonneg(0.2, "s", "a leg's touchdowns are at least this far apart")
+    # Ground friction (departure D7, docs/MODEL.md): the tangential force is capped at
+    # mu_g F_n and the anchor slides; inf is the seed's ground, which grips without limit
+    mu_g: float = _pos(INF, "1", "ground friction coefficient (inf: no limit, the seed's ground)")
 
     def vector(self) -> np.ndarray:
         """The per-walker parameter row, in `PARAM_NAMES` order."""
@@ -170,10 +173,15 @@ class Variant:
     # "on": the friction-cone check (`events.friction_peak`, the friction_peak slot), a
     # measurement only (the ground force is unchanged); compiled in only when asked for
     friction: str = "off"
+    # "cone": the ground's tangential force is capped at mu F_n and the anchor slides
+    # (`body.friction_cone`, departure D7); compiled in only for a batch with a finite
+    # friction coefficient (the reading's mu_g, a walker's, or a slippery patch)
+    contact_friction: str = "unlimited"
 
     def __post_init__(self) -> None:
         allowed = {
             "friction": ("off", "on"),
+            "contact_friction": ("unlimited", "cone"),
             "ground": ("smooth", "rough"),
             "cpg_reset": ("off", "on"),
             "inertia": ("seed", "rod"),
@@ -350,9 +358,20 @@ def _weights(src: str, spec: Any, base: tuple) -> tuple[tuple[int, int, float], 
 
 def reading_from_dict(data: dict[str, Any], src: str = "<dict>") -> Reading:
     """Build a `Reading` from parsed TOML (or `Reading.to_dict()`); numbers may be given as
-    ``{pi = 0.05}``. Every parameter is checked against its physical bounds."""
-    allowed = {"name", "description", "status", "variant", "params", "start", "weights"}
+    ``{pi = 0.05}``. Every parameter is checked against its physical bounds. ``base =
+    "NAME"`` (a shipped reading, or a path relative to this file) starts from that reading:
+    this file's [variant], [params], [start] and [weights] entries replace its own."""
+    allowed = {"name", "description", "status", "variant", "params", "start", "weights", "base"}
     known_keys(src, "model", data, allowed, ReadingError)
+    base_weights = SEED_WEIGHTS
+    if "base" in data:
+        parent = _base_reading(src, data["base"])
+        pd = parent.to_dict()
+        merged = {k: pd[k] for k in ("description", "status")}
+        merged.update({k: v for k, v in data.items() if k != "base"})
+        for t in ("variant", "params", "start"):
+            merged[t] = {**pd[t], **table(src, data, t, ReadingError)}
+        data, base_weights = merged, parent.weights
     var = table(src, data, "variant", ReadingError)
     known_keys(src, "variant", var, {f.name for f in fields(Variant)}, ReadingError)
     try:
@@ -365,6 +384,9 @@ def reading_from_dict(data: dict[str, Any], src: str = "<dict>") -> Reading:
     for k, v in prm.items():
         if isinstance(v, dict) and set(v) == {"pi"}:
             v = number(src, f"params.{k}.pi", v["pi"], cls=ReadingError) * PI
+        if v == math.inf and PARAM_FIELDS[k].default == math.inf:  # 'inf': the unlimited default
+            vals[k] = math.inf
+            continue
         x = number(src, f"params.{k}", v, cls=ReadingError)
         vals[k] = bounded(src, f"params.{k}", x, *Params.bounds(k), cls=ReadingError)
     st = table(src, data, "start", ReadingError)
@@ -385,7 +407,7 @@ def reading_from_dict(data: dict[str, Any], src: str = "<dict>") -> Reading:
                 )
         else:
             sv[k] = number(src, f"start.{k}", v, cls=ReadingError)
-    weights = _weights(src, data["weights"], SEED_WEIGHTS) if "weights" in data else SEED_WEIGHTS
+    weights = _weights(src, data["weights"], base_weights) if "weights" in data else base_weights
     name = data.get("name", Path(src).stem)
     status = string(src, "status", data.get("status", "live"), ReadingError)
     if status not in READING_STATUS:
@@ -399,6 +421,17 @@ def reading_from_dict(data: dict[str, Any], src: str = "<dict>") -> Reading:
         weights=weights,
         start=Start(**sv),
     )
+
+
+def _base_reading(src: str, base: Any) -> Reading:
+    """The reading a file's ``base`` names: a shipped name, or a path relative to `src`."""
+    name = string(src, "base", base, ReadingError)
+    if Path(name).suffix and not Path(name).is_absolute():
+        name = str(Path(src).parent / name)
+    try:
+        return load_reading(name)
+    except ReadingError as e:
+        raise ReadingError(f"{src}: base: {e}") from None
 
 
 def load_reading(name_or_path: str | Path) -> Reading:

@@ -81,7 +81,7 @@ def simulate(
     (walkers, ceil(n_steps / trace_every), `layout.NX`), NaN after a walker's first dead
     state, exactly as the Taichi kernel writes it.
     """
-    reading = batch.for_batch(reading, exp)
+    reading = batch.for_batch(reading, exp, params)
     n = states.shape[0]
     s = _cols(np.array(states, dtype=float))
     d = _cols(np.array(disc, dtype=float))

@@ -289,7 +289,7 @@ def simulate(
     if _state["arch"] is None:
         init()
     n = states.shape[0]
-    reading = batch.for_batch(reading, exp)  # optional terms compiled in only where used
+    reading = batch.for_batch(reading, exp, params)  # optional terms compiled in only where used
     exp_b = np.broadcast_to(exp, (n, NE))
     pattern = weight_pattern(reading.weights)
     if np.shape(params)[-1] != NP + len(pattern):  # the reading's weights: one call, no copies

@@ -105,7 +105,8 @@ def derived_inputs(
     cols: Mapping[str, np.ndarray], x_onset: np.ndarray | None, v_steady: float = 0.0
 ) -> dict[str, np.ndarray]:
     """Kernel inputs that combine axes (the only place axes combine): the ankle torque
-    factors of each leg from `ankle_scale` and `ankle_side`; the terrain, placed from the
+    factors of each leg from `ankle_scale` and `ankle_side`; the terrain and the slippery
+    patch, placed from the
     hip's position at onset `x_onset` (m; None: not known yet, the terrain is kept far
     away, which only a run that stops before onset may use); and the policy with its
     reference speed (`v_ref_mps` = 0: the steady gait's `v_steady`, m/s)."""
@@ -121,7 +122,11 @@ def derived_inputs(
     step_at = x0 + np.asarray(cols["step_distance_m"], dtype=float)
     rough = np.asarray(cols["terrain_sigma_m"], dtype=float) != 0
     rough_at = x0 + np.asarray(cols["terrain_distance_m"], dtype=float)
+    patch = np.asarray(cols["patch_length_m"], dtype=float)
     return {
+        "patch_mu": np.where(patch > 0, np.asarray(cols["patch_mu"], dtype=float), np.inf),
+        "patch_x": np.where(patch > 0, x0, far),
+        "patch_end": np.where(patch > 0, x0 + patch, far),
         "policy": policy,
         "v_ref": np.where(v_ref > 0, v_ref, v_steady),
         "ankle_a": np.where(np.isin(side, ("A", "both")), scale, one),
@@ -213,13 +218,17 @@ def persistent(cols: Mapping[str, np.ndarray]) -> dict[str, np.ndarray]:
     """Each walker's *condition*: what still acts on it once its transients are over. An axis
     that `lasts` a duration that ends (a push, the phi_m window, an ankle change of so many
     seconds), and that duration, are back at their defaults; one held for the rest of the
-    run (`is_held`: a duration of `HELD_S` or more) is kept; the onset phase is the start,
+    run (`is_held`: a duration of `HELD_S` or more) is kept; a perturbation the walker
+    passes (`Axis.passes`: a slippery patch) is back at its default; the onset phase is the start,
     not the condition. Every other axis (sustained kinds, ramps, steps, the controller,
     ``params.*``, ``weights.*``) is kept as it is. (A duration that ends after the horizon is
     not a condition: the walker never gets past it, and never settles.)"""
     out = {k: np.array(v, copy=True) for k, v in cols.items()}
     for a in AXES:
         if a.sampling_unit and not a.perturbation and a.name in out:
+            out[a.name] = np.full_like(out[a.name], a.default)
+    for a in AXES:
+        if a.passes and a.name in out:  # left behind: the ground it walks on is the reading's
             out[a.name] = np.full_like(out[a.name], a.default)
     for a in AXES:
         if a.lasts is None or a.name not in out:
@@ -264,6 +273,9 @@ def drifting(cols: Mapping[str, np.ndarray]) -> dict[str, np.ndarray]:
     return out
 
 
+PASS_SPEED_MPS = 0.5  # m/s: early exit waits as if a walker crossed a patch this slowly
+
+
 def early_exit_inputs(
     cols: Mapping[str, np.ndarray],
     onset: np.ndarray,
@@ -276,7 +288,8 @@ def early_exit_inputs(
     """The early exit's experiment inputs: compare leg A touchdowns with each walker's limit
     cycle on its section (`ref`, `inv`: (n, coordinates) state and 1 / scale of
     `SETTLE_COORDS` + `SETTLE_DISC`; `pipeline.stages.conditions`) once every window after onset
-    (`Axis.waits`) and every perturbation that ends (`Axis.lasts`) is over; one held for the
+    (`Axis.waits`) and every perturbation that ends (`Axis.lasts`) is over, and a stretch of
+    ground the walker passes (`Axis.passes`) is behind it at `PASS_SPEED_MPS`; one held for the
     rest of the run is the walker's condition (`persistent`). A walker without
     a cycle (`has_cycle` False: rough ground, a condition that does not settle) never
     settles (eps 0)."""
@@ -286,6 +299,8 @@ def early_exit_inputs(
         if a.waits:
             dur = np.asarray(cols[a.name], dtype=float)
             end = np.maximum(end, np.where(is_held(dur), 0.0, dur))
+        if a.passes:  # a stretch of ground (m): wait while a walker at 0.5 m/s crosses it
+            end = np.maximum(end, np.asarray(cols[a.name], dtype=float) / PASS_SPEED_MPS)
         if a.perturbation and a.lasts is not None:
             dur = np.asarray(cols[a.lasts], dtype=float)
             on = perturbed(cols, a.name) & ~is_held(dur)

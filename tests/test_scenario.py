@@ -211,6 +211,7 @@ def test_kinds_and_neutral_kinds_come_from_the_axis_table():
         "slope_rad",
         "step_height_m",
         "terrain_sigma_m",
+        "patch_length_m",
     }
 
 

@@ -50,6 +50,8 @@ class Axis:
     # the run); a perturbation that outlasts the horizon never lets the walker settle
     lasts: str | None = None
     waits: bool = False  # a window after onset that early exit always waits out
+    # a perturbation the walker leaves behind (a patch of ground): never its condition
+    passes: bool = False
     # under this perturbation the walker has no limit cycle to settle on (random ground)
     periodic: bool = True
     # settle coordinates (`kernels.layout.SETTLE_COORDS`) that are not periodic under this

@@ -65,6 +65,27 @@ OUTPUTS: tuple[Column, ...] = (
         "least 5 % of body weight (the friction coefficient a real ground would need; the "
         "model's has no limit); NaN unless [settings] friction_check = true",
     ),
+    Column(
+        "slip_m",
+        pa.float64(),
+        "m",
+        "distance the feet's contact anchors slid along the ground after onset (0 on the "
+        "unlimited ground: params.mu_g = inf and no slippery patch)",
+    ),
+    Column("slip_steps", pa.int64(), "", "stances after onset in which the foot slipped"),
+    Column(
+        "rcof_peak",
+        pa.float64(),
+        "1",
+        "required coefficient of friction: the largest |F_t| / F_n after onset on a foot "
+        "carrying at least 30 % of body weight, at each step's start (NaN if none was)",
+    ),
+    Column(
+        "rcof_above_frac",
+        pa.float64(),
+        "1",
+        "fraction of that loaded contact time (either foot) with |F_t| / F_n above 0.8",
+    ),
 )
 WALKER_ID = Column("walker_id", pa.int64(), "", "row of the sweep's walker table")
 

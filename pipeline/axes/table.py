@@ -217,6 +217,28 @@ AXES: tuple[Axis, ...] = (
         hi=10.0,
         doc="rough ground: how far ahead of the hip at onset it starts",
     ),
+    # a slippery patch (ice under a step or two), on the friction cone (departure D7)
+    Axis(
+        "patch_length_m",
+        "m",
+        "slippery patch length (m)",
+        0.0,
+        lo=0.0,
+        hi=10.0,
+        doc="a slippery patch of ground from the hip's position at onset on, this long "
+        "(0: none); its friction coefficient is patch_mu",
+        perturbation="slippery_patch",
+        passes=True,
+    ),
+    Axis(
+        "patch_mu",
+        "1",
+        "slippery patch μ",
+        0.1,
+        lo=0.0,
+        lo_open=True,
+        doc="friction coefficient of the slippery patch (patch_length_m): |F_t| <= patch_mu F_n",
+    ),
     # phase resetting, the knee strategy's rival (Yamasaki, Nomura & Sato 2003)
     Axis(
         "cpg_reset",

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 
 from kernels.layout import MAX_STEPS
 from kernels.params import load_reading
@@ -34,6 +35,14 @@ SIMULATE_ALIASES = {
 
 def _axis_flag(name: str) -> str:
     return "--" + name.replace("_", "-")
+
+
+def _friction_mu(v: str) -> float:
+    """``--friction-mu``: a coefficient > 0, or inf (the unlimited ground)."""
+    x = float("inf") if v.strip().lower() in ("inf", "infinity") else _number(v)
+    if not x > 0:
+        raise argparse.ArgumentTypeError(f"must be > 0 (or inf), got {v!r}")
+    return x
 
 
 def _param_value(v: str) -> tuple[str, float]:
@@ -94,6 +103,8 @@ def cmd_simulate(args) -> int:
     _out_file(args.animate, "--animate", (".gif",))
     reading = load_reading(args.model)
     values = _simulate_values(args)
+    if args.friction_mu is not None:
+        values["params.mu_g"] = args.friction_mu
     if args.onset is not None and "onset_phase" in values:
         raise UsageError("--onset and --onset-phase: give one, not both")
     wants_onset = any(not k.startswith("params.") for k in values)
@@ -142,6 +153,8 @@ def cmd_simulate(args) -> int:
         from pipeline.stages.report.draw import animate_walker
 
         animate_walker(trace, summary, args.animate, reading)
+    mu = float(values.get("params.mu_g", reading.params.mu_g))
+    summary["friction_mu"] = mu if math.isfinite(mu) else None  # None: the unlimited ground
     if args.json:
         print(json.dumps(summary))
     else:
@@ -153,6 +166,9 @@ def cmd_simulate(args) -> int:
             f"stride {_fmt(s['stride_length_m'])} m, knee at BSP "
             f"{_fmt(s['knee_angle_at_bsp_over_pi'])}π rad"
         )
+        if mu < math.inf:
+            print(f"ground mu = {mu:g}: slipped {_fmt(1e3 * s['slip_per_step_m'])} mm a step, "
+                  f"rcof_peak {_fmt(s['rcof_peak'])}")  # fmt: skip
         if s.get("note"):
             print(f"note: {s['note']}")
     return 0
@@ -255,6 +271,13 @@ def add_simulate(command, common, model_arg) -> None:
             help=f"{a.doc} [{a.unit or a.kind}; default: {default}]",
             **kw,
         )
+    p.add_argument(
+        "--friction-mu",
+        type=_friction_mu,
+        metavar="MU",
+        help="the ground's friction coefficient, the whole walk (params.mu_g; the friction "
+        "cone of docs/MODEL.md D7) [1; default: the reading's, inf: no limit]",
+    )
     p.add_argument(
         "--param",
         type=_param_value,

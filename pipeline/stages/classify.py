@@ -79,6 +79,12 @@ def summarize(
         "settled": d["settled"] > 0.5,
         "settle_distance": d["last_dist"],
         "friction_ratio_peak": d["friction_peak"],
+        "slip_m": d["slip_m"],
+        "slip_steps": d["slip_steps"],
+        "rcof_peak": np.where(d["rcof_n"] > 0, d["rcof_peak"], np.nan),
+        "rcof_above_frac": np.where(
+            d["rcof_n"] > 0, d["rcof_above"] / np.maximum(d["rcof_n"], 1), np.nan
+        ),
     }
 
 

@@ -89,6 +89,10 @@ def run_chunk(
         "steps_to_fall": _touchdowns(d) - td0,
         "phase_shift": _phase_shifts(d, rec, warm, backend, onset, horizon_s, thresholds),
         "friction_ratio_peak": np.where(friction, m["friction_ratio_peak"], np.nan),
+        "slip_m": m["slip_m"],
+        "slip_steps": m["slip_steps"].astype(np.int64),
+        "rcof_peak": m["rcof_peak"],
+        "rcof_above_frac": m["rcof_above_frac"],
     }
     assert list(metrics) == [c.name for c in axes.OUTPUTS], "axes.OUTPUTS and run_chunk differ"
     data.update(metrics)

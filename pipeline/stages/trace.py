@@ -197,6 +197,11 @@ def _summary(
         "hip_height_min_m": _f(steady.x2.min()) if len(steady) else None,
         "hip_height_max_m": _f(steady.x2.max()) if len(steady) else None,
         "distance_m": _f(m["distance_m"][0]),
+        "slip_m": _f(m["slip_m"][0]),
+        "slip_per_step_m": _f(m["slip_m"][0] / max(int(m["n_steps"][0]), 1)),
+        "slip_steps": int(m["slip_steps"][0]),
+        "rcof_peak": _f(m["rcof_peak"][0]),
+        "rcof_above_frac": _f(m["rcof_above_frac"][0]),
         "steady_from_s": t_stat,
         "dt_s": dt,
     }

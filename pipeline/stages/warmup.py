@@ -38,6 +38,14 @@ STEADY_SUMS = (
     "ds_time",
     "air_time",
     "stat_time",
+    # the ground's friction measures (`kernels.events.ground_grip`), from onset or t_stat on
+    "slip_m",
+    "slip_steps",
+    "rcof_peak",
+    "rcof_n",
+    "rcof_above",
+    "slipped_a",
+    "slipped_b",
 )
 
 

@@ -21,8 +21,8 @@ from pipeline.analysis.thresholds import (
 )
 from pipeline.axes import PARAM_PREFIX, label, phi_normal_default
 from pipeline.stages import store
+from pipeline.stages.report import friction, prc, push, rough, strategies
 from pipeline.stages.report import kinds as kfig
-from pipeline.stages.report import prc, push, rough, strategies
 from pipeline.stages.report.paper import fig_boundary, fig_gate, fig_paper3
 from pipeline.stages.report.style import SECTIONS, Figure, slug, val_text
 from pipeline.stages.report.tables import (
@@ -116,6 +116,9 @@ def write_report(
     cv = curves(df, by)
     figs = _push_figures(df, th, cv, facets, out, src)
     figs += _traced_figures(results, out, prov, src)
+    blocks: dict[str, str] = {}
+    blocks["friction"], ffigs = friction.write_friction(th, out, src)
+    figs += ffigs
     th_out = th.assign(
         perturbation="push",
         size_unit="N",
@@ -123,7 +126,6 @@ def write_report(
         size_50_ci_low=th.get("f50_ci_low_N"),
         size_50_ci_high=th.get("f50_ci_high_N"),
     )
-    blocks: dict[str, str] = {}
     if other:
         rest, kfigs = _kind_sections(full, other, out, src, blocks)
         th_out = pd.concat([th_out, rest], ignore_index=True)

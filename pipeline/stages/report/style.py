@@ -58,6 +58,7 @@ SECTIONS = (
     ("phase", "The onset phase and the push duration"),
     ("kinds", "Perturbation kinds"),
     ("rough", "Rough ground: steps to fall"),
+    ("friction", "Ground friction: the push on a finite friction cone"),
     ("policy", "Controller policies"),
     ("boundary", "Boundary walkers"),
     ("outcomes", "Outcomes and every threshold"),
