@@ -34,7 +34,7 @@ def for_batch(reading: Reading, exp: np.ndarray, params: np.ndarray | None = Non
         contact_friction="cone" if cone else "unlimited",
         ground="rough" if rough else "smooth",
         cpg_reset="on" if reset else "off",
-        friction="on" if friction else "off",
+        friction="on" if friction else "off",  # the slip's measures come with the cone
     )
     return reading if v == reading.variant else replace(reading, variant=v)
 

@@ -5,7 +5,7 @@ a fallen walker must stop costing time, so the hip height is tested every step).
 
 from __future__ import annotations
 
-from .body import Kin, contact_forces, contact_terms, rough_level, smooth_terrain
+from .body import MU_CAP, Kin, contact_forces, contact_terms, rough_level, smooth_terrain
 from .control import speed_command
 from .layout import EXP, SETTLE_COORDS, SETTLE_DISC, D, S
 from .neural import HIP_FLEX_A, HIP_FLEX_B
@@ -32,7 +32,8 @@ def events(s: list, t: Num, p: ParamView, e: list, d: list, v: Variant) -> list:
         if v.gate in ("swing_extreme", "flexor_offset", "liftoff"):
             d = _latch(d, leg, below, real_lift, thigh_w, u_flex, t, p, v)
         d = lets(d)
-    d = ground_grip(d, k, t, p, e, v)
+    if v.contact_friction == "cone" or v.friction == "on":
+        d = ground_grip(d, k, t, p, e, v)
     d = settle(s, t, e, d, td_a)
     d[D["hip_min"]] = select(step(d[D["hip_min"]] - q[1]), q[1], d[D["hip_min"]])
     pre = 1.0 - stat
@@ -182,12 +183,17 @@ def ground_grip(d: list, k: Kin, t: Num, p: ParamView, e: list, v: Variant) -> l
     friction cone (`Variant.contact_friction` "cone") each anchor slides along the ground
     so that the spring keeps only the stretch the cone allows (`body.friction_cone`): the
     slid distance from the measurement start on adds to slip_m, and a stance's first slip
-    to slip_steps. Always: the required coefficient of friction |F_t| / F_n on feet carrying
+    to slip_steps. For a walker on a finite ground (its mu_g, or a slippery patch) or one that
+    asks (friction_check): the required coefficient of friction |F_t| / F_n on feet carrying
     at least `RCOF_LOAD` of body weight (its peak, and how many such foot-steps exceed
-    `RCOF_LIMIT`). Measured from the earlier of the onset and t_stat on."""
+    `RCOF_LIMIT`). Measured from the earlier of the onset and t_stat on. Compiled in where
+    the cone is or the check (`Variant.friction`) is: each walker's measure is its own,
+    whatever the batch."""
     d = list(d)
     after = let(step(t - select(step(e[EXP["onset"]] - e[EXP["t_stat"]]), e[EXP["t_stat"]],
                                 e[EXP["onset"]]) + ONSET_EPS))  # fmt: skip
+    finite = step(MU_CAP - p.mu_g) + step(e[EXP["patch_end"]] - e[EXP["patch_x"]])
+    asks = let(step(e[EXP["friction_check"]] + finite))  # 1: this walker's friction is measured
     load = RCOF_LOAD * p.grav * (p.m1 + p.m2 + p.m3 + p.m4 + p.m5)
     peak = d[D["rcof_peak"]]
     for leg, c in zip("ab", contact_terms(k, d, p, e, v), strict=True):
@@ -200,7 +206,7 @@ def ground_grip(d: list, k: Kin, t: Num, p: ParamView, e: list, v: Variant) -> l
             d[D["slip_m"]] = d[D["slip_m"]] + abs(slid) * after
             d[D["slip_steps"]] = d[D["slip_steps"]] + slips * (1.0 - d[D[f"slipped_{leg}"]])
             d[D[f"slipped_{leg}"]] = select(slips, 1.0, d[D[f"slipped_{leg}"]]) * on
-        loaded = let(on * step(c["fn"] - load) * after)
+        loaded = let(on * step(c["fn"] - load) * after * asks)
         ratio = let(abs(c["ft"]) / select(loaded, c["fn"], 1.0))
         peak = let(select(loaded * step(ratio - peak), ratio, peak))
         d[D["rcof_n"]] = d[D["rcof_n"]] + loaded

@@ -50,6 +50,16 @@ FIGURES: dict[str, tuple[list[str], str]] = {
         f"{BUILD}/reports/default/f50.png",
     ),
     "default_gate.png": ([], f"{BUILD}/reports/default/gate.png"),  # the same run: the neural gate
+    # the same run: the robustness maps, README's first figure
+    "default_maps.png": ([], f"{BUILD}/reports/default/robustness_maps.png"),
+    "friction_f50.png": (
+        _sweep("configs/friction.toml", "friction"),
+        f"{BUILD}/reports/friction/friction_f50.png",
+    ),
+    "friction_spike.png": (
+        [sys.executable, "scripts/friction_spike.py", "--plot", f"{BUILD}/friction_spike.png"],
+        f"{BUILD}/friction_spike.png",
+    ),
     "paper_fig3a_b.png": (
         _sweep("configs/paper.toml", "paper-walking", "--model", "walking"),
         f"{BUILD}/reports/paper-walking/fig3a_b.png",

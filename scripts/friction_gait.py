@@ -57,7 +57,7 @@ def main() -> int:
         s = np.concatenate([s0, s1])
         d = np.concatenate([d0, d1])
         t0 = np.concatenate([np.zeros(n), t1])
-        e = batch.exp_rows(2 * n, t_stat=np.concatenate([np.full(n, 5.0), t1]))
+        e = batch.exp_rows(2 * n, t_stat=np.concatenate([np.full(n, 5.0), t1]), friction_check=1.0)
         p = batch.param_rows(r, 2 * n)
         p[:, PARAM_INDEX["mu_g"]] = mus + mus
         steps = int(round(args.t_end / dt))

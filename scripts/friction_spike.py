@@ -107,6 +107,7 @@ def main() -> int:
         a1.set_title(f"{args.model}, μ = {args.mu:g}: the friction the ground supplies, one stride",
                      fontsize=11)  # fmt: skip
         fig.tight_layout()
+        args.plot.parent.mkdir(parents=True, exist_ok=True)
         fig.savefig(args.plot, dpi=120)
         print(f"wrote {args.plot}")
     return 0

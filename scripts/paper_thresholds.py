@@ -18,8 +18,8 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 import numpy as np  # noqa: E402
 
 from kernels.params import PI  # noqa: E402
-from pipeline import store  # noqa: E402
 from pipeline.analysis.thresholds import largest_survived  # noqa: E402
+from pipeline.stages import store  # noqa: E402
 
 CONDITIONS = (
     ("forward, unmodulated", "forward", 0.05),

@@ -424,7 +424,7 @@ def test_every_figure_has_a_caption_alt_text_and_a_section(tmp_path):
     for f in p.figs:
         assert f["alt"] and len(f["alt"]) > 40, f
         assert "Config " in f["caption"] and "model walking" in f["caption"], f
-    want = ["paper", "phim", "phase", "boundary", "outcomes", "provenance"]
+    want = ["paper", "maps", "phim", "phase", "boundary", "outcomes", "provenance"]
     assert p.toc == want and set(want) <= p.ids
     assert "kinds" not in p.ids and "policy" not in p.ids  # no such data, no such section
     assert "<th></th>" not in text  # no empty header cell

@@ -78,7 +78,8 @@ OUTPUTS: tuple[Column, ...] = (
         pa.float64(),
         "1",
         "required coefficient of friction: the largest |F_t| / F_n after onset on a foot "
-        "carrying at least 30 % of body weight, at each step's start (NaN if none was)",
+        "carrying at least 30 % of body weight, at each step's start; NaN if none was, or "
+        "if the walker's ground is unlimited and [settings] friction_check is off",
     ),
     Column(
         "rcof_above_frac",

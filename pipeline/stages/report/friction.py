@@ -12,7 +12,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from kernels.params import PI, load_reading
+from kernels.params import PI, ReadingError, load_reading
 from pipeline.stages.report.style import CONDITION_COLORS, Figure, plt, save_panels
 
 # the paper's four conditions: (label, direction, phi_m / pi)
@@ -32,7 +32,12 @@ def friction_table(th: pd.DataFrame) -> pd.DataFrame:
     differ only in mu."""
     if "model" not in th or th.empty:
         return pd.DataFrame()
-    readings = {m: load_reading(m) for m in th.model.unique()}
+    readings = {}
+    for m in th.model.unique():
+        try:
+            readings[m] = load_reading(m)
+        except ReadingError:  # a dataset whose reading file has gone: no friction to compare
+            continue
 
     def body(r):  # a reading apart from its ground's friction
         return (r.variant, replace(r.params, mu_g=math.inf), r.weights, r.start)

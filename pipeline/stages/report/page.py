@@ -218,6 +218,7 @@ def _push_figures(df, th, cv, facets, out: Path, src: str) -> list[Figure]:
         fc = push.Facet(out, tag, title, src)
         figs += push.fig_survival(cg, tg, fc)
         figs += push.fig_f50(tg, fc)
+        figs += push.fig_robustness_maps(g, fc)
         figs += push.fig_pwalk_maps(g, fc)
         figs += push.fig_phase(g, best_phim, fc)
         figs += push.fig_duration(g, fc)

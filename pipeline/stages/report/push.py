@@ -214,11 +214,11 @@ def pwalk_map(ax, g: pd.DataFrame, xcol: str, ycol: str, yfmt=None):
     return im
 
 
-def ticks(set_ticks, set_labels, vals, fmt, max_ticks=9):
+def ticks(set_ticks, set_labels, vals, fmt, max_ticks=9, fontsize=7):
     step = max(1, int(np.ceil(len(vals) / max_ticks)))
     idx = np.arange(0, len(vals), step)
     set_ticks(idx)
-    set_labels([fmt(vals[i]) if fmt else f"{vals[i]:g}" for i in idx], fontsize=7)
+    set_labels([fmt(vals[i]) if fmt else f"{vals[i]:g}" for i in idx], fontsize=fontsize)
 
 
 def fig_pwalk_maps(df: pd.DataFrame, fc: Facet) -> list[Figure]:
@@ -267,6 +267,84 @@ def heat(ax, g: pd.DataFrame, xcol: str, ycol: str):
     )
     ticks(ax.set_xticks, ax.set_xticklabels, xs, None)
     ticks(ax.set_yticks, ax.set_yticklabels, ys, None)
+
+
+PAPER_FORCES_N = (20.0, 150.0)  # the seed's forward thresholds: unmodulated, with phi_m = 0
+
+
+def fig_robustness_maps(df: pd.DataFrame, fc: Facet) -> list[Figure]:
+    """The robustness maps: P(walk) over push force x onset phase, one small multiple per
+    phi_m, one figure per push duration (never pooled over either), and the paper's three
+    phi_m at its 0.5 s push side by side; the seed's 20 N and 150 N marked."""
+    if df.onset_phase.nunique() < 2 or df.force_N.nunique() < 2:
+        return []
+    figs = []
+    n = int(df.groupby(["force_N", "onset_phase", "phi_m_rad", "push_duration_s"]).size().max())
+    for dur in np.sort(df.push_duration_s.unique()):
+        g = df[df.push_duration_s == dur]
+        phims = list(np.sort(g.phi_m_rad.unique()))
+        name = _maps(g, phims, dur, fc, f"robustness_maps_dur{dur:g}{fc.tag}", ncols=4)
+        cap = _maps_caption(dur, n, fc.source, "one panel per φ_m")
+        figs.append(Figure(name, "maps", f"Robustness maps, {dur:g} s push{fc.title}", cap, True))
+    paper = [PI * x for x in (0.05, 0.0, 0.08)]
+    g = df[df.push_duration_s == 0.5]
+    have = [pm for pm in paper if np.isclose(g.phi_m_rad, pm).any()]
+    if len(have) == 3:  # the paper's conditions: no modulation, extended, flexed
+        name = _maps(g, have, 0.5, fc, f"robustness_maps{fc.tag}", ncols=3)
+        cap = _maps_caption(0.5, n, fc.source, "the paper's three φ_m (0.05π: no modulation)")
+        figs.insert(0, Figure(name, "maps", f"Robustness maps: the paper's conditions{fc.title}",
+                              cap, True))  # fmt: skip
+    return figs
+
+
+def _maps_caption(dur: float, n: int, source: str, panels: str) -> str:
+    return (
+        f"P(walk) over push force (forward positive) × onset phase (the phase of leg A's gait "
+        f"cycle at which the push begins), {dur:g} s pushes, {panels}, φ_m for the window "
+        f"after onset; a cell holds at most {n} walker(s): with one it is walking (1, yellow) "
+        f"or fallen (0, dark purple). Dotted lines: the seed's 20 N, dashed: its 150 N, both "
+        f"directions. {source}."
+    )
+
+
+def _maps(g: pd.DataFrame, phims: list, dur: float, fc: Facet, name: str, ncols: int) -> str:
+    """One figure of P(walk) maps, a panel per phi_m in `phims`, `ncols` to a row."""
+    ncols = min(ncols, len(phims))
+    nrows = -(-len(phims) // ncols)
+    fig, axs = plt().subplots(nrows, ncols, figsize=(3.4 * ncols + 1.0, 2.8 * nrows + 0.4),
+                              squeeze=False, sharex=True, sharey=True)  # fmt: skip
+    im = None
+    for k, ax in enumerate(axs.flat):
+        if k >= len(phims):
+            ax.set_axis_off()
+            continue
+        pm = phims[k]
+        h = g[np.isclose(g.phi_m_rad, pm)]
+        im = pwalk_map(ax, h, "force_N", "onset_phase")
+        xs, ys = np.sort(h.force_N.unique()), np.sort(h.onset_phase.unique())
+        round_ = [i for i, v in enumerate(xs) if v % 100 == 0]  # -200, -100, 0, 100, 200 N
+        if len(round_) >= 3:
+            ax.set_xticks(round_, [f"{xs[i]:g}" for i in round_], fontsize=10)
+        else:
+            ticks(ax.set_xticks, ax.set_xticklabels, xs, None, max_ticks=5, fontsize=10)
+        ticks(ax.set_yticks, ax.set_yticklabels, ys, lambda v: f"{v:.2f}", 5, 10)
+        for f in PAPER_FORCES_N:
+            for side in (f, -f):
+                if xs.min() <= side <= xs.max():
+                    ax.axvline(np.interp(side, xs, np.arange(len(xs))), color="white", lw=1.0,
+                               ls="--" if f == 150.0 else ":")  # fmt: skip
+        ax.set_title(f"φ_m = {pi_text(pm)}, {dur:g} s push", fontsize=10)
+        if k // ncols == nrows - 1 or k + ncols >= len(phims):
+            ax.set_xlabel("push force (N), forward +", fontsize=10)
+        if k % ncols == 0:
+            ax.set_ylabel("onset phase (cycle)", fontsize=10)
+    fig.tight_layout(rect=(0, 0, 0.9, 1))
+    if im is not None:
+        cax = fig.add_axes((0.92, 0.2, 0.015, 0.6))
+        bar = fig.colorbar(im, cax=cax)
+        bar.set_label("P(walk)", fontsize=10)
+        bar.ax.tick_params(labelsize=10)
+    return save(fig, fc.out, name, svg=True)
 
 
 def fig_phase(df: pd.DataFrame, best_phim: float | None, fc: Facet) -> list[Figure]:

@@ -54,6 +54,7 @@ def policy_color(label: str, labels: list[str]) -> str:
 # no such section
 SECTIONS = (
     ("paper", "The paper's experiment"),
+    ("maps", "Robustness maps: P(walk) over push force × onset phase"),
     ("phim", "Robustness over φ_m"),
     ("phase", "The onset phase and the push duration"),
     ("kinds", "Perturbation kinds"),
