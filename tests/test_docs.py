@@ -97,3 +97,99 @@ def test_every_script_that_writes_json_records_its_provenance():
     prov = script_provenance()
     assert set(prov) == {"git_commit", "command", "date_utc", "flexwalk_version"}
     assert prov["command"].startswith("python ") and prov["date_utc"].endswith("Z")
+
+
+CODE_NAME = re.compile(r"`((?:kernels|pipeline)(?:\.[A-Za-z_][A-Za-z0-9_]*)+)`")
+
+
+@pytest.mark.parametrize("doc", [*DOCS, ROOT / "CHANGELOG.md"], ids=lambda p: p.name)
+def test_every_code_name_a_doc_gives_exists(doc):
+    """A `kernels.x.y` or `pipeline.x.y` in the docs names a module or an attribute of one
+    (a renamed function leaves a dead name behind otherwise). The CHANGELOG may name what a
+    change removed: there a name must have existed, so only the part up to its module is
+    checked."""
+    import importlib
+
+    bad = []
+    for name in sorted(set(CODE_NAME.findall(doc.read_text()))):
+        parts = name.split(".")
+        for k in range(len(parts), 0, -1):  # the longest importable prefix
+            try:
+                obj = importlib.import_module(".".join(parts[:k]))
+            except ImportError:
+                continue
+            break
+        else:
+            bad.append(name)
+            continue
+        if doc.name == "CHANGELOG.md":
+            continue
+        for attr in parts[k:]:
+            if not hasattr(obj, attr):
+                bad.append(name)
+                break
+            obj = getattr(obj, attr)
+    assert not bad, f"{doc.name}: names that do not exist: {bad}"
+
+
+def test_no_doc_links_out_of_the_repository():
+    """The docs stand alone: no path into the steering folder beside the repository, and no
+    pointer to an issue number a reader cannot open."""
+    bad = []
+    for doc in DOCS:
+        for k, line in enumerate(doc.read_text().splitlines(), 1):
+            if re.search(
+                r"(?<![\w/])(\.\./)?shared/(findings|seed)/|\bissue \d+\b|the issue's", line
+            ):
+                bad.append(f"{doc.relative_to(ROOT)}:{k}")
+    assert not bad, bad
+
+
+def _config_models(path: Path) -> set[str]:
+    """Every reading a config names (`model` keys at any depth, strings or lists)."""
+    import tomllib
+
+    out: set[str] = set()
+
+    def walk(x):
+        if isinstance(x, dict):
+            for k, v in x.items():
+                if k == "model":
+                    out.update([v] if isinstance(v, str) else [m for m in v if isinstance(m, str)])
+                else:
+                    walk(v)
+        elif isinstance(x, list):
+            for v in x:
+                walk(v)
+
+    walk(tomllib.loads(path.read_text()))
+    return out
+
+
+@pytest.mark.parametrize("page", FINDINGS, ids=lambda p: p.name)
+def test_each_study_names_its_readings_and_its_commands_run_them(page):
+    """A study says in its first lines which readings its numbers are on, and every config
+    its commands sweep runs only those (or the command names its own --model); a
+    `flexwalk` command without --model runs the default, which the page must then name."""
+    from kernels.params import DEFAULT_READING, load_reading
+
+    text = page.read_text()
+    m = re.search(r"^Readings?: (.+?)(?:\n\n|\Z)", text[:2000], re.M | re.S)
+    assert m, f"{page.name}: no 'Readings:' paragraph in its first lines"
+    line = m.group(1)
+    named = set(re.findall(r"`([\w-]+)`", line)) - {"params"}
+    assert named, line
+    for r in named:
+        load_reading(r)  # a real reading
+    block = text.split("## Reproduce", 1)[1].split("\n## ", 1)[0]
+    for c in re.findall(r"^- `([^`]+)`", block, re.M):
+        words = shlex.split(c)
+        if "--model" in words:
+            continue  # the command picks its reading
+        for w in words:
+            if w.endswith(".toml") and (ROOT / w).is_file():
+                models = {Path(m).stem.split("-mu")[0] if m.endswith(".toml") else m
+                          for m in _config_models(ROOT / w)}  # fmt: skip
+                assert models <= named, (page.name, w, models - named)
+        if words[:2] in (["flexwalk", "simulate"], ["flexwalk", "cycle"], ["flexwalk", "neutral"]):
+            assert DEFAULT_READING in named, (page.name, c)

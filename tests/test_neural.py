@@ -165,7 +165,8 @@ def test_every_shipped_reading_is_marked_live_or_history(tmp_path):
         used |= set(load_config(path).walkers.unique("model"))
     assert {"walking", "walking-neural", "walking-neural-speed"} <= used
     status = {n: load_reading(n).status for n in reading_names()}
-    assert {n for n in used if status[n] != "live"} == set()
+    # a config may run a reading by path (configs/friction/*.toml): its own status counts
+    assert {n for n in used if load_reading(n).status != "live"} == set()
     assert sorted(n for n, s in status.items() if s == "history") == [
         "walking-contrast",
         "walking-near-seed",

@@ -30,15 +30,17 @@ class PaperClaim:
     threshold: bool  # the seed gives force_N as a threshold (else only as one tested push)
 
 
+# `states`: the seed's words, verbatim in quotation marks, with what is read from a figure
+# marked as such; `where`: where the seed says it
 PAPER = (
     PaperClaim(
         "forward, unmodulated",
         "forward",
         0.05,
         20.0,
-        "walking was maintained when the force was weaker than 20 N; stronger, the walker "
-        "fell forward",
-        "Sec. 3 text; Fig. 3a, upper (150 N falls)",
+        '"the walking could be maintained when the force was weaker than 20 N (Newton); when '
+        'the force was stronger than the value, the walking system fell forward (see Fig. 3a)"',
+        "Sec. 3, second paragraph (verbatim); Fig. 3a, upper: a 150 N push falls",
         "falls",
         True,
     ),
@@ -47,9 +49,11 @@ PAPER = (
         "forward",
         0.00,
         150.0,
-        "with φ_m = 0, walking was maintained when the force was weaker than 150 N, little "
-        "changed by the phase of the push",
-        "Sec. 3 text; Fig. 3a, lower, and 3b (150 N overcome)",
+        '"In this case, the walking could be maintained when the force was weaker than 150 N '
+        "(see Fig. 3b). This result was little changed although the phase when the external "
+        'force was given was variously changed." (Fig. 3a, lower, overcomes 150 N: the text '
+        "and the figure disagree at 150 N)",
+        "Sec. 3, second paragraph (verbatim); Fig. 3a, lower, and 3b",
         "rescue",
         True,
     ),
@@ -58,8 +62,9 @@ PAPER = (
         "backward",
         0.05,
         150.0,
-        "a 150 N backward push for 0.5 s topples the unmodulated walker",
-        "Fig. 3c, upper",
+        "read from a figure, not stated: Fig. 3c's upper stick figure, φ_c always 0.05π under "
+        "a 150 N backward push for 0.5 s, is the case the modulation 'enabled ... to overcome'",
+        "Fig. 3c caption (an inference from the figure)",
         "falls",
         False,
     ),
@@ -68,8 +73,9 @@ PAPER = (
         "backward",
         0.08,
         150.0,
-        "with φ_m = 0.08π, 'similar results were obtained': the 150 N backward push is overcome",
-        "Sec. 3 text; Fig. 3c, lower, and 3d",
+        '"Set at φ_m = 0.08π rad, similar results were obtained (Figs. 3c–d)." (Fig. 3c, '
+        "lower: the 150 N backward push overcome)",
+        "Sec. 3, third paragraph (verbatim); Fig. 3c, lower, and 3d",
         "rescue",
         False,
     ),

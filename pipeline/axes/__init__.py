@@ -19,6 +19,8 @@ from pipeline.axes.columns import OUTCOME_TYPE, OUTPUTS, WALKER_ID, Column, sche
 from pipeline.axes.dynamic import (
     AXIS,
     DEFAULTS,
+    DURATION,
+    FORCE,
     PHASE,
     axis_columns,
     dataset_axes,
@@ -41,6 +43,8 @@ __all__ = [
     "OUTCOME_TYPE",
     "OUTPUTS",
     "PARAM_PREFIX",
+    "DURATION",
+    "FORCE",
     "PHASE",
     "WALKER_ID",
     "WEIGHT_PREFIX",

@@ -13,6 +13,9 @@ from pipeline.axes.table import AXES
 AXIS = {a.name: a for a in AXES}
 # the column of the onset phase: the sampling unit of every robustness estimate
 PHASE = AXIS["onset_phase"].column
+# the push's columns, for the figures that lay them out (the push is every report's first kind)
+FORCE = AXIS["force_N"].column
+DURATION = AXIS["push_duration_s"].column
 DEFAULTS = {a.name: a.default for a in AXES}
 
 

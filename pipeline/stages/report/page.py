@@ -21,7 +21,7 @@ from pipeline.analysis.thresholds import (
 )
 from pipeline.axes import PARAM_PREFIX, label, phi_normal_default
 from pipeline.stages import store
-from pipeline.stages.report import friction, prc, push, rough, strategies
+from pipeline.stages.report import friction, maps, prc, push, rough, strategies
 from pipeline.stages.report import kinds as kfig
 from pipeline.stages.report.paper import fig_boundary, fig_gate, fig_paper3
 from pipeline.stages.report.style import SECTIONS, Figure, slug, val_text
@@ -218,7 +218,7 @@ def _push_figures(df, th, cv, facets, out: Path, src: str) -> list[Figure]:
         fc = push.Facet(out, tag, title, src)
         figs += push.fig_survival(cg, tg, fc)
         figs += push.fig_f50(tg, fc)
-        figs += push.fig_robustness_maps(g, fc)
+        figs += maps.fig_robustness_maps(g, fc)
         figs += push.fig_pwalk_maps(g, fc)
         figs += push.fig_phase(g, best_phim, fc)
         figs += push.fig_duration(g, fc)
@@ -243,8 +243,13 @@ def _paper_block(df: pd.DataFrame, th: pd.DataFrame, facets: list[str]) -> str:
         "P(walk | F) crosses 0.5 more than once, and the f50 is not the answer. The strict "
         "threshold is the largest force such that every weaker push survived at every phase "
         f"(forces tested: {df.force_N.nunique()} values, {grid_text(df.force_N)}). 'Sign "
-        "reproduced' asks whether this walker shows the claim's direction: that the named "
-        "push topples the unmodulated walker, or that the modulation raises f50; the size "
+        "reproduced' asks whether this walker shows the claim's direction beyond the intervals: "
+        "that the whole f50 interval of the unmodulated walker lies below the named push, or "
+        "that the modulated interval lies above the unmodulated one ('direction only' where "
+        "the f50 rises but the intervals meet; a non-monotone condition has no threshold to "
+        "compare). The seed's own text is not consistent: it says 'weaker than 150 N' while "
+        "its Fig. 3 overcomes a 150 N push; its backward thresholds are read from Fig. 3c, "
+        "not stated. The size "
         "ratio is flexwalk's f50 over the force the seed gives as a threshold.</p>"
         + table_html(table)
         + rescue

@@ -44,20 +44,36 @@ def _row(tg: pd.DataFrame, c: PaperClaim, dur: float | None):
     return None if t.empty else t.iloc[0]
 
 
+def _interval_text(r) -> str:
+    lo, hi = r.f50_ci_low_N, r.f50_ci_high_N
+    return f"[{'−∞' if not np.isfinite(lo) else f'{lo:.1f}'}, {'∞' if not np.isfinite(hi) else f'{hi:.1f}'}]"
+
+
 def _sign(c: PaperClaim, r, base) -> str:
-    """Does flexwalk show the claim's sign? 'falls': the seed's Fig. 3 push (150 N) topples
-    the unmodulated walker at half the phases or more; 'rescue': the modulation raises f50."""
+    """Does flexwalk show the claim's sign, beyond its intervals? 'falls': the seed's Fig. 3
+    push (150 N) topples the unmodulated walker: the whole f50 interval lies below it.
+    'rescue': the modulation raises f50: 'yes' where the modulated interval lies above the
+    unmodulated one, 'direction only' where the f50 is higher but the intervals meet. A
+    condition whose P(walk) crosses one half more than once has no threshold to compare."""
     if r is None or not np.isfinite(r.f50_N):
         return "n/a"
+    if getattr(r, "n_crossings", 1) > 1:
+        return f"not a threshold: P(walk) crosses ½ {int(r.n_crossings)} times"
     if c.check == "falls":
-        ok = r.f50_N < FIG3_FORCE_N and r.fit != "all_walk"
-        rel = "<" if ok else "≥"
-        return f"{'yes' if ok else 'no'}: f50 {r.f50_N:.1f} {rel} {FIG3_FORCE_N:g} N (Fig. 3 push)"
+        ok = np.isfinite(r.f50_ci_high_N) and r.f50_ci_high_N < FIG3_FORCE_N and r.fit != "all_walk"
+        where = "below" if ok else "not below"
+        return f"{'yes' if ok else 'no'}: f50 interval {_interval_text(r)} {where} {FIG3_FORCE_N:g} N (Fig. 3 push)"
     if base is None or not np.isfinite(base.f50_N):
         return "n/a (no unmodulated f50)"
-    ok = r.f50_N > base.f50_N
-    rel = ">" if ok else "≤"
-    return f"{'yes' if ok else 'no'}: f50 {r.f50_N:.1f} {rel} {base.f50_N:.1f} N unmodulated"
+    if r.f50_N <= base.f50_N:
+        return f"no: f50 {r.f50_N:.1f} ≤ {base.f50_N:.1f} N unmodulated"
+    apart = np.isfinite(r.f50_ci_low_N) and r.f50_ci_low_N > base.f50_ci_high_N
+    verdict = "yes" if apart else "direction only"
+    rel = "above" if apart else "overlaps"
+    return (
+        f"{verdict}: {_interval_text(r)} {rel} {_interval_text(base)} unmodulated "
+        f"(f50 {r.f50_N:.1f} > {base.f50_N:.1f} N)"
+    )
 
 
 def _ratio(c: PaperClaim, r) -> str:
