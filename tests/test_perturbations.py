@@ -254,8 +254,15 @@ def test_report_has_a_section_per_kind(tmp_path):
     from pipeline.stages import store
 
     store.write_part(res, 0, df, {"config_text": "# synthetic", "dt_s": 5e-4})
+    from pipeline.stages.report.style import FONT_SIZES, MIN_FONT_PT, TEXT_OVERLAPS
+
+    TEXT_OVERLAPS.clear()
+    FONT_SIZES.clear()
     page = write_report(res, tmp_path / "rep").read_text()
     assert "One strategy against several perturbations" in page
+    # the kinds' figures read at 10 pt, with no text on another or cut by the edge
+    assert FONT_SIZES and {k: v for k, v in FONT_SIZES.items() if v < MIN_FONT_PT} == {}
+    assert {k: v for k, v in TEXT_OVERLAPS.items() if v} == {}
     assert (tmp_path / "rep" / "kind_sustained_force.png").is_file()
     import pandas as pd
 

@@ -329,14 +329,18 @@ def _rich(tmp_path):
     return write_report(_write(tmp_path, df), tmp_path / "rep")
 
 
-def test_no_figure_has_colliding_or_clipped_text(tmp_path):
+def test_no_figure_has_colliding_or_clipped_text_or_text_below_10_pt(tmp_path):
     from pipeline.stages.report import TEXT_OVERLAPS
+    from pipeline.stages.report.style import FONT_SIZES, MIN_FONT_PT
 
     TEXT_OVERLAPS.clear()
+    FONT_SIZES.clear()
     page = _rich(tmp_path)
     drawn = {p.name for p in page.parent.glob("*.png")}
     assert drawn and set(TEXT_OVERLAPS) == drawn
     assert {k: v for k, v in TEXT_OVERLAPS.items() if v} == {}
+    assert MIN_FONT_PT >= 10 and set(FONT_SIZES) == drawn
+    assert {k: v for k, v in FONT_SIZES.items() if v < MIN_FONT_PT} == {}
 
 
 def test_the_collision_check_fails_on_the_old_f50_labels():

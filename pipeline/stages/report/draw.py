@@ -119,7 +119,7 @@ def draw_knee(ax, trace: pd.DataFrame, summary: dict) -> None:
         ax.axhline(phi_n / PI, ls=":", color="k", label="φ_c")
     ax.set_xlabel("t (s)")
     ax.set_ylabel("knee angle φ (π rad)")
-    ax.legend(loc="upper right", fontsize=8, ncol=4)
+    ax.legend(loc="upper right", fontsize=10, ncol=4)
 
 
 def walker_summary(g: pd.DataFrame) -> dict:
@@ -166,8 +166,8 @@ def animate_walker(
     ax.set_ylim(-0.1, 1.2)
     ax.set_aspect("equal")
     ax.set_xlabel("x (m)")
-    ax.legend(loc="upper right", fontsize=7)
-    label = ax.text(0.02, 0.95, "", transform=ax.transAxes, fontsize=8, va="top")
+    ax.legend(loc="upper right", fontsize=10)
+    label = ax.text(0.02, 0.95, "", transform=ax.transAxes, fontsize=10, va="top")
     on = (summary.get("push") or {}).get("onset_s")
 
     def draw(i: int):

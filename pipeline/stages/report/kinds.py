@@ -95,11 +95,11 @@ def fig_policy_curves(
         fig.legend(
             handles=[Line2D([], [], color=color[lab], marker="o", label=lab) for lab in labels],
             loc="lower center",
-            ncol=min(3, len(labels)),
-            fontsize=7,
+            ncol=(ncol := max(1, min(3, len(dirs), len(labels)))),
+            fontsize=10,
             frameon=False,
         )
-        fig.tight_layout(rect=(0, 0.06 * (1 + (len(labels) - 1) // 3), 1, 1))
+        fig.tight_layout(rect=(0, 0.07 * (1 + (len(labels) - 1) // ncol), 1, 1))
         n_ph = df.onset_phase.nunique()
         name = save(fig, out, f"policy_{k.name}", svg=True)
         cap = (
@@ -157,7 +157,7 @@ def fig_kinds(est: pd.DataFrame, out: Path, source: str) -> list[Figure]:
         unit = g.size_unit.iloc[0]
         ax.set_xlabel("φ$_m$ / π (held from onset for the window)")
         ax.set_ylabel(f"s50 ({unit})")
-        ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0), frameon=False)
+        ax.legend(fontsize=10, loc="upper left", bbox_to_anchor=(1.01, 1.0), frameon=False)
         fig.tight_layout()
         name = save(fig, out, f"kind_{kind}", svg=True)
         size = "|F|" if unit == "N" else "1 − ankle scale" if "ankle" in kind else "|size|"

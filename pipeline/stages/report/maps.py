@@ -54,7 +54,7 @@ def _maps(g: pd.DataFrame, phims: list, dur: float, fc: Facet, name: str, ncols:
     """One figure of P(walk) maps, a panel per phi_m in `phims`, `ncols` to a row."""
     ncols = min(ncols, len(phims))
     nrows = -(-len(phims) // ncols)
-    fig, axs = plt().subplots(nrows, ncols, figsize=(3.4 * ncols + 1.0, 2.8 * nrows + 0.4),
+    fig, axs = plt().subplots(nrows, ncols, figsize=(3.4 * ncols + 1.6, 2.8 * nrows + 0.4),
                               squeeze=False, sharex=True, sharey=True)  # fmt: skip
     im = None
     for k, ax in enumerate(axs.flat):
@@ -81,9 +81,10 @@ def _maps(g: pd.DataFrame, phims: list, dur: float, fc: Facet, name: str, ncols:
             ax.set_xlabel("push force (N), forward +", fontsize=10)
         if k % ncols == 0:
             ax.set_ylabel("onset phase (cycle)", fontsize=10)
-    fig.tight_layout(rect=(0, 0, 0.9, 1))
+    right = 1.0 - 1.3 / (3.4 * ncols + 1.6)  # 1.3 in for the colour bar and its labels
+    fig.tight_layout(rect=(0, 0, right, 1))
     if im is not None:
-        cax = fig.add_axes((0.92, 0.2, 0.015, 0.6))
+        cax = fig.add_axes((right + 0.02, 0.2, 0.15 / (3.4 * ncols + 1.6), 0.6))
         bar = fig.colorbar(im, cax=cax)
         bar.set_label("P(walk)", fontsize=10)
         bar.ax.tick_params(labelsize=10)

@@ -46,11 +46,11 @@ def fig_paper3(
             seg = tr[(tr.t_s >= on - 1.0) & (tr.t_s <= on + 4.0)]
             draw_sticks(ax, seg, summ, every_s=0.08, lengths=lengths)
             dur = summ["push"]["duration_s"]
-            ax.set_title(f"{force:+.0f} N for {dur:g} s, {lab}: {summ['outcome']}", fontsize=9)
+            ax.set_title(f"{force:+.0f} N for {dur:g} s, {lab}: {summ['outcome']}", fontsize=10)
             if modulated:
                 draw_knee(axes[2], tr[(tr.t_s >= on - 2.0) & (tr.t_s <= on + 5.0)], summ)
         axes[2].set_title(
-            "knee angle of leg A, modulated walker (● at BSP, dotted φ_c)", fontsize=9
+            "knee angle of leg A, modulated walker (● at BSP, dotted φ_c)", fontsize=10
         )
         # deferred: loads PIL, matplotlib
         from matplotlib.lines import Line2D
@@ -61,7 +61,7 @@ def fig_paper3(
                 Line2D([], [], color="tab:orange", label="leg B"),
                 Line2D([], [], color="k", label="push onset"),
             ],
-            fontsize=7,
+            fontsize=10,
             loc="upper left",
         )
         fig.tight_layout()
@@ -102,13 +102,13 @@ def fig_boundary(out: Path, traces: pd.DataFrame, prov: dict, source: str) -> li
             ax.set_title(
                 f"{r.condition}: walker {int(wid)}, {abs(r.force_N):g} N at phase "
                 f"{r.onset_phase:.3f} (f50 {r.f50_N:.1f} N): {str(r.outcome).replace('_', ' ')}",
-                fontsize=8,
+                fontsize=10,
                 loc="left",
             )
             ax.set_xlabel("")
-            ax.set_ylabel("y (m)", fontsize=7)
-            ax.tick_params(labelsize=7)
-        axes[-1, 0].set_xlabel("x (m)", fontsize=8)
+            ax.set_ylabel("y (m)", fontsize=10)
+            ax.tick_params(labelsize=10)
+        axes[-1, 0].set_xlabel("x (m)", fontsize=10)
         fig.tight_layout()
         tag = "" if traces.model.nunique() == 1 else f"_{slug(model)}"
         name = save(fig, out, f"boundary_strips{tag}")
@@ -150,8 +150,8 @@ def fig_gate(out: Path, traces: pd.DataFrame, model: str, prov: dict, source: st
     if gate not in ("literal", "swap"):
         ax0.step(t, tr.latch_a + 1.2, where="post", color="k", ls=":", lw=1, label="latch (used)")
         ax0.step(t, tr.latch_b, where="post", color="k", ls=":", lw=1)
-    ax0.set_yticks([0, 1, 1.2, 2.2], ["B shut", "B open", "A shut", "A open"], fontsize=7)
-    ax0.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0), frameon=False)
+    ax0.set_yticks([0, 1, 1.2, 2.2], ["B shut", "B open", "A shut", "A open"], fontsize=10)
+    ax0.legend(fontsize=10, loc="upper left", bbox_to_anchor=(1.01, 1.0), frameon=False)
     for leg, col in (("a", "tab:blue"), ("b", "tab:orange")):
         ax1.plot(t, tr[f"knee_{leg}_rad"] / PI, color=col, lw=1, label=f"knee {leg.upper()}")
         tds = touchdowns(tr, leg)
@@ -160,9 +160,9 @@ def fig_gate(out: Path, traces: pd.DataFrame, model: str, prov: dict, source: st
         for x in tds:
             ax0.axvline(x, color=col, lw=0.5, alpha=0.5)
     ax1.axhline(float(mine.phi_normal_rad.iloc[0]) / PI, color="k", ls=":", lw=1, label="φ_c")
-    ax1.set_ylabel("knee (π rad)", fontsize=8)
-    ax1.set_xlabel("t (s)", fontsize=8)
-    ax1.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0), frameon=False)
+    ax1.set_ylabel("knee (π rad)", fontsize=10)
+    ax1.set_xlabel("t (s)", fontsize=10)
+    ax1.legend(fontsize=10, loc="upper left", bbox_to_anchor=(1.01, 1.0), frameon=False)
     fig.tight_layout()
     tag = "" if traces.model.nunique() == 1 else f"_{slug(model)}"
     name = save(fig, out, f"gate{tag}")

@@ -3,6 +3,7 @@ a recovered walker's `phase_shift` against the onset phase of its push, per forc
 
 from __future__ import annotations
 
+import textwrap
 from pathlib import Path
 
 import pandas as pd
@@ -46,10 +47,11 @@ def fig_prc(df: pd.DataFrame, out: Path, source: str) -> tuple[pd.DataFrame, lis
         c for c in t.columns if c not in (FORCE, PHASE, "phase_shift", "n_recovered", "n_walkers")
     ]
     groups = list(t.groupby(facets, sort=True)) if facets else [((), t)]
-    fig, axs = plt().subplots(
-        1, len(groups), figsize=(5.0 * len(groups), 3.6), squeeze=False, sharey=True
-    )
     forces = sorted(f for f in t[FORCE].unique() if f != 0)
+    tall = max(4.4, 1.2 + 0.2 * len(forces))  # in: the legend, one line a force, at 10 pt
+    fig, axs = plt().subplots(
+        1, len(groups), figsize=(5.0 * len(groups), tall), squeeze=False, sharey=True
+    )
     fmax = max(abs(f) for f in forces)
     for ax, (key, g) in zip(axs[0], groups, strict=True):
         key = key if isinstance(key, tuple) else (key,)
@@ -58,15 +60,12 @@ def fig_prc(df: pd.DataFrame, out: Path, source: str) -> tuple[pd.DataFrame, lis
             col = plt().get_cmap("RdBu_r")(0.5 + 0.5 * f / fmax)
             ax.plot(h[PHASE], h.phase_shift, "o-", ms=2.5, lw=1, color=col, label=f"{f:+g} N")
         ax.axhline(0, color="k", lw=0.6)
-        ax.set_xlabel("onset phase (stride from leg A touchdown)", fontsize=8)
-        ax.set_title(
-            ", ".join(
-                f"{c} {v:g}" if isinstance(v, float) else str(v)
-                for c, v in zip(facets, key, strict=True)
-            )
-            or "all walkers",
-            fontsize=8,
+        ax.set_xlabel("onset phase (cycle from leg A touchdown)", fontsize=10)
+        title = ", ".join(
+            f"{c} {v:g}" if isinstance(v, float) else str(v)
+            for c, v in zip(facets, key, strict=True)
         )
+        ax.set_title(textwrap.fill(title, 42) or "all walkers", fontsize=10)
     name = save_panels(fig, axs, "phase shift (cycles, + advance)", out, "prc")
     cap = (
         "Phase response curve: the phase shift of leg A's touchdowns after recovery against "

@@ -4,6 +4,7 @@ captions say what is plotted over what, what a band or bar is, and where it came
 
 from __future__ import annotations
 
+import textwrap
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -115,14 +116,16 @@ def fig_survival(cv: pd.DataFrame, th: pd.DataFrame, fc: Facet) -> list[Figure]:
                 lw=1.2,
             )
         ax.axhline(0.5, color="0.7", lw=0.6, ls=":")
-        ax.set_title(f"{claim.label}\nf50 = {f50_text(fit)}", fontsize=8.5)
+        ax.set_title(
+            f"{claim.label}\n" + textwrap.fill(f"f50 = {f50_text(fit)}", 44), fontsize=10.5
+        )
         ax.set_ylim(-0.05, 1.05)
     for ax in axes.flat[n:]:
         ax.set_visible(False)
     for ax in axes[-1]:
-        ax.set_xlabel("push force |F| (N)", fontsize=8)
+        ax.set_xlabel("push force |F| (N)", fontsize=10)
     for ax in axes[:, 0]:
-        ax.set_ylabel("P(walk)", fontsize=8)
+        ax.set_ylabel("P(walk)", fontsize=10)
     fig.tight_layout()
     name = save(fig, fc.out, f"survival{fc.tag}", svg=True)
     cap = (
@@ -181,7 +184,7 @@ def fig_f50(th: pd.DataFrame, fc: Facet) -> list[Figure]:
         )
     ax.set_xlabel("φ$_m$ / π")
     ax.set_ylabel("f50 (N)")
-    ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0), frameon=False)
+    ax.legend(fontsize=10, loc="upper left", bbox_to_anchor=(1.01, 1.0), frameon=False)
     fig.tight_layout()
     name = save(fig, fc.out, f"f50{fc.tag}", svg=True)
     cap = (
@@ -214,7 +217,7 @@ def pwalk_map(ax, g: pd.DataFrame, xcol: str, ycol: str, yfmt=None):
     return im
 
 
-def ticks(set_ticks, set_labels, vals, fmt, max_ticks=9, fontsize=7):
+def ticks(set_ticks, set_labels, vals, fmt, max_ticks=9, fontsize=10):
     step = max(1, int(np.ceil(len(vals) / max_ticks)))
     idx = np.arange(0, len(vals), step)
     set_ticks(idx)
@@ -281,7 +284,7 @@ def fig_phase(df: pd.DataFrame, best_phim: float | None, fc: Facet) -> list[Figu
     fig, axes = plt().subplots(1, len(conds), figsize=(5 * len(conds), 3.7), squeeze=False)
     for ax, (lab, v) in zip(axes[0], conds, strict=True):
         heat(ax, df[np.isclose(df.phi_m_rad, v)], "force_N", "onset_phase")
-        ax.set_title(f"{lab} = {pi_text(v)}", fontsize=9)
+        ax.set_title(f"{lab} = {pi_text(v)}", fontsize=10)
         ax.set_xlabel("push force (N)")
         ax.set_ylabel("onset phase (cycle)")
     outcome_legend(fig)
@@ -331,7 +334,7 @@ def fig_fall_time(df: pd.DataFrame, fc: Facet) -> list[Figure]:
             ax.hist(x, bins=40, alpha=0.75, color=COLORS[o], label=o.replace("_", " "))
     ax.set_xlabel("time of fall after push onset (s)")
     ax.set_ylabel("walkers")
-    ax.legend(fontsize=8, frameon=False)
+    ax.legend(fontsize=10, frameon=False)
     fig.tight_layout()
     name = save(fig, fc.out, f"fall_time{fc.tag}")
     cap = (

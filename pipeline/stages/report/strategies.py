@@ -144,7 +144,7 @@ def fig_strategies(t: pd.DataFrame, out: Path, source: str) -> list[Figure]:
     base = t[t.baseline].set_index("cell").s50
     t = t.assign(ratio=t.s50 / t.cell.map(base))
     m = t.pivot_table(index="strategy", columns="cell", values="ratio", aggfunc="first")
-    fig, ax = plt().subplots(figsize=(1.0 + 0.9 * m.shape[1], 0.9 + 0.42 * m.shape[0]))
+    fig, ax = plt().subplots(figsize=(1.5 + 1.3 * m.shape[1], 1.4 + 0.42 * m.shape[0]))
     z = np.log2(m.to_numpy(dtype=float))
     im = ax.imshow(z, cmap="RdBu", vmin=-2, vmax=2, aspect="auto")
     for i in range(m.shape[0]):
@@ -156,10 +156,12 @@ def fig_strategies(t: pd.DataFrame, out: Path, source: str) -> list[Figure]:
                 "–" if not np.isfinite(v) else f"{v:.2g}",
                 ha="center",
                 va="center",
-                fontsize=6,
+                fontsize=10,
             )
-    ax.set_xticks(range(m.shape[1]), m.columns, rotation=40, ha="right", fontsize=7)
-    ax.set_yticks(range(m.shape[0]), m.index, fontsize=7)
+    ax.set_xticks(
+        range(m.shape[1]), [c.replace("_", " ") for c in m.columns], rotation=90, fontsize=10
+    )
+    ax.set_yticks(range(m.shape[0]), m.index, fontsize=10)
     fig.colorbar(im, ax=ax, label="log2(s50 / unmodulated s50)", shrink=0.8)
     fig.tight_layout()
     name = save(fig, out, "strategies")

@@ -80,6 +80,8 @@ class Figure:
 
 # what every figure function saves; tests read it (`save` fills it)
 TEXT_OVERLAPS: dict[str, list[tuple[str, str]]] = {}
+MIN_FONT_PT = 10.0  # pt, at the report's display size (the PNG's dpi): readable in a talk
+FONT_SIZES: dict[str, float] = {}  # the smallest text of each saved figure, pt
 
 
 def pi_text(x: float) -> str:
@@ -101,6 +103,7 @@ def plt():
 
     matplotlib.use("Agg")
     matplotlib.rcParams["svg.hashsalt"] = "flexwalk"  # stable SVG ids: same data, same file
+    matplotlib.rcParams["font.size"] = MIN_FONT_PT  # every text of the report at least this
     # deferred: loads PIL, matplotlib
     import matplotlib.pyplot as pyplot
 
@@ -160,8 +163,8 @@ def text_overlaps(fig, pad_px: float = 0.5) -> list[tuple[str, str]]:
 def save_panels(fig, axs, ylabel: str, out: Path, name: str) -> str:
     """A row of panels `axs` (1 x n, sharing y): `ylabel` on the first, the legend right of
     the last, laid out and saved as `name` (`save`)."""
-    axs[0][0].set_ylabel(ylabel, fontsize=8)
-    axs[0][-1].legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0), frameon=False)
+    axs[0][0].set_ylabel(ylabel, fontsize=10)
+    axs[0][-1].legend(fontsize=10, loc="upper left", bbox_to_anchor=(1.01, 1.0), frameon=False)
     fig.tight_layout()
     return save(fig, out, name)
 
@@ -170,6 +173,7 @@ def save(fig, out: Path, name: str, svg: bool = False) -> str:
     """Write `name`.png (and .svg), record its text collisions, close it; the PNG's name."""
     fig.savefig(out / f"{name}.png", dpi=110)
     TEXT_OVERLAPS[f"{name}.png"] = text_overlaps(fig)
+    FONT_SIZES[f"{name}.png"] = min((t.get_fontsize() for t in _drawn_texts(fig)), default=99.0)
     if svg:
         fig.savefig(out / f"{name}.svg", metadata={"Date": None})
     plt().close(fig)
@@ -184,6 +188,6 @@ def outcome_legend(fig) -> None:
         handles=[Patch(color=COLORS[o], label=o.replace("_", " ")) for o in OUTCOMES],
         loc="lower center",
         ncol=5,
-        fontsize=8,
+        fontsize=10,
         frameon=False,
     )
