@@ -185,7 +185,7 @@ def test_report_loads_in_headless_chromium(tmp_path):
     p = subprocess.run(
         [browser, *args, "--dump-dom", probe.as_uri()], capture_output=True, text=True, timeout=120
     )
-    assert "IMAGES-OK" in p.stdout and ":TOC-OK:6" in p.stdout, p.stdout[-2000:] + p.stderr[-2000:]
+    assert "IMAGES-OK" in p.stdout and ":TOC-OK:7" in p.stdout, p.stdout[-2000:] + p.stderr[-2000:]
     subprocess.run(
         [browser, *args, f"--screenshot={shot}", "--window-size=1200,2000", page.as_uri()],
         capture_output=True,

@@ -64,7 +64,7 @@ def f50_text(r) -> str:
     if r.f50_N <= 0:
         return "≤ 0 N (falls unpushed at half the phases)"
     hi = f"{r.f50_ci_high_N:.1f}" if np.isfinite(r.f50_ci_high_N) else "∞"
-    lo = f"{max(r.f50_ci_low_N, 0.0):.1f}" if np.isfinite(r.f50_ci_low_N) else "0.0"
+    lo = f"{max(r.f50_ci_low_N, 0.0):.1f}" if np.isfinite(r.f50_ci_low_N) else "−∞"  # unbounded
     sharp = ", sharp" if r.fit == "separated" else ""
     text = f"{r.f50_N:.1f} N [{lo}, {hi}{sharp}]"
     n_cross = int(getattr(r, "n_crossings", 0) or 0)
@@ -97,24 +97,24 @@ def fig_survival(cv: pd.DataFrame, th: pd.DataFrame, fc: Facet) -> list[Figure]:
         k = c[(c.direction == claim.direction) & np.isclose(c.phi_m_rad, phim)]
         k = k.sort_values("force_N")
         fit = t[(t.direction == claim.direction) & np.isclose(t.phi_m_rad, phim)].iloc[0]
-        err = [np.clip(k.p_walk - k.p_low, 0, None), np.clip(k.p_high - k.p_walk, 0, None)]
-        ax.errorbar(k.force_N, k.p_walk, yerr=err, fmt="o", ms=3, color=col, capsize=1.5, lw=0.8)
+        ax.fill_between(k.force_N, k.p_low, k.p_high, color=col, alpha=0.25, lw=0, step="mid")
+        ax.plot(k.force_N, k.p_walk, "o", ms=3, color=col)
         if fit.fit == "logit":
             f = np.linspace(k.force_N.min(), k.force_N.max(), 400)
             ax.plot(f, 1 / (1 + np.exp(-fit.slope_per_N * (f - fit.f50_N))), "-", color=col, lw=1)
+        ax.axvline(claim.force_N, color="0.4", lw=0.9, ls="--")  # the force the seed names
         if np.isfinite(fit.f50_N) and fit.f50_N > 0:
-            lo = max(fit.f50_ci_low_N, 0.0) if np.isfinite(fit.f50_ci_low_N) else fit.f50_N
-            hi = fit.f50_ci_high_N if np.isfinite(fit.f50_ci_high_N) else fit.f50_N
-            ax.errorbar(
-                [fit.f50_N],
-                [0.5],
-                xerr=[[max(fit.f50_N - lo, 0.0)], [max(hi - fit.f50_N, 0.0)]],
-                fmt="D",
-                ms=5,
-                color="k",
-                capsize=3,
-                lw=1.2,
-            )
+            x0, x1 = float(k.force_N.min()), float(k.force_N.max())
+            lo = max(fit.f50_ci_low_N, 0.0) if np.isfinite(fit.f50_ci_low_N) else x0
+            hi = fit.f50_ci_high_N if np.isfinite(fit.f50_ci_high_N) else x1
+            ax.errorbar([fit.f50_N], [0.5], xerr=[[max(fit.f50_N - lo, 0.0)],
+                        [max(hi - fit.f50_N, 0.0)]], fmt="D", ms=5, color="k", capsize=3,
+                        lw=1.2)  # fmt: skip
+            for end, open_ in ((x0, not np.isfinite(fit.f50_ci_low_N)),
+                               (x1, not np.isfinite(fit.f50_ci_high_N))):  # fmt: skip
+                if open_:  # an unbounded end: an arrow to the edge of the forces tried
+                    ax.annotate("", (end, 0.5), (fit.f50_N, 0.5),
+                                arrowprops={"arrowstyle": "->", "color": "k", "lw": 1.2})  # fmt: skip
         ax.axhline(0.5, color="0.7", lw=0.6, ls=":")
         ax.set_title(
             f"{claim.label}\n" + textwrap.fill(f"f50 = {f50_text(fit)}", 44), fontsize=10.5
@@ -131,10 +131,12 @@ def fig_survival(cv: pd.DataFrame, th: pd.DataFrame, fc: Facet) -> list[Figure]:
     cap = (
         f"P(walk | |F|) for the paper's conditions, {dur:g} s pushes: one panel per condition, "
         f"shared axes. A point is the fraction of the {n_ph} onset phases still walking at the "
-        "end of the run, its bar the 95 % Wilson interval; the line is the logistic fit over "
+        "end of the run, the band the 95 % Wilson interval; the line is the logistic fit over "
         "all phases; the black diamond is f50 (P = 0.5) with its 95 % interval over onset "
         "phases (each phase one sample: the distribution-free interval of the median "
-        "per-phase threshold). "
+        "per-phase threshold), an arrow where an end is unbounded (written −∞ or ∞); the "
+        "dashed line is the force the seed names for the condition (20 N forward "
+        "unmodulated, 150 N otherwise). "
         f"{fc.source}."
     )
     return [Figure(name, "paper", f"Survival curves{fc.title}", cap, svg=True)]
