@@ -11,6 +11,7 @@ import pandas as pd
 
 from kernels.params import PI
 from pipeline.axes import phi_normal_default
+from pipeline.stages.report.style import LEG_COLORS, push_color
 
 
 def touchdowns(trace: pd.DataFrame, leg: str = "a") -> np.ndarray:
@@ -74,8 +75,8 @@ def draw_sticks(
         r = trace.iloc[i]
         hip = np.array([r.x1, r.x2])
         legs = (
-            (r.x3, r.x4, lengths[0], lengths[1], "tab:blue"),
-            (r.x5, r.x6, lengths[2], lengths[3], "tab:orange"),
+            (r.x3, r.x4, lengths[0], lengths[1], LEG_COLORS["a"]),
+            (r.x5, r.x6, lengths[2], lengths[3], LEG_COLORS["b"]),
         )
         for th, sh, lt, ls, col in legs:
             knee = hip + lt * np.array([np.sin(th), -np.cos(th)])
@@ -93,7 +94,7 @@ def draw_sticks(
 
 def draw_knee(ax, trace: pd.DataFrame, summary: dict) -> None:
     t = trace.t_s.to_numpy()
-    ax.plot(t, trace.knee_a_rad / PI, color="tab:blue", lw=1, label="knee A φ")
+    ax.plot(t, trace.knee_a_rad / PI, color=LEG_COLORS["a"], lw=1, label="knee A φ")
     tds = touchdowns(trace, "a")
     tds = tds[tds >= t[0]]
     if len(tds):
@@ -105,11 +106,23 @@ def draw_knee(ax, trace: pd.DataFrame, summary: dict) -> None:
     phi_n = summary.get("phi_normal_rad", phi_normal_default())
     if push.get("phi_c_policy") == "speed" and "phi_cmd_rad" in trace:
         if on is not None:
-            ax.axvspan(on, on + push["duration_s"], color="tab:red", alpha=0.15, label="push")
+            ax.axvspan(
+                on,
+                on + push["duration_s"],
+                color=push_color(push.get("force_N", 0.0)),
+                alpha=0.15,
+                label="push",
+            )
         cmd = trace.phi_cmd_rad.fillna(phi_n).where(t >= (on if on is not None else 0), phi_n)
         ax.step(t, cmd / PI, ":", where="post", color="k", label="φ_c (speed policy)")
     elif on is not None:
-        ax.axvspan(on, on + push["duration_s"], color="tab:red", alpha=0.15, label="push")
+        ax.axvspan(
+            on,
+            on + push["duration_s"],
+            color=push_color(push.get("force_N", 0.0)),
+            alpha=0.15,
+            label="push",
+        )
         tt = np.array([t[0], on, on, on + push["window_s"], on + push["window_s"], t[-1]])
         pm = push["phi_m_rad"]
         ax.plot(
@@ -119,7 +132,7 @@ def draw_knee(ax, trace: pd.DataFrame, summary: dict) -> None:
         ax.axhline(phi_n / PI, ls=":", color="k", label="φ_c")
     ax.set_xlabel("t (s)")
     ax.set_ylabel("knee angle φ (π rad)")
-    ax.legend(loc="upper right", fontsize=10, ncol=4)
+    ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=10, frameon=False)
 
 
 def walker_summary(g: pd.DataFrame) -> dict:
@@ -160,13 +173,13 @@ def animate_walker(
     t = trace.t_s.to_numpy()
     frames = np.searchsorted(t, np.arange(t[0], min(t[-1], t[0] + max_s), 1.0 / fps))
     fig, ax = plt.subplots(figsize=(5, 3.4))
-    (leg_a,) = ax.plot([], [], "-o", color="tab:blue", lw=2, ms=3, label="leg A")
-    (leg_b,) = ax.plot([], [], "-o", color="tab:orange", lw=2, ms=3, label="leg B")
+    (leg_a,) = ax.plot([], [], "-o", color=LEG_COLORS["a"], lw=2, ms=3, label="leg A")
+    (leg_b,) = ax.plot([], [], "-o", color=LEG_COLORS["b"], lw=2, ms=3, label="leg B")
     ax.axhline(0, color="0.3", lw=1)
     ax.set_ylim(-0.1, 1.2)
     ax.set_aspect("equal")
     ax.set_xlabel("x (m)")
-    ax.legend(loc="upper right", fontsize=10)
+    ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=10, frameon=False)
     label = ax.text(0.02, 0.95, "", transform=ax.transAxes, fontsize=10, va="top")
     on = (summary.get("push") or {}).get("onset_s")
 

@@ -13,7 +13,7 @@ from kernels.layout import is_held
 from kernels.params import PI
 from pipeline.analysis.perturbations import KINDS, kind_of, present_kinds, size_rows
 from pipeline.analysis.survival import wilson
-from pipeline.axes import AXIS, DEFAULTS, axis_columns, phi_normal_default
+from pipeline.axes import AXIS, DEFAULTS, axis_columns, label, phi_normal_default
 from pipeline.stages.report.push import pwalk_map
 from pipeline.stages.report.style import DIRECTION_COLORS, Figure, pi_text, plt, policy_color, save
 
@@ -188,7 +188,7 @@ def fig_kind_maps(df: pd.DataFrame, out: Path, source: str) -> list[Figure]:
             fig, ax = plt().subplots(figsize=(7.5, 3.8))
             im = pwalk_map(ax, g, k.column, "phi_m_over_pi", yfmt=lambda v: f"{v:.2f}")
             wtxt = "held for the rest of the run" if is_held(win) else f"for {win:g} s"
-            ax.set_xlabel(f"{k.column} ({k.unit})")
+            ax.set_xlabel(label(k.column))
             ax.set_ylabel("φ$_m$ / π")
             fig.colorbar(im, ax=ax, label="P(walk)")
             fig.tight_layout()

@@ -10,7 +10,7 @@ import pandas as pd
 from kernels.params import PI, Params
 from pipeline.analysis.thresholds import FIG3_PANELS as PANELS
 from pipeline.stages.report.draw import draw_knee, draw_sticks, touchdowns, walker_summary
-from pipeline.stages.report.style import Figure, pi_text, plt, save, slug
+from pipeline.stages.report.style import LEG_COLORS, Figure, pi_text, plt, save, slug
 
 
 def fig_paper3(
@@ -57,12 +57,14 @@ def fig_paper3(
 
         axes[0].legend(
             handles=[
-                Line2D([], [], color="tab:blue", label="leg A"),
-                Line2D([], [], color="tab:orange", label="leg B"),
+                Line2D([], [], color=LEG_COLORS["a"], label="leg A"),
+                Line2D([], [], color=LEG_COLORS["b"], label="leg B"),
                 Line2D([], [], color="k", label="push onset"),
             ],
             fontsize=10,
             loc="upper left",
+            bbox_to_anchor=(1.01, 1.0),
+            frameon=False,
         )
         fig.tight_layout()
         name = save(fig, out, f"fig3{tag}{tag_model}")
@@ -145,14 +147,16 @@ def fig_gate(out: Path, traces: pd.DataFrame, model: str, prov: dict, source: st
     neural_a = g(g(tr.u13) - g(tr.u14))
     neural_b = g(g(tr.u15) - g(tr.u16))
     fig, (ax0, ax1) = plt().subplots(2, 1, figsize=(9, 4.6), sharex=True)
-    ax0.step(t, neural_a + 1.2, where="post", color="tab:blue", label="leg A: g(g(u13) − g(u14))")
-    ax0.step(t, neural_b, where="post", color="tab:orange", label="leg B: g(g(u15) − g(u16))")
+    ax0.step(
+        t, neural_a + 1.2, where="post", color=LEG_COLORS["a"], label="leg A: g(g(u13) − g(u14))"
+    )
+    ax0.step(t, neural_b, where="post", color=LEG_COLORS["b"], label="leg B: g(g(u15) − g(u16))")
     if gate not in ("literal", "swap"):
         ax0.step(t, tr.latch_a + 1.2, where="post", color="k", ls=":", lw=1, label="latch (used)")
         ax0.step(t, tr.latch_b, where="post", color="k", ls=":", lw=1)
     ax0.set_yticks([0, 1, 1.2, 2.2], ["B shut", "B open", "A shut", "A open"], fontsize=10)
     ax0.legend(fontsize=10, loc="upper left", bbox_to_anchor=(1.01, 1.0), frameon=False)
-    for leg, col in (("a", "tab:blue"), ("b", "tab:orange")):
+    for leg, col in (("a", LEG_COLORS["a"]), ("b", LEG_COLORS["b"])):
         ax1.plot(t, tr[f"knee_{leg}_rad"] / PI, color=col, lw=1, label=f"knee {leg.upper()}")
         tds = touchdowns(tr, leg)
         tds = tds[(tds >= t[0]) & (tds <= t[-1])]

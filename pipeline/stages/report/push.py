@@ -336,7 +336,7 @@ def fig_fall_time(df: pd.DataFrame, fc: Facet) -> list[Figure]:
             ax.hist(x, bins=40, alpha=0.75, color=COLORS[o], label=o.replace("_", " "))
     ax.set_xlabel("time of fall after push onset (s)")
     ax.set_ylabel("walkers")
-    ax.legend(fontsize=10, frameon=False)
+    ax.legend(fontsize=10, frameon=False, loc="upper left", bbox_to_anchor=(1.01, 1.0))
     fig.tight_layout()
     name = save(fig, fc.out, f"fall_time{fc.tag}")
     cap = (

@@ -31,6 +31,16 @@ COLORS = {
     "diverged": OKABE_ITO["black"],
 }
 DIRECTION_COLORS = {"forward": OKABE_ITO["vermillion"], "backward": OKABE_ITO["blue"]}
+# the two legs in stick figures, knee traces and the gate figure (the Okabe-Ito pair for
+# "one and the other"; a leg is never a direction or an outcome in the same panel)
+LEG_COLORS = {"a": OKABE_ITO["sky_blue"], "b": OKABE_ITO["orange"]}
+
+
+def push_color(force_n: float) -> str:
+    """A push's span: vermillion forward, blue backward (`DIRECTION_COLORS`)."""
+    return DIRECTION_COLORS["forward" if force_n >= 0 else "backward"]
+
+
 # the paper's four conditions (analysis.thresholds.PAPER), in every figure that shows them
 CONDITION_COLORS = {
     "forward, unmodulated": OKABE_ITO["vermillion"],
