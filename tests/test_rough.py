@@ -117,7 +117,8 @@ def test_mfpt_row_counts_and_no_fall():
     assert r["mfpt_steps"] == 50.0 and r["n_falls"] == 2 and r["censored_fraction"] == 0.5
     none = mfpt_row(np.array([50.0, 50.0]), np.array([0, 0], bool), np.arange(2))
     assert none["mfpt_steps"] == np.inf and none["mfpt_exact_ci_high_steps"] == np.inf
-    assert none["mfpt_exact_ci_low_steps"] == pytest.approx(100 / 3.689, rel=1e-3)
+    # one-sided with no fall: T / (chi2(0.95; 2) / 2), not the two-sided 100 / 3.689
+    assert none["mfpt_exact_ci_low_steps"] == pytest.approx(100 / 2.996, rel=1e-3)
 
 
 def test_a_rough_sweep_reaches_mfpt_csv_and_its_figure(tmp_path):
@@ -153,3 +154,45 @@ def test_an_interval_reaching_resamples_without_a_fall_is_unbounded_not_nan():
     fell = np.array([False] * 18 + [True, True])
     lo, hi = seed_bootstrap(steps, fell, np.arange(20))
     assert np.isfinite(lo) and hi == np.inf
+
+
+def test_few_falls_get_the_exact_interval_and_none_a_one_sided_bound():
+    """Below EXACT_BELOW falls the reported interval is the exact one (the bootstrap over
+    seeds has too few falls to resample); with none it is [2 T / chi2(0.95; 2), inf]."""
+    from scipy.stats import chi2
+
+    from pipeline.analysis.metastability import EXACT_BELOW, mfpt_row
+
+    steps = np.full(100, 95.0)
+    seeds = np.arange(100)
+    none = mfpt_row(steps, np.zeros(100, bool), seeds)
+    assert none["mfpt_ci_method"].startswith("exact")
+    assert none["mfpt_ci_low_steps"] == pytest.approx(2 * 9500 / chi2.ppf(0.95, 2))
+    assert none["mfpt_ci_high_steps"] == np.inf
+    one = np.zeros(100, bool)
+    one[7] = True
+    r = mfpt_row(steps, one, seeds)  # the bootstrap alone gave [3,112, inf]
+    lo, hi = 9500 / (chi2.ppf(0.975, 4) / 2), 9500 / (chi2.ppf(0.025, 2) / 2)
+    assert (r["mfpt_ci_low_steps"], r["mfpt_ci_high_steps"]) == pytest.approx((lo, hi))
+    many = np.zeros(100, bool)
+    many[:EXACT_BELOW] = True
+    assert mfpt_row(steps, many, seeds)["mfpt_ci_method"] == "seed bootstrap"
+
+
+def test_the_reported_interval_covers_at_four_falls():
+    """Geometric walkers (100 terrain seeds, 95 steps each, about 4 falls a draw): the
+    reported 95 % interval covers the true MFPT in at least 93 % of 200 draws."""
+    from pipeline.analysis.metastability import mfpt_row
+
+    rng = np.random.default_rng(4)
+    p = 1 - (1 - 0.04) ** (1 / 95)  # P(fall within 95 steps) = 0.04: 4 falls expected
+    hits, falls = 0, []
+    for _ in range(200):
+        k = rng.geometric(p, size=100).astype(float)
+        fell = k <= 95
+        steps = np.where(fell, k, 95.0)
+        r = mfpt_row(steps, fell, np.arange(100))
+        falls.append(fell.sum())
+        hits += r["mfpt_ci_low_steps"] <= 1 / p <= r["mfpt_ci_high_steps"]
+    assert 3 <= np.mean(falls) <= 5
+    assert hits / 200 >= 0.93, hits

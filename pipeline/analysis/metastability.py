@@ -9,7 +9,8 @@ horizon is right-censored there.
   maximum-likelihood estimate is p = falls / steps (all walkers' steps summed) and the
   MFPT is 1 / p steps. Its interval here resamples the sampling unit, the terrain seed
   (with the onset phases of one seed kept together): a cluster bootstrap of falls / steps
-  over seeds, percentile, `N_BOOT` resamples from a fixed generator. The model's own
+  over seeds, percentile, `N_BOOT` resamples from a fixed generator; below `EXACT_BELOW`
+  falls the exact interval is reported instead (one-sided with none). The model's own
   exact interval (Garwood's chi-square interval for a rate, steps as exposure), which
   treats every step as independent, is kept beside it as ``mfpt_exact_ci_*``.
 - **Kaplan–Meier.** statsmodels' `SurvfuncRight` gives the model-free survival over steps
@@ -27,6 +28,9 @@ from pipeline.axes import PHASE, sampling_units
 
 LEVEL = 0.95
 N_BOOT = 2000
+# below this many falls the seed bootstrap resamples too few to bound anything (1 fall gave
+# [3,112, inf] against the exact [1,695, 373,058]): the exact interval is reported instead
+EXACT_BELOW = 10
 SEED = 20090901  # the bootstrap's generator (fixed: the table is reproducible)
 
 
@@ -39,11 +43,15 @@ def geometric_mfpt(steps: np.ndarray, fell: np.ndarray) -> float:
 
 def exact_interval(steps: np.ndarray, fell: np.ndarray, level: float = LEVEL) -> tuple:
     """Garwood's interval for the MFPT under the geometric (constant-rate) model: the
-    chi-square interval of a Poisson count of falls over the steps as exposure."""
+    chi-square interval of a Poisson count of falls over the steps as exposure. With no
+    fall it is one-sided, [2 T / chi2(level; 2), inf]: the walkers' T steps bound the MFPT
+    from below only."""
     # deferred: loads scipy
     from scipy.stats import chi2
 
     total, d = float(np.sum(steps)), int(np.sum(fell))
+    if d == 0:
+        return (2.0 * total / chi2.ppf(level, 2), float("inf"))
     a = 1.0 - level
     rate_lo = chi2.ppf(a / 2, 2 * d) / (2 * total) if d else 0.0
     rate_hi = chi2.ppf(1 - a / 2, 2 * d + 2) / (2 * total)
@@ -101,17 +109,23 @@ def _pointwise(sf) -> tuple[np.ndarray, np.ndarray]:
 
 
 def mfpt_row(steps: np.ndarray, fell: np.ndarray, seeds: np.ndarray) -> dict:
-    """One condition's MFPT estimates (steps): the geometric MLE with its seed-bootstrap
-    interval and its exact (model) interval, the Kaplan–Meier median, and the counts."""
+    """One condition's MFPT estimates (steps): the geometric MLE with its reported interval
+    (the seed bootstrap from `EXACT_BELOW` falls on, below that the exact interval, which
+    `mfpt_ci_method` names), both intervals apart, the Kaplan–Meier median, the counts."""
     steps, fell = np.asarray(steps, dtype=float), np.asarray(fell, dtype=bool)
-    lo, hi = seed_bootstrap(steps, fell, seeds)
+    blo, bhi = seed_bootstrap(steps, fell, seeds)
     elo, ehi = exact_interval(steps, fell)
+    few = int(fell.sum()) < EXACT_BELOW
+    lo, hi = (elo, ehi) if few else (blo, bhi)
     km = km_curve(steps, fell)
     below = km[km.survival < 0.5]
     return {
         "mfpt_steps": geometric_mfpt(steps, fell),
         "mfpt_ci_low_steps": lo,
         "mfpt_ci_high_steps": hi,
+        "mfpt_ci_method": "exact (few falls)" if few else "seed bootstrap",
+        "mfpt_boot_ci_low_steps": blo,
+        "mfpt_boot_ci_high_steps": bhi,
         "mfpt_exact_ci_low_steps": elo,
         "mfpt_exact_ci_high_steps": ehi,
         "km_median_steps": float(below.steps.iloc[0]) if len(below) else float("nan"),

@@ -81,10 +81,12 @@ def mfpt_html(table: pd.DataFrame) -> str:
             f"<td>{e(f'{d[c]:g}' if isinstance(d[c], float) else str(d[c]))}</td>" for c in cols
         )
         m = d["mfpt_steps"]
+        lo, hi = d["mfpt_ci_low_steps"], d["mfpt_ci_high_steps"]
+        how = "" if d["mfpt_ci_method"] == "seed bootstrap" else " exact"
         txt = (
-            "∞ (no fall)"
+            f"∞ (no fall; ≥ {lo:.0f}, one-sided)"
             if not np.isfinite(m)
-            else f"{m:.1f} [{d['mfpt_ci_low_steps']:.1f}, {d['mfpt_ci_high_steps']:.1f}]"
+            else f"{m:.1f} [{lo:.1f}, {'∞' if not np.isfinite(hi) else f'{hi:.1f}'}]{how}"
         )
         rows.append(
             f"<tr>{cells}<td>{e(txt)}</td><td>{d['n_walkers']}</td><td>{d['n_seeds']}</td>"
@@ -93,8 +95,9 @@ def mfpt_html(table: pd.DataFrame) -> str:
     return (
         "<p>Mean first-passage time (MFPT, steps to fall; Byl &amp; Tedrake 2009) under the "
         "geometric model (falls over steps walked), its 95 % interval from a bootstrap over "
-        "terrain seeds (the sampling unit; mfpt.csv also has the model's exact interval, "
-        "which treats every step as independent, and the Kaplan–Meier median).</p>"
+        "terrain seeds (the sampling unit), or, below 10 falls, where a bootstrap has too few "
+        "to resample, the model's exact (Garwood) interval, marked 'exact', one-sided with no "
+        "fall; mfpt.csv has both intervals and the Kaplan–Meier median.</p>"
         f"<table><tr>{head}<th>MFPT (steps) [95 %]</th><th>walkers</th><th>seeds</th>"
         f"<th>censored</th></tr>{''.join(rows)}</table>"
     )
