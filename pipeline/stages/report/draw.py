@@ -10,7 +10,7 @@ import numpy as np
 import pandas as pd
 
 from kernels.params import PI
-from pipeline.axes import phi_normal_default
+from pipeline.axes import FORCE, phi_normal_default
 from pipeline.stages.report.style import LEG_COLORS, push_color
 
 
@@ -109,7 +109,7 @@ def draw_knee(ax, trace: pd.DataFrame, summary: dict) -> None:
             ax.axvspan(
                 on,
                 on + push["duration_s"],
-                color=push_color(push.get("force_N", 0.0)),
+                color=push_color(push.get(FORCE, 0.0)),
                 alpha=0.15,
                 label="push",
             )
@@ -119,7 +119,7 @@ def draw_knee(ax, trace: pd.DataFrame, summary: dict) -> None:
         ax.axvspan(
             on,
             on + push["duration_s"],
-            color=push_color(push.get("force_N", 0.0)),
+            color=push_color(push.get(FORCE, 0.0)),
             alpha=0.15,
             label="push",
         )
