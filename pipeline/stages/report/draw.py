@@ -104,25 +104,13 @@ def draw_knee(ax, trace: pd.DataFrame, summary: dict) -> None:
     push = summary.get("push") or {}
     on = push.get("onset_s")
     phi_n = summary.get("phi_normal_rad", phi_normal_default())
+    if on is not None:  # the push's span, in its direction's colour
+        span = (on, on + push["duration_s"])
+        ax.axvspan(*span, color=push_color(push.get(FORCE, 0.0)), alpha=0.15, label="push")
     if push.get("phi_c_policy") == "speed" and "phi_cmd_rad" in trace:
-        if on is not None:
-            ax.axvspan(
-                on,
-                on + push["duration_s"],
-                color=push_color(push.get(FORCE, 0.0)),
-                alpha=0.15,
-                label="push",
-            )
         cmd = trace.phi_cmd_rad.fillna(phi_n).where(t >= (on if on is not None else 0), phi_n)
         ax.step(t, cmd / PI, ":", where="post", color="k", label="φ_c (speed policy)")
     elif on is not None:
-        ax.axvspan(
-            on,
-            on + push["duration_s"],
-            color=push_color(push.get(FORCE, 0.0)),
-            alpha=0.15,
-            label="push",
-        )
         tt = np.array([t[0], on, on, on + push["window_s"], on + push["window_s"], t[-1]])
         pm = push["phi_m_rad"]
         ax.plot(
