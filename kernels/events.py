@@ -7,7 +7,7 @@ from __future__ import annotations
 
 from .body import MU_CAP, Kin, contact_forces, contact_terms, rough_level, smooth_terrain
 from .control import speed_command
-from .layout import EXP, SETTLE_COORDS, SETTLE_DISC, D, S
+from .layout import EXP, FAR_M, SETTLE_COORDS, SETTLE_DISC, D, S
 from .neural import HIP_FLEX_A, HIP_FLEX_B
 from .ops import ONSET_EPS, TINY, Num, cosine, let, lets, select, step
 from .params import ParamView, Variant
@@ -28,6 +28,7 @@ def events(s: list, t: Num, p: ParamView, e: list, d: list, v: Variant) -> list:
         d, td, below, real_lift = _contact(d, leg, xf, yf, t, p, e, v)
         if leg == "a":
             td_a = td
+        d = perturbed_steps(d, other, td, xf, q[0], t, e)
         d = _touchdown(d, leg, me, other, td, knee, q[0], t, stat, p, e)
         if v.gate in ("swing_extreme", "flexor_offset", "liftoff"):
             d = _latch(d, leg, below, real_lift, thigh_w, u_flex, t, p, v)
@@ -116,6 +117,27 @@ def _touchdown(
     d[D["knee_sumsq"]] = d[D["knee_sumsq"]] + kb * knee * knee
     d[D["knee_last"]] = select(td, knee, d[D["knee_last"]])
     d[D[f"t_td_{leg}"]] = select(td, t, d[D[f"t_td_{leg}"]])
+    return d
+
+
+def perturbed_steps(d: list, other: float, td: Num, xf: Num, x_hip: Num, t: Num, e: list) -> list:
+    """The steps a walker takes on its perturbation (`steps_to_fall`), read before this
+    touchdown's bookkeeping (`other`: the other leg's code in last_leg): touchdowns from onset on, and on rough ground from the first
+    whose ankle (at `xf` m) is on it. A touchdown is broken when it is the same leg as the
+    last, off the rhythm (its interval more than break_tol of step_ref from it) or not ahead
+    (the hip at `x_hip` m not past where it was at the last touchdown); a run of broken
+    touchdowns (a stumble, a collapse's shuffle) counts as one step, its first."""
+    rough_x = e[EXP["rough_x"]]
+    on_rough = step(xf - rough_x) + step(rough_x - 0.5 * FAR_M)  # level kinds: from onset
+    counts = let(td * step(t - e[EXP["onset"]] + ONSET_EPS) * on_rough)
+    ref = e[EXP["step_ref"]]
+    interval = t - d[D["t_last_td"]]
+    off = step(abs(interval - ref) - e[EXP["break_tol"]] * ref) * step(ref)
+    same = step(abs(d[D["last_leg"]] - other) - 0.5)
+    back = step(d[D["x_last_td"]] - x_hip + TINY)
+    broken = let(step(off + back + same - 0.5))
+    d[D["pert_steps"]] = d[D["pert_steps"]] + counts * (1.0 - broken * d[D["in_break"]])
+    d[D["in_break"]] = select(counts, broken, d[D["in_break"]])
     return d
 
 

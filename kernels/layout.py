@@ -91,6 +91,7 @@ EXP_NAMES: tuple[str, ...] = (
     "patch_mu",  # 1, friction coefficient of the slippery patch (`Variant.contact_friction`)
     "patch_x",  # m, the patch starts here (ground x)
     "patch_end",  # m, and ends here
+    "break_tol",  # 1, a touchdown this far (relative) off step_ref is a broken step
 )
 # Early exit compares these state coordinates with the limit cycle's on its section (leg A
 # touchdown): the body but hip x (which is not periodic) and the neuron potentials ...
@@ -153,6 +154,7 @@ EXP_DEFAULTS = {  # 'no push': what an unnamed input means
     "patch_mu": math.inf,
     "patch_x": FAR_M,
     "patch_end": FAR_M,
+    "break_tol": 0.3,
     **{f"ref_{n}": 0.0 for n in SETTLE_COORDS + SETTLE_DISC},
     **{f"inv_{n}": 0.0 for n in SETTLE_COORDS + SETTLE_DISC},
     **{f"reset_{n}": 0.0 for n in CPG_COORDS},
@@ -202,6 +204,8 @@ GLOBAL_SLOTS = (
     "rcof_peak",  # 1, largest |F_t| / F_n on a foot with >= RCOF_LOAD of body weight
     "rcof_n",  # steps with a foot so loaded (each foot counts)
     "rcof_above",  # of those, steps whose ratio exceeds RCOF_LIMIT
+    "pert_steps",  # steps on the perturbation (`events.perturbed_steps`)
+    "in_break",  # 1: the last of them was broken (a stumble goes on)
 )
 D_NAMES = tuple(f"{s}_{leg}" for leg in "ab" for s in LEG_SLOTS) + GLOBAL_SLOTS
 D = {n: k for k, n in enumerate(D_NAMES)}

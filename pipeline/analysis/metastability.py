@@ -2,7 +2,8 @@
 
 A walker on random ground eventually falls; how many steps it takes on average, its mean
 first-passage time (MFPT), is its robustness. Each walker contributes its `steps_to_fall`
-(touchdowns from onset to the fall) and whether it fell; a walker still walking at the
+(its steps on the rough ground before the fall, a stumble counted once: docs/SCHEMA.md)
+and whether it fell; a walker still walking at the
 horizon is right-censored there.
 
 - **Geometric model.** If every step fails with the same probability p, the censored
@@ -16,7 +17,7 @@ horizon is right-censored there.
 - **Kaplan–Meier.** statsmodels' `SurvfuncRight` gives the model-free survival over steps
   (the figure) and its median, where it falls below 0.5.
 
-All step counts are in steps (touchdowns of either leg).
+All step counts are in steps (`steps_to_fall`'s).
 """
 
 from __future__ import annotations

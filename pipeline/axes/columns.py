@@ -47,8 +47,17 @@ OUTPUTS: tuple[Column, ...] = (
         "steps_to_fall",
         pa.float64(),
         "",
-        "touchdowns of either leg from onset to the fall; for a walker that did not fall, "
-        "to the end of its run (censored there: the outcome is not a fall)",
+        "steps on the perturbation before the fall: touchdowns from onset on (on rough "
+        "ground from the first on it), a run of broken touchdowns (same leg, off the "
+        "rhythm by more than [classify] break_tol, or not ahead) counted once; for a walker "
+        "that did not fall, to the end of its run (censored there)",
+    ),
+    Column(
+        "touchdowns_to_fall",
+        pa.float64(),
+        "",
+        "every touchdown of either leg from onset to the fall or the end (the count "
+        "steps_to_fall refines, kept to show how much the definition matters)",
     ),
     Column(
         "phase_shift",

@@ -28,6 +28,7 @@ class Thresholds:
     min_steps: int = 4  # fewer alternating steps after t_stat is 'stopped'
     recover_tol: float = 0.05  # step period within this fraction of the steady one
     recover_steps: int = 4  # ... for the last this many steps means 'recovered'
+    break_tol: float = 0.3  # a step this far off the steady period is broken (steps_to_fall)
 
     @classmethod
     def from_dict(cls, d: dict) -> Thresholds:

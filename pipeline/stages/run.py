@@ -86,7 +86,8 @@ def run_chunk(
         **{k: m[k] for k in ("distance_m", "mean_speed_mps")},
         "n_steps": m["n_steps"].astype(np.int64),
         **{k: m[k] for k in SUMMARY_COLUMNS},
-        "steps_to_fall": _touchdowns(d) - td0,
+        "steps_to_fall": DiscView(d).pert_steps.astype(float),
+        "touchdowns_to_fall": _touchdowns(d) - td0,
         "phase_shift": _phase_shifts(d, rec, warm, backend, onset, horizon_s, thresholds),
         "friction_ratio_peak": np.where(friction, m["friction_ratio_peak"], np.nan),
         "slip_m": m["slip_m"],
@@ -130,6 +131,7 @@ def _kernel_inputs(
     fixed: dict = {
         "step_ref": cyc.step_s,
         "recover_tol": thresholds.recover_tol,
+        "break_tol": thresholds.break_tol,
         "friction_check": float(friction),
     }
     if early_exit.eps > 0:

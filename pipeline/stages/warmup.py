@@ -38,6 +38,8 @@ STEADY_SUMS = (
     "ds_time",
     "air_time",
     "stat_time",
+    "pert_steps",  # steps on the perturbation (`kernels.events.perturbed_steps`)
+    "in_break",
     # the ground's friction measures (`kernels.events.ground_grip`), from onset or t_stat on
     "slip_m",
     "slip_steps",

@@ -47,7 +47,7 @@ def write_mfpt(df: pd.DataFrame, out: Path, source: str) -> tuple[pd.DataFrame, 
             km = km_curve(h.steps_to_fall.to_numpy(), fell_of(h.outcome))
             col = cmap(i / max(1, len(sigmas) - 1))
             ax.step(km.steps, km.survival, where="post", color=col, label=f"σ = {100 * sg:g} cm")
-        ax.set_xlabel("steps (touchdowns after onset)", fontsize=10)
+        ax.set_xlabel("steps on the rough ground", fontsize=10)
         ax.set_title(_title(cond), fontsize=10)
         ax.set_ylim(-0.02, 1.02)
     name = save_panels(fig, axs, "fraction still walking", out, "mfpt_survival")
