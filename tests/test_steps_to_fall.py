@@ -41,7 +41,9 @@ def _by_hand(v: PackedView, step_ref: float, tol: float) -> tuple[int, int]:
     """(steps, touchdowns) after the onset (the trace's first row) from the trace: each
     touchdown with its leg, hip x and ankle x; on the ground once the ankle is past the
     rough ground's start; a stumble's touchdowns count once."""
-    kin = eq.Kin([v.x1, v.x2, v.x3, v.x4, v.x5, v.x6], [0.0] * 6, eq.ParamView(READING.params.vector()))
+    kin = eq.Kin(
+        [v.x1, v.x2, v.x3, v.x4, v.x5, v.x6], [0.0] * 6, eq.ParamView(READING.params.vector())
+    )
     rough_x = v.x1[0] + DISTANCE
     events = [(v.t[0], "a", v.x1[0], kin.xa[0])]  # the onset is at leg A's touchdown
     for leg, ankle in (("a", kin.xa), ("b", kin.xb)):
@@ -49,7 +51,7 @@ def _by_hand(v: PackedView, step_ref: float, tol: float) -> tuple[int, int]:
         events += [(t[k], leg, v.x1[k], ankle[k]) for k in np.flatnonzero(np.diff(t) != 0) + 1]
     events.sort()
     steps, stumbling, on = 0, False, False
-    for (t0, leg0, x0, _), (t, leg, x, ankle) in zip(events, events[1:]):
+    for (t0, leg0, x0, _), (t, leg, x, ankle) in zip(events[:-1], events[1:], strict=True):
         on = on or ankle >= rough_x
         if not on:
             continue

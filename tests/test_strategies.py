@@ -38,3 +38,41 @@ def test_the_best_knee_per_kind_ranks_an_all_walk_fit_by_its_lower_bound():
     assert list(best.strategy) == ["m, knee, best φ_m"] * 2
     assert best.loc["push", "best_of"] == "m, knee φ_m = 0π"
     assert best.loc["slope", "best_of"] == "m, knee φ_m = 0π"  # all walk beats 0.03 rad
+
+
+def _two_designs(foreign: bool) -> pd.DataFrame:
+    """Rough ground at phase 0 over 12 seeds (seed s walks up to 3 + 0.5 s mm), with its own
+    level walkers; and, with `foreign`, a push grid's 8 onset phases at seed 0, whose
+    unperturbed walkers share every controller column."""
+    rows = []
+    for seed in range(12):
+        for sigma in (0.0, 0.002, 0.004, 0.006, 0.008, 0.01):
+            walks = sigma * 1000 <= 3 + 0.5 * seed
+            rows.append((sigma, float(seed), 0.0, 0.0, walks))
+    if foreign:
+        for ph in np.arange(8) / 8:
+            for f in (0.0, 40.0, 80.0):
+                rows.append((0.0, 0.0, ph, f, f < 60))
+    df = pd.DataFrame(
+        rows, columns=["terrain_sigma_m", "terrain_seed", "onset_phase", "force_N", "w"]
+    )
+    df["outcome"] = np.where(df.pop("w"), "walking", "fell_forward")
+    df["phi_m_rad"], df["window_s"] = 0.05 * PI, 1e9
+    return df
+
+
+def test_rough_grounds_sigma50_takes_size_0_walkers_from_its_own_design():
+    """Issue 35, item 2: the level walkers of another grid (8 phases at seed 0) are not
+    rough ground's sample; the seeds are its unit. With them pooled the interval was
+    [0, inf]; now the estimate is the one of rough ground's design alone, and bounded."""
+    from pipeline.analysis.perturbations import size_estimates
+
+    both = size_estimates(_two_designs(True))
+    alone = size_estimates(_two_designs(False))
+    r = both[both.perturbation == "rough_terrain"].iloc[0]
+    a = alone[alone.perturbation == "rough_terrain"].iloc[0]
+    assert r.n_walkers == a.n_walkers == 72
+    assert (r.s50, r.s50_ci_low, r.s50_ci_high) == (a.s50, a.s50_ci_low, a.s50_ci_high)
+    assert 0.003 < r.s50 < 0.009 and 0.0 < r.s50_ci_low < r.s50_ci_high < 0.01
+    push = both[both.perturbation == "push"]
+    assert len(push) == 1 and push.iloc[0].n_walkers == 24  # its own 8 phases, force 0 once each

@@ -75,7 +75,8 @@ def condition_of(df: pd.DataFrame, k: Kind) -> list[str]:
 
 def size_rows(df: pd.DataFrame, k: Kind, with_phase: bool = False):
     """(condition dict, direction, sizes, walked) per condition and direction of kind `k`;
-    `with_phase` adds each walker's onset phase (None where the dataset has none)."""
+    `with_phase` adds each walker's sampling unit (`design_units`; None where the dataset
+    has none). The size-0 walkers are those of the kind's own design (`own_design`)."""
     kinds = kind_of(df)
     mine = df[(kinds == k.name) | (kinds == "none")]
     by = [
@@ -87,19 +88,55 @@ def size_rows(df: pd.DataFrame, k: Kind, with_phase: bool = False):
     for key, g in groups:
         key = key if isinstance(key, tuple) else (key,)
         cond = dict(zip(by, key, strict=True))
+        g = own_design(g, k)
         v = g[k.column].to_numpy(dtype=float)
         if not (v != k.neutral).any():
             continue
         plus, minus = k.directions
         dirs = ((plus, v >= 0), (minus, v <= 0)) if k.directional else (("-", v == v),)
+        units = design_units(g, k)
         for direction, sel in dirs:
             if (v[sel] != k.neutral).any():
                 walked = (g.outcome.astype(str) == "walking")[sel]
                 if not with_phase:
                     yield cond, direction, k.size(v[sel]), walked
                     continue
-                ph = g[PHASE].to_numpy()[sel] if PHASE in g else None
-                yield cond, direction, k.size(v[sel]), walked, ph
+                yield cond, direction, k.size(v[sel]), walked, None if units is None else units[sel]
+
+
+def _unit_columns(g: pd.DataFrame, k: Kind) -> list[str]:
+    """The sampling-unit columns kind `k`'s perturbed walkers in `g` vary over."""
+    pert = g[g[k.column] != k.neutral]
+    return [c for c in sampling_units() if c in g and pert[c].nunique() > 1]
+
+
+def own_design(g: pd.DataFrame, k: Kind) -> pd.DataFrame:
+    """One condition's walkers of kind `k` with only the size-0 walkers of its own sampling
+    design: those at sampling-unit values (onset phase, terrain seed) that its perturbed
+    walkers use, each distinct walker once. An unperturbed walker of another design (the
+    8 onset phases of a push grid beside rough ground's seeds at phase 0) would otherwise
+    add units the kind never sampled."""
+    pert = g[k.column] != k.neutral
+    units = [c for c in sampling_units() if c in g]
+    keep = pert.copy()
+    zero = ~pert
+    for c in units:
+        zero &= g[c].isin(set(g.loc[pert, c]))
+    keep |= zero
+    axes_cols = [c for c in axis_columns(g.columns)]
+    dup = g.duplicated(subset=axes_cols) & zero  # the same walker from two grids: once
+    return g[keep & ~dup]
+
+
+def design_units(g: pd.DataFrame, k: Kind) -> pd.Series | None:
+    """Each walker's sampling unit for kind `k`'s interval: the terrain seed where the
+    kind's walkers vary over it (rough ground: a seed's phases kept together), else the
+    onset phase; None where the dataset has neither."""
+    cols = _unit_columns(g, k)
+    seed = [c for c in cols if c != PHASE]
+    if seed:
+        return g[seed[0]].reset_index(drop=True)
+    return g[PHASE].reset_index(drop=True) if PHASE in g else None
 
 
 def size_estimates(df: pd.DataFrame) -> pd.DataFrame:
@@ -108,8 +145,11 @@ def size_estimates(df: pd.DataFrame) -> pd.DataFrame:
     out = []
     for k in present_kinds(df):
         for cond, direction, size, walked, ph in size_rows(df, k, with_phase=True):
-            fit = fit_survival(np.asarray(size), np.asarray(walked), phases=ph)
+            units = None if ph is None else np.asarray(ph)
+            fit = fit_survival(np.asarray(size), np.asarray(walked), phases=units)
             f = asdict(fit)
+            if f["interval"] == "phase" and ph is not None and ph.name != PHASE:
+                f["interval"] = "seed"  # the same order-statistic interval, over seeds
             out.append(
                 {
                     "perturbation": k.name,
