@@ -50,3 +50,25 @@ def test_the_sweep_writes_a_signed_phase_shift(tmp_path):
     assert (df[df.force_N == 0].phase_shift == 0.0).all()
     assert by.mean()[30.0] > 0.002 and by.mean()[-30.0] < -0.002
     assert df.phase_shift.abs().max() < 0.5
+
+
+def test_a_held_phi_m_walker_is_compared_with_its_own_condition(tmp_path):
+    """Issue 35, item 3: under phi_m = 0.04 pi held for the rest of the run (a condition with
+    a cycle, and a stride, of its own) an unpushed walker's shift is exactly 0: its reference
+    is its twin, the same condition without a push. Against the reading's unperturbed walker,
+    as before, its lag drifted by the stride difference over the horizon. A pushed walker of
+    that condition is read against the same twin."""
+    cfg = tmp_path / "p.toml"
+    cfg.write_text(
+        "[axes]\nforce_N = [0.0, 30.0]\npush_duration_s = [0.1]\nphi_m_over_pi = [0.04]\n"
+        "window_s = [1e9]\nonset_phase = [0.0, 0.5]\n"
+        "[settings]\nhorizon_s = 8.0\nfig3_traces = false\n"
+    )
+    out = tmp_path / "o"
+    assert main(["sweep", str(cfg), "--out", str(out), "--quiet"]) == 0
+    df = pd.read_parquet(out)
+    assert df.recovered.all()
+    still = df[df.force_N == 0]
+    assert (still.phase_shift == 0.0).all()
+    pushed = df[df.force_N == 30].phase_shift
+    assert pushed.notna().all() and (pushed != 0).all() and pushed.abs().max() < 0.5

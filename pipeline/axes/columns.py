@@ -63,8 +63,10 @@ OUTPUTS: tuple[Column, ...] = (
         "phase_shift",
         pa.float64(),
         "cycles",
-        "a recovered walker's leg-A touchdown phase against the unperturbed walker's "
-        "(positive: advanced), in [-0.5, 0.5); NaN if not recovered",
+        "a recovered walker's leg-A touchdown phase against its own condition's walker "
+        "(the unperturbed one, or under a lasting condition its twin without the "
+        "transients; positive: advanced), in [-0.5, 0.5); NaN if not recovered or the "
+        "condition has no cycle",
     ),
     Column(
         "friction_ratio_peak",

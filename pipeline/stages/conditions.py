@@ -235,4 +235,40 @@ def _cycle_of(tr: np.ndarray, dv: DiscView, inv: np.ndarray):
     return ref, float(dv.step_sum / dv.n_alt)
 
 
-__all__ = ["COORDS", "Cycles", "base_scales", "walker_cycles"]
+TWIN_SAMPLE = 20  # steps between a twin's trace samples (a touchdown time is exact in each)
+
+
+def twin_touchdowns(
+    warm: Warmup, cols: Mapping[str, np.ndarray], t_end: float, backend, h_fall: float
+) -> list[np.ndarray]:
+    """Leg A touchdown times (s, sorted) up to `t_end` of each walker's *twin*: the walker
+    from its own onset snapshot with its condition (`scenario.persistent`) but none of its
+    transients (no push, no window, no patch), the reference a phase shift is read against
+    where the condition has a cycle of its own. Twins with the same inputs and onset are run
+    once (per warm-up, backend and `t_end`: `Warmup.touchdown_cache`)."""
+    twin = {**scenario.persistent(cols), "onset_phase": np.asarray(cols["onset_phase"])}
+    s, d, t0 = scenario.start(warm, twin)
+    p, e = scenario.kernel_inputs(warm.reading, twin, t0, x_onset=s[:, S["x1"]],
+                                  v_steady=warm.speed, cpg_target=warm.cpg_target())  # fmt: skip
+    keys = [
+        bytes(k)
+        for k in batch.row_keys(np.concatenate([p, e[:, :N_EXP_WALKER], t0[:, None]], axis=1))
+    ]
+    tag = ("twin", repr(backend), h_fall, t_end)
+    cache = {k: warm.touchdown_cache.get((*tag, k)) for k in keys}
+    todo = list({k: j for j, k in enumerate(keys) if cache[k] is None}.values())
+    for b in range(0, len(todo), BATCH):
+        rows = np.array(todo[b : b + BATCH])
+        m = max(0, int(np.ceil((t_end - float(t0[rows].min())) / warm.dt)))
+        _, _, tr = backend.simulate(warm.reading, s[rows], p[rows], e[rows], d[rows], m, warm.dt,
+                                    h_fall=h_fall, trace_every=TWIN_SAMPLE,
+                                    n_trace=len(rows))  # fmt: skip
+        assert tr is not None, "a traced run returns its trace"
+        for j, x in zip(rows, tr, strict=True):
+            t_td = PackedView(x[np.isfinite(x[:, 0])]).t_td_a
+            cache[keys[j]] = np.unique(np.concatenate([[t0[j]], t_td[t_td >= t0[j]]]))
+            warm.touchdown_cache[(*tag, keys[j])] = cache[keys[j]]
+    return [cache[k] for k in keys]
+
+
+__all__ = ["COORDS", "Cycles", "base_scales", "twin_touchdowns", "walker_cycles"]

@@ -14,7 +14,7 @@ from kernels.layout import DiscView, S
 from kernels.params import PI
 from pipeline import axes, scenario
 from pipeline.stages.classify import OUTCOMES, Thresholds, outcome, recovered, summarize
-from pipeline.stages.conditions import Cycles, walker_cycles
+from pipeline.stages.conditions import Cycles, twin_touchdowns, walker_cycles
 from pipeline.stages.warmup import Warmup, unperturbed_touchdowns
 
 
@@ -88,7 +88,9 @@ def run_chunk(
         **{k: m[k] for k in SUMMARY_COLUMNS},
         "steps_to_fall": DiscView(d).pert_steps.astype(float),
         "touchdowns_to_fall": _touchdowns(d) - td0,
-        "phase_shift": _phase_shifts(d, rec, warm, backend, onset, horizon_s, thresholds),
+        "phase_shift": _phase_shifts(
+            d, rec, warm, backend, onset, horizon_s, thresholds, cols, cyc
+        ),
         "friction_ratio_peak": np.where(friction, m["friction_ratio_peak"], np.nan),
         "slip_m": m["slip_m"],
         "slip_steps": m["slip_steps"].astype(np.int64),
@@ -174,14 +176,25 @@ def phase_shift(t_td: np.ndarray, ref: np.ndarray, period: float) -> np.ndarray:
     return np.floor(lag + 0.5) - lag
 
 
-def _phase_shifts(d, rec, warm, backend, onset, horizon_s, thresholds) -> np.ndarray:
-    """`phase_shift` of every recovered walker (NaN for the others)."""
+def _phase_shifts(d, rec, warm, backend, onset, horizon_s, thresholds, cols, cyc) -> np.ndarray:
+    """`phase_shift` of every recovered walker against its own condition's walker: the
+    reading's unperturbed walker where the condition is the reading's own, else the walker's
+    twin (`conditions.twin_touchdowns`: its condition without the transients), over that
+    condition's stride. NaN where not recovered or the condition has no cycle."""
     out = np.full(len(rec), np.nan)
-    if np.any(rec):
-        t_end = float(np.max(onset)) + horizon_s + warm.stride_s
+    t_td = DiscView(d).t_td_a
+    t_end = float(np.max(onset)) + horizon_s + warm.stride_s
+    base = rec & (cyc.condition == 0)
+    if np.any(base):
         ref = unperturbed_touchdowns(warm, backend, t_end, thresholds.h_fall_m)
-        t_td = DiscView(d).t_td_a
-        out[rec] = phase_shift(t_td[rec], ref, warm.stride_s)
+        out[base] = phase_shift(t_td[base], ref, warm.stride_s)
+    own = np.flatnonzero(rec & (cyc.condition != 0) & cyc.has_cycle)
+    if len(own):
+        sub = {k: np.asarray(v)[own] for k, v in cols.items()}
+        refs = twin_touchdowns(warm, sub, t_end, backend, thresholds.h_fall_m)
+        for i, ref in zip(own, refs, strict=True):
+            if len(ref) >= 2 and ref[-1] >= t_td[i] - 2.0 * cyc.step_s[i]:  # the twin walked on
+                out[i] = phase_shift(t_td[i : i + 1], ref, 2.0 * cyc.step_s[i])[0]
     return out
 
 
