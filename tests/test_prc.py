@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 import pandas as pd
+import pytest
 
 from pipeline.cli import main
 from pipeline.stages.run import phase_shift
@@ -36,7 +37,8 @@ def test_phase_shift_recovers_a_known_prc():
 
 def test_the_sweep_writes_a_signed_phase_shift(tmp_path):
     """Unperturbed walkers: exactly 0 (their reference is their own trajectory). Short
-    weak pushes: forward advances the gait, backward delays it (mean over 8 phases)."""
+    weak pushes read at the early exit (within the transient, a few seconds after the
+    push): forward advances the gait, backward delays it (mean over 8 phases)."""
     cfg = tmp_path / "p.toml"
     cfg.write_text(
         "[axes]\nforce_N = [-30.0, 0.0, 30.0]\npush_duration_s = [0.1]\n"
@@ -72,3 +74,19 @@ def test_a_held_phi_m_walker_is_compared_with_its_own_condition(tmp_path):
     assert (still.phase_shift == 0.0).all()
     pushed = df[df.force_N == 30].phase_shift
     assert pushed.notna().all() and (pushed != 0).all() and pushed.abs().max() < 0.5
+
+
+def test_the_prc_floor_is_the_control_pushes_rms():
+    """The resolution the report draws: the rms shift of recovered walkers pushed by at most
+    FLOOR_N (not the unpushed, whose shift is 0 by construction, nor the real stimuli)."""
+    from pipeline.stages.report.prc import floor
+
+    df = pd.DataFrame(
+        {
+            "force_N": [0.0, 0.01, -0.01, 0.01, 30.0],
+            "phase_shift": [0.0, 0.003, -0.004, 0.5, 0.2],
+            "recovered": [True, True, True, False, True],
+        }
+    )
+    assert floor(df) == pytest.approx((0.5 * (0.003**2 + 0.004**2)) ** 0.5)
+    assert np.isnan(floor(df[df.force_N.abs() != 0.01]))
