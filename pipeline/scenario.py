@@ -154,7 +154,8 @@ def kernel_inputs(
     """(parameter rows, experiment rows) of walkers `cols` (from `walker_columns`) whose
     perturbation and window begin at `onset` (s). Summaries of the steady part start at
     `t_stat` (s; default: when the push ends). `cpg_target`: the CPG's state on the limit
-    cycle at leg A's touchdown (`kernels.layout.CPG_COORDS`; `Warmup.cpg_target`), or a
+    cycle at leg A's touchdown (`kernels.layout.CPG_COORDS`): one for all walkers
+    (`Warmup.cpg_target`) or one a walker (`conditions.Cycles.cpg`, its condition's), or a
     function that returns it (called only if needed), which a walker with cpg_reset > 0
     needs. `fixed`: further experiment inputs by their
     `kernels.layout.EXP_NAMES` name (step_ref, recover_tol, the early exit's)."""
@@ -168,8 +169,9 @@ def kernel_inputs(
     if np.any(np.asarray(cols["cpg_reset"], dtype=float) != 0):
         if cpg_target is None:
             raise ValueError("cpg_reset: this tool has no limit cycle to reset the CPG to")
-        target = cpg_target() if callable(cpg_target) else cpg_target
-        exp.update({f"reset_{c}": float(v) for c, v in zip(CPG_COORDS, target, strict=True)})
+        target = np.asarray(cpg_target() if callable(cpg_target) else cpg_target, dtype=float)
+        target = np.broadcast_to(target, (n, len(CPG_COORDS)))  # one target, or one a walker
+        exp.update({f"reset_{c}": target[:, k] for k, c in enumerate(CPG_COORDS)})
     exp.update(fixed)
     e = batch.exp_rows(n, **exp)
     p = batch.param_rows(reading, n)

@@ -105,3 +105,36 @@ def test_the_sweep_resets_to_its_warm_ups_touchdown_state(ti_backend):
     no, _ = simulate_one(r, ti_backend, t_end=30.0, values=base)
     yes, _ = simulate_one(r, ti_backend, t_end=30.0, values={**base, "cpg_reset": 1.0})
     assert no["outcome"] == "fell_backward" and yes["outcome"] == "walking"
+
+
+def test_the_reset_aims_at_its_own_conditions_cycle(ti_backend):
+    """Issue 35: under phi_m = 0.04 pi held for the rest of the run the reset's target is
+    that condition's cycle at leg A's touchdown, not the reading's (they differ); an
+    unpushed walker that resets to it walks the condition's own gait (its step period and
+    speed those of the walker that does not reset, to 1e-3; measured 4e-4 and 6e-4), where
+    a reset to the reading's cycle pulled it off it (3e-3 and 2.6e-3)."""
+    import pandas as pd
+
+    from kernels.params import PI
+    from pipeline import scenario
+    from pipeline.stages.classify import Thresholds
+    from pipeline.stages.conditions import walker_cycles
+    from pipeline.stages.run import run_chunk
+    from pipeline.stages.warmup import run_warmup
+
+    warm = run_warmup(READING, ti_backend, 5e-4, 10.0, 0.5)
+    w = {
+        "phi_m": np.full(2, 0.04 * PI),
+        "window_s": np.full(2, 1e9),
+        "cpg_reset": np.array([0.0, 1.0]),
+        "onset_phase": np.zeros(2),
+        "model": np.array([DEFAULT_READING] * 2, dtype=object),
+    }
+    cyc = walker_cycles(warm, scenario.walker_columns(w, 2), 10.0, ti_backend, 0.5)
+    assert cyc.has_cycle.all() and (cyc.condition > 0).all()
+    assert np.array_equal(cyc.cpg[0], cyc.cpg[1])  # one condition: reset or not
+    assert np.max(np.abs(cyc.cpg[1] - warm.cpg_target())) > 0.01
+    df: pd.DataFrame = run_chunk(warm, w, np.arange(2), 10.0, Thresholds(), ti_backend)
+    assert (df.outcome.astype(str) == "walking").all()
+    for c in ("step_period_s", "mean_speed_mps"):
+        assert abs(df[c][1] - df[c][0]) < 1e-3 * abs(df[c][0]), c

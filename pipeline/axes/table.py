@@ -249,7 +249,7 @@ AXES: tuple[Axis, ...] = (
         lo=0.0,
         hi=1.0,
         doc="at each leg A touchdown from onset on, the CPG (neurons 1-12) moves this fraction "
-        "of the way to the limit cycle's state at touchdown (0: none, 1: a full reset)",
+        "of the way to its condition's limit cycle's state at touchdown (0: none, 1: a full reset)",
         strategy="reset",
     ),
     # the controller: the paper's open-loop window, or phi_c from the body speed (seed's outlook)

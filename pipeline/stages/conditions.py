@@ -30,6 +30,7 @@ import numpy as np
 
 from kernels import batch
 from kernels.layout import (
+    CPG_COORDS,
     EXP,
     N_EXP_WALKER,
     SETTLE_COORDS,
@@ -71,14 +72,17 @@ CYCLE_TOL = 0.025
 @dataclass(frozen=True)
 class Cycles:
     """Per walker: its cycle's section state and early-exit scales (n, len(COORDS)), its
-    step period (s), whether it has a cycle to settle on, and its condition's index (0: the
-    reading's own cycle)."""
+    step period (s), whether it has a cycle to settle on, its condition's index (0: the
+    reading's own cycle), and its cycle's CPG state at leg A's touchdown (n,
+    len(CPG_COORDS)): the CPG reset's target, the condition's own (the reading's where the
+    condition has none)."""
 
     ref: np.ndarray
     inv: np.ndarray
     step_s: np.ndarray
     has_cycle: np.ndarray
     condition: np.ndarray
+    cpg: np.ndarray
 
 
 def base_scales(warm: Warmup, speed_policy: bool) -> tuple[np.ndarray, np.ndarray]:
@@ -123,7 +127,9 @@ def walker_cycles(
     `horizon_s`) from every phase of `START_PHASES` (see the module)."""
     settle_s = max(settle_s, HORIZONS * horizon_s)
     n = len(next(iter(cols.values())))
-    cond = scenario.persistent(cols)
+    # a reset walker's cycle is its condition's without the reset: the reset pulls the CPG
+    # to that cycle's own touchdown state, which leaves the cycle itself as it is
+    cond = {**scenario.persistent(cols), "cpg_reset": np.zeros(n)}
     keys, (p, e, s, d, t0) = _keys(warm, cond)
     unperturbed = scenario.own_values(warm.reading, list(cols))
     base_key, _ = _keys(warm, scenario.walker_columns(unperturbed, 1))
@@ -137,6 +143,7 @@ def walker_cycles(
     step_s = np.full(n, warm.step_s)
     has = np.zeros(n, dtype=bool)
     condition = np.zeros(n, dtype=np.int64)
+    cpg = np.tile(warm.cpg_target(), (n, 1))
     todo = []
     for u, k in enumerate(uniq):
         idx = np.flatnonzero(which == u)
@@ -170,9 +177,9 @@ def walker_cycles(
         idx = np.flatnonzero(which == u)
         got = warm.cycle_cache[(repr(backend), h_fall, settle_s, bytes(k))]
         if got is not None:
-            ref[idx], step_s[idx] = got
+            ref[idx], step_s[idx], cpg[idx] = got
             has[idx] = ~none[idx]
-    return Cycles(ref, inv, step_s, has, condition)
+    return Cycles(ref, inv, step_s, has, condition, cpg)
 
 
 def _one_cycle(starts: list, inv: np.ndarray):
@@ -182,11 +189,12 @@ def _one_cycle(starts: list, inv: np.ndarray):
     starts = [x for x in starts if not isinstance(x, str)]
     if len(starts) < 2 or any(x is None for x in starts):
         return None
-    refs = np.array([r for r, _ in starts])
+    refs = np.array([r for r, _, _ in starts])
     ref = refs.mean(axis=0)
     if float(np.max(np.abs(refs - ref) * inv)) > CYCLE_TOL:
         return None  # two gaits, or one still converging
-    return ref, float(np.mean([st for _, st in starts]))
+    cpg = np.mean([c for _, _, c in starts], axis=0)
+    return ref, float(np.mean([st for _, st, _ in starts])), cpg
 
 
 def _condition_cycles(warm, p, e, s, d, t0, scales, backend, h_fall, settle_s) -> list:
@@ -232,24 +240,31 @@ def _cycle_of(tr: np.ndarray, dv: DiscView, inv: np.ndarray):
     ref = x.mean(axis=0)
     if float(np.max(np.abs(x - ref) * inv)) > CYCLE_TOL:
         return None
-    return ref, float(dv.step_sum / dv.n_alt)
+    cpg = np.array([[v[c][i] for c in CPG_COORDS] for i in at]).mean(axis=0)
+    return ref, float(dv.step_sum / dv.n_alt), cpg
 
 
 TWIN_SAMPLE = 20  # steps between a twin's trace samples (a touchdown time is exact in each)
 
 
 def twin_touchdowns(
-    warm: Warmup, cols: Mapping[str, np.ndarray], t_end: float, backend, h_fall: float
+    warm: Warmup,
+    cols: Mapping[str, np.ndarray],
+    t_end: float,
+    backend,
+    h_fall: float,
+    cpg_target: np.ndarray,
 ) -> list[np.ndarray]:
     """Leg A touchdown times (s, sorted) up to `t_end` of each walker's *twin*: the walker
     from its own onset snapshot with its condition (`scenario.persistent`) but none of its
     transients (no push, no window, no patch), the reference a phase shift is read against
     where the condition has a cycle of its own. Twins with the same inputs and onset are run
-    once (per warm-up, backend and `t_end`: `Warmup.touchdown_cache`)."""
+    once (per warm-up, backend and `t_end`: `Warmup.touchdown_cache`). `cpg_target`: each
+    walker's CPG reset target (`Cycles.cpg`)."""
     twin = {**scenario.persistent(cols), "onset_phase": np.asarray(cols["onset_phase"])}
     s, d, t0 = scenario.start(warm, twin)
     p, e = scenario.kernel_inputs(warm.reading, twin, t0, x_onset=s[:, S["x1"]],
-                                  v_steady=warm.speed, cpg_target=warm.cpg_target())  # fmt: skip
+                                  v_steady=warm.speed, cpg_target=cpg_target)  # fmt: skip
     keys = [
         bytes(k)
         for k in batch.row_keys(np.concatenate([p, e[:, :N_EXP_WALKER], t0[:, None]], axis=1))

@@ -148,7 +148,7 @@ def _kernel_inputs(
         onset,
         x_onset=s[:, S["x1"]],
         v_steady=warm.speed,
-        cpg_target=warm.cpg_target(),
+        cpg_target=cyc.cpg,
         **fixed,
     )
 
@@ -191,7 +191,7 @@ def _phase_shifts(d, rec, warm, backend, onset, horizon_s, thresholds, cols, cyc
     own = np.flatnonzero(rec & (cyc.condition != 0) & cyc.has_cycle)
     if len(own):
         sub = {k: np.asarray(v)[own] for k, v in cols.items()}
-        refs = twin_touchdowns(warm, sub, t_end, backend, thresholds.h_fall_m)
+        refs = twin_touchdowns(warm, sub, t_end, backend, thresholds.h_fall_m, cyc.cpg[own])
         for i, ref in zip(own, refs, strict=True):
             if len(ref) >= 2 and ref[-1] >= t_td[i] - 2.0 * cyc.step_s[i]:  # the twin walked on
                 out[i] = phase_shift(t_td[i : i + 1], ref, 2.0 * cyc.step_s[i])[0]

@@ -17,6 +17,7 @@ from kernels.params import PI, Reading
 from pipeline import scenario
 from pipeline.axes import perturbation_axes
 from pipeline.stages.classify import Thresholds, outcome, summarize
+from pipeline.stages.conditions import walker_cycles
 from pipeline.stages.config import Settings
 from pipeline.stages.warmup import run_warmup
 
@@ -91,14 +92,14 @@ def simulate_one(
         s, d, tr0 = _traced(reading, backend, s, p0, e0, d, k_on, dt, thresholds, every)
         parts.append(tr0)
         x_onset = s[:, S["x1"]] if x_onset is None else x_onset
-    p, e = scenario.kernel_inputs(  # the CPG reset's target: the warm-up's, if one is needed
+    p, e = scenario.kernel_inputs(  # the CPG reset's target: its condition's cycle's
         reading,
         cols,
         on,
         x_onset=x_onset,
         v_steady=v_steady,
         t_stat=ts,
-        cpg_target=lambda: warm().cpg_target(),
+        cpg_target=lambda: walker_cycles(warm(), cols, t_end, backend, thresholds.h_fall_m).cpg,
     )
     s1, d1, tr = _traced(reading, backend, s, p, e, d, n_steps - k_on, dt, thresholds, every)
     parts.append(tr)
