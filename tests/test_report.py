@@ -98,28 +98,28 @@ def test_report_files_exist_and_are_referenced(tmp_path):
     for cond, f50, strict, sign, ratio in (
         (
             "forward, unmodulated",
-            "70.0 N [60.0, 80.0, sharp]",
+            "70.0 N [60.0, 80.0, sharp] at 75 %",
             "60 N",
             "yes: f50 interval [60.0, 80.0] below 150",
             "3.50",
         ),
         (
             "forward, φ_m = 0",
-            "110.0 N [100.0, 120.0, sharp]",
+            "110.0 N [100.0, 120.0, sharp] at 75 %",
             "100 N",
             "yes: [100.0, 120.0] above [60.0, 80.0]",
             "0.73",
         ),
         (
             "backward, unmodulated",
-            "130.0 N [120.0, 140.0, sharp]",
+            "130.0 N [120.0, 140.0, sharp] at 75 %",
             "120 N",
             "yes: f50 interval [120.0, 140.0] below 150",
             "n/a",
         ),
         (
             "backward, φ_m = 0.08π",
-            "150.0 N [140.0, 160.0, sharp]",
+            "150.0 N [140.0, 160.0, sharp] at 75 %",
             "140 N",
             "direction only: [140.0, 160.0] overlaps [120.0, 140.0]",
             "n/a",

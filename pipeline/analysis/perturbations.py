@@ -159,6 +159,7 @@ def size_estimates(df: pd.DataFrame) -> pd.DataFrame:
                     "s50": f["f50_N"],
                     "s50_ci_low": f["f50_ci_low_N"],
                     "s50_ci_high": f["f50_ci_high_N"],
+                    "s50_ci_level": f["ci_level"],
                     "fit": f["fit"],
                     "interval": f["interval"],
                     "n_crossings": f["n_crossings"],

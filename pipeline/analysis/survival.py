@@ -95,6 +95,8 @@ class SurvivalFit:
     f50_profile_ci_low_N: float = math.nan  # the profile interval, kept beside
     f50_profile_ci_high_N: float = math.nan
     phase_level: float = math.nan  # the exact coverage of the phase interval
+    # the coverage of f50_ci_*: the phase interval's exact one, else the profile's nominal
+    ci_level: float = LEVEL
     n_phases: int = 0
     non_monotone_phases: int = 0  # phases whose outcomes are not one walk-then-fall step
     phase_resolution_N: float = math.nan  # how well the forces place the phases (N)
@@ -165,6 +167,7 @@ def fit_survival(
             f50_ci_high_N=ph["phase_ci_high_N"],
             interval="phase",
             phase_level=ph["phase_level"],
+            ci_level=ph["phase_level"],
             n_phases=ph["n_phases"],
             non_monotone_phases=ph["non_monotone_phases"],
             phase_resolution_N=ph["phase_resolution_N"],

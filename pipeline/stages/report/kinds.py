@@ -164,8 +164,9 @@ def fig_kinds(est: pd.DataFrame, out: Path, source: str) -> list[Figure]:
         cap = (
             f"{kind.replace('_', ' ')}: s50, the size ({size}, {unit}) that half the onset "
             "phases survive, against φ_m, per direction (forward vermillion, backward blue) "
-            "and φ_m window (dotted: held for the rest of the run). Bars: 95 % interval over "
-            f"onset phases; ▲: every size survived, s50 above the mark. {source}."
+            "and φ_m window (dotted: held for the rest of the run). Bars: the interval over "
+            "onset phases (terrain seeds on rough ground; its coverage: thresholds.csv's "
+            f"ci_level); ▲: every size survived, s50 above the mark. {source}."
         )
         figs.append(Figure(name, "kinds", f"{kind.replace('_', ' ')}: s50 against φ_m", cap, True))
     return figs
@@ -249,7 +250,7 @@ def kinds_html(best: pd.DataFrame) -> str:
     return (
         "<h3>One strategy against several perturbations</h3><p>Per perturbation kind, "
         "direction and φ_m window: the tolerated size s50 unmodulated and at the best φ_m, "
-        "the gain and whether the two 95 % intervals are disjoint (all in "
+        "the gain and whether the two intervals (coverage in thresholds.csv) are disjoint (all in "
         "<a href='perturbations.csv'>perturbations.csv</a>; every s50 in thresholds.csv "
         "with its <code>perturbation</code> and <code>size_unit</code>). The seed's "
         "'consistent strategy' predicts a more extended knee when the body is sped up "

@@ -170,7 +170,12 @@ def _kind_sections(full, other, out: Path, src: str, blocks: dict) -> tuple[pd.D
     best = best_modulation(est, phi_normal_default())
     figs = kfig.fig_kinds(est, out, src) + kfig.fig_kind_maps(full, out, src)
     rest = est[est.perturbation != "push"].rename(
-        columns={"s50": "size_50", "s50_ci_low": "size_50_ci_low", "s50_ci_high": "size_50_ci_high"}
+        columns={
+            "s50": "size_50",
+            "s50_ci_low": "size_50_ci_low",
+            "s50_ci_high": "size_50_ci_high",
+            "s50_ci_level": "ci_level",
+        }
     )
     best.to_csv(out / "perturbations.csv", index=False)
     blocks["kinds"] = kfig.kinds_html(best)
@@ -235,8 +240,8 @@ def _paper_block(df: pd.DataFrame, th: pd.DataFrame, facets: list[str]) -> str:
     return (
         "<p>The seed's push results, quoted as the seed states them, against this sweep. "
         "f50 is the force that half the onset phases survive, from a logistic fit over all "
-        f"{df.onset_phase.nunique()} onset phases. Its 95 % interval takes the onset phase as "
-        "the sampling unit (a fragile phase stays fragile at every force): the "
+        f"{df.onset_phase.nunique()} onset phases. Its interval takes the onset phase as "
+        "the sampling unit, and its coverage (after 'at') is exact (a fragile phase stays fragile at every force): the "
         "distribution-free interval of the median per-phase threshold; thresholds.csv keeps "
         "the profile-likelihood interval, which treats every walker as independent, as "
         "f50_profile_ci_*. 'sharp': walks and falls do not overlap; 'non-monotone': "

@@ -53,6 +53,12 @@ def default_duration(t: pd.DataFrame) -> float | None:
     return d0 if (t.push_duration_s == d0).any() else float(np.sort(t.push_duration_s.unique())[0])
 
 
+def coverage_text(r, column: str = "ci_level") -> str:
+    """' at 87.5 %': an interval's actual coverage, where the row has it."""
+    level = getattr(r, column, None)
+    return f" at {100 * float(level):.3g} %" if level is not None and level == level else ""
+
+
 def f50_text(r) -> str:
     """f50 [low, high] N, or what the fit found instead; never a negative force."""
     if r.fit == "all_walk":
@@ -66,7 +72,7 @@ def f50_text(r) -> str:
     hi = f"{r.f50_ci_high_N:.1f}" if np.isfinite(r.f50_ci_high_N) else "∞"
     lo = f"{max(r.f50_ci_low_N, 0.0):.1f}" if np.isfinite(r.f50_ci_low_N) else "−∞"  # unbounded
     sharp = ", sharp" if r.fit == "separated" else ""
-    text = f"{r.f50_N:.1f} N [{lo}, {hi}{sharp}]"
+    text = f"{r.f50_N:.1f} N [{lo}, {hi}{sharp}]{coverage_text(r)}"
     n_cross = int(getattr(r, "n_crossings", 0) or 0)
     if n_cross > 1:
         at = ", ".join(f"{float(c):.0f}" for c in str(r.crossings_N).split(";"))
@@ -132,9 +138,10 @@ def fig_survival(cv: pd.DataFrame, th: pd.DataFrame, fc: Facet) -> list[Figure]:
         f"P(walk | |F|) for the paper's conditions, {dur:g} s pushes: one panel per condition, "
         f"shared axes. A point is the fraction of the {n_ph} onset phases still walking at the "
         "end of the run, the band the 95 % Wilson interval; the line is the logistic fit over "
-        "all phases; the black diamond is f50 (P = 0.5) with its 95 % interval over onset "
+        "all phases; the black diamond is f50 (P = 0.5) with its interval over onset "
         "phases (each phase one sample: the distribution-free interval of the median "
-        "per-phase threshold), an arrow where an end is unbounded (written −∞ or ∞); the "
+        "per-phase threshold, whose exact coverage, 95 % or more from 6 phases on, "
+        "thresholds.csv gives as ci_level), an arrow where an end is unbounded (written −∞ or ∞); the "
         "dashed line is the force the seed names for the condition (20 N forward "
         "unmodulated, 150 N otherwise). "
         f"{fc.source}."
@@ -191,8 +198,8 @@ def fig_f50(th: pd.DataFrame, fc: Facet) -> list[Figure]:
     name = save(fig, fc.out, f"f50{fc.tag}", svg=True)
     cap = (
         f"f50, the push force that half the onset phases survive, against φ_m, {dur:g} s "
-        "pushes, per direction (forward vermillion, backward blue). Bars: 95 % interval "
-        "over onset phases; band: f90 to f10 (the forces 90 % and 10 % survive); small ▲ on a line: "
+        "pushes, per direction (forward vermillion, backward blue). Bars: the interval "
+        "over onset phases (its coverage: thresholds.csv's ci_level); band: f90 to f10 (the forces 90 % and 10 % survive); small ▲ on a line: "
         "every force survived, f50 above the mark. Large markers: the seed's claims (Sec. 3 "
         "and Fig. 3; the paper table quotes them): ★ a threshold it states, ▽ a push it "
         f"reports toppling the walker, △ one it reports overcome. {fc.source}."

@@ -89,6 +89,7 @@ def strategies_table(df: pd.DataFrame) -> pd.DataFrame:
             "s50": d["s50"],
             "s50_ci_low": d["s50_ci_low"],
             "s50_ci_high": d["s50_ci_high"],
+            "s50_ci_level": d["s50_ci_level"],
             "fit": d["fit"],
             "n_crossings": d["n_crossings"],
             "mfpt_steps": np.nan,

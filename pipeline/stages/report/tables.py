@@ -86,7 +86,8 @@ def _ratio(c: PaperClaim, r) -> str:
 
 
 def summary_table(th: pd.DataFrame, facets: list[str] | None = None) -> pd.DataFrame:
-    """The seed's claims as it states them, against flexwalk: f50 with its 95 % interval,
+    """The seed's claims as it states them, against flexwalk: f50 with its interval and its
+    coverage,
     the strict threshold, whether the sign is reproduced and the ratio of sizes; one row per
     claim and combination of the facet axes."""
     if th.empty or "direction" not in th:
@@ -109,7 +110,7 @@ def summary_table(th: pd.DataFrame, facets: list[str] | None = None) -> pd.DataF
                     "condition": c.label,
                     "the seed states": c.states,
                     "where": c.where,
-                    "flexwalk f50 [95 % interval]": ours,
+                    "flexwalk f50 [interval] at its coverage": ours,
                     "flexwalk strict threshold": strict,
                     "sign reproduced": _sign(c, r, base),
                     "size ratio": _ratio(c, r),
@@ -125,12 +126,12 @@ def threshold_pivot(th: pd.DataFrame, facets: list[str]) -> pd.DataFrame:
     t = th.assign(
         **{
             "φ_m / π": (th.phi_m_rad / PI).round(3),
-            "f50 [95 %]": [f50_text(r) for r in th.itertuples()],
+            "f50 [interval] at coverage": [f50_text(r) for r in th.itertuples()],
         }
     )
     cols = [*facets, "φ_m / π"]
     return t.pivot_table(
-        index=cols, columns=["direction", "push_duration_s"], values="f50 [95 %]", aggfunc="first"
+        index=cols, columns=["direction", "push_duration_s"], values="f50 [interval] at coverage", aggfunc="first"
     )
 
 
