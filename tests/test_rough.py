@@ -196,3 +196,35 @@ def test_the_reported_interval_covers_at_four_falls():
         hits += r["mfpt_ci_low_steps"] <= 1 / p <= r["mfpt_ci_high_steps"]
     assert 3 <= np.mean(falls) <= 5
     assert hits / 200 >= 0.93, hits
+
+
+def test_a_stopped_walker_is_a_first_passage_as_a_push_counts_it():
+    """Issue 35: one rule for 'stopped' everywhere: any outcome but walking is a failure
+    (the push's survival counts walking only), so the MFPT's first passage includes it;
+    only walkers still walking are censored."""
+    import pandas as pd
+
+    from pipeline.analysis.metastability import ended
+
+    o = pd.Series(["walking", "fell_forward", "fell_backward", "stopped", "diverged"])
+    assert ended(o).tolist() == [False, True, True, True, True]
+    m = mfpt_row(np.array([50.0, 10.0, 10.0, 10.0, 10.0]), ended(o), np.arange(5))
+    assert m["n_falls"] == 4 and m["mfpt_steps"] == 90.0 / 4
+
+
+def test_the_km_median_is_statsmodels_quantile():
+    """Issue 35: the KM median is `SurvfuncRight.quantile(0.5)`, with its interval."""
+    from statsmodels.duration.survfunc import SurvfuncRight
+
+    from pipeline.analysis.metastability import km_median
+
+    rng = np.random.default_rng(3)
+    steps = rng.geometric(0.1, 300).astype(float)
+    fell = steps < 40
+    steps = np.minimum(steps, 40.0)
+    med, lo, hi = km_median(steps, fell)
+    sf = SurvfuncRight(steps, fell.astype(float))
+    assert med == sf.quantile(0.5) and lo <= med <= hi
+    assert 5.0 <= med <= 9.0  # the geometric law's median is 7
+    r = mfpt_row(steps, fell, np.arange(300))
+    assert (r["km_median_steps"], r["km_median_ci_low_steps"]) == (med, lo)

@@ -98,6 +98,23 @@ def km_curve(steps: np.ndarray, fell: np.ndarray) -> pd.DataFrame:
     )
 
 
+def km_median(steps: np.ndarray, fell: np.ndarray) -> tuple[float, float, float]:
+    """The Kaplan–Meier median (steps) with its 95 % interval: statsmodels'
+    `SurvfuncRight.quantile(0.5)` and `quantile_ci(0.5)` (Brookmeyer–Crowley, cloglog);
+    NaN where survival never falls below one half, and an unbounded end as inf."""
+    # deferred: loads polars, scipy, statsmodels
+    from statsmodels.duration.survfunc import SurvfuncRight
+
+    if not np.any(fell):
+        return (float("nan"),) * 3
+    sf = SurvfuncRight(np.asarray(steps, float), np.asarray(fell, float))
+    lo, hi = sf.quantile_ci(0.5)
+    med = float(sf.quantile(0.5))
+    if med != med:
+        return (med, float("nan"), float("nan"))
+    return med, float(lo), float(np.inf if hi is None or hi != hi else hi)
+
+
 def _pointwise(sf) -> tuple[np.ndarray, np.ndarray]:
     """Log-log pointwise 95 % band of a `SurvfuncRight` from its Greenwood errors."""
     s, se = np.asarray(sf.surv_prob), np.asarray(sf.surv_prob_se)
@@ -118,8 +135,7 @@ def mfpt_row(steps: np.ndarray, fell: np.ndarray, seeds: np.ndarray) -> dict:
     elo, ehi = exact_interval(steps, fell)
     few = int(fell.sum()) < EXACT_BELOW
     lo, hi = (elo, ehi) if few else (blo, bhi)
-    km = km_curve(steps, fell)
-    below = km[km.survival < 0.5]
+    med, med_lo, med_hi = km_median(steps, fell)
     return {
         "mfpt_steps": geometric_mfpt(steps, fell),
         "mfpt_ci_low_steps": lo,
@@ -129,7 +145,9 @@ def mfpt_row(steps: np.ndarray, fell: np.ndarray, seeds: np.ndarray) -> dict:
         "mfpt_boot_ci_high_steps": bhi,
         "mfpt_exact_ci_low_steps": elo,
         "mfpt_exact_ci_high_steps": ehi,
-        "km_median_steps": float(below.steps.iloc[0]) if len(below) else float("nan"),
+        "km_median_steps": med,
+        "km_median_ci_low_steps": med_lo,
+        "km_median_ci_high_steps": med_hi,
         "n_walkers": int(len(steps)),
         "n_seeds": int(len(np.unique(seeds))),
         "n_falls": int(fell.sum()),
@@ -137,10 +155,11 @@ def mfpt_row(steps: np.ndarray, fell: np.ndarray, seeds: np.ndarray) -> dict:
     }
 
 
-def fell_of(outcome: pd.Series) -> np.ndarray:
-    """A first passage: a fall (forward or backward) or a diverged run."""
-    o = outcome.astype(str)
-    return (o.str.startswith("fell") | (o == "diverged")).to_numpy()
+def ended(outcome: pd.Series) -> np.ndarray:
+    """A first passage: any outcome but walking (a fall, a stop, a diverged run). The one
+    rule of every analysis: a walker that is not walking at the end has failed, as a push's
+    survival counts it (`outcome == "walking"`); only a walker still walking is censored."""
+    return (outcome.astype(str) != "walking").to_numpy()
 
 
 def mfpt_table(df: pd.DataFrame, by: list[str]) -> pd.DataFrame:
@@ -156,7 +175,7 @@ def mfpt_table(df: pd.DataFrame, by: list[str]) -> pd.DataFrame:
         rows.append(
             {
                 **dict(zip(by, key, strict=True)),
-                **mfpt_row(g.steps_to_fall, fell_of(g.outcome), seeds),
+                **mfpt_row(g.steps_to_fall, ended(g.outcome), seeds),
             }
         )
     return pd.DataFrame(rows)
@@ -164,7 +183,7 @@ def mfpt_table(df: pd.DataFrame, by: list[str]) -> pd.DataFrame:
 
 __all__ = [
     "exact_interval",
-    "fell_of",
+    "ended",
     "geometric_mfpt",
     "km_curve",
     "mfpt_row",

@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from pipeline.analysis.metastability import fell_of, km_curve, mfpt_table
+from pipeline.analysis.metastability import ended, km_curve, mfpt_table
 from pipeline.analysis.perturbations import KINDS, condition_of, kind_of
 from pipeline.stages.report.kinds import policy_label
 from pipeline.stages.report.style import Figure, plt, save_panels
@@ -44,7 +44,7 @@ def write_mfpt(df: pd.DataFrame, out: Path, source: str) -> tuple[pd.DataFrame, 
         cmap = plt().get_cmap("viridis")
         for i, sg in enumerate(sigmas):
             h = g[g[SIGMA] == sg]
-            km = km_curve(h.steps_to_fall.to_numpy(), fell_of(h.outcome))
+            km = km_curve(h.steps_to_fall.to_numpy(), ended(h.outcome))
             col = cmap(i / max(1, len(sigmas) - 1))
             ax.step(km.steps, km.survival, where="post", color=col, label=f"σ = {100 * sg:g} cm")
         ax.set_xlabel("steps on the rough ground", fontsize=10)

@@ -14,7 +14,7 @@ import numpy as np
 import pandas as pd
 
 from kernels.params import DEFAULT_READING, PI
-from pipeline.analysis.metastability import fell_of, mfpt_row
+from pipeline.analysis.metastability import ended, mfpt_row
 from pipeline.analysis.perturbations import KINDS, kind_of, size_estimates
 from pipeline.axes import AXES, PHASE, phi_normal_default, sampling_units
 from pipeline.stages.report.kinds import policy_label
@@ -108,7 +108,7 @@ def strategies_table(df: pd.DataFrame) -> pd.DataFrame:
                 g = g[g[c] == d[c]]
             if len(g):
                 seeds = g[SEED].to_numpy()
-                m = mfpt_row(g.steps_to_fall.to_numpy(), fell_of(g.outcome), seeds)
+                m = mfpt_row(g.steps_to_fall.to_numpy(), ended(g.outcome), seeds)
                 row.update(
                     {k: m[k] for k in ("mfpt_steps", "mfpt_ci_low_steps", "mfpt_ci_high_steps")}
                 )
