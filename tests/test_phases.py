@@ -120,3 +120,27 @@ def test_the_walking_set_is_a_list_of_intervals():
     got = walking_set(phis, ok, band=(0.0087, 0.0431))
     assert got == [[0.0087, 0.0431], [0.075, 0.08]]
     assert walking_set(phis, np.zeros(len(phis), bool)) == []
+
+
+def test_a_bracket_straddling_an_interval_end_sets_the_resolution():
+    """Issue 35: 15 phases placed to 2 N around 90-104 N and one tested only at 0, 60 and
+    120 N (walks, walks, falls): its bracket [60, 120] reaches across the interval's lower
+    end, so more forces there can move that end; the resolution is its half-width, 30 N,
+    and the adaptive stop must not call the search converged (it counted only brackets
+    wholly inside: 1 N)."""
+    from pipeline.analysis.phases import phase_interval
+
+    forces, walk, phases = [], [], []
+    grid = np.arange(0.0, 201.0, 2.0)
+    for i in range(15):
+        t = 91.0 + i
+        forces += list(grid)
+        walk += list(grid < t)
+        phases += [i / 16] * len(grid)
+    for f, w in ((0.0, True), (60.0, True), (120.0, False)):
+        forces.append(f)
+        walk.append(w)
+        phases.append(15 / 16)
+    r = phase_interval(np.array(forces), np.array(walk), np.array(phases))
+    assert r["phase_ci_low_N"] < 120.0
+    assert r["phase_resolution_N"] == 30.0

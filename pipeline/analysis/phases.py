@@ -89,7 +89,9 @@ def phase_interval(
     lo = np.sort(b.lo_N.to_numpy())
     hi = np.sort(b.hi_N.to_numpy())
     ci_lo, ci_hi = float(lo[k - 1]), float(hi[n - k])
-    inside = b[(b.lo_N >= ci_lo) & (b.hi_N <= ci_hi)]
+    # every bracket that reaches into the interval, one straddling an end included: where
+    # such a phase's threshold lies inside its bracket moves that end
+    inside = b[(b.hi_N > ci_lo) & (b.lo_N < ci_hi)]
     width = (inside.hi_N - inside.lo_N).to_numpy()
     width = width[np.isfinite(width)]
     return {
@@ -98,8 +100,8 @@ def phase_interval(
         "phase_level": cover,
         "n_phases": n,
         "non_monotone_phases": int((b.errors > 0).sum()),
-        # half the widest bracket inside the interval: how well the force grid places the
-        # phases that set it (more forces narrow this, never the spread over phases)
+        # half the widest bracket reaching into the interval: how well the force grid places
+        # the phases that set it (more forces narrow this, never the spread over phases)
         "phase_resolution_N": float(width.max() / 2) if len(width) else math.inf,
     }
 
