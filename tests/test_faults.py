@@ -349,3 +349,66 @@ def test_cycle_beyond_the_start_band_says_what_the_warm_up_did(capsys):
     assert "15 alternating and 2 same-leg steps" in err
     assert "not necessarily the end of the reading's gait" in err
     assert "Traceback" not in err and err.count("\n") == 1
+
+
+# --- issue 37: nothing lands inside a dataset; readers name a foreign file ----------------
+
+
+@pytest.mark.parametrize(
+    "argv",
+    [
+        ["replay", "{ds}", "3", "--trace", "{ds}/w3.parquet"],  # F1
+        ["replay", "{ds}", "3", "--plot", "{ds}/w3.png"],  # F6
+        ["simulate", "--t-end", "1", "--trace", "{ds}/part-00001.parquet"],  # F7
+        ["simulate", "--t-end", "1", "--plot", "{ds}/sub/w.png"],
+    ],
+)
+def test_no_output_lands_inside_a_dataset(small, tmp_path, capsys, argv):
+    """F1, F6, F7: a trace, plot or animation into (or under) a finished dataset was
+    accepted; afterwards pd.read_parquet(DS) gave 274 rows, or info ended in a traceback,
+    or a finished part was overwritten. Now: exit 2 before any work, the dataset intact."""
+    import pandas as pd
+
+    _, ref = small
+    ds = _copy(ref, tmp_path / "ds")
+    (ds / "sub").mkdir()
+    before = _files(ds)
+    assert main([a.format(ds=ds) for a in argv]) == 2
+    err = capsys.readouterr().err
+    assert "inside the flexwalk dataset" in err and "Traceback" not in err
+    assert _files(ds) == before and len(pd.read_parquet(ds)) == 12
+
+
+def test_a_foreign_file_in_a_dataset_is_named_not_read(small, tmp_path, capsys):
+    """F6: a file flexwalk did not write (put there by hand) made info, report and replay
+    end in ArrowInvalid; now each names it in one line."""
+    _, ref = small
+    ds = _copy(ref, tmp_path / "ds")
+    (ds / "w3.png").write_bytes(b"\x89PNG not parquet")
+    for argv in (
+        ["info", str(ds)],
+        ["report", str(ds), "--out", str(tmp_path / "rep"), "--quiet"],
+        ["replay", str(ds), "3"],
+    ):
+        assert main(argv) == 2, argv
+        err = capsys.readouterr().err
+        assert "w3.png" in err and "flexwalk did not write" in err and "Traceback" not in err
+
+
+@pytest.mark.parametrize("wid", ["9223372036854775808", "-1", "12"])
+def test_a_walker_id_out_of_range_is_one_line(small, capsys, wid):
+    """F8: an ID past int64 gave an OverflowError traceback."""
+    _, ref = small
+    assert main(["replay", str(ref), wid]) == 2
+    err = capsys.readouterr().err
+    last = err.strip().splitlines()[-1]  # argparse's own refusals print the usage first
+    assert "walker" in last.lower() and "Traceback" not in err
+
+
+@pytest.mark.parametrize("flag", ["--dt", "--t-end"])
+def test_a_negative_number_is_read_as_a_value(capsys, flag):
+    """F12: `--dt -1e-4` was 'expected one argument' (argparse took it for an option); now
+    the value is read and refused for what it is."""
+    assert main(["simulate", flag, "-1e-4"]) == 2
+    err = capsys.readouterr().err
+    assert "expected one argument" not in err and flag in err and "Traceback" not in err

@@ -7,6 +7,7 @@ neutral, bench); this module builds the parser and runs a command."""
 from __future__ import annotations
 
 import argparse
+import re
 import sys
 
 from kernels.params import DEFAULT_READING
@@ -65,10 +66,26 @@ def build_parser() -> argparse.ArgumentParser:
     return ap
 
 
+_NEGATIVE = re.compile(r"^-(\d+\.?\d*|\.\d+)([eE][-+]?\d+)?$")  # -1e-4, -.5, -3
+
+
+def _glue_negatives(argv: list[str]) -> list[str]:
+    """`--dt -1e-4` as `--dt=-1e-4`: argparse takes a negative number in scientific notation
+    for an option, and would say 'expected one argument' instead of refusing the value."""
+    out: list[str] = []
+    for a in argv:
+        prev = out[-1] if out else ""
+        if _NEGATIVE.match(a) and prev.startswith("--") and "=" not in prev:
+            out[-1] = f"{prev}={a}"
+        else:
+            out.append(a)
+    return out
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = build_parser()
     try:
-        args = ap.parse_args(argv)
+        args = ap.parse_args(_glue_negatives(sys.argv[1:] if argv is None else list(argv)))
     except SystemExit as e:  # argparse: a usage error (2), --help or --version (0)
         return int(e.code or 0)
     if args.cmd is None:  # no command: the usage and the commands, as a usage error

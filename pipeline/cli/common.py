@@ -153,12 +153,30 @@ def _out_file(path: str | None, flag: str, suffixes: tuple[str, ...]) -> None:
         raise UsageError(f"{flag} {path}: directory {parent} does not exist")
     if not os.access(parent, os.W_OK):
         raise UsageError(f"{flag} {path}: directory {parent} is not writable")
+    refuse_inside_dataset(parent, f"{flag} {path}")
+
+
+def refuse_inside_dataset(d: str | Path, what: str) -> None:
+    """Refuse an output into, or under, a flexwalk dataset: every reader of the dataset
+    (pd.read_parquet on its folder, pyarrow) takes every file in it as part of it. Only the
+    sweep that owns a dataset writes there."""
+    # deferred: loads pyarrow, pandas
+    from pipeline.stages.store import dataset_holding
+
+    held = dataset_holding(d)
+    if held is not None:
+        raise UsageError(
+            f"{what}: inside the flexwalk dataset {held}, which would then read it as part of "
+            "its data; write it outside the dataset"
+        )
 
 
 def _out_dir(path: str, flag: str) -> None:
-    """Refuse an output directory that cannot be one: a file, or under a file."""
+    """Refuse an output directory that cannot be one: a file, under a file, or under a
+    flexwalk dataset (the directory itself may be one: a sweep's own --out)."""
 
     p = Path(path).absolute()
+    refuse_inside_dataset(p.parent, f"{flag} {path}")
     for q in (p, *p.parents):
         if q.exists():
             if not q.is_dir():

@@ -14,6 +14,7 @@ from pipeline.cli.common import (
     _dt,
     _fmt,
     _nonneg_int,
+    _out_dir,
     _out_file,
     _pos,
     _posint,
@@ -27,6 +28,8 @@ def cmd_calibrate(args) -> int:
     from pipeline.tools.calibration import load_calibration
 
     cal = load_calibration(args.config)
+    if args.out:
+        _out_dir(args.out, "--out")
     backend = _backend(args)
     res = run_calibration(
         cal, backend, out=args.out, quiet=args.quiet, generations=args.generations

@@ -257,6 +257,13 @@ def require_dataset(
     man = read_manifest(r)
     if man is None and not parts:
         raise StoreError(f"{r}: not a flexwalk dataset (no _manifest.json, no part files)")
+    foreign = _foreign(r)
+    if foreign:  # pd.read_parquet(r) would read them as data, or fail on them
+        names = ", ".join(p.name for p in foreign[:3]) + (" ..." if len(foreign) > 3 else "")
+        raise StoreError(
+            f"{r}: holds {len(foreign)} file(s) flexwalk did not write ({names}); "
+            "pd.read_parquet reads every file in a dataset's folder, so move them out"
+        )
     if not parts:
         raise StoreError(f"{r}: no part files yet (the sweep has not finished a chunk)")
     if man is None:

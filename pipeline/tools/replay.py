@@ -31,6 +31,8 @@ class ReplayError(ValueError):
 
 def walker_row(results: str | Path, walker_id: int) -> pd.Series:
     """The dataset's row of `walker_id` (ReplayError if there is none)."""
+    if not 0 <= int(walker_id) < 2**63:  # walker ids are int64 from 0
+        raise ReplayError(f"{results}: no walker {walker_id} in this dataset (ids are 0 and up)")
     df = pd.read_parquet(results, filters=[("walker_id", "==", int(walker_id))])
     if df.empty:
         raise ReplayError(f"{results}: no walker {walker_id} in this dataset")
