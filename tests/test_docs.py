@@ -193,3 +193,25 @@ def test_each_study_names_its_readings_and_its_commands_run_them(page):
                 assert models <= named, (page.name, w, models - named)
         if words[:2] in (["flexwalk", "simulate"], ["flexwalk", "cycle"], ["flexwalk", "neutral"]):
             assert DEFAULT_READING in named, (page.name, c)
+
+
+SCRIPTS = sorted((ROOT / "scripts").glob("*.py"))
+
+
+@pytest.mark.parametrize("script", SCRIPTS, ids=lambda p: p.name)
+def test_every_script_imports_and_says_how_to_run_it(script, monkeypatch, capsys):
+    """Issue 37, F5: scripts the docs name ended in ImportError (`from pipeline import
+    store`). Each imports as a module (its top-level imports resolve), has a docstring that
+    says how to run it, and one with an argparse command line answers --help."""
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location(f"script_{script.stem}", script)
+    assert spec and spec.loader
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    assert (mod.__doc__ or "").strip(), script.name
+    if "argparse" in script.read_text() and hasattr(mod, "main"):
+        monkeypatch.setattr("sys.argv", [script.name, "--help"])
+        with pytest.raises(SystemExit) as e:
+            mod.main()
+        assert e.value.code == 0 and "usage" in capsys.readouterr().out.lower()

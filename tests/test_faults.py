@@ -412,3 +412,33 @@ def test_a_negative_number_is_read_as_a_value(capsys, flag):
     assert main(["simulate", flag, "-1e-4"]) == 2
     err = capsys.readouterr().err
     assert "expected one argument" not in err and flag in err and "Traceback" not in err
+
+
+@pytest.mark.parametrize("axis", ["force_N", "sustained_force_N", "gust_force_N"])
+def test_a_force_beyond_the_bodys_scale_is_refused(axis):
+    """F9: gust_force_N = 1e9 was accepted; its diverged walkers carried distance_m -1074 m
+    under a forward force. A force axis is bounded at 10 kN (15x body weight)."""
+    with pytest.raises(InputError, match=axis):
+        config_from_dict({"axes": {axis: [1e9]}}, "c.toml")
+    config_from_dict({"axes": {axis: [9e3]}}, "c.toml")  # within the bound
+
+
+def test_a_diverged_walker_has_no_distance_or_speed(ti_backend):
+    """F9: a diverged walker's distance and speed are NaN, not a number (a ground 10^4
+    times stiffer than the model's diverges at dt = 5e-4 s)."""
+    import numpy as np
+
+    from kernels.params import DEFAULT_READING, load_reading
+    from pipeline.stages.classify import Thresholds
+    from pipeline.stages.run import run_chunk
+    from pipeline.stages.warmup import run_warmup
+
+    r = load_reading(DEFAULT_READING)
+    warm = run_warmup(r, ti_backend, 5e-4, 10.0, 0.5)
+    w = {"params.kg": np.array([1e10, r.params.kg]), "onset_phase": np.zeros(2),
+         "model": np.array([DEFAULT_READING] * 2, dtype=object)}  # fmt: skip
+    df = run_chunk(warm, w, np.arange(2), 2.0, Thresholds(), ti_backend)
+    gone = df.outcome.astype(str) == "diverged"
+    assert gone.tolist() == [True, False]
+    assert df.distance_m[gone].isna().all() and df.mean_speed_mps[gone].isna().all()
+    assert df.distance_m[~gone].notna().all()

@@ -9,6 +9,10 @@ from kernels.layout import REST_OF_RUN_S
 from kernels.params import DEFAULT_READING, PI, Params
 from pipeline.axes.axis import Axis
 
+# N: a horizontal hip force beyond this is outside the body's scale (about 15x the weight
+# of the 70 kg walker); it integrates to a diverged state, not to a gait result
+MAX_FORCE_N = 1e4
+
 # The push experiment of the paper (Section 3), plus the model reading.
 AXES: tuple[Axis, ...] = (
     Axis(
@@ -17,6 +21,8 @@ AXES: tuple[Axis, ...] = (
         "push force (N)",
         0.0,
         exp="force",
+        lo=-MAX_FORCE_N,
+        hi=MAX_FORCE_N,
         doc="horizontal hip push, forward positive",
         perturbation="push",
         directions=("forward", "backward"),
@@ -84,6 +90,8 @@ AXES: tuple[Axis, ...] = (
         "sustained force (N)",
         0.0,
         exp="sustained",
+        lo=-MAX_FORCE_N,
+        hi=MAX_FORCE_N,
         doc="constant horizontal hip force from onset on (wind), forward positive",
         perturbation="sustained_force",
         directions=("forward", "backward"),
@@ -94,6 +102,8 @@ AXES: tuple[Axis, ...] = (
         "gust force (N)",
         0.0,
         exp="gust",
+        lo=-MAX_FORCE_N,
+        hi=MAX_FORCE_N,
         doc="periodic gusts from onset on: this horizontal hip force for the first half of "
         "each gust period, none for the second (a square wave), forward positive",
         perturbation="gust",

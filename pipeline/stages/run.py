@@ -98,6 +98,9 @@ def run_chunk(
         "rcof_above_frac": m["rcof_above_frac"],
     }
     assert list(metrics) == [c.name for c in axes.OUTPUTS], "axes.OUTPUTS and run_chunk differ"
+    gone = np.asarray(metrics["outcome"] == "diverged")  # a diverged state measures nothing
+    for k in ("distance_m", "mean_speed_mps"):
+        metrics[k] = np.where(gone, np.nan, np.asarray(metrics[k], dtype=float))
     data.update(metrics)
     df = pd.DataFrame(data)
     if trace_every:
