@@ -45,6 +45,21 @@ class BackendError(RuntimeError):
     """The requested Taichi backend cannot be used."""
 
 
+def _usable_threads(threads: int | None) -> int | None:
+    """The thread count to start Taichi with: more than the machine's cores is warned about
+    and cut to them; the core count itself is Taichi's default (None), so that it shares the
+    default's compiled kernels (the offline cache is keyed on the thread count: another
+    count compiles every kernel again, about 28 s against 2.4 s)."""
+    cores = os.cpu_count() or 1
+    if threads is None:
+        return None
+    if int(threads) > cores:
+        print(f"flexwalk: warning: --threads {threads}: this machine has {cores} cores; "
+              f"using {cores}", file=sys.stderr)  # fmt: skip
+        return None
+    return None if int(threads) == cores else int(threads)
+
+
 def init(
     arch: str = "cpu",
     threads: int | None = None,
@@ -71,6 +86,7 @@ def init(
         raise BackendError(f"precision: must be 'f64' or 'f32', got {precision!r}")
     if threads is not None and int(threads) < 1:
         raise BackendError(f"--threads: must be >= 1, got {threads}")
+    threads = _usable_threads(threads)
 
     quiet = "TI_LOG_LEVEL" not in os.environ
     if quiet:  # no info line about the redirected stdout while Taichi is imported

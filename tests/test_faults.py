@@ -442,3 +442,15 @@ def test_a_diverged_walker_has_no_distance_or_speed(ti_backend):
     assert gone.tolist() == [True, False]
     assert df.distance_m[gone].isna().all() and df.mean_speed_mps[gone].isna().all()
     assert df.distance_m[~gone].notna().all()
+
+
+def test_more_threads_than_cores_are_warned_about_and_cut(monkeypatch, capsys):
+    """F11: --threads 999 on 2 cores was accepted silently, and every new count compiled the
+    kernel again. Above the core count: a warning and the cores; the core count itself is
+    the default (the cached kernels)."""
+    from kernels.taichi_backend import _usable_threads
+
+    monkeypatch.setattr("os.cpu_count", lambda: 2)
+    assert _usable_threads(999) is None and "has 2 cores; using 2" in capsys.readouterr().err
+    assert _usable_threads(2) is None and _usable_threads(None) is None
+    assert _usable_threads(1) == 1 and capsys.readouterr().err == ""
