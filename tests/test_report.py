@@ -2,8 +2,10 @@
 
 import html as html_lib
 import re
+import shlex
 import shutil
 import subprocess
+from pathlib import Path
 
 import numpy as np
 import pandas as pd
@@ -313,8 +315,21 @@ def test_boundary_walkers_are_those_nearest_each_f50_with_their_replay_command(t
     assert set(fw0[fw0.force_N == 120.0].outcome) == {"fell_forward"}
     w = df.set_index("walker_id").loc[fw0.walker_id]  # the ids are the dataset's own rows
     assert (w.force_N.to_numpy() == fw0.force_N.to_numpy()).all()
-    assert (bw.replay == [f"flexwalk replay {res} {i}" for i in bw.walker_id]).all()
-    assert f"flexwalk replay {res} {int(fw0.walker_id.iloc[0])}" in page.read_text()
+    q = shlex.quote(str(Path(res).resolve()))  # F13: absolute and quoted
+    assert (bw.replay == [f"flexwalk replay {q} {i}" for i in bw.walker_id]).all()
+    assert f"flexwalk replay {q} {int(fw0.walker_id.iloc[0])}" in page.read_text()
+
+
+def test_a_replay_command_survives_a_path_with_spaces(tmp_path):
+    """F13: the report's replay commands were unquoted and relative to the cwd."""
+    import shlex as sh
+
+    from pipeline.stages.report.tables import replay_command
+
+    cmd = replay_command(tmp_path / "my results" / "run 1", 7)
+    words = sh.split(cmd)
+    assert words[:2] == ["flexwalk", "replay"] and words[3] == "7"
+    assert words[2] == str((tmp_path / "my results" / "run 1").resolve())
 
 
 def _rich(tmp_path):

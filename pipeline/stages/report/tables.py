@@ -4,6 +4,7 @@ boundary walkers, and the facets the figures are drawn apart for."""
 from __future__ import annotations
 
 import html
+import shlex
 from pathlib import Path
 
 import numpy as np
@@ -171,8 +172,9 @@ def table_html(t: pd.DataFrame) -> str:
 
 
 def replay_command(results: str | Path, walker_id: int) -> str:
-    """The shell command that re-runs one walker of the dataset `results`."""
-    return f"flexwalk replay {results} {int(walker_id)}"
+    """The shell command that re-runs one walker of the dataset `results`: its absolute
+    path, quoted for the shell (a path with spaces, a report read from another folder)."""
+    return f"flexwalk replay {shlex.quote(str(Path(results).resolve()))} {int(walker_id)}"
 
 
 BOUNDARY_FIELDS = (
