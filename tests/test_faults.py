@@ -454,3 +454,24 @@ def test_more_threads_than_cores_are_warned_about_and_cut(monkeypatch, capsys):
     assert _usable_threads(999) is None and "has 2 cores; using 2" in capsys.readouterr().err
     assert _usable_threads(2) is None and _usable_threads(None) is None
     assert _usable_threads(1) == 1 and capsys.readouterr().err == ""
+
+
+def test_the_wording_of_f14(small, tmp_path, capsys):
+    """F14: 'φ_b openπ', 'φ_b n/aπ', '0 walkers/s' on a resume, 'at most about 0 s', and
+    compare's φ_m in rad."""
+    from pipeline.cli.datasets import _estimate
+    from pipeline.cli.studies import _edge
+    from pipeline.stages.config import load_config
+
+    assert _edge(None, True, "below") == "open (walks at every φ_c below the scan)"
+    assert _edge(None, False, "above") == "none (no walking φ_c)"
+    assert _edge(0.0612, False, "above") == "0.061π"
+    cfg_path, ref = small
+    assert "at most about a second" in _estimate(load_config(cfg_path), 2)
+    capsys.readouterr()
+    assert main(["sweep", str(cfg_path), "--out", str(ref)]) == 0  # all done: a resume
+    err = capsys.readouterr().err
+    assert "nothing to run (every chunk was done)" in err and "0 walkers/s" not in err
+    assert main(["compare", str(ref), str(ref)]) == 0
+    out = capsys.readouterr().out
+    assert "forward, φ_m 0.05π: f50" in out and "phi_m_rad 0.1571" not in out

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import math
 import os
 import sys
 from dataclasses import replace
@@ -147,12 +148,17 @@ def _print_summary(cfg, stats: dict, out: str, report) -> None:
     # deferred: loads pandas, pyarrow
     from pipeline.stages.store import outcome_counts
 
-    rate = stats["walkers_run"] / stats["wall_s"] if stats["wall_s"] else float("nan")
+    ran = stats["walkers_run"]
+    rate = (
+        f"{ran / stats['wall_s']:.0f} walkers/s"
+        if ran and stats["wall_s"]
+        else "nothing to run (every chunk was done)"
+    )
     counts = ", ".join(f"{k} {v}" for k, v in outcome_counts(out).items())
     print(
         f"{cfg.name}: {stats['walkers']} walkers in {stats['chunks']} chunks "
         f"({stats['chunks_skipped']} already done), {stats['wall_s']:.1f} s wall, "
-        f"{rate:.0f} walkers/s\n  outcomes: {counts}\n  dataset: {out}"
+        f"{rate}\n  outcomes: {counts}\n  dataset: {out}"
         + (f"\n  report: {report}" if report else ""),
         file=sys.stderr,
     )
@@ -167,7 +173,15 @@ def _estimate(cfg, threads: int) -> str:
     st = cfg.settings
     steps = cfg.n_walkers * st.horizon_s / st.dt_s
     t = steps / (STEPS_PER_S_PER_THREAD * threads)
-    text = f"{t:.0f} s" if t < 120 else f"{t / 60:.0f} min" if t < 7200 else f"{t / 3600:.1f} h"
+    text = (
+        "a second"
+        if t < 1.5
+        else f"{t:.0f} s"
+        if t < 120
+        else f"{t / 60:.0f} min"
+        if t < 7200
+        else f"{t / 3600:.1f} h"
+    )
     return (
         f"{cfg.name}: {cfg.n_walkers:,} walkers, {st.horizon_s:g} s each after onset; at "
         f"most about {text} on {threads} thread(s) (early exit shortens it)"
@@ -212,7 +226,7 @@ def cmd_compare(args) -> int:
     )
     for r in res["thresholds"]:
         cond = ", ".join(
-            f"{k} {_g(v)}"
+            f"φ_m {v / math.pi:.3g}π" if k == "phi_m_rad" else f"{k} {_g(v)}"
             for k, v in r.items()
             if k not in ("direction",) and not k.startswith(("f50", "largest", "disjoint"))
         )

@@ -12,7 +12,6 @@ from pipeline.cli.common import (
     _angle,
     _backend,
     _dt,
-    _fmt,
     _nonneg_int,
     _out_dir,
     _out_file,
@@ -74,6 +73,14 @@ def cmd_cycle(args) -> int:
     return 0
 
 
+def _edge(over_pi, open_: bool, side: str) -> str:
+    """A walking band's edge in words: '0.061π', 'open (walks at every φ_c below the scan)',
+    or 'none' (no walking φ_c found)."""
+    if open_:
+        return f"open (walks at every φ_c {side} the scan)"
+    return "none (no walking φ_c)" if over_pi is None else f"{over_pi:.3f}π"
+
+
 def cmd_neutral(args) -> int:
     # deferred: loads pyarrow
     from pipeline.tools.neutral import KINDS, NeutralSettings, neutral_band
@@ -115,9 +122,9 @@ def cmd_neutral(args) -> int:
         f"{res['resolution_over_pi']:.1e}π"
     )
     for r in res["bands"]:
-        lo = "open" if r["band_open_below"] else _fmt(r["phi_b_over_pi"])
-        hi = "open" if r["band_open_above"] else _fmt(r["phi_f_over_pi"])
-        line = f"  {r['size']:>8g}: φ_b {lo}π, φ_f {hi}π, normal φ_c walks: {r['normal_walks']}"
+        lo = _edge(r["phi_b_over_pi"], r["band_open_below"], "below")
+        hi = _edge(r["phi_f_over_pi"], r["band_open_above"], "above")
+        line = f"  {r['size']:>8g}: φ_b {lo}, φ_f {hi}, normal φ_c walks: {r['normal_walks']}"
         ws = r.get("walking_set_over_pi", [])
         if len(ws) > 1:  # islands beside the band: the set, not one interval
             line += "; walking set " + " ∪ ".join(f"[{a:.4f}, {b:.4f}]π" for a, b in ws)
