@@ -475,3 +475,61 @@ def test_the_wording_of_f14(small, tmp_path, capsys):
     assert main(["compare", str(ref), str(ref)]) == 0
     out = capsys.readouterr().out
     assert "forward, φ_m 0.05π: f50" in out and "phi_m_rad 0.1571" not in out
+
+
+def _race_for_the_lock(out: str, q, ready, go) -> None:  # a spawned writer (picklable)
+    import time
+
+    from pipeline.stages.files import DirLock
+    from pipeline.stages.store import StoreError
+
+    ready.release()
+    go.wait()  # both start together: the race is real
+    try:
+        with DirLock(out):
+            q.put("won")
+            time.sleep(0.5)
+    except StoreError:
+        q.put("busy")
+
+
+def test_an_empty_lock_being_written_is_held_and_a_stale_one_goes_to_one_writer(tmp_path):
+    """The lock: an empty _lock.json (a writer between O_EXCL and its write) was taken over
+    as stale; now one younger than a second is held. And two processes racing on a stale
+    lock (its PID gone): exactly one wins, five times over."""
+    import json
+    import multiprocessing as mp
+    import os
+    import time
+
+    from pipeline.stages.files import LOCK, DirLock
+    from pipeline.stages.store import StoreError
+
+    out = tmp_path / "ds"
+    out.mkdir()
+    (out / LOCK).write_text("")
+    with pytest.raises(StoreError, match="being written"):
+        DirLock(out).__enter__()
+    old = time.time() - 5
+    os.utime(out / LOCK, (old, old))  # an empty lock left by a writer killed long ago
+    with DirLock(out):
+        pass
+    ctx = mp.get_context("spawn")
+    dead = ctx.Process(target=time.sleep, args=(0,))
+    dead.start()
+    dead.join()
+    for _ in range(5):
+        (out / LOCK).write_text(json.dumps({"pid": dead.pid, "host": os.uname().nodename}))
+        q, ready, go = ctx.Queue(), ctx.Semaphore(0), ctx.Event()
+        ps = [
+            ctx.Process(target=_race_for_the_lock, args=(str(out), q, ready, go)) for _ in range(2)
+        ]
+        for p in ps:
+            p.start()
+        for _ in ps:
+            ready.acquire()
+        go.set()
+        for p in ps:
+            p.join(30)
+        got = sorted(q.get(timeout=5) for _ in ps)
+        assert got == ["busy", "won"], got

@@ -54,6 +54,10 @@ def _pid_alive(pid: int) -> bool:
     return True
 
 
+FRESH_S = 1.0  # s: an unreadable lock younger than this is one being written, not stale
+TAKEOVER = ".takeover"  # suffix of the lock's take-over mutex (`DirLock`)
+
+
 def _lock_holder(out: Path) -> dict | None:
     """The live writer holding `out`'s lock, or None (no lock, or a stale one)."""
     p = out / LOCK
@@ -61,8 +65,14 @@ def _lock_holder(out: Path) -> dict | None:
         info = json.loads(p.read_text())
     except FileNotFoundError:
         return None
-    except ValueError:
-        return None  # half-written by a writer killed at that moment: stale
+    except ValueError:  # empty or half-written: a writer between O_EXCL and its write ...
+        try:
+            young = time.time() - p.stat().st_mtime < FRESH_S
+        except FileNotFoundError:
+            return None
+        if young:  # ... is writing it now: held
+            return {"pid": "?", "host": "?", "since": "just now (the lock is being written)"}
+        return None  # ... or was killed at that moment: stale
 
     if info.get("host") == socket.gethostname() and not _pid_alive(int(info.get("pid", -1))):
         return None
@@ -81,6 +91,30 @@ def _busy(out: Path, holder: dict) -> StoreError:
             f"{out / LOCK} and run the same command again to resume"
         )
     return StoreError(msg)
+
+
+def _take_over(out: Path) -> bool:
+    """Remove a stale lock of `out`, if this process wins the take-over: only the holder of
+    the O_EXCL mutex `_lock.json.takeover` may unlink the lock, after checking again that it
+    is stale, so two writers that both found it stale never unlink each other's new lock.
+    False: another writer holds the mutex (one left by a killed writer expires in 5 s)."""
+    t = out / (LOCK + TAKEOVER)
+    try:
+        fd = os.open(t, os.O_CREAT | os.O_EXCL | os.O_WRONLY, 0o644)
+    except FileExistsError:
+        try:
+            if time.time() - t.stat().st_mtime > 5.0:
+                t.unlink(missing_ok=True)
+        except FileNotFoundError:
+            pass
+        return False
+    os.close(fd)
+    try:
+        if _lock_holder(out) is None:
+            (out / LOCK).unlink(missing_ok=True)  # stale: its writer is gone
+        return True
+    finally:
+        t.unlink(missing_ok=True)
 
 
 class DirLock:
@@ -102,18 +136,22 @@ class DirLock:
             "since": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
         }
         p = self.out / LOCK
-        for _ in range(2):
+        for _ in range(3):
             try:
                 fd = os.open(p, os.O_CREAT | os.O_EXCL | os.O_WRONLY, 0o644)
             except FileExistsError:
                 holder = _lock_holder(self.out)
                 if holder is not None:
                     raise _busy(self.out, holder) from None
-                p.unlink(missing_ok=True)  # stale: its writer is gone
+                if not _take_over(self.out):  # another writer is taking the stale lock over
+                    time.sleep(0.05)
                 continue
             with os.fdopen(fd, "w") as f:
                 json.dump(info, f)
             return self
+        holder = _lock_holder(self.out)
+        if holder is not None:
+            raise _busy(self.out, holder)
         raise StoreError(f"{self.out}: could not take the lock")
 
     def __exit__(self, *exc) -> None:

@@ -24,6 +24,7 @@ import pyarrow.parquet as pq
 
 from pipeline.stages.files import (
     LOCK,
+    TAKEOVER,
     StoreError,
     _atomic_write_bytes,
     _busy,
@@ -114,7 +115,8 @@ class Interrupted:
     last: str | None = None
 
 
-OURS_FIXED = (MANIFEST, LOCK, FIG3, BOUNDARY)  # besides part-NNNNN.parquet, .*.tmp-* files
+# besides part-NNNNN.parquet and .*.tmp-* files
+OURS_FIXED = (MANIFEST, LOCK, LOCK + TAKEOVER, FIG3, BOUNDARY)
 
 
 def _is_ours(p: Path) -> bool:

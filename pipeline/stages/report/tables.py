@@ -132,7 +132,10 @@ def threshold_pivot(th: pd.DataFrame, facets: list[str]) -> pd.DataFrame:
     )
     cols = [*facets, "φ_m / π"]
     return t.pivot_table(
-        index=cols, columns=["direction", "push_duration_s"], values="f50 [interval] at coverage", aggfunc="first"
+        index=cols,
+        columns=["direction", "push_duration_s"],
+        values="f50 [interval] at coverage",
+        aggfunc="first",
     )
 
 
