@@ -533,3 +533,28 @@ def test_an_empty_lock_being_written_is_held_and_a_stale_one_goes_to_one_writer(
             p.join(30)
         got = sorted(q.get(timeout=5) for _ in ps)
         assert got == ["busy", "won"], got
+
+
+def test_a_damaged_sidecar_is_named_and_a_resume_computes_it_again(tmp_path, capsys):
+    """F3: a flipped byte in _fig3.parquet or _boundary.parquet was not in the manifest's
+    checksums: read as -99155 instead of -2.90 and drawn. Now each sidecar's sha256 is in
+    the manifest: info and report name it, and a resume writes it again, bit for bit."""
+    cfg = tmp_path / "f.toml"
+    cfg.write_text(SMALL.replace("fig3_traces = false", "fig3_traces = true"))
+    out = tmp_path / "ds"
+    assert main(["sweep", str(cfg), "--out", str(out), "--quiet"]) == 0
+    names = [n for n in ("_fig3.parquet", "_boundary.parquet") if (out / n).is_file()]
+    assert "_fig3.parquet" in names  # (this sweep has no boundary walkers to trace)
+    for name in names:
+        f = out / name
+        good = f.read_bytes()
+        data = bytearray(good)
+        data[len(data) // 2] ^= 0xFF
+        f.write_bytes(bytes(data))
+        for argv in (["info", str(out)], ["report", str(out), "--out", str(tmp_path / "r")]):
+            assert main(argv) == 2, argv
+            err = capsys.readouterr().err
+            assert f"{name}: corrupt" in err and "Traceback" not in err, argv
+        assert main(["sweep", str(cfg), "--out", str(out), "--quiet"]) == 0
+        assert f.read_bytes() == good
+        assert main(["info", str(out)]) == 0

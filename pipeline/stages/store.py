@@ -75,18 +75,44 @@ BOUNDARY = "_boundary.parquet"  # the report's boundary walkers, traced (hidden 
 
 
 def _write_hidden(out: str | Path, name: str, df: pd.DataFrame, provenance: dict) -> Path:
-    """A traced table (one row per sample) beside the parts, atomically."""
+    """A traced table (one row per sample) beside the parts, atomically, with its size and
+    sha256 in the manifest's ``sidecars`` (as each part's are in ``parts``)."""
     table = pa.Table.from_pandas(df, preserve_index=False)
-    return _write_table(Path(out) / name, table, provenance)
+    path = _write_table(Path(out) / name, table, provenance)
+    man = read_manifest(Path(out))
+    if man is not None:
+        rec = {"bytes": path.stat().st_size, "sha256": _file_sha256(path)}
+        write_manifest(Path(out), {**man, "sidecars": {**man.get("sidecars", {}), name: rec}})
+    return path
+
+
+def sidecar_problem(out: str | Path, name: str) -> str | None:
+    """Why the sidecar `name` of dataset `out` is not intact (its manifest record differs),
+    or None: intact, absent, or from before sidecars were checksummed."""
+    p = Path(out) / name
+    rec = ((read_manifest(Path(out)) or {}).get("sidecars") or {}).get(name)
+    if rec is None or not p.is_file():
+        return None
+    if p.stat().st_size != rec.get("bytes") or _file_sha256(p) != rec.get("sha256"):
+        return "corrupt (its size or sha256 differs from the manifest's)"
+    return None
 
 
 def _read_hidden(out: str | Path, name: str) -> pd.DataFrame | None:
     p = Path(out) / name
+    problem = sidecar_problem(out, name)
+    if problem:
+        raise StoreError(f"{p}: {problem}; run the sweep again with the same --out to recompute it")
     return pd.read_parquet(p) if p.is_file() else None
 
 
+def _intact(out: str | Path, name: str) -> bool:
+    return (Path(out) / name).is_file() and sidecar_problem(out, name) is None
+
+
 def has_fig3(out: str | Path) -> bool:
-    return (Path(out) / FIG3).is_file()
+    """Is the Fig. 3 sidecar there and intact? (A damaged one is computed again.)"""
+    return _intact(out, FIG3)
 
 
 def write_fig3(out: str | Path, df: pd.DataFrame, provenance: dict) -> Path:
@@ -98,7 +124,8 @@ def read_fig3(out: str | Path) -> pd.DataFrame | None:
 
 
 def has_boundary(out: str | Path) -> bool:
-    return (Path(out) / BOUNDARY).is_file()
+    """Is the boundary-walkers sidecar there and intact?"""
+    return _intact(out, BOUNDARY)
 
 
 def write_boundary(out: str | Path, df: pd.DataFrame, provenance: dict) -> Path:
@@ -277,6 +304,12 @@ def require_dataset(
             "walkers_done": None,
         }
     verify_parts(r, man)
+    for name in man.get("sidecars") or {}:
+        problem = sidecar_problem(r, name)
+        if problem:
+            raise StoreError(
+                f"{r / name}: {problem}; run the sweep again with the same --out to recompute it"
+            )
     n_chunks = man.get("chunking", {}).get("n_chunks", man.get("n_chunks"))
     rows = man.get("parts", {})
     if rows:
