@@ -4,6 +4,7 @@ right answer now: exit 2 naming the flag or field, no traceback, nothing half-do
 from __future__ import annotations
 
 import os
+import re
 
 import pytest
 
@@ -173,12 +174,12 @@ def test_a_report_into_another_dataset_is_refused_and_leaves_it_intact(
     target = other / where if where else other
     assert main(["report", str(ref), "--out", str(target), "--quiet"]) == 2
     err = capsys.readouterr().err
-    assert "inside another flexwalk dataset" in err and "Traceback" not in err
+    assert re.search(r"inside (another|the) flexwalk dataset", err) and "Traceback" not in err
     assert _files(other) == before and not (other / "sub").exists()
     assert len(pd.read_parquet(other)) == 12
     # and the sweep's --report is held to the same rule
     assert main(["sweep", str(cfg), "--out", str(tmp_path / "new"), "--report", str(other)]) == 2
-    assert "inside another flexwalk dataset" in capsys.readouterr().err
+    assert re.search(r"inside (another|the) flexwalk dataset", capsys.readouterr().err)
     assert _files(other) == before and not (tmp_path / "new").exists()
 
 
@@ -558,3 +559,39 @@ def test_a_damaged_sidecar_is_named_and_a_resume_computes_it_again(tmp_path, cap
         assert main(["sweep", str(cfg), "--out", str(out), "--quiet"]) == 0
         assert f.read_bytes() == good
         assert main(["info", str(out)]) == 0
+
+
+def test_a_report_owns_its_folder(small, tmp_path, capsys):
+    """F2: two reports into one --out at once mixed both datasets' figures, and a report into
+    a folder of an older report left its stale figures beside the new page. Now a report
+    replaces its folder whole, under a lock, with a _report.json naming its dataset; another
+    dataset's report is replaced only with --overwrite; a folder of the user's files never."""
+    import json
+
+    _, ref = small
+    other = _copy(ref, tmp_path / "other")
+    rep = tmp_path / "rep"
+    assert main(["report", str(ref), "--out", str(rep), "--quiet"]) == 0
+    assert json.loads((rep / "_report.json").read_text())["dataset"] == str(ref.resolve())
+    (rep / "stale_figure.png").write_bytes(b"old")  # as an older report's figure
+    assert main(["report", str(ref), "--out", str(rep), "--quiet"]) == 0  # its own: replaced
+    assert not (rep / "stale_figure.png").exists()
+    before = _files(rep)
+    assert main(["report", str(other), "--out", str(rep), "--quiet"]) == 2
+    assert "holds the report of another dataset" in capsys.readouterr().err
+    assert _files(rep) == before
+    assert main(["report", str(other), "--out", str(rep), "--quiet", "--overwrite"]) == 0
+    assert json.loads((rep / "_report.json").read_text())["dataset"] == str(other.resolve())
+    mine = tmp_path / "mine"
+    mine.mkdir()
+    (mine / "notes.txt").write_text("my notes")
+    assert main(["report", str(ref), "--out", str(mine), "--quiet", "--overwrite"]) == 2
+    assert "files a report does not write (notes.txt)" in capsys.readouterr().err
+    assert (mine / "notes.txt").read_text() == "my notes"
+    # a report under way holds the lock: a second one into the same folder is refused
+    from pipeline.stages.files import DirLock
+
+    with DirLock(tmp_path / ".rep.report-lock"):
+        assert main(["report", str(other), "--out", str(rep), "--quiet"]) == 2
+        assert "already being written" in capsys.readouterr().err
+    assert not list(tmp_path.glob(".rep.*"))  # nothing left beside it

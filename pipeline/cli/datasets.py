@@ -67,7 +67,7 @@ def cmd_sweep(args) -> int:
         # deferred: loads pandas, pyarrow
         from pipeline.stages.report import write_report
 
-        report = write_report(out, args.report, quiet=args.quiet)
+        report = write_report(out, args.report, quiet=args.quiet, overwrite=args.overwrite)
     if not args.quiet:
         _print_summary(cfg, stats, out, report)
     return 0
@@ -196,7 +196,13 @@ def cmd_report(args) -> int:
     out = args.out or default_report_dir(args.results)
     _out_dir(str(out), "--out")
     try:  # write_report refuses a non-dataset, an unfinished one, and --out inside it
-        path = write_report(args.results, out, allow_partial=args.allow_partial, quiet=args.quiet)
+        path = write_report(
+            args.results,
+            out,
+            allow_partial=args.allow_partial,
+            quiet=args.quiet,
+            overwrite=args.overwrite,
+        )
     except StoreError as e:
         raise UsageError(str(e)) from None
     print(f"report: {path}")
@@ -358,6 +364,11 @@ def add_report(command, common, model_arg) -> None:
         help="report an unfinished sweep, every page labelled partial",
     )
     p.add_argument("--quiet", action="store_true", help="no progress output")
+    p.add_argument(
+        "--overwrite",
+        action="store_true",
+        help="replace a report of another dataset in --out (this dataset's is always replaced)",
+    )
     p.set_defaults(func=cmd_report)
 
 

@@ -21,7 +21,7 @@ from pipeline.analysis.thresholds import (
 )
 from pipeline.axes import PARAM_PREFIX, label, phi_normal_default
 from pipeline.stages import store
-from pipeline.stages.report import friction, maps, prc, push, rough, strategies
+from pipeline.stages.report import folder, friction, maps, prc, push, rough, strategies
 from pipeline.stages.report import kinds as kfig
 from pipeline.stages.report.paper import fig_boundary, fig_gate, fig_paper3
 from pipeline.stages.report.style import SECTIONS, Figure, slug, val_text
@@ -84,20 +84,30 @@ def write_report(
     *,
     allow_partial: bool = False,
     quiet: bool = True,
+    overwrite: bool = False,
 ) -> Path:
     """Write index.html and its figures for the dataset in `results`; only reads the dataset
     (and the Fig. 3 walkers the sweep recorded). An unfinished dataset is refused unless
-    `allow_partial`, and then the page says "partial: k of n walkers". Returns the HTML
+    `allow_partial`, and then the page says "partial: k of n walkers". The report owns its
+    folder (`report.folder`): written whole and renamed into place, it replaces this
+    dataset's older report, and another dataset's only with `overwrite`. Returns the HTML
     path."""
-    out = Path(out or default_report_dir(results))
-    _check_out(results, out)
+    final = Path(out or default_report_dir(results))
+    _check_out(results, final)
     status = store.require_dataset(results, allow_partial=allow_partial)
+    folder.check_target(final.absolute(), Path(results), overwrite)  # before any work
     df = store.read_dataset(results)
+    if not quiet:
+        print(f"report: {len(df)} walkers -> {final}", file=sys.stderr)
+    with folder.writing(final, Path(results), overwrite) as out:
+        _write_page(results, out, df, status)
+    return final / "index.html"
+
+
+def _write_page(results, out: Path, df: pd.DataFrame, status: dict) -> None:
+    """The page, its figures and tables, into the folder `out`."""
     prov = store.provenance(results)
     name = prov.get("sweep_name") or Path(results).name
-    out.mkdir(parents=True, exist_ok=True)
-    if not quiet:
-        print(f"report: {len(df)} walkers -> {out}", file=sys.stderr)
     df["outcome"] = df.outcome.astype(str)
     full = df
     src = _source(prov, df)
@@ -141,10 +151,9 @@ def write_report(
     blocks["paper"] = _paper_block(df, th, facets)
     blocks["outcomes"] = _outcomes_block(full, th, facets)
     blocks["provenance"] = _provenance_block(prov)
-    path = out / "index.html"
     gates = _controllers(prov, full)
-    path.write_text(_page(name, full, status, figs, blocks, f"{src}. {gates}" if gates else src))
-    return path
+    page = _page(name, full, status, figs, blocks, f"{src}. {gates}" if gates else src)
+    (out / "index.html").write_text(page)
 
 
 def _traced_figures(results, out: Path, prov: dict, src: str) -> list[Figure]:
