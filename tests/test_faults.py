@@ -595,3 +595,32 @@ def test_a_report_owns_its_folder(small, tmp_path, capsys):
         assert main(["report", str(other), "--out", str(rep), "--quiet"]) == 2
         assert "already being written" in capsys.readouterr().err
     assert not list(tmp_path.glob(".rep.*"))  # nothing left beside it
+
+
+def test_a_resume_is_keyed_on_the_configs_meaning(small, tmp_path, capsys, monkeypatch):
+    """F10: a comment-only edit was refused as 'the config text changed', --model on the
+    command line was called a config change, and every refusal came after the warm-up. Now
+    a comment or whitespace edit resumes, a change is refused naming its field, before any
+    warm-up runs."""
+    cfg, ref = small
+    ds = _copy(ref, tmp_path / "ds")
+    edited = tmp_path / "edited.toml"
+    edited.write_text("# a comment\n" + cfg.read_text().replace(" = ", "  =  "))
+    assert main(["sweep", str(edited), "--out", str(ds), "--quiet"]) == 0
+    assert "already done" not in capsys.readouterr().err  # (quiet) and nothing was refused
+
+    import pipeline.stages.sweep as sweep_mod
+
+    def no_warmup(*a, **k):
+        raise AssertionError("the warm-up ran before the refusal")
+
+    monkeypatch.setattr(sweep_mod, "run_warmup", no_warmup)
+    longer = tmp_path / "longer.toml"
+    longer.write_text(cfg.read_text().replace("horizon_s = 1.0", "horizon_s = 2.0"))
+    assert main(["sweep", str(longer), "--out", str(ds), "--quiet"]) == 2
+    err = capsys.readouterr().err
+    assert "settings.horizon_s 1.0 -> 2.0" in err and "Traceback" not in err
+    assert main(["sweep", str(cfg), "--out", str(ds), "--model", "walking-neural"]) == 2
+    assert "the config's axes.model; the model reading(s) changed" in capsys.readouterr().err
+    monkeypatch.undo()
+    assert main(["sweep", str(cfg), "--out", str(ds), "--model", "walking", "--quiet"]) == 0

@@ -96,7 +96,7 @@ def test_the_refusal_says_what_changed(done, tmp_path, capsys):
     other.write_text(SMOKE.read_text().replace("horizon_s = 3.0", "horizon_s = 2.5"))
     assert main(["sweep", str(other), "--out", str(out), "--quiet"]) == 2
     err = capsys.readouterr().err
-    assert "the config text changed" in err and "make sweep" in err
+    assert "the config's settings.horizon_s 3.0 -> 2.5 changed" in err and "make sweep" in err
 
 
 def test_the_report_stays_out_of_the_dataset(done, tmp_path, capsys, monkeypatch):

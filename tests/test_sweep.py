@@ -140,7 +140,7 @@ def test_other_config_into_same_directory_is_refused(smoke_run, tmp_path, capsys
     other.write_text(SMOKE.read_text().replace("horizon_s = 3.0", "horizon_s = 2.0"))
     before = sorted(p.name for p in smoke_run.iterdir())
     assert main(["sweep", str(other), "--out", str(smoke_run), "--quiet"]) == 2
-    assert "the config text changed" in capsys.readouterr().err
+    assert "the config's settings.horizon_s 3.0 -> 2.0 changed" in capsys.readouterr().err
     assert sorted(p.name for p in smoke_run.iterdir()) == before
 
 

@@ -21,16 +21,18 @@ Every value is checked against its axis's bounds; every message names the file a
 from __future__ import annotations
 
 import hashlib
-from dataclasses import dataclass, field, fields
+from dataclasses import asdict, dataclass, field, fields
 from pathlib import Path
 from typing import Any
+
+import numpy as np
 
 from kernels.layout import MAX_STEPS
 from kernels.params import ReadingError, load_reading
 from kernels.validate import known_keys, load_toml, string, table
 from pipeline.analysis.adaptive import AdaptiveSettings
 from pipeline.axes import AXES as AXIS_TABLE
-from pipeline.axes import AXIS
+from pipeline.axes import AXIS, get_axis
 from pipeline.stages.axis_values import (
     ConfigError,
     _err,
@@ -89,6 +91,50 @@ class SweepConfig:
     @property
     def sha256(self) -> str:
         return hashlib.sha256(self.text.encode()).hexdigest()
+
+    def meaning(self) -> dict:
+        """What the config means for its results, as plain data: the sampling, the settings
+        and thresholds that shape a walker's row (not `output` or `chunk_size`), the
+        adaptive search's, and per axis a sha256 of its values over every walker (a grid is
+        read in blocks, never expanded whole). A comment or whitespace edit leaves it as it
+        is; the command line's --model, --no-early-exit and --friction-check are in it, as
+        they act. A resume compares this, field by field (`meaning_differences`)."""
+        st = {k: v for k, v in asdict(self.settings).items() if k not in ("output", "chunk_size")}
+        axes = {}
+        n, block = self.n_walkers, 1 << 16
+        for name in self.walkers:
+            h = hashlib.sha256()
+            for a in range(0, n, block):
+                col = self.walkers.take(np.arange(a, min(n, a + block)), (name,))[name]
+                h.update(np.asarray(col, dtype=str if get_axis(name).is_text else float).tobytes())
+            axes[name] = h.hexdigest()[:16]
+        return {
+            "sampling": self.sampling,
+            "n_walkers": n,
+            "settings": st,
+            "classify": asdict(self.thresholds),
+            "adaptive": asdict(self.adaptive) if self.adaptive else None,
+            "force_range": list(self.force_range) if self.force_range else None,
+            "axes": axes,
+        }
+
+
+def meaning_differences(old: dict, new: dict, prefix: str = "") -> list[str]:
+    """The dotted fields in which two `SweepConfig.meaning` dicts differ, with the old and
+    new values where they are short ('settings.horizon_s 10 -> 12', 'axes.force_N')."""
+    out = []
+    for k in sorted(set(old) | set(new)):
+        a, b = old.get(k), new.get(k)
+        if a == b:
+            continue
+        name = f"{prefix}{k}"
+        if isinstance(a, dict) and isinstance(b, dict):
+            out += meaning_differences(a, b, name + ".")
+        elif prefix == "axes." or a is None or b is None:
+            out.append(name if prefix == "axes." else f"{name} {a!r} -> {b!r}")
+        else:
+            out.append(f"{name} {a!r} -> {b!r}")
+    return out
 
 
 def load_config(path: str | Path) -> SweepConfig:

@@ -156,8 +156,10 @@ def resume_key(cfg: SweepConfig, chunk: int) -> dict:
         h.update(
             json.dumps(kparams.load_reading(m).to_dict(), sort_keys=True, default=str).encode()
         )
+    meaning = cfg.meaning()
     return {
-        "config_sha256": cfg.sha256,
+        "config_sha256": hashlib.sha256(json.dumps(meaning, sort_keys=True).encode()).hexdigest(),
+        "config": meaning,  # kept in the manifest, to name what a refused resume changed
         "chunking": {"chunk_size": chunk},
         "models_sha256": h.hexdigest(),
         "code_sha256": code_sha256(),

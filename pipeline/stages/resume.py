@@ -8,6 +8,7 @@ from pathlib import Path
 
 import pyarrow.parquet as pq
 
+from pipeline.stages.config import meaning_differences
 from pipeline.stages.files import (
     LOCK,
     StoreError,
@@ -25,7 +26,7 @@ from pipeline.stages.store import (
 )
 
 KEY_WHAT = {  # manifest key -> what it means and how to proceed
-    "config_sha256": "the config text",
+    "config_sha256": "the config's meaning",
     "chunking": "the chunking (--chunk-size or settings.chunk_size)",
     "models_sha256": "the model reading(s)",
     "code_sha256": "the kernel or pipeline code that computes the numbers",
@@ -36,7 +37,32 @@ def _differences(man: dict, key: dict) -> list[str]:
     if "code_sha256" not in man or man.get("format_version", 1) != FORMAT_VERSION:
         return [f"the dataset's format (format_version {man.get('format_version', 1)}, written "
                 f"by an older flexwalk; this one writes {FORMAT_VERSION})"]  # fmt: skip
-    return [KEY_WHAT[k] for k in KEY_WHAT if man.get(k) != key.get(k)]
+    out = []
+    for k in KEY_WHAT:
+        if man.get(k) == key.get(k):
+            continue
+        fields = meaning_differences(man.get("config") or {}, key.get("config") or {})
+        if k == "config_sha256" and man.get("config") and fields:
+            out.append("the config's " + ", ".join(fields))
+        else:
+            out.append(KEY_WHAT[k])
+    return out
+
+
+def refuse_another_sweep(out: Path, key: dict, n_chunks: int, overwrite: bool) -> None:
+    """Refuse, before any work (the warm-ups), to resume into `out` a sweep that differs
+    from the one that wrote it; read-only. Raises StoreError naming what changed."""
+    man = read_manifest(Path(out))
+    if man is None or overwrite:
+        return
+    key = {**key, "chunking": {**key.get("chunking", {}), "n_chunks": n_chunks}}
+    diff = _differences(man, key)
+    if diff:
+        raise StoreError(
+            f"{out}: holds results of another sweep: {'; '.join(diff)} changed. To keep "
+            "them, give another --out (make sweep: make sweep OUT=DIR); to replace them, "
+            "add --overwrite (make sweep: remove the directory first)"
+        )
 
 
 def prepare(out: Path, key: dict, n_chunks: int, overwrite: bool, n_walkers: int = 0) -> set[int]:
@@ -54,14 +80,7 @@ def prepare(out: Path, key: dict, n_chunks: int, overwrite: bool, n_walkers: int
         raise StoreError(
             f"{out}: holds part files but no manifest; use --overwrite to replace them"
         )
-    if man is not None and not overwrite:
-        diff = _differences(man, key)
-        if diff:
-            raise StoreError(
-                f"{out}: holds results of another sweep: {'; '.join(diff)} changed. To keep "
-                "them, give another --out (make sweep: make sweep OUT=DIR); to replace them, "
-                "add --overwrite (make sweep: remove the directory first)"
-            )
+    refuse_another_sweep(out, key, n_chunks, overwrite)
     if man is None or overwrite:
         for f in out.iterdir():
             if f.name != LOCK and _is_ours(f):

@@ -79,6 +79,8 @@ def run_sweep(
     n = cfg.n_walkers
     n_chunks = -(-n // chunk)
     store.check_writable(out)
+    key = resume_key(cfg, chunk)
+    resume.refuse_another_sweep(out, key, n_chunks, overwrite)  # before the warm-ups
     st = cfg.settings
     warm = {}
     for m in cfg.models:  # before anything is written: a reading that does not walk leaves no trace
@@ -90,7 +92,7 @@ def run_sweep(
     with DirLock(out):
         # the key covers the chunking, the model readings and the code too, so a resume
         # never mixes chunkings, readings or code versions
-        done = resume.prepare(out, resume_key(cfg, chunk), n_chunks, overwrite, n)
+        done = resume.prepare(out, key, n_chunks, overwrite, n)
         prov = sweep_provenance(cfg, warm, backend.spec)  # once: it runs git
         how = Execution(workers, threads, quiet, executor, scheduler, dask_worker_timeout_s)
         n_run, t_sweep = _run_chunks(cfg, out, backend, warm, prov, done, chunk, how)
