@@ -6,6 +6,7 @@ from __future__ import annotations
 import itertools
 import json
 import os
+import re
 import shutil
 import signal
 import subprocess
@@ -102,11 +103,11 @@ def test_the_refusal_says_what_changed(done, tmp_path, capsys):
 def test_the_report_stays_out_of_the_dataset(done, tmp_path, capsys, monkeypatch):
     out = _copy(done, tmp_path)
     assert _sweep("--out", str(out), "--report", str(out / "rep")) == 2
-    assert "inside the dataset" in capsys.readouterr().err
+    assert re.search(r"inside the (flexwalk )?dataset", capsys.readouterr().err)
     assert main(["report", str(out), "--out", str(out)]) == 2
     monkeypatch.chdir(out)  # `flexwalk report .` in the results directory
     assert main(["report", "."]) == 2
-    assert "inside the dataset" in capsys.readouterr().err
+    assert re.search(r"inside the (flexwalk )?dataset", capsys.readouterr().err)
     assert not (out / "reports").exists() and not list(out.glob("*.html"))
     pd.read_parquet(out)  # still a readable dataset
 
