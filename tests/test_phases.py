@@ -55,7 +55,8 @@ def test_the_phase_interval_covers_the_median_threshold():
         hit_phase += pi["phase_ci_low_N"] <= 100.0 <= pi["phase_ci_high_N"]
         if i < 40:  # the pooled fit is slower: 40 draws show its under-coverage
             fit = fit_survival(f, w, phases=ph)
-            assert (fit.f50_ci_low_N, fit.f50_ci_high_N) == (
+            assert (fit.f50_ci_low_N, fit.f50_ci_high_N) == (pi["hs_ci_low_N"], pi["hs_ci_high_N"])
+            assert (fit.f50_order_ci_low_N, fit.f50_order_ci_high_N) == (
                 pi["phase_ci_low_N"],
                 pi["phase_ci_high_N"],
             )
@@ -72,7 +73,8 @@ def test_without_phases_the_interval_is_the_profile_one():
     assert (b.f50_ci_high_N - b.f50_ci_low_N) > 3 * (a.f50_ci_high_N - a.f50_ci_low_N)
     assert (b.f50_profile_ci_low_N, b.f50_profile_ci_high_N) == (a.f50_ci_low_N, a.f50_ci_high_N)
     pi = phase_interval(f, w, ph)
-    assert (pi["phase_ci_low_N"], pi["phase_ci_high_N"]) == (b.f50_ci_low_N, b.f50_ci_high_N)
+    assert (pi["hs_ci_low_N"], pi["hs_ci_high_N"]) == (b.f50_ci_low_N, b.f50_ci_high_N)
+    assert b.phase_method == "interpolated" and b.ci_level == 0.95
 
 
 def test_a_survival_curve_that_crosses_one_half_three_times_is_named():
@@ -144,3 +146,44 @@ def test_a_bracket_straddling_an_interval_end_sets_the_resolution():
     r = phase_interval(np.array(forces), np.array(walk), np.array(phases))
     assert r["phase_ci_low_N"] < 120.0
     assert r["phase_resolution_N"] == 30.0
+
+
+@pytest.mark.parametrize(
+    ("design", "step"),
+    [
+        ("random", 10.0),
+        ("even", 5.0),
+        pytest.param("random", 5.0, marks=pytest.mark.slow),
+        pytest.param("even", 10.0, marks=pytest.mark.slow),
+    ],
+)
+def test_the_interpolated_interval_keeps_its_coverage_and_is_narrower(design, step):
+    """Issue 35's goal on synthetic boundaries: 16 phases (random, or evenly spaced with a
+    random start), each threshold 100 + 15 sin(2 pi phase) + N(0, 10) N (median 100.01 N),
+    on a 5 or 10 N grid at a random offset, 200 draws. The interpolated interval covers the
+    truth in at least 186 (93 %; 1,000 draws of scripts/f50_interval_study.py give 97-100 %
+    on every design, and 200 vary by +-3 %), and is narrower than the order-statistic
+    interval on average (by 12-15 % in the study)."""
+    rng = np.random.default_rng(int(step) + (design == "even"))
+    truth = 100.0143
+    hit, w_hs, w_or = 0, [], []
+    for _ in range(200):
+        ph = rng.random(16) if design == "random" else (np.arange(16) + rng.random()) / 16
+        t = 100.0 + 15.0 * np.sin(2 * np.pi * ph) + rng.normal(0.0, 10.0, 16)
+        forces = np.arange(0.0, 201.0, step) + rng.random() * step
+        f, w, p = _walkers(t, forces)
+        pi = phase_interval(f, w, p)
+        hit += pi["hs_ci_low_N"] <= truth <= pi["hs_ci_high_N"]
+        w_hs.append(pi["hs_ci_high_N"] - pi["hs_ci_low_N"])
+        w_or.append(pi["phase_ci_high_N"] - pi["phase_ci_low_N"])
+    assert hit >= 186, hit
+    assert np.mean(w_hs) < 0.95 * np.mean(w_or)
+
+
+def test_below_six_phases_only_the_order_interval_is_given():
+    f, w, ph = _walkers([40.0, 60.0, 80.0], np.arange(0.0, 101.0, 10.0))
+    pi = phase_interval(f, w, ph)
+    assert math.isnan(pi["hs_ci_low_N"]) and math.isnan(pi["hs_ci_high_N"])
+    fit = fit_survival(f, w, phases=ph)
+    assert fit.phase_method == "order statistics" and fit.ci_level == pytest.approx(0.75)
+    assert (fit.f50_ci_low_N, fit.f50_ci_high_N) == (30.0, 80.0)

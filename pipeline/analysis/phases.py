@@ -21,6 +21,14 @@ sample:
   phases no k reaches 95 %; the interval is then the full range and `phase_level` says what
   it covers.
 
+- **The reported interval removes the discreteness** (`median_interval`): the
+  Hettmansperger–Sheather interval interpolates between the two order statistics whose
+  exact coverages straddle the level (for 16 phases, between 97.9 % and 92.3 %), on the same
+  outer bracket edges. Its coverage is approximately the level instead of above it
+  (`scripts/f50_interval_study.py` gives it per synthetic design); the order-statistic
+  interval is kept beside it. Below 6 phases, where no order statistic reaches the level,
+  only the order-statistic interval is given.
+
 What the interval means depends on how the phases were chosen. For phases drawn at random
 from the gait cycle (`sampling = "random"`), it is a confidence interval for the median
 threshold over the whole cycle. For evenly spaced phases (the grids of the shipped configs)
@@ -77,11 +85,40 @@ def median_order_k(n: int, level: float = 0.95) -> tuple[int, float]:
     return k, float(cover)
 
 
+def median_interval(brackets: pd.DataFrame, level: float = 0.95) -> tuple[float, float]:
+    """The Hettmansperger–Sheather interval (N) of the median threshold from per-phase
+    `brackets` (`phase_brackets`): the lower end interpolated between the order statistics
+    d and d + 1 of the brackets' lower edges, the upper end between n + 1 - d and n - d of
+    their upper edges, with the weight that brings the coverage to the level (d: the
+    largest order whose exact coverage reaches it). The outer edges keep the grid's
+    censoring inside, as `phase_interval` does: where every phase's threshold lies in one
+    grid gap no interval is narrower than that gap. (nan, nan) below 6 phases (no order
+    statistic reaches 95 %: `phase_interval` covers those)."""
+    # deferred: loads scipy
+    from scipy.stats import binom
+
+    lo = np.sort(brackets.lo_N.to_numpy(float))
+    hi = np.sort(brackets.hi_N.to_numpy(float))
+    n = len(lo)
+    d, cover = median_order_k(n, level)
+    if cover < level:
+        return (math.nan, math.nan)
+    nxt = 1 - 2 * binom.cdf(d, n, 0.5)  # the coverage one order statistic further in
+    i = (cover - level) / (cover - nxt) if d < n // 2 else 0.0
+    lam = (n - d) * i / (d + (n - 2 * d) * i) if i > 0 else 0.0
+
+    def end(x: np.ndarray, outer: int, inner: int) -> float:
+        return float(x[outer] if lam == 0 else (1 - lam) * x[outer] + lam * x[inner])
+
+    return end(lo, d - 1, d), end(hi, n - d, n - d - 1)
+
+
 def phase_interval(
     forces: np.ndarray, walk: np.ndarray, phases: np.ndarray, level: float = 0.95
 ) -> dict:
-    """The f50 interval with the phase as the sampling unit: phase_ci_low_N,
-    phase_ci_high_N, phase_level (the interval's exact coverage), n_phases and
+    """The f50 intervals with the phase as the sampling unit: the distribution-free one
+    (phase_ci_low_N, phase_ci_high_N, phase_level: its exact coverage), the interpolated one
+    (hs_ci_low_N, hs_ci_high_N: `median_interval`, NaN below 6 phases), n_phases and
     non_monotone_phases (phases whose outcomes are not one walk-then-fall step)."""
     b = phase_brackets(forces, walk, phases)
     n = len(b)
@@ -94,10 +131,13 @@ def phase_interval(
     inside = b[(b.hi_N > ci_lo) & (b.lo_N < ci_hi)]
     width = (inside.hi_N - inside.lo_N).to_numpy()
     width = width[np.isfinite(width)]
+    hs_lo, hs_hi = median_interval(b, level)
     return {
         "phase_ci_low_N": ci_lo,
         "phase_ci_high_N": ci_hi,
         "phase_level": cover,
+        "hs_ci_low_N": hs_lo,
+        "hs_ci_high_N": hs_hi,
         "n_phases": n,
         "non_monotone_phases": int((b.errors > 0).sum()),
         # half the widest bracket reaching into the interval: how well the force grid places

@@ -95,8 +95,14 @@ class SurvivalFit:
     f50_profile_ci_low_N: float = math.nan  # the profile interval, kept beside
     f50_profile_ci_high_N: float = math.nan
     phase_level: float = math.nan  # the exact coverage of the phase interval
-    # the coverage of f50_ci_*: the phase interval's exact one, else the profile's nominal
+    # the coverage of f50_ci_*: the order-statistic interval's exact one, else nominal (the
+    # interpolated interval's approximate, the profile's asymptotic)
     ci_level: float = LEVEL
+    # with the phase as the unit: "interpolated" (`phases.median_interval`, reported from 6
+    # phases on) or "order statistics" (distribution-free, kept as f50_order_ci_*)
+    phase_method: str = ""
+    f50_order_ci_low_N: float = math.nan
+    f50_order_ci_high_N: float = math.nan
     n_phases: int = 0
     non_monotone_phases: int = 0  # phases whose outcomes are not one walk-then-fall step
     phase_resolution_N: float = math.nan  # how well the forces place the phases (N)
@@ -162,12 +168,16 @@ def fit_survival(
         and fit.fit not in ("all_walk", "all_fall")
     ):
         ph = phase_interval(forces, walk, phases, level)
+        tight = math.isfinite(ph["hs_ci_low_N"]) or math.isfinite(ph["hs_ci_high_N"])
         out.update(
-            f50_ci_low_N=ph["phase_ci_low_N"],
-            f50_ci_high_N=ph["phase_ci_high_N"],
+            f50_ci_low_N=ph["hs_ci_low_N"] if tight else ph["phase_ci_low_N"],
+            f50_ci_high_N=ph["hs_ci_high_N"] if tight else ph["phase_ci_high_N"],
+            f50_order_ci_low_N=ph["phase_ci_low_N"],
+            f50_order_ci_high_N=ph["phase_ci_high_N"],
+            phase_method="interpolated" if tight else "order statistics",
             interval="phase",
             phase_level=ph["phase_level"],
-            ci_level=ph["phase_level"],
+            ci_level=level if tight else ph["phase_level"],
             n_phases=ph["n_phases"],
             non_monotone_phases=ph["non_monotone_phases"],
             phase_resolution_N=ph["phase_resolution_N"],
