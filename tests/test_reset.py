@@ -134,6 +134,14 @@ def test_the_reset_aims_at_its_own_conditions_cycle(ti_backend):
     assert cyc.has_cycle.all() and (cyc.condition > 0).all()
     assert np.array_equal(cyc.cpg[0], cyc.cpg[1])  # one condition: reset or not
     assert np.max(np.abs(cyc.cpg[1] - warm.cpg_target())) > 0.01
+    # on rough ground (no cycle of its own) the same condition's level cycle is the target
+    rough = {
+        **{k: np.r_[v, v[:1]] for k, v in w.items()},
+        "terrain_sigma_m": np.r_[0.0, 0.0, 0.004],
+    }
+    cr = walker_cycles(warm, scenario.walker_columns(rough, 3), 10.0, ti_backend, 0.5)
+    assert np.array_equal(cr.cpg[2], cyc.cpg[0]) and not cr.has_cycle[2] and cr.has_cycle[0]
+    assert cr.step_s[2] == cyc.step_s[0]
     df: pd.DataFrame = run_chunk(warm, w, np.arange(2), 10.0, Thresholds(), ti_backend)
     assert (df.outcome.astype(str) == "walking").all()
     for c in ("step_period_s", "mean_speed_mps"):

@@ -211,6 +211,7 @@ def cmd_report(args) -> int:
 
 def cmd_compare(args) -> int:
     # deferred: loads pandas, pyarrow
+    from pipeline.axes import AXES
     from pipeline.stages.store import StoreError
     from pipeline.tools.compare import compare
 
@@ -230,9 +231,10 @@ def cmd_compare(args) -> int:
         f"{', '.join(res['matched_on'])}; {res['outcome_flips']} outcome flips"
         + "".join(f"\n  {k}: {v}" for k, v in res["flips"].items())
     )
+    phi_m = next(a.column for a in AXES if a.strategy == "knee" and a.kind == "angle")
     for r in res["thresholds"]:
         cond = ", ".join(
-            f"φ_m {v / math.pi:.3g}π" if k == "phi_m_rad" else f"{k} {_g(v)}"
+            f"φ_m {v / math.pi:.3g}π" if k == phi_m else f"{k} {_g(v)}"
             for k, v in r.items()
             if k not in ("direction",) and not k.startswith(("f50", "largest", "disjoint"))
         )

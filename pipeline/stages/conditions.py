@@ -41,9 +41,11 @@ from kernels.layout import (
 )
 from kernels.params import PI
 from pipeline import scenario
+from pipeline.axes import AXES, PHASE
 from pipeline.stages.warmup import Warmup
 
 COORDS = SETTLE_COORDS + SETTLE_DISC
+RESET = next(a.name for a in AXES if a.strategy == "reset")  # the CPG reset's axis
 # The controller's own coordinates have no range over a stride (they change only at
 # touchdowns); their early-exit scale: phi_cmd in units of 0.1 pi rad (half the walking band
 # [phi_b, phi_f] of the shipped readings), the filtered speed in the hip speed's range.
@@ -128,8 +130,14 @@ def walker_cycles(
     settle_s = max(settle_s, HORIZONS * horizon_s)
     n = len(next(iter(cols.values())))
     # a reset walker's cycle is its condition's without the reset: the reset pulls the CPG
-    # to that cycle's own touchdown state, which leaves the cycle itself as it is
-    cond = {**scenario.persistent(cols), "cpg_reset": np.zeros(n)}
+    # to that cycle's own touchdown state, which leaves the cycle itself as it is. A
+    # perturbation with no cycle (rough ground, gusts) is left out of the condition too:
+    # such a walker never settles (`has_cycle` False), but its rhythm and its reset target
+    # are those of the rest of its condition (phi_m held on level ground, say)
+    cond = {**scenario.persistent(cols), RESET: np.zeros(n)}
+    for a in AXES:
+        if not a.periodic and a.name in cond:
+            cond[a.name] = np.full_like(cond[a.name], a.default)
     keys, (p, e, s, d, t0) = _keys(warm, cond)
     unperturbed = scenario.own_values(warm.reading, list(cols))
     base_key, _ = _keys(warm, scenario.walker_columns(unperturbed, 1))
@@ -261,7 +269,7 @@ def twin_touchdowns(
     where the condition has a cycle of its own. Twins with the same inputs and onset are run
     once (per warm-up, backend and `t_end`: `Warmup.touchdown_cache`). `cpg_target`: each
     walker's CPG reset target (`Cycles.cpg`)."""
-    twin = {**scenario.persistent(cols), "onset_phase": np.asarray(cols["onset_phase"])}
+    twin = {**scenario.persistent(cols), PHASE: np.asarray(cols[PHASE])}
     s, d, t0 = scenario.start(warm, twin)
     p, e = scenario.kernel_inputs(warm.reading, twin, t0, x_onset=s[:, S["x1"]],
                                   v_steady=warm.speed, cpg_target=cpg_target)  # fmt: skip
