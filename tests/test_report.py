@@ -521,3 +521,22 @@ def test_the_page_names_each_readings_posture_controller():
         "walking-neural: the posture gate is neural (neurons 13–16, the seed's Eq. 2)"
     )
     assert _controllers({}, df) == ""  # a dataset without provenance says nothing
+
+
+def test_the_talk_style_has_larger_text_and_no_collisions(tmp_path):
+    """Issue 36: `report --style talk` for slides: every figure's smallest text at least
+    1.4 x 10 pt, and still no two texts colliding or cut by the edge."""
+    from pipeline.stages.report import TEXT_OVERLAPS
+    from pipeline.stages.report.style import FONT_SIZES, MIN_FONT_PT, TALK_FONT, set_style
+
+    TEXT_OVERLAPS.clear()
+    FONT_SIZES.clear()
+    set_style("talk")
+    try:
+        page = _rich(tmp_path)
+    finally:
+        set_style("report")
+    drawn = {p.name for p in page.parent.glob("*.png")}
+    assert drawn and set(FONT_SIZES) == drawn
+    assert {k: v for k, v in FONT_SIZES.items() if v < TALK_FONT * MIN_FONT_PT - 1e-9} == {}
+    assert {k: v for k, v in TEXT_OVERLAPS.items() if v} == {}

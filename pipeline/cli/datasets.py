@@ -191,10 +191,12 @@ def _estimate(cfg, threads: int) -> str:
 def cmd_report(args) -> int:
     # deferred: loads pandas, pyarrow
     from pipeline.stages.report import default_report_dir, write_report
+    from pipeline.stages.report.style import set_style
     from pipeline.stages.store import StoreError
 
     out = args.out or default_report_dir(args.results)
     _out_dir(str(out), "--out")
+    set_style(args.style)
     try:  # write_report refuses a non-dataset, an unfinished one, and --out inside it
         path = write_report(
             args.results,
@@ -370,6 +372,12 @@ def add_report(command, common, model_arg) -> None:
         "--overwrite",
         action="store_true",
         help="replace a report of another dataset in --out (this dataset's is always replaced)",
+    )
+    p.add_argument(
+        "--style",
+        choices=("report", "talk"),
+        default="report",
+        help="figures for the page, or for slides (text 1.4x, lines 1.6x, no collisions)",
     )
     p.set_defaults(func=cmd_report)
 

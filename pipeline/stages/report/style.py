@@ -179,8 +179,70 @@ def save_panels(fig, axs, ylabel: str, out: Path, name: str) -> str:
     return save(fig, out, name)
 
 
+# The report's styles: "report" for the page; "talk" for slides (`flexwalk report --style
+# talk`): every text TALK_FONT times larger and every line TALK_LINE times thicker, the
+# figure as much wider (a legend beside the panels keeps its room) and a little taller, so
+# that text is larger against the panels' height; then grown, a tenth at a time up to
+# TALK_GROW_MAX, until no two texts collide
+STYLE = {"name": "report"}
+TALK_FONT, TALK_LINE, TALK_GROW_MAX = 1.4, 1.6, 1.6
+TALK_WIDE, TALK_TALL = 1.4, 1.1  # the figure's width and height, against the report's
+
+
+def set_style(name: str) -> None:
+    """Draw the figures that follow in style `name` ("report" or "talk")."""
+    if name not in ("report", "talk"):
+        raise ValueError(f"style: must be 'report' or 'talk', got {name!r}")
+    STYLE["name"] = name
+
+
+def _talk(fig) -> None:
+    """Re-style `fig` for a slide in place (`STYLE`): larger text, thicker lines, laid out
+    again and grown until its texts do not collide."""
+    # deferred: loads PIL, matplotlib
+    from matplotlib.lines import Line2D
+
+    # deferred: loads PIL, matplotlib
+    from matplotlib.text import Text
+
+    fig.canvas.draw()  # the ticks exist once drawn
+    for ax in fig.axes:  # tick labels through the axis, so that new ticks get the size too
+        for axis, which in ((ax.xaxis, "x"), (ax.yaxis, "y")):
+            ticks = axis.get_major_ticks()
+            if ticks:
+                ax.tick_params(axis=which, which="both",
+                               labelsize=ticks[0].label1.get_fontsize() * TALK_FONT)  # fmt: skip
+    ticks = {id(lab) for ax in fig.axes for axis in (ax.xaxis, ax.yaxis)
+             for tk in axis.get_major_ticks() + axis.get_minor_ticks()
+             for lab in (tk.label1, tk.label2)}  # fmt: skip
+    for t in fig.findobj(Text):
+        if id(t) not in ticks:
+            t.set_fontsize(t.get_fontsize() * TALK_FONT)
+    for ln in fig.findobj(Line2D):
+        ln.set_linewidth(ln.get_linewidth() * TALK_LINE)
+    w, h = fig.get_size_inches()
+    w, h = w * TALK_WIDE, h * TALK_TALL  # a slide is wide: the width keeps up with the text
+    grow = 1.0
+    while True:
+        fig.set_size_inches(w * grow, h * grow)
+        fig.canvas.draw()
+        r = fig.canvas.get_renderer()
+        # a figure legend below the panels (`outcome_legend`): keep the panels above it
+        low = max((lg.get_window_extent(r).y1 / fig.bbox.height for lg in fig.legends), default=0)
+        try:
+            fig.tight_layout(rect=(0, min(low + 0.01, 0.4) if low else 0, 1, 1))
+        except (ValueError, RuntimeError):  # a layout tight_layout cannot do: keep it
+            pass
+        if not text_overlaps(fig) or grow >= TALK_GROW_MAX - 1e-9:
+            return
+        grow += 0.1
+
+
 def save(fig, out: Path, name: str, svg: bool = False) -> str:
-    """Write `name`.png (and .svg), record its text collisions, close it; the PNG's name."""
+    """Write `name`.png (and .svg), record its text collisions, close it; the PNG's name.
+    In the talk style (`set_style`) the figure is re-styled for a slide first."""
+    if STYLE["name"] == "talk":
+        _talk(fig)
     fig.savefig(out / f"{name}.png", dpi=110)
     TEXT_OVERLAPS[f"{name}.png"] = text_overlaps(fig)
     FONT_SIZES[f"{name}.png"] = min((t.get_fontsize() for t in _drawn_texts(fig)), default=99.0)
