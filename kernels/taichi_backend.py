@@ -54,8 +54,11 @@ def _usable_threads(threads: int | None) -> int | None:
     if threads is None:
         return None
     if int(threads) > cores:
-        print(f"flexwalk: warning: --threads {threads}: this machine has {cores} cores; "
-              f"using {cores}", file=sys.stderr)  # fmt: skip
+        print(
+            f"flexwalk: warning: --threads {threads}: this machine has {cores} cores; "
+            f"using {cores}",
+            file=sys.stderr,
+        )
         return None
     return None if int(threads) == cores else int(threads)
 

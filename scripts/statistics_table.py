@@ -1,5 +1,6 @@
-"""The f50 of the seed's four conditions with both intervals (the profile one, each walker
-independent; the phase one, each onset phase a sample), and the non-monotone conditions.
+"""The f50 of the seed's four conditions with its intervals (the profile one, each walker
+independent; the reported one over onset phases, interpolated to 95 % from 6 phases on; the
+order-statistic one with its exact coverage), and the non-monotone conditions.
 
     .venv/bin/python scripts/statistics_table.py RESULTS_DIR [--duration S]
 
@@ -33,8 +34,11 @@ def main(argv: list[str] | None = None) -> int:
     th = thresholds_table(df, by)
     t = th[th.push_duration_s == args.duration] if "push_duration_s" in th else th
     print(f"{args.results}: {len(df)} walkers, {df.onset_phase.nunique()} onset phases\n")
-    print("| condition | f50 (N) | profile 95 % | phase 95 % (coverage) | non-monotone phases |")
-    print("|---|---|---|---|---|")
+    print(
+        "| condition | f50 (N) | profile 95 % | over phases, reported (coverage) | "
+        "order statistics (exact coverage) | non-monotone phases |"
+    )
+    print("|---|---|---|---|---|---|")
     for c in PAPER:
         r = t[(t.direction == c.direction) & np.isclose(t.phi_m_rad, c.phi_m_over_pi * PI)]
         if r.empty:
@@ -43,6 +47,7 @@ def main(argv: list[str] | None = None) -> int:
         print(
             f"| {c.label} | {r.f50_N:.1f} | [{r.f50_profile_ci_low_N:.1f}, "
             f"{r.f50_profile_ci_high_N:.1f}] | [{r.f50_ci_low_N:.1f}, {r.f50_ci_high_N:.1f}] "
+            f"({r.ci_level:.3g}) | [{r.f50_order_ci_low_N:.1f}, {r.f50_order_ci_high_N:.1f}] "
             f"({r.phase_level:.3f}) | {r.non_monotone_phases} |"
         )
     bad = th[th.n_crossings > 1]

@@ -460,7 +460,7 @@ def test_more_threads_than_cores_are_warned_about_and_cut(monkeypatch, capsys):
 def test_the_wording_of_f14(small, tmp_path, capsys):
     """F14: 'φ_b openπ', 'φ_b n/aπ', '0 walkers/s' on a resume, 'at most about 0 s', and
     compare's φ_m in rad."""
-    from pipeline.cli.datasets import _estimate
+    from pipeline.cli.common import _estimate
     from pipeline.cli.studies import _edge
     from pipeline.stages.config import load_config
 

@@ -110,7 +110,7 @@ def test_phase_sampling_is_deterministic_given_its_seed():
         with pytest.raises(ConfigError, match=msg):
             phases(spec)
     with pytest.raises(ConfigError, match="finite bounds"):
-        config_from_dict({"axes": {"force_N": {"count": 3}}})
+        config_from_dict({"axes": {"push_duration_s": {"count": 3}}})
 
 
 @pytest.mark.parametrize("f50, scale", [(38.0, 3.0), (131.7, 1.0), (57.3, 0.0)])

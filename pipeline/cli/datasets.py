@@ -16,6 +16,7 @@ from pipeline.cli.common import (
     PLOT_FORMATS,
     UsageError,
     _backend,
+    _estimate,
     _g,
     _out_dir,
     _out_file,
@@ -161,30 +162,6 @@ def _print_summary(cfg, stats: dict, out: str, report) -> None:
         f"{rate}\n  outcomes: {counts}\n  dataset: {out}"
         + (f"\n  report: {report}" if report else ""),
         file=sys.stderr,
-    )
-
-
-STEPS_PER_S_PER_THREAD = 5.0e6  # walker-steps/s, this kernel on one 2.6 GHz core (make bench)
-
-
-def _estimate(cfg, threads: int) -> str:
-    """One line before a sweep: its size and an upper bound on its time (every walker to
-    the horizon at the benchmarked step rate; early exit and falls make it shorter)."""
-    st = cfg.settings
-    steps = cfg.n_walkers * st.horizon_s / st.dt_s
-    t = steps / (STEPS_PER_S_PER_THREAD * threads)
-    text = (
-        "a second"
-        if t < 1.5
-        else f"{t:.0f} s"
-        if t < 120
-        else f"{t / 60:.0f} min"
-        if t < 7200
-        else f"{t / 3600:.1f} h"
-    )
-    return (
-        f"{cfg.name}: {cfg.n_walkers:,} walkers, {st.horizon_s:g} s each after onset; at "
-        f"most about {text} on {threads} thread(s) (early exit shortens it)"
     )
 
 

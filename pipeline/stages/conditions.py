@@ -271,8 +271,9 @@ def twin_touchdowns(
     walker's CPG reset target (`Cycles.cpg`)."""
     twin = {**scenario.persistent(cols), PHASE: np.asarray(cols[PHASE])}
     s, d, t0 = scenario.start(warm, twin)
-    p, e = scenario.kernel_inputs(warm.reading, twin, t0, x_onset=s[:, S["x1"]],
-                                  v_steady=warm.speed, cpg_target=cpg_target)  # fmt: skip
+    p, e = scenario.kernel_inputs(
+        warm.reading, twin, t0, x_onset=s[:, S["x1"]], v_steady=warm.speed, cpg_target=cpg_target
+    )
     keys = [
         bytes(k)
         for k in batch.row_keys(np.concatenate([p, e[:, :N_EXP_WALKER], t0[:, None]], axis=1))
@@ -283,9 +284,18 @@ def twin_touchdowns(
     for b in range(0, len(todo), BATCH):
         rows = np.array(todo[b : b + BATCH])
         m = max(0, int(np.ceil((t_end - float(t0[rows].min())) / warm.dt)))
-        _, _, tr = backend.simulate(warm.reading, s[rows], p[rows], e[rows], d[rows], m, warm.dt,
-                                    h_fall=h_fall, trace_every=TWIN_SAMPLE,
-                                    n_trace=len(rows))  # fmt: skip
+        _, _, tr = backend.simulate(
+            warm.reading,
+            s[rows],
+            p[rows],
+            e[rows],
+            d[rows],
+            m,
+            warm.dt,
+            h_fall=h_fall,
+            trace_every=TWIN_SAMPLE,
+            n_trace=len(rows),
+        )
         assert tr is not None, "a traced run returns its trace"
         for j, x in zip(rows, tr, strict=True):
             t_td = PackedView(x[np.isfinite(x[:, 0])]).t_td_a

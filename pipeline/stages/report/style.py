@@ -210,11 +210,16 @@ def _talk(fig) -> None:
         for axis, which in ((ax.xaxis, "x"), (ax.yaxis, "y")):
             ticks = axis.get_major_ticks()
             if ticks:
-                ax.tick_params(axis=which, which="both",
-                               labelsize=ticks[0].label1.get_fontsize() * TALK_FONT)  # fmt: skip
-    ticks = {id(lab) for ax in fig.axes for axis in (ax.xaxis, ax.yaxis)
-             for tk in axis.get_major_ticks() + axis.get_minor_ticks()
-             for lab in (tk.label1, tk.label2)}  # fmt: skip
+                ax.tick_params(
+                    axis=which, which="both", labelsize=ticks[0].label1.get_fontsize() * TALK_FONT
+                )
+    ticks = {
+        id(lab)
+        for ax in fig.axes
+        for axis in (ax.xaxis, ax.yaxis)
+        for tk in axis.get_major_ticks() + axis.get_minor_ticks()
+        for lab in (tk.label1, tk.label2)
+    }
     for t in fig.findobj(Text):
         if id(t) not in ticks:
             t.set_fontsize(t.get_fontsize() * TALK_FONT)
