@@ -13,7 +13,7 @@ python-version:
 setup: $(STAMP)
 
 # what a sweep and a report need (taichi, numpy, pandas, pyarrow, matplotlib, scipy,
-# statsmodels, tqdm); tests and benchmarks add pytest, ruff, numba, jax, sympy and dask
+# statsmodels, SALib, tqdm); tests and benchmarks add pytest, ruff, numba, jax, sympy and dask
 setup-core: $(CORE)
 
 $(CORE): pyproject.toml | python-version

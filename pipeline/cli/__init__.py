@@ -63,6 +63,7 @@ def build_parser() -> argparse.ArgumentParser:
     studies.add_neutral(command, common, model_arg)
     walkers.add_replay(command, common, model_arg)
     studies.add_bench(command, common, model_arg)
+    studies.add_sensitivity(command, common, model_arg)
     return ap
 
 

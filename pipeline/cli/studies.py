@@ -146,9 +146,40 @@ def cmd_neutral(args) -> int:
     return 0
 
 
+def cmd_sensitivity(args) -> int:
+    # deferred: loads pandas, pyarrow, SALib
+    from pipeline.stages.store import StoreError
+    from pipeline.tools.sensitivity import load_sensitivity, run_sensitivity
+
+    cfg = load_sensitivity(args.config)
+    out = args.out or f"results/sensitivity/{cfg.name}"
+    _out_dir(out, "--out")
+    try:
+        res = run_sensitivity(cfg, out, _backend(args), quiet=args.quiet)
+    except StoreError as e:
+        raise UsageError(str(e)) from None
+    key = "mu_star" if cfg.design.method == "morris" else "ST"
+    for o, g in res.groupby("output", sort=False):
+        top = g.nlargest(3, key)
+        print(f"{o}: " + ", ".join(f"{r.factor} {getattr(r, key):.3g}" for r in top.itertuples()))
+    print(f"sensitivity: {out}/sensitivity.csv")
+    return 0
+
+
 def cmd_bench(args) -> int:
 
     return bench_main(args)
+
+
+def add_sensitivity(command, common, model_arg) -> None:
+    """The `flexwalk sensitivity` command and its arguments."""
+    p = command("sensitivity", "Morris or Sobol' sensitivity of the gait and P(walk) (SALib)")
+    common(p)
+    p.add_argument("config", help="a config with a [sensitivity] table, e.g. configs/sensitivity/")
+    p.add_argument(
+        "--out", default=None, help="output directory (default results/sensitivity/NAME)"
+    )
+    p.set_defaults(func=cmd_sensitivity)
 
 
 def add_calibrate(command, common, model_arg) -> None:

@@ -1,0 +1,336 @@
+"""`flexwalk sensitivity CONFIG`: which of a reading's constants its gait and its robustness
+hang on (Morris screening, Sobol' indices; `pipeline.analysis.sensitivity`).
+
+A config's ``[sensitivity]`` table names the reading, the method and its sample size, the
+factors (``params.*`` and ``weights.*``, each ``"±10 %"`` of the reading's value or
+``[low, high]``; ``all = "±10 %"`` for every non-zero constant of the reading), the paper's
+push conditions (their forces, N, near each condition's f50 where P(walk) is most
+sensitive) and the onset phases; ``[settings]`` the sweep's. Every sample point is a reading
+of its own (``OUT/readings/pNNNN.toml``, the base reading with its factor values), so that it
+warms up with its own constants: its gait and its onset phases are its own, before any push.
+A point that does not walk is recorded as such (walks = 0, P(walk) = 0, gait outputs NaN;
+`pipeline.analysis.sensitivity` says how each method treats it). The points that walk run in
+one sweep (``OUT/dataset``: its progress bar, its resume), then ``OUT/outputs.csv`` (one row
+a point), ``OUT/sensitivity.csv`` (one row an output and factor) and
+``OUT/sensitivity.png``.
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+from dataclasses import dataclass, fields
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from kernels.params import Params, Reading, load_reading
+from kernels.validate import InputError, load_toml, table
+from pipeline.analysis.sensitivity import METHODS, Design, indices, sample
+from pipeline.axes import PARAM_PREFIX, WEIGHT_PREFIX, get_axis
+from pipeline.scenario import own_values
+from pipeline.stages.config import Settings, config_from_dict
+
+# the paper's four conditions: (label, direction sign, phi_m / pi, default force N near the
+# default reading's f50 on configs/survival.toml: 27, 110, 115, 136 N)
+CONDITIONS = (
+    ("forward, unmodulated", 1.0, 0.05, 28.0),
+    ("forward, φ_m = 0", 1.0, 0.0, 110.0),
+    ("backward, unmodulated", -1.0, 0.05, 115.0),
+    ("backward, φ_m = 0.08π", -1.0, 0.08, 135.0),
+)
+GAIT = ("walks", "speed_mps", "step_period_s", "knee_at_bsp_rad")
+OUTPUTS = GAIT + tuple(f"p_walk: {c[0]}" for c in CONDITIONS)
+
+
+@dataclass(frozen=True)
+class SensitivityConfig:
+    path: str
+    name: str
+    model: str
+    design: Design
+    phases: int  # onset phases per condition
+    forces: tuple[float, ...]  # N, one per `CONDITIONS` row
+    outputs: tuple[str, ...]
+    settings: Settings
+
+
+def _err(src: str, field: str, msg: str) -> InputError:
+    return InputError(f"{src}: [sensitivity] {field}: {msg}")
+
+
+def _range(src: str, factor: str, spec, base: float) -> tuple[float, float]:
+    """(low, high) of `factor` from "±r %" of its reading's value `base`, or [lo, hi]."""
+    name = f"factors.{factor}"  # the field, in messages
+    if isinstance(spec, str):
+        t = spec.replace(" ", "").replace("+-", "±")
+        if not (t.startswith("±") and t.endswith("%")):
+            raise _err(src, name, f'a range is "±r %" or [low, high], got {spec!r}')
+        try:
+            r = float(t[1:-1]) / 100.0
+        except ValueError:
+            raise _err(src, name, f'a range is "±r %" or [low, high], got {spec!r}') from None
+        if not 0 < r < 1:
+            raise _err(src, name, f"a relative range must be within (0, 100) %, got {spec!r}")
+        if base == 0 or not math.isfinite(base):
+            raise _err(src, name, f"the reading's value is {base:g}: give [low, high] instead")
+        lo, hi = sorted((base * (1 - r), base * (1 + r)))
+    elif (
+        isinstance(spec, list) and len(spec) == 2 and all(isinstance(v, int | float) for v in spec)
+    ):
+        lo, hi = float(spec[0]), float(spec[1])
+        if not lo < hi:
+            raise _err(src, name, f"[low, high] needs low < high, got {spec}")
+    else:
+        raise _err(src, name, f'a range is "±r %" or [low, high], got {spec!r}')
+    a = get_axis(factor)
+    for v in (lo, hi):
+        problem = a.check(v)
+        if problem:
+            raise _err(src, name, f"{v:g} {problem}")
+    return lo, hi
+
+
+def live_constants(reading: Reading) -> list[str]:
+    """Every non-zero, finite constant of `reading`: its ``params.*`` (the kernel's, whole
+    numbers and switches left out) and the weights of its network."""
+    names = [
+        f"{PARAM_PREFIX}{f.name}"
+        for f in fields(Params)
+        if isinstance(getattr(reading.params, f.name), float)
+    ]
+    # deferred: loads the network's weight table
+    from kernels.params import weight_pattern, weight_vector
+
+    pattern = weight_pattern(reading.weights)
+    w = weight_vector(reading.weights, pattern)
+    names += [f"{WEIGHT_PREFIX}{i}->{j}" for (i, j), v in zip(pattern, w, strict=True) if v]
+    vals = own_values(reading, names)
+    return [n for n in names if n in vals and vals[n][0] != 0 and math.isfinite(vals[n][0])]
+
+
+def load_sensitivity(path: str | Path) -> SensitivityConfig:
+    """Read and check a sensitivity config; InputError naming the file and field."""
+    src = str(path)
+    _, data = load_toml(path, InputError)
+    sec = table(src, data, "sensitivity", InputError)
+    model = str(sec.get("model", "walking-neural"))
+    reading = load_reading(model)
+    method = sec.get("method", "morris")
+    if method not in METHODS:
+        raise _err(src, "method", f"must be one of {list(METHODS)}, got {method!r}")
+    spec = dict(sec.get("factors", {}))
+    if not spec:
+        raise _err(src, "factors", "name at least one params.* or weights.* factor")
+    if "all" in spec:
+        every = spec.pop("all")
+        spec = {**{n: every for n in live_constants(reading)}, **spec}
+    for n in spec:
+        if not n.startswith((PARAM_PREFIX, WEIGHT_PREFIX)):
+            raise _err(src, f"factors.{n}", "a factor is a params.* or weights.* name")
+        try:
+            get_axis(n)
+        except KeyError as e:
+            raise _err(src, f"factors.{n}", str(e)) from None
+    base = own_values(reading, list(spec))
+    bounds = tuple(_range(src, n, spec[n], float(base[n][0])) for n in spec)
+    samples = int(sec.get("samples", 10))
+    if samples < 2:
+        raise _err(src, "samples", f"at least 2, got {samples}")
+    forces = dict(sec.get("forces", {}))
+    unknown = set(forces) - {c[0] for c in CONDITIONS}
+    if unknown:
+        raise _err(
+            src,
+            "forces",
+            f"unknown condition {sorted(unknown)[0]!r}; the conditions "
+            f"are {[c[0] for c in CONDITIONS]}",
+        )
+    outputs = tuple(sec.get("outputs", OUTPUTS))
+    bad = [o for o in outputs if o not in OUTPUTS]
+    if bad:
+        raise _err(src, "outputs", f"unknown output {bad[0]!r}; the outputs are {list(OUTPUTS)}")
+    st = config_from_dict({"settings": dict(data.get("settings", {}))}, src).settings
+    design = Design(
+        tuple(spec), bounds, method, samples, int(sec.get("levels", 4)), int(sec.get("seed", 1))
+    )
+    return SensitivityConfig(
+        src,
+        str(sec.get("name", Path(src).stem)),
+        model,
+        design,
+        int(sec.get("phases", 8)),
+        tuple(float(forces.get(c[0], c[3])) for c in CONDITIONS),
+        outputs,
+        st,
+    )
+
+
+def _point_reading(out: Path, cfg: SensitivityConfig, i: int, x: np.ndarray) -> Path:
+    """Write sample point `i` (factor values `x`) as a reading on top of the base one."""
+    params = {
+        n[len(PARAM_PREFIX) :]: v
+        for n, v in zip(cfg.design.names, x, strict=True)
+        if n.startswith(PARAM_PREFIX)
+    }
+    weights = {
+        n[len(WEIGHT_PREFIX) :]: v
+        for n, v in zip(cfg.design.names, x, strict=True)
+        if n.startswith(WEIGHT_PREFIX)
+    }
+    lines = [
+        f'base = "{cfg.model}"',
+        f'name = "{cfg.name}-p{i:04d}"',
+        f'description = "sensitivity point {i} of {cfg.name}"',
+        "",
+        "[params]",
+    ]
+    lines += [f"{k} = {float(v)!r}" for k, v in params.items()] + ["", "[weights]"]
+    lines += [f'"{k}" = {float(v)!r}' for k, v in weights.items()]
+    p = out / "readings" / f"p{i:04d}.toml"
+    p.write_text("\n".join(lines) + "\n")
+    return p
+
+
+def _walks(paths: list[Path], cfg: SensitivityConfig, backend, quiet: bool) -> np.ndarray:
+    """Whether each point's reading warms up to a steady gait."""
+    # deferred: loads the warm-up (Taichi kernels)
+    from pipeline.stages.warmup import WarmupError, run_warmup
+
+    ok = np.zeros(len(paths), dtype=bool)
+    st = cfg.settings
+    for i, p in enumerate(paths):
+        try:
+            run_warmup(load_reading(str(p)), backend, st.dt_s, st.warmup_s, 0.5)
+            ok[i] = True
+        except WarmupError:
+            if not quiet:
+                print(f"{cfg.name}: point {i} does not walk ({p.name})", file=sys.stderr)
+    return ok
+
+
+def _sweep_config(cfg: SensitivityConfig, paths: list[Path]):
+    """One sweep of every walking point: its unpushed walker, and each condition's push at
+    `phases` onset phases."""
+    models = [str(p) for p in paths]
+    grids = [{"model": models, "force_N": [0.0], "onset_phase": [0.0]}]
+    for (_, sign, pm, _), f in zip(CONDITIONS, cfg.forces, strict=True):
+        grids.append(
+            {
+                "model": models,
+                "force_N": [sign * f],
+                "phi_m_over_pi": [pm],
+                "window_s": [2.0],
+                "onset_phase": {"count": cfg.phases},
+            }
+        )
+    st = {k: v for k, v in cfg.settings.__dict__.items() if k != "output"}
+    st["fig3_traces"] = False
+    data = {"sweep": {"name": cfg.name, "sampling": "grid"}, "grids": grids, "settings": st}
+    return config_from_dict(data, cfg.path)
+
+
+def point_outputs(
+    df: pd.DataFrame, paths: list[Path], walks: np.ndarray, cfg: SensitivityConfig
+) -> pd.DataFrame:
+    """One row per sample point: the gait of its unpushed walker and P(walk) per condition;
+    a point that does not walk has walks 0, P(walk) 0 and NaN gait."""
+    out = pd.DataFrame(index=range(len(paths)), columns=list(OUTPUTS), dtype=float)
+    out["walks"] = 0.0
+    for c in OUTPUTS[len(GAIT) :]:
+        out[c] = 0.0
+    df = df.assign(point=df.model.map({str(p): i for i, p in enumerate(paths)}))
+    walking = df.outcome.astype(str) == "walking"
+    gait = df[(df.force_N == 0)].set_index("point")
+    for i in gait.index:
+        g = gait.loc[i]
+        out.loc[i, "walks"] = float(g.outcome == "walking")
+        if g.outcome == "walking":
+            out.loc[i, GAIT[1:]] = [g.mean_speed_mps, g.step_period_s, g.knee_at_bsp_mean_rad]
+    for (label, sign, pm, _), f in zip(CONDITIONS, cfg.forces, strict=True):
+        sel = np.isclose(df.force_N, sign * f) & np.isclose(df.phi_m_rad / np.pi, pm)
+        p = walking[sel].groupby(df.point[sel]).mean()
+        out.loc[p.index, f"p_walk: {label}"] = p.to_numpy()
+    return out[list(cfg.outputs)]
+
+
+def run_sensitivity(
+    cfg: SensitivityConfig, out: str | Path, backend, quiet: bool = True, workers: int = 1
+) -> pd.DataFrame:
+    """Sample, warm up, sweep, analyse: writes OUT/points.csv, readings/, dataset/,
+    outputs.csv, sensitivity.csv and sensitivity.png; returns the indices. Run again into
+    the same OUT it resumes the sweep (the same sample: the design is deterministic)."""
+    # deferred: loads the sweep (Taichi kernels)
+    from pipeline.stages.sweep import run_sweep
+
+    out = Path(out)
+    (out / "readings").mkdir(parents=True, exist_ok=True)
+    x = sample(cfg.design)
+    pd.DataFrame(x, columns=list(cfg.design.names)).rename_axis("point").to_csv(out / "points.csv")
+    paths = [_point_reading(out, cfg, i, row) for i, row in enumerate(x)]
+    if not quiet:
+        print(
+            f"{cfg.name}: {cfg.design.method}, {len(cfg.design.names)} factors, "
+            f"{len(x)} points: warm-ups",
+            file=sys.stderr,
+        )
+    walks = _walks(paths, cfg, backend, quiet)
+    frame = pd.DataFrame(columns=["model", "force_N", "phi_m_rad", "outcome"])
+    live = [p for p, w in zip(paths, walks, strict=True) if w]
+    if live:
+        sweep = _sweep_config(cfg, live)
+        run_sweep(sweep, out / "dataset", backend, quiet=quiet, workers=workers)
+        frame = pd.read_parquet(out / "dataset")
+    y = point_outputs(frame, paths, walks, cfg)
+    y.rename_axis("point").to_csv(out / "outputs.csv")
+    res = indices(cfg.design, x, y)
+    res.to_csv(out / "sensitivity.csv", index=False)
+    figure(res, out / "sensitivity.png", cfg)
+    return res
+
+
+def figure(res: pd.DataFrame, path: Path, cfg: SensitivityConfig) -> None:
+    """Per output a panel: Morris mu* against sigma (a factor's name at its point), or the
+    Sobol' S1 and ST as ranked bars with their intervals."""
+    # deferred: loads matplotlib
+    from pipeline.stages.report.style import OKABE_ITO, plt
+
+    outs = list(dict.fromkeys(res.output))
+    n = len(outs)
+    cols = min(n, 4)
+    fig, axs = plt().subplots(
+        -(-n // cols), cols, figsize=(4.2 * cols, 3.6 * -(-n // cols)), squeeze=False
+    )
+    for ax, o in zip(axs.ravel(), outs, strict=False):
+        r = res[res.output == o]
+        if cfg.design.method == "morris":
+            ax.scatter(r.mu_star, r.sigma, s=14, color=OKABE_ITO["blue"])
+            for t in r.nlargest(3, "mu_star").itertuples():
+                ax.annotate(t.factor.split(".", 1)[1], (t.mu_star, t.sigma), fontsize=10)
+            ax.set_xlabel("μ* (mean |effect|)", fontsize=10)
+            ax.set_ylabel("σ (spread of effects)", fontsize=10)
+        else:
+            r = r.sort_values("ST", ascending=False).head(8)
+            pos = np.arange(len(r))
+            ax.barh(pos, r.ST, color=OKABE_ITO["sky_blue"], label="ST")
+            ax.barh(pos, r.S1, height=0.4, color=OKABE_ITO["blue"], label="S1")
+            ax.set_yticks(pos, [f.split(".", 1)[1] for f in r.factor], fontsize=10)
+            ax.invert_yaxis()
+            ax.set_xlabel("Sobol' index", fontsize=10)
+        ax.set_title(f"{o} ({int(r.n_used.iloc[0])} of {int(r.n_of.iloc[0])})", fontsize=10)
+    for ax in axs.ravel()[n:]:
+        ax.set_visible(False)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt().close(fig)
+
+
+__all__ = [
+    "CONDITIONS",
+    "OUTPUTS",
+    "SensitivityConfig",
+    "live_constants",
+    "load_sensitivity",
+    "run_sensitivity",
+]

@@ -1,0 +1,126 @@
+"""Global sensitivity (`pipeline.analysis.sensitivity`, `flexwalk sensitivity`): the SALib
+code path on functions with known indices, a factor that nothing reads, undefined points,
+and the model through the CLI, resumed."""
+
+from __future__ import annotations
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from pipeline.analysis.sensitivity import Design, indices, sample
+
+PI = np.pi
+
+
+def _run(d: Design, f) -> pd.DataFrame:
+    x = sample(d)
+    return indices(d, x, pd.DataFrame({"y": f(x)})).set_index("factor")
+
+
+def test_ishigami_sobol_indices_are_the_known_ones():
+    """Ishigami (a = 7, b = 0.1) on [-pi, pi]^3: S1 = 0.314, 0.442, 0; ST = 0.558, 0.442,
+    0.244 (Homma & Saltelli 1996), each within its bootstrap interval (widened by 0.03 for
+    the finite sample, N = 2048)."""
+    from SALib.test_functions import Ishigami
+
+    d = Design(("x1", "x2", "x3"), ((-PI, PI),) * 3, "sobol", 2048, seed=3)
+    r = _run(d, Ishigami.evaluate)
+    for name, s1, st in (("x1", 0.3139, 0.5576), ("x2", 0.4424, 0.4424), ("x3", 0.0, 0.2437)):
+        row = r.loc[name]
+        assert row.S1_ci_low - 0.03 <= s1 <= row.S1_ci_high + 0.03, (name, row.S1)
+        assert row.ST_ci_low - 0.03 <= st <= row.ST_ci_high + 0.03, (name, row.ST)
+
+
+def test_a_linear_function_has_its_coefficients_as_morris_mu_star_and_a_dummy_none():
+    """y = 2 x1 - x2 (x3 read by nothing) on [0, 1]^3: every elementary effect is the
+    coefficient, so mu* = 2, 1, 0 exactly, sigma = 0, and mu keeps the sign."""
+    d = Design(("x1", "x2", "x3"), ((0.0, 1.0),) * 3, "morris", 20, levels=4, seed=5)
+    r = _run(d, lambda x: 2 * x[:, 0] - x[:, 1])
+    assert r.mu_star.tolist() == pytest.approx([2.0, 1.0, 0.0], abs=1e-12)
+    assert r.mu.tolist() == pytest.approx([2.0, -1.0, 0.0], abs=1e-12)
+    assert r.sigma.tolist() == pytest.approx([0.0, 0.0, 0.0], abs=1e-12)
+    s = _run(Design(d.names, d.bounds, "sobol", 1024, seed=5), lambda x: 2 * x[:, 0] - x[:, 1])
+    assert s.S1.tolist() == pytest.approx([0.8, 0.2, 0.0], abs=0.05)  # a_i^2 / sum a^2
+
+
+def test_an_undefined_point_drops_its_trajectory_and_is_counted():
+    """Morris: a NaN output (a point that does not walk) drops the trajectory that holds it,
+    and n_used says so; Sobol' gives no index rather than a wrong one."""
+    d = Design(("x1", "x2"), ((0.0, 1.0),) * 2, "morris", 10, seed=2)
+    x = sample(d)
+    y = x[:, 0] * 3.0
+    y[4] = np.nan  # in the second trajectory (3 points each)
+    r = indices(d, x, pd.DataFrame({"y": y})).set_index("factor")
+    assert (r.n_used == 9).all() and (r.n_of == 10).all()
+    assert r.loc["x1", "mu_star"] == pytest.approx(3.0)
+    ds = Design(d.names, d.bounds, "sobol", 64, seed=2)
+    xs = sample(ds)
+    ys = xs[:, 0].copy()
+    ys[0] = np.nan
+    s = indices(ds, xs, pd.DataFrame({"y": ys}))
+    assert s.S1.isna().all() and (s.n_used == len(xs) - 1).all()  # no index, and why
+
+
+SMALL = """
+[sensitivity]
+name = "small"
+model = "walking-neural"
+method = "morris"
+samples = 2
+phases = 2
+
+[sensitivity.factors]
+"params.tau_p" = "±10 %"
+"params.gate_off_delay" = "±50 %"
+
+[settings]
+horizon_s = 3.0
+warmup_s = 6.0
+"""
+
+
+def test_the_model_through_the_cli_resumed_and_a_factor_it_never_reads(tmp_path, ti_backend):
+    """Two factors, 2 Morris trajectories (6 points, each warmed up on its own constants):
+    gate_off_delay, which the neural gate of walking-neural never reads (it times the
+    kinematic latches), has mu* = 0 on every output; tau_p (the CPG's adaptation time)
+    moves the gait. A half-finished analysis (a part of its sweep lost) resumed gives the
+    same indices, bit for bit."""
+    from pipeline.cli import main
+
+    cfg = tmp_path / "s.toml"
+    cfg.write_text(SMALL)
+    out = tmp_path / "out"
+    assert main(["sensitivity", str(cfg), "--out", str(out), "--quiet"]) == 0
+    res = pd.read_csv(out / "sensitivity.csv")
+    assert set(res.output) >= {"walks", "speed_mps", "p_walk: forward, unmodulated"}
+    unread = res[res.factor == "params.gate_off_delay"]
+    assert unread.mu_star.notna().all() and (unread.mu_star == 0).all()
+    read = res[(res.factor == "params.tau_p") & (res.output == "speed_mps")]
+    assert float(read.mu_star.iloc[0]) > 0
+    assert len(pd.read_csv(out / "points.csv")) == 6 and (out / "sensitivity.png").is_file()
+    first = (out / "sensitivity.csv").read_bytes()
+    part = sorted((out / "dataset").glob("part-*.parquet"))[-1]
+    part.unlink()  # half finished: the resume recomputes the lost part
+    assert main(["sensitivity", str(cfg), "--out", str(out), "--quiet"]) == 0
+    assert (out / "sensitivity.csv").read_bytes() == first
+
+
+@pytest.mark.parametrize(
+    ("factors", "msg"),
+    [
+        ('"params.tau_p" = "10 %"', 'a range is "±r %" or [low, high]'),
+        ('"params.nonesuch" = "±10 %"', "factors.params.nonesuch"),
+        ('"force_N" = "±10 %"', "a factor is a params.* or weights.* name"),
+        ('"params.tau_p" = [0.3, 0.2]', "needs low < high"),
+    ],
+)
+def test_a_bad_factor_names_its_field(tmp_path, capsys, factors, msg):
+    from pipeline.cli import main
+
+    cfg = tmp_path / "s.toml"
+    cfg.write_text(SMALL.split("[sensitivity.factors]")[0] + "[sensitivity.factors]\n" + factors)
+    assert main(["sensitivity", str(cfg), "--out", str(tmp_path / "o")]) == 2
+    err = capsys.readouterr().err
+    assert msg in err and "Traceback" not in err and str(cfg) in err
+    assert not (tmp_path / "o").exists()
