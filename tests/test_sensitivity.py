@@ -44,9 +44,27 @@ def test_a_linear_function_has_its_coefficients_as_morris_mu_star_and_a_dummy_no
     assert s.S1.tolist() == pytest.approx([0.8, 0.2, 0.0], abs=0.05)  # a_i^2 / sum a^2
 
 
-def test_an_undefined_point_drops_its_trajectory_and_is_counted():
-    """Morris: a NaN output (a point that does not walk) drops the trajectory that holds it,
-    and n_used says so; Sobol' gives no index rather than a wrong one."""
+def test_the_effects_path_is_salibs_on_complete_data():
+    """With every point defined SALib's analyze is used; the elementary-effects path the
+    tool takes where points are missing gives the same mu, mu* and sigma on the same data
+    (Ishigami, 30 trajectories)."""
+    from SALib.test_functions import Ishigami
+
+    from pipeline.analysis.sensitivity import _morris, _morris_pairs
+
+    d = Design(("x1", "x2", "x3"), ((-PI, PI),) * 3, "morris", 30, seed=4)
+    x = sample(d)
+    y = Ishigami.evaluate(x)
+    a, b = _morris(d, x, y), _morris_pairs(d, x, y)
+    for n in d.names:
+        for key in ("mu", "mu_star", "sigma"):
+            assert b[n][key] == pytest.approx(a[n][key], rel=1e-9, abs=1e-12), (n, key)
+
+
+def test_an_undefined_point_drops_its_effects_and_is_counted():
+    """Morris: a NaN output (a point that does not walk) drops the two elementary effects it
+    enters, and n_used says how many each factor kept; Sobol' gives no index rather than a
+    wrong one."""
     d = Design(("x1", "x2"), ((0.0, 1.0),) * 2, "morris", 10, seed=2)
     x = sample(d)
     y = x[:, 0] * 3.0

@@ -7,11 +7,11 @@
 - **Sobol'** (Saltelli 2002 sampling): first-order S1 and total ST indices, each with its
   bootstrap interval.
 
-A sample point whose output is undefined (NaN: a gait output of a point that does not walk)
-cannot enter either method as a number. Morris drops the trajectories that contain one and
-says how many it used; Sobol' needs every point of its design, so its indices for such an
-output are NaN, with the number of missing points named. Outputs that are defined at every
-point (walks, P(walk): 0 where the point does not walk) keep every point.
+A sample point whose output is undefined (NaN: an output of a point that does not walk)
+cannot enter either method as a number. Morris then uses every elementary effect whose two
+points are both defined, and says how many effects each factor kept; Sobol' needs every
+point of its design, so its indices for such an output are NaN, with the number of missing
+points named.
 """
 
 from __future__ import annotations
@@ -23,11 +23,12 @@ import pandas as pd
 
 METHODS = ("morris", "sobol")
 COLUMNS = {  # each method's index columns, in sensitivity.csv's order
-    "morris": ("mu_star", "mu_star_ci_low", "mu_star_ci_high", "sigma", "mu"),
+    "morris": ("n_effects", "mu_star", "mu_star_ci_low", "mu_star_ci_high", "sigma", "mu"),
     "sobol": ("S1", "S1_ci_low", "S1_ci_high", "ST", "ST_ci_low", "ST_ci_high"),
 }
 LEVEL = 0.95  # the bootstrap intervals' level
 N_BOOT = 1000  # bootstrap resamples
+MIN_EFFECTS = 3  # fewer elementary effects of a factor give it no index (and no interval)
 
 
 @dataclass(frozen=True)
@@ -62,22 +63,66 @@ def sample(d: Design) -> np.ndarray:
     return sobol.sample(d.problem, d.samples, calc_second_order=False, seed=d.seed)
 
 
+def elementary_effects(d: Design, x: np.ndarray, y: np.ndarray) -> list[np.ndarray]:
+    """Per factor, its elementary effects: along each trajectory, the change of `y` between
+    the two points that differ in that factor alone, over that change in the factor's unit
+    range. An effect whose two points are not both defined (NaN) is left out."""
+    k = len(d.names)
+    lo, hi = np.array(d.bounds, dtype=float).T
+    xt, yt = x.reshape(-1, k + 1, k), y.reshape(-1, k + 1)
+    out: list[list[float]] = [[] for _ in range(k)]
+    for xs, ys in zip(xt, yt, strict=True):
+        for j in range(k):
+            i = int(np.argmax(np.abs(xs[j + 1] - xs[j])))  # the one factor that moved
+            dx = (xs[j + 1, i] - xs[j, i]) / (hi[i] - lo[i])
+            if np.isfinite(ys[j]) and np.isfinite(ys[j + 1]) and dx != 0:
+                out[i].append((ys[j + 1] - ys[j]) / dx)
+    return [np.asarray(e) for e in out]
+
+
+def _morris_pairs(d: Design, x: np.ndarray, y: np.ndarray) -> dict:
+    """Morris indices from every elementary effect whose two points are defined (an output
+    with undefined points): mu, mu*, sigma, and mu*'s bootstrap interval over the effects
+    (SALib's normal-theory interval: N_BOOT resamples, the seed's generator)."""
+    # deferred: loads scipy
+    from scipy.stats import norm
+
+    rng = np.random.default_rng(d.seed)
+    ee = elementary_effects(d, x, y)
+    out: dict = {"n_used": int(min(len(e) for e in ee)), "n_of": len(y) // (len(d.names) + 1)}
+    for name, e in zip(d.names, ee, strict=True):
+        if len(e) < MIN_EFFECTS:
+            out[name] = {"n_effects": len(e)}
+            continue
+        boot = np.abs(e[rng.integers(0, len(e), (N_BOOT, len(e)))]).mean(axis=1)
+        half = float(norm.ppf(0.5 + LEVEL / 2) * boot.std(ddof=1))
+        ms = float(np.abs(e).mean())
+        out[name] = {
+            "mu": float(e.mean()),
+            "mu_star": ms,
+            "mu_star_ci_low": max(0.0, ms - half),
+            "mu_star_ci_high": ms + half,
+            "sigma": float(e.std(ddof=1)),
+        }
+    return out
+
+
 def _morris(d: Design, x: np.ndarray, y: np.ndarray) -> dict:
-    """Morris indices of one output over complete trajectories only."""
+    """Morris indices of one output: SALib's where every point is defined; else from the
+    elementary effects whose two points are (`_morris_pairs`; n_used then counts the
+    fewest effects any factor kept, of one per trajectory)."""
     # deferred: loads SALib
     from SALib.analyze import morris
 
     k = len(d.names)
     traj = y.reshape(-1, k + 1)
-    keep = np.isfinite(traj).all(axis=1)
-    out = {"n_used": int(keep.sum()), "n_of": len(traj)}
-    if keep.sum() < 2:  # an effect needs a trajectory, its interval two
-        return out
-    xs = x.reshape(len(traj), k + 1, k)[keep].reshape(-1, k)
+    if not np.isfinite(traj).all():
+        return _morris_pairs(d, x, y)
+    out = {"n_used": len(traj), "n_of": len(traj)}
     r = morris.analyze(
         d.problem,
-        xs,
-        traj[keep].ravel(),
+        x,
+        y,
         num_resamples=N_BOOT,
         conf_level=LEVEL,
         num_levels=d.levels,
@@ -85,9 +130,11 @@ def _morris(d: Design, x: np.ndarray, y: np.ndarray) -> dict:
     )
     for i in range(k):
         out[d.names[i]] = {
+            "n_effects": len(traj),
             "mu": float(r["mu"][i]),
             "mu_star": float(r["mu_star"][i]),
-            "mu_star_ci_low": float(r["mu_star"][i] - r["mu_star_conf"][i]),
+            # SALib's interval is symmetric; mu* is a mean of absolute values, never below 0
+            "mu_star_ci_low": max(0.0, float(r["mu_star"][i] - r["mu_star_conf"][i])),
             "mu_star_ci_high": float(r["mu_star"][i] + r["mu_star_conf"][i]),
             "sigma": float(r["sigma"][i]),
         }

@@ -8,7 +8,7 @@ push conditions (their forces, N, near each condition's f50 where P(walk) is mos
 sensitive) and the onset phases; ``[settings]`` the sweep's. Every sample point is a reading
 of its own (``OUT/readings/pNNNN.toml``, the base reading with its factor values), so that it
 warms up with its own constants: its gait and its onset phases are its own, before any push.
-A point that does not walk is recorded as such (walks = 0, P(walk) = 0, gait outputs NaN;
+A point that does not walk is recorded as such (walks = 0, its other outputs NaN;
 `pipeline.analysis.sensitivity` says how each method treats it). The points that walk run in
 one sweep (``OUT/dataset``: its progress bar, its resume), then ``OUT/outputs.csv`` (one row
 a point), ``OUT/sensitivity.csv`` (one row an output and factor) and
@@ -92,13 +92,17 @@ def _range(src: str, factor: str, spec, base: float) -> tuple[float, float]:
     return lo, hi
 
 
+# not the model's constants: the environment's gravity and the touchdown detector's debounce
+NOT_MODEL = ("grav", "td_min_air", "td_min_interval")
+
+
 def live_constants(reading: Reading) -> list[str]:
     """Every non-zero, finite constant of `reading`: its ``params.*`` (the kernel's, whole
-    numbers and switches left out) and the weights of its network."""
+    numbers, switches and `NOT_MODEL` left out) and the weights of its network."""
     names = [
         f"{PARAM_PREFIX}{f.name}"
         for f in fields(Params)
-        if isinstance(getattr(reading.params, f.name), float)
+        if isinstance(getattr(reading.params, f.name), float) and f.name not in NOT_MODEL
     ]
     # deferred: loads the network's weight table
     from kernels.params import weight_pattern, weight_vector
@@ -167,8 +171,30 @@ def load_sensitivity(path: str | Path) -> SensitivityConfig:
     )
 
 
-def _point_reading(out: Path, cfg: SensitivityConfig, i: int, x: np.ndarray) -> Path:
-    """Write sample point `i` (factor values `x`) as a reading on top of the base one."""
+def gait_start(cfg: SensitivityConfig, backend) -> dict:
+    """The base reading's gait at leg A's touchdown, as a reading's [start] table (posture,
+    hip speed, neuron states): each point starts its own warm-up there, on its own constants,
+    not from standing (a standing start with every constant moved falls where the gait it
+    should converge to walks)."""
+    # deferred: loads the warm-up (Taichi kernels)
+    from kernels.layout import N_NEURON, PackedView
+    from pipeline.stages.warmup import run_warmup
+
+    st = cfg.settings
+    w = run_warmup(load_reading(cfg.model), backend, st.dt_s, st.warmup_s, 0.5)
+    v = PackedView(w.snapshots[:1])
+    return {
+        **{k: float(v[k][0]) for k in ("x3", "x4", "x5", "x6")},
+        "vx": float(v.dx1[0]),
+        "u": [float(v[f"u{k}"][0]) for k in range(1, N_NEURON + 1)],
+        "v": [float(v[f"v{k}"][0]) for k in range(1, N_NEURON + 1)],
+        "neurons": "given",
+    }
+
+
+def _point_reading(out: Path, cfg: SensitivityConfig, i: int, x: np.ndarray, start: dict) -> Path:
+    """Write sample point `i` (factor values `x`) as a reading on top of the base one,
+    starting from the base reading's gait (`gait_start`)."""
     params = {
         n[len(PARAM_PREFIX) :]: v
         for n, v in zip(cfg.design.names, x, strict=True)
@@ -187,7 +213,10 @@ def _point_reading(out: Path, cfg: SensitivityConfig, i: int, x: np.ndarray) -> 
         "[params]",
     ]
     lines += [f"{k} = {float(v)!r}" for k, v in params.items()] + ["", "[weights]"]
-    lines += [f'"{k}" = {float(v)!r}' for k, v in weights.items()]
+    lines += [f'"{k}" = {float(v)!r}' for k, v in weights.items()] + ["", "[start]"]
+    lines += [
+        f"{k} = {v!r}" if not isinstance(v, str) else f'{k} = "{v}"' for k, v in start.items()
+    ]
     p = out / "readings" / f"p{i:04d}.toml"
     p.write_text("\n".join(lines) + "\n")
     return p
@@ -235,11 +264,10 @@ def point_outputs(
     df: pd.DataFrame, paths: list[Path], walks: np.ndarray, cfg: SensitivityConfig
 ) -> pd.DataFrame:
     """One row per sample point: the gait of its unpushed walker and P(walk) per condition;
-    a point that does not walk has walks 0, P(walk) 0 and NaN gait."""
+    a point that does not walk has walks 0 and the rest NaN (P(walk) measures robustness
+    where there is a gait to perturb; whether there is one is `walks`)."""
     out = pd.DataFrame(index=range(len(paths)), columns=list(OUTPUTS), dtype=float)
     out["walks"] = 0.0
-    for c in OUTPUTS[len(GAIT) :]:
-        out[c] = 0.0
     df = df.assign(point=df.model.map({str(p): i for i, p in enumerate(paths)}))
     walking = df.outcome.astype(str) == "walking"
     gait = df[(df.force_N == 0)].set_index("point")
@@ -268,7 +296,8 @@ def run_sensitivity(
     (out / "readings").mkdir(parents=True, exist_ok=True)
     x = sample(cfg.design)
     pd.DataFrame(x, columns=list(cfg.design.names)).rename_axis("point").to_csv(out / "points.csv")
-    paths = [_point_reading(out, cfg, i, row) for i, row in enumerate(x)]
+    start = gait_start(cfg, backend)
+    paths = [_point_reading(out, cfg, i, row, start) for i, row in enumerate(x)]
     if not quiet:
         print(
             f"{cfg.name}: {cfg.design.method}, {len(cfg.design.names)} factors, "
