@@ -71,6 +71,7 @@ def test_an_undefined_point_drops_its_effects_and_is_counted():
     y[4] = np.nan  # in the second trajectory (3 points each)
     r = indices(d, x, pd.DataFrame({"y": y})).set_index("factor")
     assert (r.n_used == 9).all() and (r.n_of == 10).all()
+    assert r.n_effects.tolist() == [9, 9]  # each factor lost the one effect the NaN entered
     assert r.loc["x1", "mu_star"] == pytest.approx(3.0)
     ds = Design(d.names, d.bounds, "sobol", 64, seed=2)
     xs = sample(ds)

@@ -98,6 +98,7 @@ def _morris_pairs(d: Design, x: np.ndarray, y: np.ndarray) -> dict:
         half = float(norm.ppf(0.5 + LEVEL / 2) * boot.std(ddof=1))
         ms = float(np.abs(e).mean())
         out[name] = {
+            "n_effects": len(e),
             "mu": float(e.mean()),
             "mu_star": ms,
             "mu_star_ci_low": max(0.0, ms - half),
