@@ -17,6 +17,7 @@ points named.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 import pandas as pd
@@ -119,7 +120,7 @@ def _morris(d: Design, x: np.ndarray, y: np.ndarray) -> dict:
     traj = y.reshape(-1, k + 1)
     if not np.isfinite(traj).all():
         return _morris_pairs(d, x, y)
-    out = {"n_used": len(traj), "n_of": len(traj)}
+    out: dict[str, Any] = {"n_used": len(traj), "n_of": len(traj)}
     r = morris.analyze(
         d.problem,
         x,
@@ -147,7 +148,7 @@ def _sobol(d: Design, y: np.ndarray) -> dict:
     # deferred: loads SALib
     from SALib.analyze import sobol
 
-    out = {"n_used": int(np.isfinite(y).sum()), "n_of": len(y)}
+    out: dict[str, Any] = {"n_used": int(np.isfinite(y).sum()), "n_of": len(y)}
     if not np.isfinite(y).all():
         return out
     r = sobol.analyze(

@@ -301,7 +301,7 @@ def twin_touchdowns(
             t_td = PackedView(x[np.isfinite(x[:, 0])]).t_td_a
             cache[keys[j]] = np.unique(np.concatenate([[t0[j]], t_td[t_td >= t0[j]]]))
             warm.touchdown_cache[(*tag, keys[j])] = cache[keys[j]]
-    return [cache[k] for k in keys]
+    return [np.asarray(cache[k]) for k in keys]  # every key is filled by now
 
 
 __all__ = ["COORDS", "Cycles", "base_scales", "twin_touchdowns", "walker_cycles"]

@@ -79,8 +79,8 @@ def draw_sticks(
             (r.x5, r.x6, lengths[2], lengths[3], LEG_COLORS["b"]),
         )
         for th, sh, lt, ls, col in legs:
-            knee = hip + lt * np.array([np.sin(th), -np.cos(th)])
-            ank = knee + ls * np.array([np.sin(sh), -np.cos(sh)])
+            knee = hip + lt * np.array([np.sin(float(th)), -np.cos(float(th))])
+            ank = knee + ls * np.array([np.sin(float(sh)), -np.cos(float(sh))])
             ax.plot(*np.c_[hip, knee, ank], color=col, lw=0.6, alpha=0.8)
     on = (summary.get("push") or {}).get("onset_s")
     if on is not None and on <= t[-1]:
@@ -174,9 +174,9 @@ def animate_walker(
     def draw(i: int):
         r = trace.iloc[i]
         hip = np.array([r.x1, r.x2])
-        for line, th, sh, lt, ls in (
-            (leg_a, r.x3, r.x4, *lengths[:2]),
-            (leg_b, r.x5, r.x6, *lengths[2:]),
+        for line, (th, sh), (lt, ls) in (
+            (leg_a, (r.x3, r.x4), lengths[:2]),
+            (leg_b, (r.x5, r.x6), lengths[2:]),
         ):
             knee = hip + lt * np.array([np.sin(th), -np.cos(th)])
             ank = knee + ls * np.array([np.sin(sh), -np.cos(sh)])
