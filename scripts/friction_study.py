@@ -82,7 +82,7 @@ def main() -> int:
             c = c.iloc[0]
             f50[(direction, pm)] = c.f50_N if c.n_crossings <= 1 else np.nan
             row[label] = _interval(c)
-            row["coverage"] = c.phase_level
+            row["coverage"] = c.ci_level  # the reported interval's (interpolated: 0.95)
         row["rescue"] = f50.get(("forward", 0.0), np.nan) / f50.get(("forward", 0.05), np.nan)
         rows.append(row)
     out = pd.DataFrame(rows).sort_values(["reading", "mu"], ascending=[False, True])
