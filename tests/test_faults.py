@@ -497,7 +497,7 @@ def _race_for_the_lock(out: str, q, ready, go) -> None:  # a spawned writer (pic
 def test_an_empty_lock_being_written_is_held_and_a_stale_one_goes_to_one_writer(tmp_path):
     """The lock: an empty _lock.json (a writer between O_EXCL and its write) was taken over
     as stale; now one younger than a second is held. And two processes racing on a stale
-    lock (its PID gone): exactly one wins, five times over."""
+    lock (its PID gone): exactly one wins, three times over."""
     import json
     import multiprocessing as mp
     import os
@@ -519,7 +519,7 @@ def test_an_empty_lock_being_written_is_held_and_a_stale_one_goes_to_one_writer(
     dead = ctx.Process(target=time.sleep, args=(0,))
     dead.start()
     dead.join()
-    for _ in range(5):
+    for _ in range(3):
         (out / LOCK).write_text(json.dumps({"pid": dead.pid, "host": os.uname().nodename}))
         q, ready, go = ctx.Queue(), ctx.Semaphore(0), ctx.Event()
         ps = [

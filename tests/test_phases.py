@@ -152,7 +152,7 @@ def test_a_bracket_straddling_an_interval_end_sets_the_resolution():
     ("design", "step"),
     [
         ("random", 10.0),
-        ("even", 5.0),
+        pytest.param("even", 5.0, marks=pytest.mark.slow),
         pytest.param("random", 5.0, marks=pytest.mark.slow),
         pytest.param("even", 10.0, marks=pytest.mark.slow),
     ],

@@ -25,10 +25,10 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from kernels.params import Params, Reading, load_reading
+from kernels.params import DEFAULT_READING, Params, Reading, load_reading
 from kernels.validate import InputError, load_toml, table
 from pipeline.analysis.sensitivity import METHODS, Design, indices, sample
-from pipeline.axes import PARAM_PREFIX, WEIGHT_PREFIX, get_axis
+from pipeline.axes import AXES, FORCE, PARAM_PREFIX, PHASE, WEIGHT_PREFIX, get_axis
 from pipeline.scenario import own_values
 from pipeline.stages.config import Settings, config_from_dict
 
@@ -40,6 +40,8 @@ CONDITIONS = (
     ("backward, unmodulated", -1.0, 0.05, 115.0),
     ("backward, φ_m = 0.08π", -1.0, 0.08, 135.0),
 )
+MODEL = next(a for a in AXES if a.kind == "model")
+PHI_M = next(a for a in AXES if a.strategy == "knee" and a.kind == "angle")  # and its window
 GAIT = ("walks", "speed_mps", "step_period_s", "knee_at_bsp_rad")
 OUTPUTS = GAIT + tuple(f"p_walk: {c[0]}" for c in CONDITIONS)
 
@@ -119,7 +121,7 @@ def load_sensitivity(path: str | Path) -> SensitivityConfig:
     src = str(path)
     _, data = load_toml(path, InputError)
     sec = table(src, data, "sensitivity", InputError)
-    model = str(sec.get("model", "walking-neural"))
+    model = str(sec.get(MODEL.name, DEFAULT_READING))
     reading = load_reading(model)
     method = sec.get("method", "morris")
     if method not in METHODS:
@@ -243,15 +245,15 @@ def _sweep_config(cfg: SensitivityConfig, paths: list[Path]):
     """One sweep of every walking point: its unpushed walker, and each condition's push at
     `phases` onset phases."""
     models = [str(p) for p in paths]
-    grids = [{"model": models, "force_N": [0.0], "onset_phase": [0.0]}]
+    grids: list[dict] = [{MODEL.name: models, FORCE: [0.0], PHASE: [0.0]}]
     for (_, sign, pm, _), f in zip(CONDITIONS, cfg.forces, strict=True):
         grids.append(
             {
-                "model": models,
-                "force_N": [sign * f],
-                "phi_m_over_pi": [pm],
-                "window_s": [2.0],
-                "onset_phase": {"count": cfg.phases},
+                MODEL.name: models,
+                FORCE: [sign * f],
+                f"{PHI_M.name}_over_pi": [pm],
+                str(PHI_M.lasts): [2.0],
+                PHASE: {"count": cfg.phases},
             }
         )
     st = {k: v for k, v in cfg.settings.__dict__.items() if k != "output"}
@@ -268,16 +270,16 @@ def point_outputs(
     where there is a gait to perturb; whether there is one is `walks`)."""
     out = pd.DataFrame(index=range(len(paths)), columns=list(OUTPUTS), dtype=float)
     out["walks"] = 0.0
-    df = df.assign(point=df.model.map({str(p): i for i, p in enumerate(paths)}))
+    df = df.assign(point=df[MODEL.column].map({str(p): i for i, p in enumerate(paths)}))
     walking = df.outcome.astype(str) == "walking"
-    gait = df[(df.force_N == 0)].set_index("point")
+    gait = df[df[FORCE] == 0].set_index("point")
     for i in gait.index:
         g = gait.loc[i]
         out.loc[i, "walks"] = float(g.outcome == "walking")
         if g.outcome == "walking":
             out.loc[i, GAIT[1:]] = [g.mean_speed_mps, g.step_period_s, g.knee_at_bsp_mean_rad]
     for (label, sign, pm, _), f in zip(CONDITIONS, cfg.forces, strict=True):
-        sel = np.isclose(df.force_N, sign * f) & np.isclose(df.phi_m_rad / np.pi, pm)
+        sel = np.isclose(df[FORCE], sign * f) & np.isclose(df[PHI_M.column] / np.pi, pm)
         p = walking[sel].groupby(df.point[sel]).mean()
         out.loc[p.index, f"p_walk: {label}"] = p.to_numpy()
     return out[list(cfg.outputs)]
@@ -305,7 +307,7 @@ def run_sensitivity(
             file=sys.stderr,
         )
     walks = _walks(paths, cfg, backend, quiet)
-    frame = pd.DataFrame(columns=["model", "force_N", "phi_m_rad", "outcome"])
+    frame = pd.DataFrame(columns=[MODEL.column, FORCE, PHI_M.column, "outcome"])
     live = [p for p, w in zip(paths, walks, strict=True) if w]
     if live:
         sweep = _sweep_config(cfg, live)
