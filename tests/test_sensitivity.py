@@ -78,7 +78,12 @@ def test_an_undefined_point_drops_its_effects_and_is_counted():
     ys = xs[:, 0].copy()
     ys[0] = np.nan
     s = indices(ds, xs, pd.DataFrame({"y": ys}))
-    assert s.S1.isna().all() and (s.n_used == len(xs) - 1).all()  # no index, and why
+    # Saltelli's estimator needs every point: S1 from the defined ones (RBD-FAST), no ST
+    s = s.set_index("factor")
+    assert (s.estimator == "rbd-fast (defined points)").all() and s.ST.isna().all()
+    assert (s.n_used == len(xs) - 1).all()
+    assert s.loc["x1", "S1"] == pytest.approx(1.0, abs=0.1)  # y = x1: all its variance
+    assert s.loc["x2", "S1"] == pytest.approx(0.0, abs=0.1)
 
 
 SMALL = """
@@ -143,3 +148,19 @@ def test_a_bad_factor_names_its_field(tmp_path, capsys, factors, msg):
     err = capsys.readouterr().err
     assert msg in err and "Traceback" not in err and str(cfg) in err
     assert not (tmp_path / "o").exists()
+
+
+@pytest.mark.slow
+def test_a_dask_cluster_gives_the_same_indices(tmp_path, ti_backend):
+    """The points' sweep runs on Dask as any sweep does (a LocalCluster of 2 workers here),
+    and the indices are the local run's, byte for byte."""
+    pytest.importorskip("distributed")
+    from pipeline.cli import main
+
+    cfg = tmp_path / "s.toml"
+    cfg.write_text(SMALL)
+    a, b = tmp_path / "local", tmp_path / "dask"
+    assert main(["sensitivity", str(cfg), "--out", str(a), "--quiet"]) == 0
+    argv = ["sensitivity", str(cfg), "--out", str(b), "--quiet", "--executor", "dask"]
+    assert main([*argv, "--workers", "2"]) == 0
+    assert (a / "sensitivity.csv").read_bytes() == (b / "sensitivity.csv").read_bytes()

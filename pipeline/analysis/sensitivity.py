@@ -9,9 +9,10 @@
 
 A sample point whose output is undefined (NaN: an output of a point that does not walk)
 cannot enter either method as a number. Morris then uses every elementary effect whose two
-points are both defined, and says how many effects each factor kept; Sobol' needs every
-point of its design, so its indices for such an output are NaN, with the number of missing
-points named.
+points are both defined, and says how many effects each factor kept; Saltelli's Sobol'
+estimator needs every point of its design, so for such an output the first-order index comes
+from the defined points alone (RBD-FAST, a given-data estimator; no ST), and `estimator`
+says which.
 """
 
 from __future__ import annotations
@@ -25,7 +26,7 @@ import pandas as pd
 METHODS = ("morris", "sobol")
 COLUMNS = {  # each method's index columns, in sensitivity.csv's order
     "morris": ("n_effects", "mu_star", "mu_star_ci_low", "mu_star_ci_high", "sigma", "mu"),
-    "sobol": ("S1", "S1_ci_low", "S1_ci_high", "ST", "ST_ci_low", "ST_ci_high"),
+    "sobol": ("estimator", "S1", "S1_ci_low", "S1_ci_high", "ST", "ST_ci_low", "ST_ci_high"),
 }
 LEVEL = 0.95  # the bootstrap intervals' level
 N_BOOT = 1000  # bootstrap resamples
@@ -143,19 +144,46 @@ def _morris(d: Design, x: np.ndarray, y: np.ndarray) -> dict:
     return out
 
 
-def _sobol(d: Design, y: np.ndarray) -> dict:
-    """Sobol' S1 and ST of one output (NaN where a point is undefined)."""
+def _given_data(d: Design, x: np.ndarray, y: np.ndarray) -> dict:
+    """First-order indices from the defined points alone (an output with undefined points,
+    where Saltelli's estimator needs the whole design): SALib's RBD-FAST, a given-data
+    estimator that takes any sample; ST is not estimated."""
+    # deferred: loads SALib
+    from SALib.analyze import rbd_fast
+
+    ok = np.isfinite(y)
+    out: dict[str, Any] = {"n_used": int(ok.sum()), "n_of": len(y)}
+    if ok.sum() < 10 * len(d.names):  # too few points for a first-order index each
+        return out
+    r = rbd_fast.analyze(
+        d.problem, x[ok], y[ok], num_resamples=N_BOOT, conf_level=LEVEL, seed=d.seed
+    )
+    for i, name in enumerate(d.names):
+        s1, c = float(r["S1"][i]), float(r["S1_conf"][i])
+        out[name] = {
+            "estimator": "rbd-fast (defined points)",
+            "S1": s1,
+            "S1_ci_low": s1 - c,
+            "S1_ci_high": s1 + c,
+        }
+    return out
+
+
+def _sobol(d: Design, x: np.ndarray, y: np.ndarray) -> dict:
+    """Sobol' S1 and ST of one output; where a point is undefined, S1 from the defined
+    points (`_given_data`)."""
     # deferred: loads SALib
     from SALib.analyze import sobol
 
     out: dict[str, Any] = {"n_used": int(np.isfinite(y).sum()), "n_of": len(y)}
     if not np.isfinite(y).all():
-        return out
+        return _given_data(d, x, y)
     r = sobol.analyze(
         d.problem, y, calc_second_order=False, num_resamples=N_BOOT, conf_level=LEVEL, seed=d.seed
     )
     for i, name in enumerate(d.names):
         out[name] = {
+            "estimator": "sobol",
             "S1": float(r["S1"][i]),
             "S1_ci_low": float(r["S1"][i] - r["S1_conf"][i]),
             "S1_ci_high": float(r["S1"][i] + r["S1_conf"][i]),
@@ -173,7 +201,7 @@ def indices(d: Design, x: np.ndarray, outputs: pd.DataFrame) -> pd.DataFrame:
     rows = []
     for col in outputs.columns:
         y = outputs[col].to_numpy(dtype=float)
-        got = _morris(d, x, y) if d.method == "morris" else _sobol(d, y)
+        got = _morris(d, x, y) if d.method == "morris" else _sobol(d, x, y)
         for name in d.names:
             rows.append(
                 {

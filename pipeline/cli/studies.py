@@ -148,6 +148,7 @@ def cmd_neutral(args) -> int:
 
 def cmd_sensitivity(args) -> int:
     # deferred: loads pandas, pyarrow, SALib
+    from pipeline.stages.dask_exec import DaskUnavailable
     from pipeline.stages.store import StoreError
     from pipeline.tools.sensitivity import load_sensitivity, run_sensitivity
 
@@ -155,8 +156,19 @@ def cmd_sensitivity(args) -> int:
     out = args.out or f"results/sensitivity/{cfg.name}"
     _out_dir(out, "--out")
     try:
-        res = run_sensitivity(cfg, out, _backend(args), quiet=args.quiet)
-    except StoreError as e:
+        if args.scheduler and args.executor != "dask":
+            raise UsageError("--scheduler: needs --executor dask")
+        res = run_sensitivity(
+            cfg,
+            out,
+            _backend(args),
+            quiet=args.quiet,
+            workers=args.workers,
+            executor=args.executor,
+            scheduler=args.scheduler,
+            threads=args.threads or 2,
+        )
+    except (StoreError, DaskUnavailable) as e:
         raise UsageError(str(e)) from None
     key = "mu_star" if cfg.design.method == "morris" else "ST"
     for o, g in res.groupby("output", sort=False):
@@ -179,6 +191,14 @@ def add_sensitivity(command, common, model_arg) -> None:
     p.add_argument(
         "--out", default=None, help="output directory (default results/sensitivity/NAME)"
     )
+    p.add_argument("--workers", type=_posint, default=1, help="worker processes for the sweep")
+    p.add_argument(
+        "--executor",
+        choices=("local", "dask"),
+        default="local",
+        help="the sweep's executor, as `flexwalk sweep --executor`",
+    )
+    p.add_argument("--scheduler", default=None, help="dask scheduler address (--executor dask)")
     p.set_defaults(func=cmd_sensitivity)
 
 

@@ -286,11 +286,13 @@ def point_outputs(
 
 
 def run_sensitivity(
-    cfg: SensitivityConfig, out: str | Path, backend, quiet: bool = True, workers: int = 1
+    cfg: SensitivityConfig, out: str | Path, backend, quiet: bool = True, **execution
 ) -> pd.DataFrame:
     """Sample, warm up, sweep, analyse: writes OUT/points.csv, readings/, dataset/,
     outputs.csv, sensitivity.csv and sensitivity.png; returns the indices. Run again into
-    the same OUT it resumes the sweep (the same sample: the design is deterministic)."""
+    the same OUT it resumes the sweep (the same sample: the design is deterministic).
+    `execution`: the sweep's own options (workers, executor, scheduler, threads: a Dask
+    cluster runs the points' walkers as it runs any sweep's)."""
     # deferred: loads the sweep (Taichi kernels)
     from pipeline.stages.sweep import run_sweep
 
@@ -311,7 +313,7 @@ def run_sensitivity(
     live = [p for p, w in zip(paths, walks, strict=True) if w]
     if live:
         sweep = _sweep_config(cfg, live)
-        run_sweep(sweep, out / "dataset", backend, quiet=quiet, workers=workers)
+        run_sweep(sweep, out / "dataset", backend, quiet=quiet, **execution)
         frame = pd.read_parquet(out / "dataset")
     y = point_outputs(frame, paths, walks, cfg)
     y.rename_axis("point").to_csv(out / "outputs.csv")
@@ -342,9 +344,10 @@ def figure(res: pd.DataFrame, path: Path, cfg: SensitivityConfig) -> None:
             ax.set_xlabel("μ* (mean |effect|)", fontsize=10)
             ax.set_ylabel("σ (spread of effects)", fontsize=10)
         else:
-            r = r.sort_values("ST", ascending=False).head(8)
+            key = "ST" if r.ST.notna().any() else "S1"  # a given-data fit has S1 only
+            r = r.sort_values(key, ascending=False).head(8)
             pos = np.arange(len(r))
-            ax.barh(pos, r.ST, color=OKABE_ITO["sky_blue"], label="ST")
+            ax.barh(pos, r.ST.fillna(0), color=OKABE_ITO["sky_blue"], label="ST")
             ax.barh(pos, r.S1, height=0.4, color=OKABE_ITO["blue"], label="S1")
             ax.set_yticks(pos, [f.split(".", 1)[1] for f in r.factor], fontsize=10)
             ax.invert_yaxis()
