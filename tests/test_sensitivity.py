@@ -123,6 +123,8 @@ def test_the_model_through_the_cli_resumed_and_a_factor_it_never_reads(tmp_path,
     read = res[(res.factor == "params.tau_p") & (res.output == "speed_mps")]
     assert float(read.mu_star.iloc[0]) > 0
     assert len(pd.read_csv(out / "points.csv")) == 6 and (out / "sensitivity.png").is_file()
+    page = (out / "index.html").read_text()  # the study's page: what the result depends on
+    assert "What the result depends on" in page and "params.tau_p" in page
     first = (out / "sensitivity.csv").read_bytes()
     part = sorted((out / "dataset").glob("part-*.parquet"))[-1]
     part.unlink()  # half finished: the resume recomputes the lost part

@@ -319,45 +319,12 @@ def run_sensitivity(
     y.rename_axis("point").to_csv(out / "outputs.csv")
     res = indices(cfg.design, x, y)
     res.to_csv(out / "sensitivity.csv", index=False)
+    # deferred: loads matplotlib (the study's figure and page)
+    from pipeline.tools.sensitivity_page import figure, page
+
     figure(res, out / "sensitivity.png", cfg)
+    (out / "index.html").write_text(page(res, cfg, y))
     return res
-
-
-def figure(res: pd.DataFrame, path: Path, cfg: SensitivityConfig) -> None:
-    """Per output a panel: Morris mu* against sigma (a factor's name at its point), or the
-    Sobol' S1 and ST as ranked bars with their intervals."""
-    # deferred: loads matplotlib
-    from pipeline.stages.report.style import OKABE_ITO, plt
-
-    outs = list(dict.fromkeys(res.output))
-    n = len(outs)
-    cols = min(n, 4)
-    fig, axs = plt().subplots(
-        -(-n // cols), cols, figsize=(4.2 * cols, 3.6 * -(-n // cols)), squeeze=False
-    )
-    for ax, o in zip(axs.ravel(), outs, strict=False):
-        r = res[res.output == o]
-        if cfg.design.method == "morris":
-            ax.scatter(r.mu_star, r.sigma, s=14, color=OKABE_ITO["blue"])
-            for t in r.nlargest(3, "mu_star").itertuples():
-                ax.annotate(t.factor.split(".", 1)[1], (t.mu_star, t.sigma), fontsize=10)
-            ax.set_xlabel("μ* (mean |effect|)", fontsize=10)
-            ax.set_ylabel("σ (spread of effects)", fontsize=10)
-        else:
-            key = "ST" if r.ST.notna().any() else "S1"  # a given-data fit has S1 only
-            r = r.sort_values(key, ascending=False).head(8)
-            pos = np.arange(len(r))
-            ax.barh(pos, r.ST.fillna(0), color=OKABE_ITO["sky_blue"], label="ST")
-            ax.barh(pos, r.S1, height=0.4, color=OKABE_ITO["blue"], label="S1")
-            ax.set_yticks(pos, [f.split(".", 1)[1] for f in r.factor], fontsize=10)
-            ax.invert_yaxis()
-            ax.set_xlabel("Sobol' index", fontsize=10)
-        ax.set_title(f"{o} ({int(r.n_used.iloc[0])} of {int(r.n_of.iloc[0])})", fontsize=10)
-    for ax in axs.ravel()[n:]:
-        ax.set_visible(False)
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt().close(fig)
 
 
 __all__ = [
