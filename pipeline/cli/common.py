@@ -242,3 +242,16 @@ def _estimate(cfg, threads: int) -> str:
         f"{cfg.name}: {cfg.n_walkers:,} walkers, {st.horizon_s:g} s each after onset; at "
         f"most about {text} on {threads} thread(s) (early exit shortens it)"
     )
+
+
+def add_execution(p) -> None:
+    """--workers, --executor and --scheduler: how a sweep's chunks run (`flexwalk sweep`, and
+    the sweep `flexwalk sensitivity` runs)."""
+    p.add_argument("--workers", type=_posint, default=1, help="worker processes (spawned)")
+    p.add_argument(
+        "--executor",
+        choices=("local", "dask"),
+        default="local",
+        help="local processes, or dask.distributed tasks (pip install 'flexwalk[dask]')",
+    )
+    p.add_argument("--scheduler", default=None, help="dask scheduler address, e.g. tcp://HOST:8786")

@@ -22,6 +22,7 @@ from pipeline.cli.common import (
     _out_file,
     _pos,
     _posint,
+    add_execution,
 )
 from pipeline.stages.dask_exec import DaskNoWorkers, DaskUnavailable
 
@@ -286,14 +287,7 @@ def add_sweep(command, common, model_arg) -> None:
     common(p)
     p.add_argument("config", help="a sweep config (.toml), e.g. configs/default.toml")
     p.add_argument("--out", default=None, help="output directory (default: settings.output)")
-    p.add_argument("--workers", type=_posint, default=1, help="worker processes (spawned)")
-    p.add_argument(
-        "--executor",
-        choices=("local", "dask"),
-        default="local",
-        help="local processes, or dask.distributed tasks (pip install 'flexwalk[dask]')",
-    )
-    p.add_argument("--scheduler", default=None, help="dask scheduler address, e.g. tcp://HOST:8786")
+    add_execution(p)
     p.add_argument(
         "--dask-worker-timeout",
         type=_pos,

@@ -17,6 +17,7 @@ from pipeline.cli.common import (
     _out_file,
     _pos,
     _posint,
+    add_execution,
 )
 from pipeline.tools.bench import main as bench_main
 
@@ -191,14 +192,7 @@ def add_sensitivity(command, common, model_arg) -> None:
     p.add_argument(
         "--out", default=None, help="output directory (default results/sensitivity/NAME)"
     )
-    p.add_argument("--workers", type=_posint, default=1, help="worker processes for the sweep")
-    p.add_argument(
-        "--executor",
-        choices=("local", "dask"),
-        default="local",
-        help="the sweep's executor, as `flexwalk sweep --executor`",
-    )
-    p.add_argument("--scheduler", default=None, help="dask scheduler address (--executor dask)")
+    add_execution(p)
     p.set_defaults(func=cmd_sensitivity)
 
 
