@@ -152,6 +152,90 @@ def test_a_bad_factor_names_its_field(tmp_path, capsys, factors, msg):
     assert not (tmp_path / "o").exists()
 
 
+def _search_rows(model: str, f0: dict[tuple[int, float], float], phases: int = 4) -> pd.DataFrame:
+    """An adaptive search's rows for one point: at each (direction sign, phi_m / pi) the
+    walker walks where |F| is below f0 at every phase (a sharp boundary)."""
+    rows = []
+    for (sign, pm), edge in f0.items():
+        for f in np.linspace(0.0, 200.0, 21):
+            for ph in np.arange(phases) / phases:
+                walks = f < edge
+                rows.append((model, sign * f, pm * PI, ph, "walking" if walks else "fell"))
+    cols = ["model", "force_N", "phi_m_rad", "onset_phase", "outcome"]
+    return pd.DataFrame(rows, columns=cols)
+
+
+def test_f50_and_the_rescue_factor_come_from_each_points_search():
+    """Each point's f50 per condition is its own survival boundary (here sharp, between two
+    tested forces 10 N apart: the midpoint), the rescue factor the ratio of the modulated to
+    the unmodulated f50; a condition that topples the unpushed walker has f50 0 (no push
+    survived), and a rescue over an f50 of 0 is undefined (NaN), not infinite."""
+    from pipeline.tools.sensitivity_outputs import F50, f50_and_rescue
+
+    a = {(1, 0.05): 25.0, (1, 0.0): 105.0, (-1, 0.05): 115.0, (-1, 0.08): 135.0}
+    b = {(1, 0.05): 5.0, (1, 0.0): 55.0, (-1, 0.05): 95.0, (-1, 0.08): -1.0}
+    c = {(1, 0.05): -1.0, (1, 0.0): 55.0, (-1, 0.05): -1.0, (-1, 0.08): 135.0}
+    pts = {"a.toml": a, "b.toml": b, "c.toml": c}
+    df = pd.concat([_search_rows(m, f0) for m, f0 in pts.items()], ignore_index=True)
+    out = pd.DataFrame(index=range(3), columns=list(F50), dtype=float)
+    f50_and_rescue(out, df, list(pts))
+    assert out.loc[0, list(F50)].tolist() == pytest.approx([25.0, 105.0, 115.0, 135.0])
+    assert out.loc[0, "rescue: forward"] == pytest.approx(105.0 / 25.0)
+    assert out.loc[0, "rescue: backward"] == pytest.approx(135.0 / 115.0)
+    assert out.loc[1, list(F50)].tolist() == pytest.approx([5.0, 55.0, 95.0, 0.0])
+    assert out.loc[1, "rescue: forward"] == pytest.approx(11.0)
+    assert out.loc[1, "rescue: backward"] == 0.0  # the modulation alone topples it
+    assert out.loc[2, list(F50)].tolist() == pytest.approx([0.0, 55.0, 0.0, 135.0])
+    assert out.loc[2, ["rescue: forward", "rescue: backward"]].isna().all()
+
+
+@pytest.mark.parametrize(
+    ("search", "msg"),
+    [
+        ("nonesuch = 1", "search.nonesuch: unknown key"),
+        ("max_N = -5", "search.max_N: must be a positive number"),
+        ("max_rounds = 2.5", "search.max_rounds: must be a whole number"),
+    ],
+)
+def test_a_bad_search_setting_names_its_field(tmp_path, capsys, search, msg):
+    from pipeline.cli import main
+
+    cfg = tmp_path / "s.toml"
+    cfg.write_text(SMALL.replace("[settings]", f"[sensitivity.search]\n{search}\n\n[settings]"))
+    assert main(["sensitivity", str(cfg), "--out", str(tmp_path / "o")]) == 2
+    err = capsys.readouterr().err
+    assert msg in err and "Traceback" not in err and str(cfg) in err
+    assert not (tmp_path / "o").exists()
+
+
+@pytest.mark.slow
+def test_the_searched_outputs_through_the_cli(tmp_path, ti_backend):
+    """f50, the rescue factor and the Floquet multiplier through the CLI on the model: the
+    unread factor gets no index on any of them; the read one moves f50."""
+    from pipeline.cli import main
+
+    outs = '"walks", "f50: forward, unmodulated", "f50: forward, φ_m = 0", "rescue: forward", '
+    outs += '"floquet_max"'
+    text = SMALL.replace("phases = 2", f"phases = 2\noutputs = [{outs}]")
+    text = text.replace("[settings]", "[sensitivity.search]\ntarget_halfwidth_N = 8\n\n[settings]")
+    cfg = tmp_path / "s.toml"
+    cfg.write_text(text)
+    out = tmp_path / "out"
+    assert main(["sensitivity", str(cfg), "--out", str(out), "--quiet"]) == 0
+    res = pd.read_csv(out / "sensitivity.csv")
+    assert set(res.output) == {
+        "walks",
+        "f50: forward, unmodulated",
+        "f50: forward, φ_m = 0",
+        "rescue: forward",
+        "floquet_max",
+    }
+    unread = res[res.factor == "params.gate_off_delay"]
+    assert (unread.mu_star == 0).all()
+    y = pd.read_csv(out / "outputs.csv")
+    assert (y["f50: forward, unmodulated"] > 0).all() and (y.floquet_max < 1).all()
+
+
 @pytest.mark.slow
 def test_a_dask_cluster_gives_the_same_indices(tmp_path, ti_backend):
     """The points' sweep runs on Dask as any sweep does (a LocalCluster of 2 workers here),

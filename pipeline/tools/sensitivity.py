@@ -27,23 +27,13 @@ import pandas as pd
 
 from kernels.params import DEFAULT_READING, Params, Reading, load_reading
 from kernels.validate import InputError, load_toml, table
+from pipeline.analysis.adaptive import AdaptiveSettings
 from pipeline.analysis.sensitivity import METHODS, Design, indices, sample
-from pipeline.axes import AXES, FORCE, PARAM_PREFIX, PHASE, WEIGHT_PREFIX, get_axis
+from pipeline.axes import PARAM_PREFIX, WEIGHT_PREFIX, get_axis
 from pipeline.scenario import own_values
 from pipeline.stages.config import Settings, config_from_dict
-
-# the paper's four conditions: (label, direction sign, phi_m / pi, default force N near the
-# default reading's f50 on configs/survival.toml: 27, 110, 115, 136 N)
-CONDITIONS = (
-    ("forward, unmodulated", 1.0, 0.05, 28.0),
-    ("forward, φ_m = 0", 1.0, 0.0, 110.0),
-    ("backward, unmodulated", -1.0, 0.05, 115.0),
-    ("backward, φ_m = 0.08π", -1.0, 0.08, 135.0),
-)
-MODEL = next(a for a in AXES if a.kind == "model")
-PHI_M = next(a for a in AXES if a.strategy == "knee" and a.kind == "angle")  # and its window
-GAIT = ("walks", "speed_mps", "step_period_s", "knee_at_bsp_rad")
-OUTPUTS = GAIT + tuple(f"p_walk: {c[0]}" for c in CONDITIONS)
+from pipeline.tools import sensitivity_outputs as so
+from pipeline.tools.sensitivity_outputs import CONDITIONS, DEFAULT_OUTPUTS, MODEL, OUTPUTS
 
 
 @dataclass(frozen=True)
@@ -56,6 +46,7 @@ class SensitivityConfig:
     forces: tuple[float, ...]  # N, one per `CONDITIONS` row
     outputs: tuple[str, ...]
     settings: Settings
+    search: dict  # the f50 outputs' adaptive search: max_N (N) and `AdaptiveSettings` fields
 
 
 def _err(src: str, field: str, msg: str) -> InputError:
@@ -153,7 +144,7 @@ def load_sensitivity(path: str | Path) -> SensitivityConfig:
             f"unknown condition {sorted(unknown)[0]!r}; the conditions "
             f"are {[c[0] for c in CONDITIONS]}",
         )
-    outputs = tuple(sec.get("outputs", OUTPUTS))
+    outputs = tuple(sec.get("outputs", DEFAULT_OUTPUTS))
     bad = [o for o in outputs if o not in OUTPUTS]
     if bad:
         raise _err(src, "outputs", f"unknown output {bad[0]!r}; the outputs are {list(OUTPUTS)}")
@@ -170,7 +161,30 @@ def load_sensitivity(path: str | Path) -> SensitivityConfig:
         tuple(float(forces.get(c[0], c[3])) for c in CONDITIONS),
         outputs,
         st,
+        _search(src, sec.get("search", {})),
     )
+
+
+# the f50 outputs' search (N): forces up to max_N; each condition's f50 to within +-2 N, or to
+# what its spread over the onset phases allows (`analysis.adaptive.converged`)
+SEARCH = {"max_N": 300.0, "target_halfwidth_N": 2.0, "max_rounds": 12}
+
+
+def _search(src: str, spec) -> dict:
+    """The ``[sensitivity.search]`` table over `SEARCH`: max_N and `AdaptiveSettings` keys."""
+    if not isinstance(spec, dict):
+        raise _err(src, "search", f"must be a table, got {spec!r}")
+    known = {"max_N"} | {f.name for f in fields(AdaptiveSettings)}
+    out = dict(SEARCH)
+    for k, v in spec.items():
+        if k not in known:
+            raise _err(src, f"search.{k}", f"unknown key; the keys are {sorted(known)}")
+        if isinstance(v, bool) or not isinstance(v, int | float) or not v > 0:
+            raise _err(src, f"search.{k}", f"must be a positive number, got {v!r}")
+        if k != "max_N" and isinstance(getattr(AdaptiveSettings, k), int) and v != int(v):
+            raise _err(src, f"search.{k}", f"must be a whole number, got {v!r}")
+        out[k] = v
+    return out
 
 
 def gait_start(cfg: SensitivityConfig, backend) -> dict:
@@ -241,61 +255,58 @@ def _walks(paths: list[Path], cfg: SensitivityConfig, backend, quiet: bool) -> n
     return ok
 
 
-def _sweep_config(cfg: SensitivityConfig, paths: list[Path]):
-    """One sweep of every walking point: its unpushed walker, and each condition's push at
-    `phases` onset phases."""
-    models = [str(p) for p in paths]
-    grids: list[dict] = [{MODEL.name: models, FORCE: [0.0], PHASE: [0.0]}]
-    for (_, sign, pm, _), f in zip(CONDITIONS, cfg.forces, strict=True):
-        grids.append(
-            {
-                MODEL.name: models,
-                FORCE: [sign * f],
-                f"{PHI_M.name}_over_pi": [pm],
-                str(PHI_M.lasts): [2.0],
-                PHASE: {"count": cfg.phases},
-            }
-        )
-    st = {k: v for k, v in cfg.settings.__dict__.items() if k != "output"}
-    st["fig3_traces"] = False
-    data = {"sweep": {"name": cfg.name, "sampling": "grid"}, "grids": grids, "settings": st}
-    return config_from_dict(data, cfg.path)
+def _settings(cfg: SensitivityConfig) -> dict:
+    return {k: v for k, v in cfg.settings.__dict__.items() if k != "output"}
 
 
 def point_outputs(
-    df: pd.DataFrame, paths: list[Path], walks: np.ndarray, cfg: SensitivityConfig
+    frames: dict[str, pd.DataFrame], paths: list[Path], walks: np.ndarray, cfg: SensitivityConfig
 ) -> pd.DataFrame:
-    """One row per sample point: the gait of its unpushed walker and P(walk) per condition;
-    a point that does not walk has walks 0 and the rest NaN (P(walk) measures robustness
-    where there is a gait to perturb; whether there is one is `walks`)."""
+    """One row per sample point: every output (`OUTPUTS`) the sweeps measured, from the fixed-force sweep's rows
+    (``frames["fixed"]``) and the search's (``frames["search"]``); a point that does not
+    walk has walks 0 and the rest NaN (a gait or robustness output measures where there is a
+    gait to perturb; whether there is one is `walks`)."""
     out = pd.DataFrame(index=range(len(paths)), columns=list(OUTPUTS), dtype=float)
     out["walks"] = 0.0
-    df = df.assign(point=df[MODEL.column].map({str(p): i for i, p in enumerate(paths)}))
-    walking = df.outcome.astype(str) == "walking"
-    gait = df[df[FORCE] == 0].set_index("point")
-    for i in gait.index:
-        g = gait.loc[i]
-        out.loc[i, "walks"] = float(g.outcome == "walking")
-        if g.outcome == "walking":
-            out.loc[i, GAIT[1:]] = [g.mean_speed_mps, g.step_period_s, g.knee_at_bsp_mean_rad]
-    for (label, sign, pm, _), f in zip(CONDITIONS, cfg.forces, strict=True):
-        sel = np.isclose(df[FORCE], sign * f) & np.isclose(df[PHI_M.column] / np.pi, pm)
-        p = walking[sel].groupby(df.point[sel]).mean()
-        out.loc[p.index, f"p_walk: {label}"] = p.to_numpy()
-    return out[list(cfg.outputs)]
+    if "fixed" in frames:
+        so.gait_and_p_walk(out, frames["fixed"], paths, cfg.forces)
+    if "search" in frames:
+        so.f50_and_rescue(out, frames["search"], paths)
+    out.loc[out.walks == 0, list(OUTPUTS[1:])] = np.nan
+    return out
+
+
+def _measure(cfg, out: Path, live: list[Path], backend, quiet: bool, execution) -> dict:
+    """Run the sweeps the outputs need: the fixed-force one (OUT/dataset, `execution`'s
+    workers or Dask) and, for f50 and the rescue, the adaptive search (OUT/search, in this
+    process: a round's forces depend on the last round's outcomes). Returns their rows."""
+    # deferred: loads the sweep (Taichi kernels)
+    from pipeline.stages.adaptive import run_adaptive
+    from pipeline.stages.sweep import run_sweep
+
+    frames: dict[str, pd.DataFrame] = {}
+    if not live:
+        return frames
+    models = [str(p) for p in live]
+    fixed = so.fixed_sweep(cfg.name, cfg.path, _settings(cfg), models, cfg.forces, cfg.phases)
+    run_sweep(fixed, out / "dataset", backend, quiet=quiet, **execution)
+    frames["fixed"] = pd.read_parquet(out / "dataset")
+    if set(cfg.outputs) & set(so.SEARCHED):
+        search = so.search_sweep(cfg.name, cfg.path, _settings(cfg), models, cfg.phases, cfg.search)
+        run_adaptive(search, out / "search", backend, quiet=quiet)
+        frames["search"] = pd.read_parquet(out / "search")
+    return frames
 
 
 def run_sensitivity(
     cfg: SensitivityConfig, out: str | Path, backend, quiet: bool = True, **execution
 ) -> pd.DataFrame:
-    """Sample, warm up, sweep, analyse: writes OUT/points.csv, readings/, dataset/,
-    outputs.csv, sensitivity.csv and sensitivity.png; returns the indices. Run again into
-    the same OUT it resumes the sweep (the same sample: the design is deterministic).
-    `execution`: the sweep's own options (workers, executor, scheduler, threads: a Dask
-    cluster runs the points' walkers as it runs any sweep's)."""
-    # deferred: loads the sweep (Taichi kernels)
-    from pipeline.stages.sweep import run_sweep
-
+    """Sample, warm up, sweep, analyse: writes OUT/points.csv, readings/, dataset/ (and
+    search/ for the f50 outputs), outputs.csv, sensitivity.csv, sensitivity.png and
+    index.html; returns the indices. Run again into the same OUT it resumes the sweeps (the
+    same sample: the design is deterministic). `execution`: the fixed-force sweep's own
+    options (workers, executor, scheduler, threads: a Dask cluster runs the points' walkers
+    as it runs any sweep's)."""
     out = Path(out)
     (out / "readings").mkdir(parents=True, exist_ok=True)
     x = sample(cfg.design)
@@ -309,13 +320,11 @@ def run_sensitivity(
             file=sys.stderr,
         )
     walks = _walks(paths, cfg, backend, quiet)
-    frame = pd.DataFrame(columns=[MODEL.column, FORCE, PHI_M.column, "outcome"])
     live = [p for p, w in zip(paths, walks, strict=True) if w]
-    if live:
-        sweep = _sweep_config(cfg, live)
-        run_sweep(sweep, out / "dataset", backend, quiet=quiet, **execution)
-        frame = pd.read_parquet(out / "dataset")
-    y = point_outputs(frame, paths, walks, cfg)
+    y = point_outputs(_measure(cfg, out, live, backend, quiet, execution), paths, walks, cfg)
+    if so.FLOQUET in cfg.outputs:
+        so.floquet(y, paths, y.walks.to_numpy() > 0, backend, cfg.settings.dt_s)
+    y = y[list(cfg.outputs)]
     y.rename_axis("point").to_csv(out / "outputs.csv")
     res = indices(cfg.design, x, y)
     res.to_csv(out / "sensitivity.csv", index=False)
