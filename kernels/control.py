@@ -4,6 +4,7 @@ the posture gates and torque of Eq. 2, and the active joint torques T_r1..T_r6.
 
 from __future__ import annotations
 
+from .blocks import policy
 from .body import Kin, ground_under
 from .layout import EXP, D
 from .neural import (
@@ -46,35 +47,19 @@ def ankle_levels(t: Num, e: list) -> tuple[Num, Num]:
 
 
 def phi_c(t: Num, e: list, p: ParamView, d: list | None = None) -> Num:
-    """Knee equilibrium angle (rad). Window policy (the paper's): phi_m in [onset, onset +
-    window), else phi_normal. Speed policy (`policy` = 1): the phi_c that `events` set at
-    the last touchdown from the last step's hip speed (phi_normal before the first)."""
-    on = e[EXP["onset"]]
-    inwin = step(t - on + ONSET_EPS) * step(on + e[EXP["window"]] - t)
-    window = select(inwin, e[EXP["phi_m"]], p.phi_normal)
+    """Knee equilibrium angle (rad): the window policy's (the paper's: phi_m in [onset,
+    onset + window), else phi_normal), or from onset on the φ_c of the walker's policy
+    (`blocks.policy.POLICIES`, its index the input ``policy``). Without the discrete row
+    `d` only the window policy's."""
+    window = policy.POLICIES[0].phi_c(t, e, p, d, EXP, D)
     if d is None:
         return window
-    speed = select(d[D["cmd_set"]], d[D["phi_cmd"]], p.phi_normal)
-    return select(e[EXP["policy"]] * step(t - on + ONSET_EPS), speed, window)  # from onset
-
-
-def speed_command(
-    x_hip: Num, interval: Num, real: Num, e: list, d: list, p: ParamView
-) -> tuple[Num, Num]:
-    """The speed policy's phi_c (rad), decided at a touchdown (BSP) `real` (1) that ends a
-    step of `interval` s with the hip at `x_hip` m: (the step's mean hip speed in m/s, the
-    command). v is that speed, or the low-passed hip speed (speed_tau > 0, a leaky-integrator
-    sensor); phi_c = phi_normal - gain (v - v_ref), with speed_gain_slow below v_ref,
-    clamped to [phi_c_min, phi_c_max]. `events` stores it; `phi_c` applies it from onset."""
-    v_new = let((x_hip - d[D["x_last_td"]]) / (interval + (1.0 - real)))
-    v_est = select(step(e[EXP["speed_tau"]]), d[D["v_filt"]], v_new)
-    dv = let(v_est - e[EXP["v_ref"]])
-    gain = select(step(dv), e[EXP["speed_gain"]], e[EXP["speed_gain_slow"]])  # asymmetric
-    cmd = let(p.phi_normal - gain * dv)
-    lo, hi = e[EXP["phi_c_min"]], e[EXP["phi_c_max"]]
-    cmd = let(select(step(lo - cmd), lo, cmd))  # the clamp
-    cmd = let(select(step(cmd - hi), hi, cmd))
-    return v_new, cmd
+    after = step(t - e[EXP["onset"]] + ONSET_EPS)
+    out = window
+    for k, q in enumerate(policy.POLICIES[1:], start=1):
+        mine = step(0.5 - abs(e[EXP["policy"]] - float(k)))  # 1 for this policy's walkers
+        out = select(mine * after, q.phi_c(t, e, p, d, EXP, D), out)
+    return out
 
 
 def posture_gates(

@@ -5,8 +5,8 @@ a fallen walker must stop costing time, so the hip height is tested every step).
 
 from __future__ import annotations
 
+from .blocks import policy
 from .body import MU_CAP, Kin, contact_forces, contact_terms, rough_level, smooth_terrain
-from .control import speed_command
 from .layout import EXP, FAR_M, SETTLE_COORDS, SETTLE_DISC, D, S
 from .neural import HIP_FLEX_A, HIP_FLEX_B
 from .ops import ONSET_EPS, TINY, Num, cosine, let, lets, select, step
@@ -85,17 +85,14 @@ def _touchdown(
     p: ParamView,
     e: list,
 ) -> list:
-    """A touchdown's bookkeeping (`td` 0/1): the speed policy's command, the step counts
-    and sums over the steady part, the last off-rhythm step, the knee angle at BSP."""
+    """A touchdown's bookkeeping (`td` 0/1): each φ_c policy's (`blocks.policy`; before
+    the step's own, which it reads), the step counts and sums over the steady part, the last
+    off-rhythm step, the knee angle at BSP."""
+    for q in policy.POLICIES:
+        if q.touchdown is not None:
+            d = q.touchdown(d, td, x_hip, t, e, p, EXP, D)
     is_alt = let(step(0.5 - abs(d[D["last_leg"]] - other)))
     interval = let(t - d[D["t_last_td"]])
-    # the speed policy (seed, Discussion): a touchdown with one before it, not in this
-    # same step (both feet landing at once), sets phi_c from the hip speed
-    real = let(td * step(d[D["t_last_td"]] + 100.0) * step(interval - TINY))
-    v_new, cmd = speed_command(x_hip, interval, real, e, d, p)
-    d[D["v_step"]] = select(real, v_new, d[D["v_step"]])
-    d[D["phi_cmd"]] = select(real, cmd, d[D["phi_cmd"]])
-    d[D["cmd_set"]] = select(real, 1.0, d[D["cmd_set"]])
     d[D["x_last_td"]] = select(td, x_hip, d[D["x_last_td"]])
     n_alt = let(td * is_alt * stat)
     d[D["n_alt"]] = d[D["n_alt"]] + n_alt
@@ -259,10 +256,12 @@ def friction_peak(s: list, t: Num, p: ParamView, e: list, d: list, v: Variant) -
 
 
 def time_summaries(d: list, dt: Num, e: list, t: Num, vx: Num = 0.0) -> list:
-    """Time integrals of the contact pattern over the steady part (after `events`), and the
-    low-passed hip speed `vx` (m/s): tau dv/dt = vx - v, one implicit Euler step of dt."""
+    """Time integrals of the contact pattern over the steady part (after `events`), and each
+    φ_c policy's once-a-step bookkeeping from the hip speed `vx` (m/s)."""
     d = list(d)
-    d[D["v_filt"]] = d[D["v_filt"]] + dt / (e[EXP["speed_tau"]] + dt) * (vx - d[D["v_filt"]])
+    for q in policy.POLICIES:
+        if q.each_step is not None:
+            d = q.each_step(d, dt, e, vx, EXP, D)
     stat = step(t - e[EXP["t_stat"]] + ONSET_EPS)
     a, b = d[D["contact_a"]], d[D["contact_b"]]
     d[D["ds_time"]] = d[D["ds_time"]] + a * b * stat * dt

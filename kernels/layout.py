@@ -18,10 +18,18 @@ The kernel works on flat float64 rows for speed (SIMD lanes, ndarrays). Everythi
 
 from __future__ import annotations
 
-import math
 from typing import Any
 
 import numpy as np
+
+from .blocks import FAR_M, NEVER_S, REST_OF_RUN_S, Block, Input, concat, policy  # noqa: F401
+from .blocks.body import BODY, CONTACT
+from .blocks.cpg import CPG_COORDS, GATE  # noqa: F401 (re-exported)
+from .blocks.fall import FALL
+from .blocks.forces import FORCES
+from .blocks.gait import EARLY_EXIT, GAIT, SETTLE_STATE
+from .blocks.reset import RESET
+from .blocks.terrain import TERRAIN
 
 N_BODY = 6
 N_NEURON = 16
@@ -38,10 +46,6 @@ S = {n: k for k, n in enumerate(STATE_NAMES)}
 U0 = S["u1"]  # first neuron potential
 V0 = S["v1"]  # first accommodation
 
-# Named sentinels of the experiment inputs: times and places that no run reaches.
-NEVER_S = 1e9  # s: an onset (or an early-exit start) that never comes
-REST_OF_RUN_S = 1e9  # s: a duration or a window that outlasts any horizon
-FAR_M = 1e9  # m: a terrain feature (ramp, step) that no walker reaches
 HELD_S = 1e8  # s: a duration at or above this is 'the rest of the run' (report text)
 MAX_STEPS = 2**31 - 1  # RK4 steps one kernel call may take (the kernel counts in int32)
 
@@ -51,165 +55,51 @@ def is_held(x: Any) -> Any:
     return np.asarray(x, dtype=float) >= HELD_S
 
 
-# Experiment inputs per walker
-EXP_NAMES: tuple[str, ...] = (
-    "force",  # N, horizontal push on the hip, forward positive
-    "onset",  # s, push onset (also the start of the phi_m window)
-    "duration",  # s, push duration
-    "phi_m",  # rad, knee equilibrium angle during the window
-    "window",  # s, length of the phi_m window
-    "t_stat",  # s, summaries of the steady part start here
-    "step_ref",  # s, reference step period for the recovery test (0: none)
-    "recover_tol",  # 1, relative step-period tolerance of the recovery test
-    "settle_from",  # s, early exit: leg A touchdowns from this time on are compared
-    "settle_eps",  # 1, early exit: scaled distance from the cycle's section state (0: off)
-    "settle_k",  # early exit: retire after this many consecutive close touchdowns
-    "sustained",  # N, constant horizontal hip force from onset on (head- or tailwind)
-    "gust",  # N, periodic gusts from onset on: this hip force for the first half of each period
-    "gust_period",  # s, the gusts' period
-    "ankle_a",  # 1, ankle torque level of leg A (x alpha_l) in [onset, onset + ankle_duration)
-    "ankle_b",  # 1, of leg B (x alpha_r)
-    "ankle_duration",  # s, how long the ankle change lasts (REST_OF_RUN_S: the rest of the run)
-    "slope_x",  # m, the ramp starts here (ground x)
-    "slope_sin",  # 1, sin of the ramp's angle (uphill positive)
-    "slope_cos",  # 1, its cos
-    "step_x",  # m, a step of the ground here
-    "step_h",  # m, its height (up positive)
-    "rough_x",  # m, rough ground from here on (ground x)
-    "rough_sigma",  # m, the standard deviation of its levels (0: level)
-    "rough_step",  # m, a new level every this far
-    "rough_seed",  # an integer: which random ground
-    "cpg_reset",  # 1, at each leg A touchdown after onset the CPG moves this far to reset_*
-    "policy",  # 0: phi_c from the phi_m window (the paper's); 1: from the body speed
-    "speed_gain",  # rad per m/s: phi_c = phi_normal - speed_gain (v - v_ref) at each BSP
-    "speed_gain_slow",  # rad per m/s: the gain used instead while v < v_ref
-    "speed_tau",  # s: > 0, v is the hip speed low-passed with this time constant; 0: the step's
-    "v_ref",  # m/s, the speed policy's reference speed
-    "phi_c_min",  # rad, the speed policy's clamp
-    "phi_c_max",  # rad
-    "friction_check",  # 1: measure the friction ratio (`Variant.friction`); 0: not
-    "patch_mu",  # 1, friction coefficient of the slippery patch (`Variant.contact_friction`)
-    "patch_x",  # m, the patch starts here (ground x)
-    "patch_end",  # m, and ends here
-    "break_tol",  # 1, a touchdown this far (relative) off step_ref is a broken step
+# The concerns' blocks (`kernels.blocks`), in row order: each declares its experiment
+# inputs, section inputs, discrete slots and the slots early exit compares
+BLOCKS: tuple[Block, ...] = (
+    FORCES,
+    BODY,
+    CONTACT,
+    TERRAIN,
+    GATE,
+    policy.SELECT,
+    *(q.block for q in policy.POLICIES),
+    RESET,
+    GAIT,
+    EARLY_EXIT,
+    FALL,
 )
+# Experiment inputs per walker, then the section inputs (the same for every walker of one
+# limit cycle: the Taichi backend passes each distinct row once per call, a table)
+WALKER_INPUTS = concat(BLOCKS, "inputs")
+EXP_NAMES: tuple[str, ...] = tuple(i.name for i in WALKER_INPUTS)
+N_EXP_WALKER = len(EXP_NAMES)
 # Early exit compares these state coordinates with the limit cycle's on its section (leg A
-# touchdown): the body but hip x (which is not periodic) and the neuron potentials ...
-SETTLE_COORDS = (
-    Q_NAMES[1:] + tuple(f"d{n}" for n in Q_NAMES) + tuple(f"u{i}" for i in range(1, N_NEURON + 1))
+# touchdown) ... and the controllers' own states, discrete slots: a walker settles only once
+# its controller has settled too
+SETTLE_COORDS = SETTLE_STATE
+SETTLE_DISC: tuple[str, ...] = concat(BLOCKS, "settle")
+SECTION_INPUTS = (
+    tuple(Input(f"ref_{n}", 0.0, "the cycle's section state") for n in SETTLE_COORDS + SETTLE_DISC)
+    + tuple(
+        Input(f"inv_{n}", 0.0, "1 / its scale (0: ignored)") for n in SETTLE_COORDS + SETTLE_DISC
+    )
+    + concat(BLOCKS, "section")
 )
-# ... and the speed controller's own state, discrete slots (phi_cmd as this touchdown set it,
-# rad; the filtered speed, m/s): a walker settles only once its controller has settled too
-SETTLE_DISC = ("phi_cmd", "v_filt")
-N_EXP_WALKER = len(EXP_NAMES)  # the inputs above are per walker; those below per section
-# The CPG's state on the limit cycle at leg A's touchdown (neurons 1-12: u and v), the
-# target of the CPG-reset strategy
-CPG_COORDS = tuple(f"u{i}" for i in range(1, 13)) + tuple(f"v{i}" for i in range(1, 13))
-EXP_NAMES = (
-    EXP_NAMES
-    + tuple(f"ref_{n}" for n in SETTLE_COORDS + SETTLE_DISC)  # the cycle's section state
-    + tuple(f"inv_{n}" for n in SETTLE_COORDS + SETTLE_DISC)  # 1 / scale of each (0: ignored)
-    + tuple(f"reset_{n}" for n in CPG_COORDS)  # the CPG reset's target
-)
-# The section inputs (ref_*, inv_*, reset_*) are the same for every walker of one limit cycle:
-# the Taichi backend passes each distinct row once per call (a table), not once per walker.
+EXP_NAMES = EXP_NAMES + tuple(i.name for i in SECTION_INPUTS)
 SECTION_NAMES = EXP_NAMES[N_EXP_WALKER:]
 EXP = {n: k for k, n in enumerate(EXP_NAMES)}
-EXP_DEFAULTS = {  # 'no push': what an unnamed input means
-    "force": 0.0,
-    "onset": NEVER_S,
-    "duration": 0.0,
-    "phi_m": 0.0,
-    "window": 0.0,
-    "t_stat": 0.0,
-    "step_ref": 0.0,
-    "recover_tol": 0.05,
-    "settle_from": NEVER_S,
-    "settle_eps": 0.0,
-    "settle_k": 1e9,
-    "sustained": 0.0,
-    "gust": 0.0,
-    "gust_period": 1.0,
-    "ankle_a": 1.0,
-    "ankle_b": 1.0,
-    "ankle_duration": REST_OF_RUN_S,
-    "slope_x": FAR_M,
-    "slope_sin": 0.0,
-    "slope_cos": 1.0,
-    "step_x": FAR_M,
-    "step_h": 0.0,
-    "rough_x": FAR_M,
-    "rough_sigma": 0.0,
-    "rough_step": 0.3,
-    "rough_seed": 0.0,
-    "cpg_reset": 0.0,
-    "policy": 0.0,
-    "speed_gain": 0.0,
-    "speed_gain_slow": 0.0,  # pipeline.scenario resolves an unset one to speed_gain
-    "speed_tau": 0.0,
-    "v_ref": 0.0,
-    "phi_c_min": -3.141592653589793,
-    "phi_c_max": 3.141592653589793,
-    "friction_check": 0.0,
-    "patch_mu": math.inf,
-    "patch_x": FAR_M,
-    "patch_end": FAR_M,
-    "break_tol": 0.3,
-    **{f"ref_{n}": 0.0 for n in SETTLE_COORDS + SETTLE_DISC},
-    **{f"inv_{n}": 0.0 for n in SETTLE_COORDS + SETTLE_DISC},
-    **{f"reset_{n}": 0.0 for n in CPG_COORDS},
-}
+EXP_DEFAULTS = {i.name: i.default for i in WALKER_INPUTS + SECTION_INPUTS}  # 'no push'
+assert len(EXP) == len(EXP_NAMES), "an experiment input declared twice"
 
-# Discrete state slots. Per leg: contact flag, anchor x/y, last touchdown, last lift-off,
-# gate latch, its set time, the previous value of the latch's trigger signal, and the rough
-# ground's level under the ankle at the step's start (m; `body.rough_level`, drawn once a step).
-# `slipped`: 1 once the anchor has slid in this stance (`events.ground_grip`).
-LEG_SLOTS = ("contact", "ax", "ay", "t_td", "t_lo", "latch", "t_set", "prev", "rough", "slipped")
-GLOBAL_SLOTS = (
-    "last_leg",  # 0 = A, 1 = B, -1 none
-    "t_last_td",  # s
-    "n_td_a",
-    "n_td_b",
-    "n_alt",  # alternating touchdowns after t_stat
-    "n_same",  # same-leg repeats after t_stat
-    "step_sum",  # s
-    "step_sumsq",  # s^2
-    "knee_n",
-    "knee_sum",  # rad
-    "knee_sumsq",  # rad^2
-    "knee_last",  # rad
-    "hip_min",  # m
-    "x_start",  # m
-    "x_stat",  # m, hip x at t_stat
-    "t_stat_reached",  # s
-    "ds_time",  # s, double support after t_stat
-    "air_time",  # s, flight after t_stat
-    "stat_time",  # s
-    "t_last_bad",  # s, last touchdown off the reference rhythm
-    "fallen",
-    "diverged",
-    "t_fall",  # s, NaN-free: -1 when no fall
-    "t",  # s, current time
-    "n_close",  # consecutive leg A touchdowns near the cycle's section state
-    "settled",  # 1: back on the limit cycle, retired as walking (early exit)
-    "last_dist",  # 1, scaled distance at the last leg A touchdown after settle_from
-    "x_last_td",  # m, hip x at the last touchdown (either leg)
-    "v_step",  # m/s, hip speed over the last step (touchdown to touchdown)
-    "phi_cmd",  # rad, the speed policy's phi_c, set at each touchdown (BSP)
-    "cmd_set",  # 1 once phi_cmd holds a measured step
-    "v_filt",  # m/s, the hip speed low-passed with time constant speed_tau (every step)
-    "friction_peak",  # 1, the largest |F_t| / F_n since onset (`events.friction_peak`)
-    "slip_m",  # m, distance the anchors slid since onset (`events.ground_grip`)
-    "slip_steps",  # stances with any slip since onset
-    "rcof_peak",  # 1, largest |F_t| / F_n on a foot with >= RCOF_LOAD of body weight
-    "rcof_n",  # steps with a foot so loaded (each foot counts)
-    "rcof_above",  # of those, steps whose ratio exceeds RCOF_LIMIT
-    "pert_steps",  # steps on the perturbation (`events.perturbed_steps`)
-    "in_break",  # 1: the last of them was broken (a stumble goes on)
-)
+# Discrete state slots: per leg (`LEG_SLOTS`, one of each per leg) and global
+LEG_SLOTS: tuple[str, ...] = tuple(n for n, _ in concat(BLOCKS, "leg_slots"))
+GLOBAL_SLOTS: tuple[str, ...] = tuple(n for n, _ in concat(BLOCKS, "slots"))
 D_NAMES = tuple(f"{s}_{leg}" for leg in "ab" for s in LEG_SLOTS) + GLOBAL_SLOTS
 D = {n: k for k, n in enumerate(D_NAMES)}
 N_DISC = len(D_NAMES)
+assert len(D) == N_DISC, "a discrete slot declared twice"
 
 NX = N_STATE + N_DISC
 PACKED_NAMES = STATE_NAMES + D_NAMES

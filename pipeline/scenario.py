@@ -36,7 +36,7 @@ from kernels.layout import (
     is_held,
 )
 from kernels.params import PARAM_INDEX, Reading, weight_pattern, weight_vector
-from pipeline.axes import AXES, AXIS, dataset_axes, get_axis, is_dynamic
+from pipeline.axes import AXES, AXIS, POLICY, dataset_axes, get_axis, is_dynamic
 
 
 class Snapshots(Protocol):
@@ -118,7 +118,8 @@ def derived_inputs(
     far = np.full_like(scale, FAR_M)  # m: no ramp, no step
     x0 = far if x_onset is None else np.asarray(x_onset, dtype=float)
     v_ref = np.asarray(cols["v_ref_mps"], dtype=float)
-    policy = (np.asarray(cols["phi_c_policy"]).astype(str) == "speed").astype(float)
+    choices = list(POLICY.choices)  # a policy's kernel code is its index among them
+    policy = np.array([choices.index(str(c)) for c in cols[POLICY.name]], dtype=float)
     step_at = x0 + np.asarray(cols["step_distance_m"], dtype=float)
     rough = np.asarray(cols["terrain_sigma_m"], dtype=float) != 0
     rough_at = x0 + np.asarray(cols["terrain_distance_m"], dtype=float)

@@ -92,18 +92,80 @@ def _circles(graph: dict[str, set[str]]) -> list[list[str]]:
     return out
 
 
+# the packages a '# deferred: loads ...' comment may name (their import names)
+HEAVY = (
+    "pandas pyarrow PIL matplotlib taichi scipy polars statsmodels SALib jax numba dask "
+    "distributed tqdm cma"
+).split()
+
+
+def _load_time(root: Path, f: Path, tree: ast.Module, modules: set[str]) -> tuple[set, set]:
+    """(project modules, external top-level packages) that importing `f` runs: its imports
+    outside functions and outside ``if TYPE_CHECKING:``."""
+    body: list[ast.stmt] = []
+    todo = list(tree.body)
+    while todo:
+        st = todo.pop()
+        if isinstance(st, ast.If) and "TYPE_CHECKING" in ast.unparse(st.test):
+            todo += st.orelse
+        elif isinstance(st, (ast.If, ast.Try, ast.With)):
+            todo += [x for x in ast.iter_child_nodes(st) if isinstance(x, ast.stmt)]
+        elif not isinstance(st, (ast.FunctionDef, ast.AsyncFunctionDef, ast.ClassDef)):
+            body.append(st)
+    mod = ast.Module(body=body, type_ignores=[])
+    ext = set()
+    for node in body:
+        if isinstance(node, ast.Import):
+            ext |= {a.name.split(".")[0] for a in node.names}
+        elif isinstance(node, ast.ImportFrom) and not node.level and node.module:
+            ext.add(node.module.split(".")[0])
+    return _imports(root, f, mod, modules), ext - {m.split(".")[0] for m in modules}
+
+
+def _false_deferrals(root, files, trees, modules) -> list[tuple[str, str]]:
+    """'# deferred: loads X' comments whose X the module has loaded already, at its own
+    import (through any project module it imports): (file:line, X)."""
+    load = {_module(root, f): _load_time(root, f, trees[f], modules) for f in files}
+
+    def closure(m: str) -> set[str]:
+        seen, todo, ext = set(), [m], set()
+        while todo:
+            x = todo.pop()
+            parts = x.split(".")  # importing a.b.c runs a and a.b first
+            for y in [".".join(parts[: k + 1]) for k in range(len(parts))]:
+                if y in load and y not in seen:
+                    seen.add(y)
+                    todo += load[y][0]
+                    ext |= load[y][1]
+        return ext
+
+    out = []
+    for f in files:
+        loaded = None
+        for i, line in enumerate(f.read_text().split("\n"), 1):
+            if "# deferred:" not in line:
+                continue
+            named = [
+                h for h in HEAVY if h in line.split("# deferred:")[1].replace(",", " ").split()
+            ]
+            if named:
+                loaded = closure(_module(root, f)) if loaded is None else loaded
+                out += [(f"{f.relative_to(root)}:{i}", h) for h in named if h in loaded]
+    return out
+
+
 def counts(root: Path) -> dict:
     files = sorted(root.glob("kernels/**/*.py")) + sorted(root.glob("pipeline/**/*.py"))
     files = [f for f in files if "__pycache__" not in f.parts]
     modules = {_module(root, f) for f in files}
     graph: dict[str, set[str]] = {}
     big, long, local, deferred, fmt_skip = [], [], 0, 0, 0
-    texts = {}
+    texts, trees = {}, {}
     for f in files:
         text = f.read_text()
         texts[f] = text
         lines = text.split("\n")
-        tree = ast.parse(text)
+        tree = trees[f] = ast.parse(text)
         graph[_module(root, f)] = _imports(root, f, tree, modules)
         rel = str(f.relative_to(root))
         if rel.startswith("pipeline/") and len(lines) > 400:
@@ -139,6 +201,7 @@ def counts(root: Path) -> dict:
         "functions_over_80_lines": sorted(long, key=lambda x: -x[1]),
         "function_local_imports": local,
         "of_them_marked_deferred": deferred,
+        "false_deferrals": _false_deferrals(root, files, trees, modules),
         "fmt_skip_markers": fmt_skip,
         "code_files_per_axis": per_axis,
     }
@@ -164,7 +227,9 @@ def main(argv: list[str]) -> int:
     )
     print(
         f"function-local imports: {c['function_local_imports']} "
-        f"({c['of_them_marked_deferred']} marked '# deferred')"
+        f"({c['of_them_marked_deferred']} marked '# deferred'; "
+        f"{len(c['false_deferrals'])} of those defer what is loaded already: "
+        f"{c['false_deferrals']})"
     )
     print(f"'# fmt: skip' markers: {c['fmt_skip_markers']}")
     print("code files naming each axis (its name, column or experiment input):")

@@ -421,6 +421,8 @@ def test_no_import_circle_no_long_module_no_long_function_and_every_deferred_imp
     assert long == [], long
     # a function-local import defers a heavy package, and its comment says which
     assert c["function_local_imports"] == c["of_them_marked_deferred"]
+    # ... and the package it names is not loaded already when the module is imported
+    assert c["false_deferrals"] == []
     assert c["fmt_skip_markers"] < 20
 
 
@@ -438,10 +440,15 @@ def test_the_house_counts_see_a_circle_a_long_function_and_an_unmarked_import(tm
     (tmp_path / "pipeline" / "tools" / "loop_b.py").write_text(
         f"from pipeline.tools import loop_a\n\n\ndef f():\n    import json\n{body}\n"
     )
+    (tmp_path / "pipeline" / "tools" / "eager.py").write_text(
+        "from pipeline.tools import sensitivity\n\n\ndef g():\n"
+        "    # deferred: loads pandas\n    import pandas\n"
+    )  # sensitivity imports pandas at load: the comment is false
     c = _house().counts(tmp_path)
     assert c["import_circles"] == [["pipeline.tools.loop_a", "pipeline.tools.loop_b"]]
     assert ("pipeline/tools/loop_b.py:f", 82) in c["functions_over_80_lines"]
     assert c["function_local_imports"] == c["of_them_marked_deferred"] + 1
+    assert c["false_deferrals"] == [("pipeline/tools/eager.py:5", "pandas")]
 
 
 def test_the_wheel_holds_every_module_and_reading_of_the_source_tree(tmp_path):

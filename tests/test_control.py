@@ -10,6 +10,7 @@ import math
 import pytest
 
 from kernels import batch
+from kernels.blocks.policy import speed_command
 from kernels.control import (
     active_torques,
     ankle_levels,
@@ -17,9 +18,8 @@ from kernels.control import (
     posture_gates,
     posture_torque,
     push_force,
-    speed_command,
 )
-from kernels.layout import D, initial_discrete
+from kernels.layout import EXP, D, initial_discrete
 from kernels.params import Params, ParamView, Variant
 
 P = Params(
@@ -112,22 +112,22 @@ def test_phi_c_follows_the_speed_command_from_onset_under_the_speed_policy():
 def test_the_speed_command_is_the_policy_with_its_asymmetric_gain_and_clamp():
     e = exp(speed_gain=1.5, speed_gain_slow=0.5, v_ref=1.2, phi_c_min=-0.2, phi_c_max=0.25)
     d = disc(x_last_td=10.0, v_filt=9.9)
-    v, cmd = speed_command(10.65, 0.5, 1.0, e, d, PV)  # 0.65 m in 0.5 s: 1.3 m/s
+    v, cmd = speed_command(10.65, 0.5, 1.0, e, d, PV, EXP, D)  # 0.65 m in 0.5 s: 1.3 m/s
     assert v == pytest.approx(1.3)
     assert cmd == pytest.approx(P.phi_normal - 1.5 * 0.1)  # faster: the forward gain
-    v, cmd = speed_command(10.55, 0.5, 1.0, e, d, PV)  # 1.1 m/s: slower, the slow gain
+    v, cmd = speed_command(10.55, 0.5, 1.0, e, d, PV, EXP, D)  # 1.1 m/s: slower, the slow gain
     assert cmd == pytest.approx(P.phi_normal + 0.5 * 0.1)
-    _, cmd = speed_command(12.0, 0.5, 1.0, e, d, PV)  # 4 m/s: clamped at the floor
+    _, cmd = speed_command(12.0, 0.5, 1.0, e, d, PV, EXP, D)  # 4 m/s: clamped at the floor
     assert cmd == -0.2
-    _, cmd = speed_command(10.0, 0.5, 1.0, e, d, PV)  # 0 m/s: 0.157 + 0.6 -> ceiling
+    _, cmd = speed_command(10.0, 0.5, 1.0, e, d, PV, EXP, D)  # 0 m/s: 0.157 + 0.6 -> ceiling
     assert cmd == 0.25
     # a touchdown that is not real (real = 0) divides by interval + 1, never by 0
-    v, _ = speed_command(10.65, 0.0, 0.0, e, d, PV)
+    v, _ = speed_command(10.65, 0.0, 0.0, e, d, PV, EXP, D)
     assert v == pytest.approx(0.65)
     # with a sensor time constant the command reads the filtered speed
     ef = exp(speed_gain=1.5, speed_gain_slow=0.5, v_ref=1.2, speed_tau=0.3, phi_c_max=9.0)
     df = disc(x_last_td=10.0, v_filt=1.4)
-    v, cmd = speed_command(10.65, 0.5, 1.0, ef, df, PV)
+    v, cmd = speed_command(10.65, 0.5, 1.0, ef, df, PV, EXP, D)
     assert v == pytest.approx(1.3) and cmd == pytest.approx(P.phi_normal - 1.5 * 0.2)
 
 

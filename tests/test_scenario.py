@@ -13,9 +13,11 @@ import pandas as pd
 import pytest
 
 from kernels import batch
+from kernels.blocks import policy
 from kernels.body import centre_of_mass
 from kernels.layout import EXP, EXP_DEFAULTS, FAR_M, S
 from kernels.params import PARAM_INDEX, PI, ParamView, load_reading
+from kernels.reference import simulate
 from pipeline import axes, scenario
 from pipeline.analysis.perturbations import KINDS, best_modulation, size_estimates
 from pipeline.cli import build_parser, main
@@ -29,13 +31,30 @@ WALK = load_reading("walking")
 
 
 def test_every_axis_at_its_default_is_the_kernels_unperturbed_walker():
-    """The defaults of the axis table feed the kernel's 'no perturbation' inputs."""
+    """The defaults of the axis table feed the kernel's 'no perturbation' inputs: every
+    per-walker input an axis feeds (`Axis.exp`, the list from `AXES`) is the kernel's
+    default or does nothing at the default of the rest (a push's duration without a force,
+    a window's φ_m at φ_normal, the speed policy's inputs under the window policy), so that
+    the walker with every axis at its default runs, from an onset on, bit for bit as the
+    kernel's own unperturbed walker."""
     cols = scenario.walker_columns({}, 3)
     p, e = scenario.kernel_inputs(WALK, cols, np.full(3, 10.0), x_onset=np.full(3, 2.0))
-    for name in ("force", "sustained", "ankle_a", "ankle_b", "slope_sin", "step_h", "policy"):
-        assert (e[:, EXP[name]] == EXP_DEFAULTS[name]).all(), name
+    fed = sorted({a.exp for a in axes.AXES if a.exp})
+    inert = {"duration", "phi_m", "window", *(i.name for i in policy.SPEED.inputs)}
+    for name in fed:
+        if name not in inert:
+            assert (e[:, EXP[name]] == EXP_DEFAULTS[name]).all(), name
     assert (e[:, EXP["slope_x"]] == FAR_M).all() and (e[:, EXP["step_x"]] == FAR_M).all()
     assert np.array_equal(p, batch.param_rows(WALK, 3))
+    one = scenario.walker_columns({}, 1)
+    _, e1 = scenario.kernel_inputs(WALK, one, np.full(1, 0.05), x_onset=np.zeros(1))
+    # the kernel's own: nothing but an onset, and the same statistics window (after the push)
+    own = batch.exp_rows(1, onset=0.05, t_stat=e1[0, EXP["t_stat"]])
+    s0, d0 = batch.initial(WALK, 1)
+    pr = batch.param_rows(WALK, 1)
+    a = simulate(WALK, s0, pr, e1, d0, 800, 5e-4)
+    b = simulate(WALK, s0, pr, own, d0, 800, 5e-4)
+    assert np.array_equal(a[0], b[0]) and np.array_equal(a[1], b[1])
 
 
 def test_each_axis_reaches_its_kernel_input():
@@ -425,27 +444,40 @@ OWNERS = ("axes/", "scenario.py", "stages/config.py", "stages/axis_values.py")
 LITERAL_BUDGET = json.loads((ROOT / "tests" / "data" / "axis_literals.json").read_text())
 
 
-def axis_literals() -> dict[str, int]:
+USES = ("literal", "attribute", "keyword")  # "force_N", df.force_N, f(force_N=...)
+
+
+def axis_uses() -> dict[str, dict[str, int]]:
+    """Per pipeline/ module outside the owners: how often it names an axis, as a string
+    constant, an attribute (a column read as ``df.force_N``) or a keyword argument."""
     names = ({a.name for a in axes.AXES} | {a.column for a in axes.AXES}) - {"model"}  # a word too
     out = {}
     for f in sorted((ROOT / "pipeline").rglob("*.py")):
         rel = str(f.relative_to(ROOT / "pipeline"))
         if rel.startswith(OWNERS):
             continue
-        tree = ast.parse(f.read_text())
-        n = sum(
-            1 for node in ast.walk(tree) if isinstance(node, ast.Constant) and node.value in names
-        )
-        if n:
-            out[rel] = n
+        n = dict.fromkeys(USES, 0)
+        for node in ast.walk(ast.parse(f.read_text())):
+            if isinstance(node, ast.Constant) and node.value in names:
+                n["literal"] += 1
+            elif isinstance(node, ast.Attribute) and node.attr in names:
+                n["attribute"] += 1
+            elif isinstance(node, ast.keyword) and node.arg in names:
+                n["keyword"] += 1
+        if any(n.values()):
+            out[rel] = {k: v for k, v in n.items() if v}
     return out
 
 
-def test_axis_names_are_literals_only_in_their_owners():
-    got = axis_literals()
+def test_axis_names_are_written_only_in_their_owners():
+    """Literals, attributes and keywords: none may grow past this commit's count."""
+    got = axis_uses()
     grown = {
-        k: (v, LITERAL_BUDGET.get(k, 0)) for k, v in got.items() if v > LITERAL_BUDGET.get(k, 0)
+        (k, use): (v, LITERAL_BUDGET.get(k, {}).get(use, 0))
+        for k, n in got.items()
+        for use, v in n.items()
+        if v > LITERAL_BUDGET.get(k, {}).get(use, 0)
     }
-    assert not grown, f"axis-name literals outside the owners grew (file: now, budget): {grown}"
+    assert not grown, f"axis names outside the owners grew ((file, use): now, budget): {grown}"
     for owner in ("stages/run.py", "tools/replay.py"):  # the sweep and replay: none left
-        assert got.get(owner, 0) == 0, owner
+        assert owner not in got, owner

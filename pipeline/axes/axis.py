@@ -7,8 +7,6 @@ import math
 from dataclasses import dataclass
 from typing import Any
 
-import pyarrow as pa
-
 from kernels.validate import bounds_text, within
 
 INF = math.inf
@@ -69,8 +67,9 @@ class Axis:
             object.__setattr__(self, "column", self.name)
 
     @property
-    def dtype(self) -> pa.DataType:
-        return pa.string() if self.kind in ("model", "choice") else pa.float64()
+    def dtype(self) -> str:
+        """Its column's Arrow type by name (`columns.arrow_type`)."""
+        return "string" if self.kind in ("model", "choice") else "float64"
 
     @property
     def is_text(self) -> bool:

@@ -5,7 +5,9 @@ pattern."""
 from __future__ import annotations
 
 import re
+from collections.abc import Mapping
 
+from kernels.blocks import policy
 from kernels.params import PARAM_FIELDS, WEIGHT_PATTERN
 from pipeline.axes.axis import PARAM_PREFIX, WEIGHT_PREFIX, Axis
 from pipeline.axes.table import AXES
@@ -17,6 +19,27 @@ PHASE = AXIS["onset_phase"].column
 FORCE = AXIS["force_N"].column
 DURATION = AXIS["push_duration_s"].column
 DEFAULTS = {a.name: a.default for a in AXES}
+# the controller's choice: which φ_c policy (`kernels.blocks.policy`) a walker runs
+POLICY = next(a for a in AXES if a.strategy == "policy")
+
+
+def policy_of(cond: Mapping) -> policy.Policy:
+    """The φ_c policy of a condition or walker (its policy column; the default where it
+    has none)."""
+    return policy.by_name(str(cond.get(POLICY.column, POLICY.default)))
+
+
+def policy_label(cond: Mapping) -> str | None:
+    """A condition's policy in words from its own inputs (their axes' columns, the axis
+    defaults where it sets none); None for a policy without a label (the window's, which
+    the report names by its φ_m)."""
+    q = policy_of(cond)
+    if q.label is None:
+        return None
+    names = {i.name for i in q.block.inputs}
+    mine = [a for a in AXES if a.exp in names]
+    values = {a.exp: float(cond.get(a.column, a.default)) for a in mine}
+    return q.label(values, {a.exp for a in mine if a.column in cond})
 
 
 def param_axis(name: str) -> Axis:

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import math
 
+from kernels.blocks import policy
 from kernels.layout import REST_OF_RUN_S
 from kernels.params import DEFAULT_READING, PI, Params
 from pipeline.axes.axis import Axis
@@ -267,11 +268,10 @@ AXES: tuple[Axis, ...] = (
         "phi_c_policy",
         "",
         "φ_c policy",
-        "window",
+        policy.POLICIES[0].name,
         kind="choice",
-        choices=("window", "speed"),
-        doc="window: phi_m for window_s after onset (the paper's); speed: at each BSP "
-        "phi_c = phi_normal - speed_gain (v - v_ref), clamped",
+        choices=policy.names(),  # the kernel's code for a policy: its index here
+        doc="; ".join(f"{q.name}: {q.doc}" for q in policy.POLICIES),
         strategy="policy",
     ),
     Axis(

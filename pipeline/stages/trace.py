@@ -15,7 +15,7 @@ from kernels.backend import Backend
 from kernels.layout import N_NEURON, NEVER_S, NX, Q_NAMES, PackedView, S
 from kernels.params import PI, Reading
 from pipeline import scenario
-from pipeline.axes import perturbation_axes
+from pipeline.axes import POLICY, perturbation_axes, policy_of
 from pipeline.stages.classify import Thresholds, outcome, summarize
 from pipeline.stages.conditions import walker_cycles
 from pipeline.stages.config import Settings
@@ -73,10 +73,10 @@ def simulate_one(
         return cache["w"]
 
     onset, x_onset = _onset(cols, onset_s, phase, warm)
-    speed_policy = cols["phi_c_policy"][0] == "speed"
-    v_steady = warm().speed if speed_policy and cols["v_ref_mps"][0] <= 0 else 0.0
+    commands = policy_of({POLICY.column: cols[POLICY.name][0]}).commands
+    v_steady = warm().speed if commands and cols["v_ref_mps"][0] <= 0 else 0.0
     kinds = any(scenario.perturbed(cols, a.name)[0] for a in perturbation_axes())
-    pushed = kinds or speed_policy or cols["phi_m"][0] != reading.params.phi_normal
+    pushed = kinds or commands or cols["phi_m"][0] != reading.params.phi_normal
     base = onset + cols["push_duration_s"][0] if pushed and onset < t_end else 0.0
     t_stat, thresholds, note = _stats_window(base, t_end, transient_s, thresholds, pushed)
     on, ts = np.array([onset]), np.array([t_stat])

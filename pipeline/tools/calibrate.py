@@ -48,7 +48,7 @@ from kernels.params import (
     weight_vector,
 )
 from pipeline import scenario
-from pipeline.axes import DEFAULTS, PARAM_PREFIX, WEIGHT_PREFIX, weight_axis
+from pipeline.axes import DEFAULTS, PARAM_PREFIX, POLICY, WEIGHT_PREFIX, policy_of, weight_axis
 from pipeline.stages.classify import Thresholds, summarize
 from pipeline.stages.config import ConfigError
 from pipeline.stages.warmup import run_warmup
@@ -58,6 +58,12 @@ KNEE_SETTLE_S = 2.0  # s, a knee case's statistics start this long after its ons
 
 
 SEED = Params()
+
+
+def _commands(cal: Calibration) -> bool:
+    """The calibration's φ_c policy commands φ_c from the body (the unpushed walker runs it
+    too, from the first onset)."""
+    return policy_of({POLICY.column: cal.phi_c_policy}).commands
 
 
 def _base_value(base, name: str) -> float:
@@ -95,7 +101,7 @@ def evaluate(
     unpushed walker runs it too, from the first onset, and is measured from 2 s after."""
     n_c = values.shape[0]
     onsets = cal.push_onsets_s or (cal.push_onset_s,)
-    steady_onset = onsets[0] if cal.phi_c_policy == "speed" else NEVER_S
+    steady_onset = onsets[0] if _commands(cal) else NEVER_S
     cases = [(None, steady_onset)] + [(c, t) for c in cal.pushes for t in onsets]
     k = len(cases)
     cols, onset, t_stat = _case_walkers(cal, base, values, cases, steady_onset)
@@ -250,7 +256,7 @@ def run_calibration(
         ]
     )
     v_ref = step_ref = 0.0
-    if cal.phi_c_policy == "speed" or cal.steady_tol > 0:
+    if _commands(cal) or cal.steady_tol > 0:
         warm = run_warmup(base, backend, cal.dt_s, 10.0, Thresholds().h_fall_m)
         v_ref, step_ref = warm.speed, warm.step_s
     if np.any(x_base < cal.lower) or np.any(x_base > cal.upper):

@@ -20,7 +20,7 @@ from kernels.params import (
     load_reading,
 )
 from kernels.validate import bounded, err, known_keys, load_toml, number, string, table
-from pipeline.axes import AXES, AXIS, WEIGHT_PREFIX, weight_axis
+from pipeline.axes import AXES, AXIS, POLICY, WEIGHT_PREFIX, weight_axis
 from pipeline.stages.config import ConfigError, parse_angle
 
 
@@ -48,9 +48,10 @@ class Calibration:
     # (x = (value - base) / (max - min); signed values such as tonic inputs)
     scales: tuple[str, ...] = ()
     starts: tuple[float, ...] = ()  # per parameter: the search's start (NaN: the reading's)
-    # "window" (the paper's phi_m window) or "speed": every walker runs the speed policy
-    # from its onset, v_ref the base reading's steady speed (its warm-up)
-    phi_c_policy: str = "window"
+    # a φ_c policy (the phi_c_policy axis's choices): the window's (the paper's phi_m
+    # window) or one that commands φ_c from the body (`Policy.commands`), which every walker
+    # runs from its onset, v_ref the base reading's steady speed (its warm-up)
+    phi_c_policy: str = str(POLICY.default)
     # > 0: the unpushed walker's speed and step period may differ from the base reading's
     # own steady gait (its warm-up) by this fraction; each tolerance of excess costs 1
     steady_tol: float = 0.0
@@ -85,8 +86,8 @@ def load_calibration(path: str | Path) -> Calibration:
     params = data.get("param", [])
     if not isinstance(params, list) or not params:
         raise ConfigError(f"{src}: param: at least one [[param]] with name, min, max is needed")
-    if kw.get("phi_c_policy", "window") not in ("window", "speed"):
-        raise ConfigError(f"{src}: calibrate.phi_c_policy: must be 'window' or 'speed'")
+    if kw.get(POLICY.name, POLICY.default) not in POLICY.choices:
+        raise ConfigError(f"{src}: calibrate.phi_c_policy: must be one of {list(POLICY.choices)}")
     searched = [_param(src, k, p) for k, p in enumerate(params)]
     names, lo, hi, scales, starts = zip(*searched, strict=True)
     pushes = tuple(_push(src, k, p) for k, p in enumerate(data.get("push", [])))

@@ -10,7 +10,7 @@ import numpy as np
 import pandas as pd
 
 from kernels.params import PI
-from pipeline.axes import FORCE, phi_normal_default
+from pipeline.axes import FORCE, phi_normal_default, policy_of
 from pipeline.stages.report.style import LEG_COLORS, push_color
 
 
@@ -107,7 +107,7 @@ def draw_knee(ax, trace: pd.DataFrame, summary: dict) -> None:
     if on is not None:  # the push's span, in its direction's colour
         span = (on, on + push["duration_s"])
         ax.axvspan(*span, color=push_color(push.get(FORCE, 0.0)), alpha=0.15, label="push")
-    if push.get("phi_c_policy") == "speed" and "phi_cmd_rad" in trace:
+    if policy_of(push).commands and "phi_cmd_rad" in trace:
         cmd = trace.phi_cmd_rad.fillna(phi_n).where(t >= (on if on is not None else 0), phi_n)
         ax.step(t, cmd / PI, ":", where="post", color="k", label="φ_c (speed policy)")
     elif on is not None:

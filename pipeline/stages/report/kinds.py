@@ -11,6 +11,7 @@ import pandas as pd
 
 from kernels.layout import is_held
 from kernels.params import PI
+from pipeline import axes
 from pipeline.analysis.perturbations import KINDS, kind_of, present_kinds, size_rows
 from pipeline.analysis.survival import wilson
 from pipeline.axes import AXIS, DEFAULTS, axis_columns, label, phi_normal_default
@@ -22,16 +23,11 @@ WINDOW = str(AXIS["phi_m"].lasts)
 
 
 def policy_label(cond: dict) -> str:
-    """'no modulation', 'window, phi_m = X pi (w)' or 'speed, gain g' for a condition."""
-    if cond.get("phi_c_policy") == "speed":
-        g, slow = cond.get("speed_gain", 0.0), cond.get("speed_gain_slow")
-        gains = f"{g:g}" if slow is None or slow == g else f"{g:g} (slower: {slow:g})"
-        clamp = ""
-        if "phi_c_min_rad" in cond or "phi_c_max_rad" in cond:
-            lo = cond.get("phi_c_min_rad", DEFAULTS["phi_c_min"])
-            hi = cond.get("phi_c_max_rad", DEFAULTS["phi_c_max"])
-            clamp = f", clamp [{lo / PI:.3g}π, {hi / PI:.3g}π]"
-        return f"speed policy, gain {gains} rad/(m/s){clamp}"
+    """'no modulation', 'window, phi_m = X pi (w)', or the condition's own policy in its
+    words (`axes.policy_label`: 'speed policy, gain g ...')."""
+    own = axes.policy_label(cond)
+    if own is not None:
+        return own
     phim = cond.get("phi_m_rad", phi_normal_default())
     if np.isclose(phim, phi_normal_default()):
         return "no modulation"

@@ -14,6 +14,7 @@ import numpy as np
 import pandas as pd
 
 from kernels.params import DEFAULT_READING, PI
+from pipeline import axes
 from pipeline.analysis.metastability import ended, mfpt_row
 from pipeline.analysis.perturbations import KINDS, kind_of, size_estimates
 from pipeline.axes import AXES, PHASE, phi_normal_default, sampling_units
@@ -22,7 +23,6 @@ from pipeline.stages.report.style import Figure, plt, save
 
 RESET = next(a.column for a in AXES if a.strategy == "reset")
 PHI_M = next(a.column for a in AXES if a.strategy == "knee" and a.kind == "angle")
-POLICY = next(a.column for a in AXES if a.strategy == "policy")
 MODEL = next(a.column for a in AXES if a.kind == "model")
 ROUGH = next(k for k in KINDS if k.name == "rough_terrain")
 (SEED,) = [c for c in sampling_units() if c != PHASE]  # the terrain seed
@@ -36,7 +36,7 @@ def strategy_label(cond: dict, several_models: bool) -> str:
     parts = [str(cond[MODEL])] if several_models and MODEL in cond else []
     phim = float(cond.get(PHI_M, phi_normal_default()))
     knee = not np.isclose(phim, phi_normal_default())
-    if cond.get(POLICY) == "speed":
+    if axes.policy_label(cond) is not None:  # a policy with its own words
         base = policy_label(cond)
     elif knee:
         base = f"knee φ_m = {phim / PI:.3g}π"
