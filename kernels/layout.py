@@ -23,6 +23,7 @@ from typing import Any
 import numpy as np
 
 from .blocks import FAR_M, NEVER_S, REST_OF_RUN_S, Block, Input, concat, policy  # noqa: F401
+from .blocks.biped import BIPED
 from .blocks.body import BODY, CONTACT
 from .blocks.cpg import CPG_COORDS, GATE  # noqa: F401 (re-exported)
 from .blocks.fall import FALL
@@ -31,11 +32,11 @@ from .blocks.gait import EARLY_EXIT, GAIT, SETTLE_STATE
 from .blocks.reset import RESET
 from .blocks.terrain import TERRAIN
 
-N_BODY = 6
-N_NEURON = 16
+N_BODY = len(BIPED.coords)
+N_NEURON = BIPED.neurons
 N_STATE = 2 * N_BODY + 2 * N_NEURON  # q, qdot, u, v
 
-Q_NAMES = ("x1", "x2", "x3", "x4", "x5", "x6")
+Q_NAMES = BIPED.q_names
 STATE_NAMES: tuple[str, ...] = (
     Q_NAMES
     + tuple(f"d{n}" for n in Q_NAMES)
@@ -45,6 +46,8 @@ STATE_NAMES: tuple[str, ...] = (
 S = {n: k for k, n in enumerate(STATE_NAMES)}
 U0 = S["u1"]  # first neuron potential
 V0 = S["v1"]  # first accommodation
+HIP_X, HIP_Y = S[BIPED.hip_x], S[BIPED.hip_y]  # the hip's columns (m)
+HIP_VX = S[f"d{BIPED.hip_x}"]  # its horizontal speed (m/s)
 
 HELD_S = 1e8  # s: a duration at or above this is 'the rest of the run' (report text)
 MAX_STEPS = 2**31 - 1  # RK4 steps one kernel call may take (the kernel counts in int32)
@@ -152,7 +155,53 @@ class _Columns:
         return self._a
 
 
-class StateView(_Columns):
+class _BodyViews(_Columns):
+    """The described body's semantic views (`blocks.biped.BIPED`) over rows that start
+    with the state (states, packed rows, traces)."""
+
+    @property
+    def hip_x(self) -> np.ndarray:
+        """Hip x (m)."""
+        return self._a[..., HIP_X]
+
+    @property
+    def hip_height(self) -> np.ndarray:
+        """Hip height (m) above the level ground's zero."""
+        return self._a[..., HIP_Y]
+
+    @property
+    def hip_vx(self) -> np.ndarray:
+        """Hip horizontal speed (m/s)."""
+        return self._a[..., HIP_VX]
+
+    def thigh(self, leg: str) -> np.ndarray:
+        """Leg `leg`'s ("a", "b") thigh angle (rad from the downward vertical)."""
+        return self._a[..., S[BIPED.leg(leg).thigh]]
+
+    def shank(self, leg: str) -> np.ndarray:
+        """Leg `leg`'s shank angle (rad from the downward vertical)."""
+        return self._a[..., S[BIPED.leg(leg).shank]]
+
+    def knee(self, leg: str) -> np.ndarray:
+        """Leg `leg`'s knee angle (rad, flexion positive): thigh - shank."""
+        return self.thigh(leg) - self.shank(leg)
+
+    def posture(self, leg: str) -> tuple[np.ndarray, np.ndarray]:
+        """The potentials of the posture neurons that gate leg `leg`'s knee (Eq. 2)."""
+        i, j = BIPED.leg(leg).posture
+        return self._a[..., S[f"u{i}"]], self._a[..., S[f"u{j}"]]
+
+    @property
+    def knee_a(self) -> np.ndarray:
+        """Knee angle of leg A (rad, flexion positive); a trace's knee_a_rad."""
+        return self.knee("a")
+
+    @property
+    def knee_b(self) -> np.ndarray:
+        return self.knee("b")
+
+
+class StateView(_BodyViews):
     """Named view of states (N, 44): ``x1``..``x6``, ``dx1``.., ``u1``.., ``v1``.."""
 
     _index = S
@@ -165,23 +214,13 @@ class StateView(_Columns):
     def u(self) -> np.ndarray:
         return self._a[..., U0 : U0 + N_NEURON]
 
-    @property
-    def knee_a(self) -> np.ndarray:
-        """Knee angle of leg A (rad, flexion positive): x3 - x4."""
-        return self.x3 - self.x4
-
-    @property
-    def knee_b(self) -> np.ndarray:
-        return self.x5 - self.x6
-
-
 class DiscView(_Columns):
     """Named view of discrete states (N, N_DISC), by `D_NAMES`."""
 
     _index = D
 
 
-class PackedView(_Columns):
+class PackedView(_BodyViews):
     """Named view of packed rows (state then discrete), as in traces and snapshots."""
 
     _index = {n: k for k, n in enumerate(PACKED_NAMES)}

@@ -154,6 +154,29 @@ def _false_deferrals(root, files, trees, modules) -> list[tuple[str, str]]:
     return out
 
 
+RAW = (
+    {f"x{i}" for i in range(1, 7)}
+    | {f"dx{i}" for i in range(1, 7)}
+    | {f"{c}{i}" for c in "uv" for i in range(1, 17)}
+    | {"knee_a", "knee_b"}
+)  # the body's and the network's raw coordinate names
+
+
+def _raw_names(tree: ast.AST) -> int:
+    """Raw coordinate names a module writes in code (attributes, strings; not docstrings)."""
+    docs = {
+        id(n.value)
+        for n in ast.walk(tree)
+        if isinstance(n, ast.Expr) and isinstance(n.value, ast.Constant)
+    }
+    return sum(
+        1
+        for n in ast.walk(tree)
+        if (isinstance(n, ast.Attribute) and n.attr in RAW)
+        or (isinstance(n, ast.Constant) and n.value in RAW and id(n) not in docs)
+    )
+
+
 def counts(root: Path) -> dict:
     files = sorted(root.glob("kernels/**/*.py")) + sorted(root.glob("pipeline/**/*.py"))
     files = [f for f in files if "__pycache__" not in f.parts]
@@ -202,6 +225,11 @@ def counts(root: Path) -> dict:
         "function_local_imports": local,
         "of_them_marked_deferred": deferred,
         "false_deferrals": _false_deferrals(root, files, trees, modules),
+        "raw_coordinate_names_in_pipeline": {
+            str(f.relative_to(root)): n
+            for f in files
+            if str(f.relative_to(root)).startswith("pipeline/") and (n := _raw_names(trees[f]))
+        },
         "fmt_skip_markers": fmt_skip,
         "code_files_per_axis": per_axis,
     }
@@ -232,6 +260,8 @@ def main(argv: list[str]) -> int:
         f"{c['false_deferrals']})"
     )
     print(f"'# fmt: skip' markers: {c['fmt_skip_markers']}")
+    raw = c["raw_coordinate_names_in_pipeline"]
+    print(f"raw coordinate names in pipeline/ code: {sum(raw.values())} {raw}")
     print("code files naming each axis (its name, column or experiment input):")
     for name, n in c["code_files_per_axis"].items():
         print(f"  {name}: {n}")

@@ -423,6 +423,9 @@ def test_no_import_circle_no_long_module_no_long_function_and_every_deferred_imp
     assert c["function_local_imports"] == c["of_them_marked_deferred"]
     # ... and the package it names is not loaded already when the module is imported
     assert c["false_deferrals"] == []
+    # pipeline/ reads the body through the described body's views, not its raw coordinates
+    # (style.py's four are matplotlib's Bbox.x1, a word too)
+    assert set(c["raw_coordinate_names_in_pipeline"]) <= {"pipeline/stages/report/style.py"}
     assert c["fmt_skip_markers"] < 20
 
 

@@ -6,6 +6,7 @@ from __future__ import annotations
 import math
 
 from kernels.blocks import policy
+from kernels.blocks.biped import BIPED
 from kernels.layout import REST_OF_RUN_S
 from kernels.params import DEFAULT_READING, PI, Params
 from pipeline.axes.axis import Axis
@@ -161,7 +162,7 @@ AXES: tuple[Axis, ...] = (
         doc="a ramp from the hip's position at onset on, uphill positive",
         perturbation="slope",
         directions=("uphill", "downhill"),
-        drifts=("x2",),
+        drifts=(BIPED.hip_y,),
     ),
     Axis(
         "step_height_m",

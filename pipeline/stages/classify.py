@@ -44,7 +44,7 @@ def summarize(
     `params`: each walker's parameter rows (N, len(PARAM_NAMES)), as the kernel ran them, so
     that a walker's own leg lengths place its ankles; a `Params` holds for all of them."""
     d, sv = DiscView(disc), StateView(states)
-    x1 = sv.x1
+    x1 = sv.hip_x
     rows = params.vector() if isinstance(params, Params) else np.asarray(params, dtype=float).T
     kin = eq.Kin(list(sv.q.T), [0.0] * 6, eq.ParamView(rows))  # ankle positions
     ankle_a, ankle_b = kin.xa, kin.xb
@@ -62,7 +62,7 @@ def summarize(
         "diverged": (d["diverged"] > 0.5) | ~np.isfinite(states).all(axis=1),
         "t_fall_s": np.where(d["fallen"] > 0.5, d["t_fall"], np.nan),
         "lean_m": x1 - 0.5 * (ankle_a + ankle_b),  # hip ahead of the feet: positive
-        "hip_vx_mps": sv.dx1,
+        "hip_vx_mps": sv.hip_vx,
         "distance_m": x1 - d["x_start"],
         # NaN when the walker stopped (fell) before the steady part began
         "mean_speed_mps": np.where(d["stat_time"] > 0, (x1 - d["x_stat"]) / dur, np.nan),

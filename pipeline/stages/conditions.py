@@ -32,12 +32,12 @@ from kernels import batch
 from kernels.layout import (
     CPG_COORDS,
     EXP,
+    HIP_X,
     N_EXP_WALKER,
     SETTLE_COORDS,
     SETTLE_DISC,
     DiscView,
     PackedView,
-    S,
 )
 from kernels.params import PI
 from pipeline import scenario
@@ -93,7 +93,7 @@ def base_scales(warm: Warmup, speed_policy: bool) -> tuple[np.ndarray, np.ndarra
     ref, inv = warm.section()
     v = PackedView(warm.snapshots)
     ctrl_ref = np.array([v.phi_cmd[0], v.v_filt[0]])
-    ctrl_inv = np.array([1.0 / PHI_CMD_SCALE_RAD, 1.0 / max(float(np.ptp(v.dx1)), 1e-9)])
+    ctrl_inv = np.array([1.0 / PHI_CMD_SCALE_RAD, 1.0 / max(float(np.ptp(v.hip_vx)), 1e-9)])
     if not speed_policy:
         ctrl_inv = np.zeros(2)
     return np.concatenate([ref, ctrl_ref]), np.concatenate([inv, ctrl_inv])
@@ -108,7 +108,7 @@ def _keys(warm: Warmup, cond: Mapping[str, np.ndarray]) -> tuple[np.ndarray, tup
         warm.reading,
         cond,
         t0,
-        x_onset=s[:, S["x1"]],
+        x_onset=s[:, HIP_X],
         v_steady=warm.speed,
         cpg_target=warm.cpg_target,
     )
@@ -173,7 +173,7 @@ def walker_cycles(
         rows = np.array([j for j, _, _ in todo])
         rep = {k: np.repeat(np.asarray(v)[rows], m) for k, v in cond.items()}
         s_, d_, t_ = warm.snapshot(np.tile(START_PHASES, len(rows)))
-        p_, e_ = scenario.kernel_inputs(warm.reading, rep, t_, x_onset=s_[:, S["x1"]],
+        p_, e_ = scenario.kernel_inputs(warm.reading, rep, t_, x_onset=s_[:, HIP_X],
                                         v_steady=warm.speed, cpg_target=warm.cpg_target)  # fmt: skip
         scales = np.repeat(np.array([i for _, i, _ in todo]), m, axis=0)
         found = _condition_cycles(warm, p_, e_, s_, d_, t_, scales, backend, h_fall, settle_s)
@@ -272,7 +272,7 @@ def twin_touchdowns(
     twin = {**scenario.persistent(cols), PHASE: np.asarray(cols[PHASE])}
     s, d, t0 = scenario.start(warm, twin)
     p, e = scenario.kernel_inputs(
-        warm.reading, twin, t0, x_onset=s[:, S["x1"]], v_steady=warm.speed, cpg_target=cpg_target
+        warm.reading, twin, t0, x_onset=s[:, HIP_X], v_steady=warm.speed, cpg_target=cpg_target
     )
     keys = [
         bytes(k)

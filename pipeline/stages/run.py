@@ -10,7 +10,7 @@ import pandas as pd
 import pyarrow as pa
 
 from kernels.backend import Backend, BackendSpec
-from kernels.layout import DiscView, S
+from kernels.layout import HIP_X, DiscView
 from kernels.params import PI
 from pipeline import axes, scenario
 from pipeline.stages.classify import OUTCOMES, Thresholds, outcome, recovered, summarize
@@ -149,7 +149,7 @@ def _kernel_inputs(
         warm.reading,
         cols,
         onset,
-        x_onset=s[:, S["x1"]],
+        x_onset=s[:, HIP_X],
         v_steady=warm.speed,
         cpg_target=cyc.cpg,
         **fixed,

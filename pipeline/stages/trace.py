@@ -12,7 +12,8 @@ import pandas as pd
 
 from kernels import batch
 from kernels.backend import Backend
-from kernels.layout import N_NEURON, NEVER_S, NX, Q_NAMES, PackedView, S
+from kernels.blocks.biped import BIPED
+from kernels.layout import HIP_X, N_NEURON, NEVER_S, NX, Q_NAMES, PackedView
 from kernels.params import PI, Reading
 from pipeline import scenario
 from pipeline.axes import POLICY, perturbation_axes, policy_of
@@ -91,7 +92,7 @@ def simulate_one(
         p0, e0 = scenario.kernel_inputs(reading, own, on, t_stat=ts)
         s, d, tr0 = _traced(reading, backend, s, p0, e0, d, k_on, dt, thresholds, every)
         parts.append(tr0)
-        x_onset = s[:, S["x1"]] if x_onset is None else x_onset
+        x_onset = s[:, HIP_X] if x_onset is None else x_onset
     p, e = scenario.kernel_inputs(  # the CPG reset's target: its condition's cycle's
         reading,
         cols,
@@ -120,7 +121,7 @@ def _onset(cols: dict, onset_s: float | None, phase, warm) -> tuple[float, np.nd
     if phase is not None:
         cols["onset_phase"] = np.array([float(phase)])
         snap, _, t_snap = warm().snapshot(cols["onset_phase"])
-        return float(t_snap[0]), snap[:, S["x1"]]
+        return float(t_snap[0]), snap[:, HIP_X]
     return NEVER_S, None
 
 
@@ -195,8 +196,8 @@ def _summary(
         "knee_angle_at_bsp_rad": _f(m["knee_at_bsp_mean_rad"][0]),
         "knee_angle_at_bsp_over_pi": _f(m["knee_at_bsp_mean_rad"][0] / PI),
         "phi_normal_rad": reading.params.phi_normal,
-        "hip_height_min_m": _f(steady.x2.min()) if len(steady) else None,
-        "hip_height_max_m": _f(steady.x2.max()) if len(steady) else None,
+        "hip_height_min_m": _f(steady[BIPED.hip_y].min()) if len(steady) else None,
+        "hip_height_max_m": _f(steady[BIPED.hip_y].max()) if len(steady) else None,
         "distance_m": _f(m["distance_m"][0]),
         "slip_m": _f(m["slip_m"][0]),
         "slip_per_step_m": _f(m["slip_m"][0] / max(int(m["n_steps"][0]), 1)),
@@ -228,8 +229,8 @@ def trace_frame(tr: np.ndarray, reading: Reading) -> pd.DataFrame:
     for name in Q_NAMES:
         cols[name] = s[name]
         cols["d" + name] = s["d" + name]
-    cols["knee_a_rad"] = s.knee_a
-    cols["knee_b_rad"] = s.knee_b
+    for leg in (g.key for g in BIPED.legs):
+        cols[f"knee_{leg}_rad"] = s.knee(leg)
     for leg in "ab":
         cols[f"contact_{leg}"] = v[f"contact_{leg}"] > 0.5
     for slot in ("t_td", "latch"):

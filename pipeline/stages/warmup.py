@@ -72,7 +72,7 @@ class Warmup:
     def speed(self) -> float:
         """Mean hip speed (m/s) over the recorded stride."""
         v = PackedView(self.snapshots)
-        return float((v.x1[-1] - v.x1[0]) / (v.t[-1] - v.t[0]))
+        return float((v.hip_x[-1] - v.hip_x[0]) / (v.t[-1] - v.t[0]))
 
     def section(self) -> tuple[np.ndarray, np.ndarray]:
         """The limit cycle on its Poincare section (leg A touchdown, phase 0): the state of

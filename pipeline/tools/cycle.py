@@ -23,7 +23,16 @@ import numpy as np
 from kernels import equations as eq
 from kernels.backend import Backend
 from kernels.body import Kin
-from kernels.layout import N_NEURON, N_STATE, NEVER_S, PACKED_NAMES, Q_NAMES, PackedView, S
+from kernels.layout import (
+    HIP_X,
+    N_NEURON,
+    N_STATE,
+    NEVER_S,
+    PACKED_NAMES,
+    Q_NAMES,
+    PackedView,
+    S,
+)
 from kernels.params import Reading
 from pipeline.analysis.floquet import Multipliers, crossing, fit_multipliers
 from pipeline.scenario import kernel_inputs, walker_columns
@@ -55,7 +64,7 @@ class CycleError(RuntimeError):
 def section_coords(rows: np.ndarray) -> np.ndarray:
     """(K, len(CYCLE_COORDS)) section coordinates of packed rows (K, NX)."""
     v = PackedView(rows)
-    cols = [v[n] for n in CYCLE_COORDS[:-1]] + [v.ax_b - v.x1]
+    cols = [v[n] for n in CYCLE_COORDS[:-1]] + [v.ax_b - v.hip_x]
     return np.stack(cols, axis=-1)
 
 
@@ -102,7 +111,7 @@ class ReturnMap:
         rows = np.tile(self.template, (len(z), 1))
         for k, name in enumerate(CYCLE_COORDS[:-1]):
             rows[:, S[name]] = z[:, k]
-        rows[:, PX["ax_b"]] = self.template[S["x1"]] + z[:, -1]
+        rows[:, PX["ax_b"]] = self.template[HIP_X] + z[:, -1]
         return rows
 
     def flow(self, rows: np.ndarray) -> np.ndarray:
@@ -204,7 +213,7 @@ def limit_cycle(
         z_next = section_coords(nxt[None])[0]
         res.append(float(np.max(np.abs((z_next - z) / scale)[active])))
         period = float(nxt[PX["t"]] - fmap.template[PX["t"]])
-        stride = float(nxt[S["x1"]] - fmap.template[S["x1"]])
+        stride = float(nxt[HIP_X] - fmap.template[HIP_X])
         fmap = replace(fmap, template=nxt, period_guess=period)
         z = z_next
     sub = np.flatnonzero(active)

@@ -19,7 +19,7 @@ import numpy as np
 
 from kernels import batch
 from kernels.backend import Backend
-from kernels.layout import NEVER_S, REST_OF_RUN_S, S
+from kernels.layout import HIP_X, NEVER_S, REST_OF_RUN_S
 from kernels.params import PI, Reading
 from pipeline import scenario
 from pipeline.axes import AXIS, PARAM_PREFIX, Axis, perturbation_axes
@@ -75,7 +75,7 @@ def _walks(
     n1 = int(round((st.onset_s + st.steady_s) / st.dt)) - n0
     p, e = scenario.kernel_inputs(reading, cols, on, t_stat=t_stat)  # terrain: not yet placed
     s, d, _ = backend.simulate(reading, s, p, e, d, n0, st.dt, h_fall=th.h_fall_m)
-    p, e = scenario.kernel_inputs(reading, cols, on, x_onset=s[:, S["x1"]], t_stat=t_stat)
+    p, e = scenario.kernel_inputs(reading, cols, on, x_onset=s[:, HIP_X], t_stat=t_stat)
     s, d, _ = backend.simulate(reading, s, p, e, d, n1, st.dt, h_fall=th.h_fall_m)
     return outcome(summarize(s, d, p), th) == "walking"
 

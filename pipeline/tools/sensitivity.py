@@ -193,6 +193,7 @@ def gait_start(cfg: SensitivityConfig, backend) -> dict:
     not from standing (a standing start with every constant moved falls where the gait it
     should converge to walks)."""
     # deferred: loads the warm-up (Taichi kernels)
+    from kernels.blocks.biped import BIPED
     from kernels.layout import N_NEURON, PackedView
     from pipeline.stages.warmup import run_warmup
 
@@ -200,8 +201,8 @@ def gait_start(cfg: SensitivityConfig, backend) -> dict:
     w = run_warmup(load_reading(cfg.model), backend, st.dt_s, st.warmup_s, 0.5)
     v = PackedView(w.snapshots[:1])
     return {
-        **{k: float(v[k][0]) for k in ("x3", "x4", "x5", "x6")},
-        "vx": float(v.dx1[0]),
+        **{k: float(v[k][0]) for k in BIPED.joint_coords},
+        "vx": float(v.hip_vx[0]),
         "u": [float(v[f"u{k}"][0]) for k in range(1, N_NEURON + 1)],
         "v": [float(v[f"v{k}"][0]) for k in range(1, N_NEURON + 1)],
         "neurons": "given",

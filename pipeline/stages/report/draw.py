@@ -9,6 +9,7 @@ from __future__ import annotations
 import numpy as np
 import pandas as pd
 
+from kernels.blocks.biped import BIPED
 from kernels.params import PI
 from pipeline.axes import FORCE, phi_normal_default, policy_of
 from pipeline.stages.report.style import LEG_COLORS, push_color
@@ -20,6 +21,19 @@ def touchdowns(trace: pd.DataFrame, leg: str = "a") -> np.ndarray:
     return np.unique(t[t > 0])
 
 
+def pose(r) -> tuple[np.ndarray, list[tuple[float, float]]]:
+    """A trace row's hip point (m) and each leg's (thigh, shank) angles (rad), by the
+    described body (`kernels.blocks.biped.BIPED`)."""
+    hip = np.array([float(r[BIPED.hip_x]), float(r[BIPED.hip_y])])
+    return hip, [(float(r[g.thigh]), float(r[g.shank])) for g in BIPED.legs]
+
+
+def posture_neurons(trace: pd.DataFrame, leg: str) -> tuple[pd.Series, pd.Series]:
+    """The potentials of the posture neurons gating leg `leg`'s knee (Eq. 2) in a trace."""
+    i, j = BIPED.leg(leg).posture
+    return trace[f"u{i}"], trace[f"u{j}"]
+
+
 def gate_timing(trace: pd.DataFrame, gate: str, after_s: float = 20.0) -> tuple[float, float]:
     """(duty, lead in s) of leg A's posture gate after `after_s` (s): the fraction of the time
     the knee spring is switched on, by the gate a reading uses (`Variant.gate`: the seed's
@@ -27,7 +41,8 @@ def gate_timing(trace: pd.DataFrame, gate: str, after_s: float = 20.0) -> tuple[
     median time from its opening to the touchdown it precedes (NaN: none)."""
     t = trace.t_s.to_numpy()
     if gate in ("literal", "swap"):
-        on = ((trace.u13 > 0) & ~(trace.u14 > 0)).to_numpy()
+        up, down = posture_neurons(trace, "a")
+        on = ((up > 0) & ~(down > 0)).to_numpy()
     else:
         on = (trace.latch_a > 0.5).to_numpy()
     tds = touchdowns(trace, "a")
@@ -72,11 +87,10 @@ def draw_sticks(
     t = trace.t_s.to_numpy()
     idx = np.searchsorted(t, np.arange(t[0], t[-1], every_s))
     for i in idx:
-        r = trace.iloc[i]
-        hip = np.array([r.x1, r.x2])
+        hip, (a, b) = pose(trace.iloc[i])
         legs = (
-            (r.x3, r.x4, lengths[0], lengths[1], LEG_COLORS["a"]),
-            (r.x5, r.x6, lengths[2], lengths[3], LEG_COLORS["b"]),
+            (*a, lengths[0], lengths[1], LEG_COLORS["a"]),
+            (*b, lengths[2], lengths[3], LEG_COLORS["b"]),
         )
         for th, sh, lt, ls, col in legs:
             knee = hip + lt * np.array([np.sin(float(th)), -np.cos(float(th))])
@@ -84,7 +98,7 @@ def draw_sticks(
             ax.plot(*np.c_[hip, knee, ank], color=col, lw=0.6, alpha=0.8)
     on = (summary.get("push") or {}).get("onset_s")
     if on is not None and on <= t[-1]:
-        x_on = float(np.interp(on, t, trace.x1))
+        x_on = float(np.interp(on, t, trace[BIPED.hip_x]))
         ax.axvline(x_on, color="k", lw=1.2)
     ax.axhline(0, color="0.3", lw=0.8)
     ax.set_aspect("equal")
@@ -173,15 +187,12 @@ def animate_walker(
 
     def draw(i: int):
         r = trace.iloc[i]
-        hip = np.array([r.x1, r.x2])
-        for line, (th, sh), (lt, ls) in (
-            (leg_a, (r.x3, r.x4), lengths[:2]),
-            (leg_b, (r.x5, r.x6), lengths[2:]),
-        ):
+        hip, (a, b) = pose(r)
+        for line, (th, sh), (lt, ls) in ((leg_a, a, lengths[:2]), (leg_b, b, lengths[2:])):
             knee = hip + lt * np.array([np.sin(th), -np.cos(th)])
             ank = knee + ls * np.array([np.sin(sh), -np.cos(sh)])
             line.set_data(*np.c_[hip, knee, ank])
-        ax.set_xlim(r.x1 - 1.0, r.x1 + 1.0)
+        ax.set_xlim(hip[0] - 1.0, hip[0] + 1.0)
         pushing = on is not None and on <= r.t_s < on + summary["push"]["duration_s"]
         label.set_text(f"{summary['model']}  t = {r.t_s:5.2f} s" + ("  PUSH" if pushing else ""))
         return leg_a, leg_b, label

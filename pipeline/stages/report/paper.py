@@ -7,9 +7,16 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from kernels.blocks.biped import BIPED
 from kernels.params import PI, Params
 from pipeline.analysis.thresholds import FIG3_PANELS as PANELS
-from pipeline.stages.report.draw import draw_knee, draw_sticks, touchdowns, walker_summary
+from pipeline.stages.report.draw import (
+    draw_knee,
+    draw_sticks,
+    posture_neurons,
+    touchdowns,
+    walker_summary,
+)
 from pipeline.stages.report.style import LEG_COLORS, Figure, pi_text, plt, save, slug
 
 
@@ -144,8 +151,9 @@ def fig_gate(out: Path, traces: pd.DataFrame, model: str, prov: dict, source: st
     def g(z):
         return (np.asarray(z) > 0).astype(float)
 
-    neural_a = g(g(tr.u13) - g(tr.u14))
-    neural_b = g(g(tr.u15) - g(tr.u16))
+    (a13, a14), (b15, b16) = (posture_neurons(tr, leg.key) for leg in BIPED.legs)
+    neural_a = g(g(a13) - g(a14))
+    neural_b = g(g(b15) - g(b16))
     fig, (ax0, ax1) = plt().subplots(2, 1, figsize=(9, 4.6), sharex=True)
     ax0.step(
         t, neural_a + 1.2, where="post", color=LEG_COLORS["a"], label="leg A: g(g(u13) − g(u14))"

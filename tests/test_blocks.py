@@ -103,3 +103,25 @@ def test_the_layout_is_the_blocks_concatenated():
         from kernels.blocks import concat
 
         concat((policy.SPEED, policy.SPEED), "inputs")
+
+
+def test_the_described_body_names_the_rows_views():
+    """The state row is the body's coordinates (then their rates and the neurons), and the
+    semantic views read the columns the description names: the hip, each leg's thigh,
+    shank and knee, and the posture neurons gating each knee (Eq. 2's 13, 14 and 15, 16)."""
+    from kernels.blocks.biped import BIPED
+
+    rows = np.random.default_rng(0).normal(size=(3, layout.NX))
+    v = layout.PackedView(rows)
+    assert layout.Q_NAMES == BIPED.q_names and layout.N_BODY == 6
+    assert np.array_equal(v.hip_x, rows[:, 0]) and np.array_equal(v.hip_height, rows[:, 1])
+    assert np.array_equal(v.hip_vx, rows[:, layout.N_BODY])
+    assert np.array_equal(v.knee("a"), rows[:, 2] - rows[:, 3]) and np.array_equal(
+        v.knee_b, v.knee("b")
+    )
+    assert np.array_equal(v.knee("b"), rows[:, 4] - rows[:, 5])
+    u13, u14 = v.posture("a")
+    assert np.array_equal(u13, rows[:, layout.U0 + 12]) and np.array_equal(u14, v.u14)
+    assert BIPED.joint_coords == ("x3", "x4", "x5", "x6")
+    with pytest.raises(KeyError, match="no leg 'c'"):
+        v.knee("c")
