@@ -211,7 +211,8 @@ def test_a_bad_search_setting_names_its_field(tmp_path, capsys, search, msg):
 @pytest.mark.slow
 def test_the_searched_outputs_through_the_cli(tmp_path, ti_backend):
     """f50, the rescue factor and the Floquet multiplier through the CLI on the model: the
-    unread factor gets no index on any of them; the read one moves f50."""
+    unread factor gets no index on any of them. A search cut short (its last round's part
+    lost) resumes to the same indices, bit for bit."""
     from pipeline.cli import main
 
     outs = '"walks", "f50: forward, unmodulated", "f50: forward, φ_m = 0", "rescue: forward", '
@@ -234,6 +235,10 @@ def test_the_searched_outputs_through_the_cli(tmp_path, ti_backend):
     assert (unread.mu_star == 0).all()
     y = pd.read_csv(out / "outputs.csv")
     assert (y["f50: forward, unmodulated"] > 0).all() and (y.floquet_max < 1).all()
+    first = (out / "sensitivity.csv").read_bytes()
+    sorted((out / "search").glob("part-*.parquet"))[-1].unlink()  # a search cut short
+    assert main(["sensitivity", str(cfg), "--out", str(out), "--quiet"]) == 0
+    assert (out / "sensitivity.csv").read_bytes() == first
 
 
 @pytest.mark.slow

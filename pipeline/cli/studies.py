@@ -171,10 +171,12 @@ def cmd_sensitivity(args) -> int:
         )
     except (StoreError, DaskUnavailable) as e:
         raise UsageError(str(e)) from None
-    key = "mu_star" if cfg.design.method == "morris" else "ST"
     for o, g in res.groupby("output", sort=False):
+        # Morris: mu*; Sobol': ST, or S1 where only the walking points gave an index
+        key = "mu_star" if cfg.design.method == "morris" else "ST" if g.ST.notna().any() else "S1"
         top = g.nlargest(3, key)
-        print(f"{o}: " + ", ".join(f"{r.factor} {getattr(r, key):.3g}" for r in top.itertuples()))
+        items = ", ".join(f"{r.factor} {getattr(r, key):.3g}" for r in top.itertuples())
+        print(f"{o} ({key.replace('_star', '*')}): {items}")
     print(f"sensitivity: {out}/sensitivity.csv")
     return 0
 
