@@ -214,6 +214,7 @@ class StateView(_BodyViews):
     def u(self) -> np.ndarray:
         return self._a[..., U0 : U0 + N_NEURON]
 
+
 class DiscView(_Columns):
     """Named view of discrete states (N, N_DISC), by `D_NAMES`."""
 
