@@ -85,30 +85,51 @@ def _touchdown(
     p: ParamView,
     e: list,
 ) -> list:
-    """A touchdown's bookkeeping (`td` 0/1): each φ_c policy's (`blocks.policy`; before
-    the step's own, which it reads), the step counts and sums over the steady part, the last
-    off-rhythm step, the knee angle at BSP."""
+    """A touchdown's bookkeeping (`td` 0/1), by concern, each reading the row as the last
+    left it: every φ_c policy's (`blocks.policy`; before the step's own, which it reads),
+    the gait statistics' step counts and sums, the recovery stamp, the knee at BSP."""
     for q in policy.POLICIES:
         if q.touchdown is not None:
             d = q.touchdown(d, td, x_hip, t, e, p, EXP, D)
     is_alt = let(step(0.5 - abs(d[D["last_leg"]] - other)))
     interval = let(t - d[D["t_last_td"]])
+    d = _step_counts(d, td, is_alt, interval, x_hip, stat)
+    d = _recovery_stamp(d, td, is_alt, interval, t, e)
+    d[D["last_leg"]] = select(td, me, d[D["last_leg"]])
+    d[D["t_last_td"]] = select(td, t, d[D["t_last_td"]])
+    d[D[f"n_td_{leg}"]] = d[D[f"n_td_{leg}"]] + td
+    d = _knee_at_bsp(lets(d), leg, td, knee, t, stat)
+    return d
+
+
+def _step_counts(d: list, td: Num, is_alt: Num, interval: Num, x_hip: Num, stat: Num) -> list:
+    """Gait statistics: alternating and same-leg touchdowns over the steady part (`stat`),
+    the step period's sums (s, s^2), the hip x at the touchdown (m)."""
     d[D["x_last_td"]] = select(td, x_hip, d[D["x_last_td"]])
     n_alt = let(td * is_alt * stat)
     d[D["n_alt"]] = d[D["n_alt"]] + n_alt
     d[D["n_same"]] = d[D["n_same"]] + td * (1.0 - is_alt) * stat
     d[D["step_sum"]] = d[D["step_sum"]] + n_alt * interval
     d[D["step_sumsq"]] = d[D["step_sumsq"]] + n_alt * interval * interval
+    return d
+
+
+def _recovery_stamp(d: list, td: Num, is_alt: Num, interval: Num, t: Num, e: list) -> list:
+    """The last touchdown after the window that is off the reference rhythm (a same-leg
+    step, or an interval more than recover_tol of step_ref from it): `classify.recovered`
+    reads its time."""
     ref = e[EXP["step_ref"]]
     off = step(abs(interval - ref) - e[EXP["recover_tol"]] * ref)
     win_end = e[EXP["onset"]] + e[EXP["window"]]
     bad = td * step(t - win_end) * (1.0 - is_alt * (1.0 - off)) * step(ref)
     d[D["t_last_bad"]] = select(bad, t, d[D["t_last_bad"]])
-    d[D["last_leg"]] = select(td, me, d[D["last_leg"]])
-    d[D["t_last_td"]] = select(td, t, d[D["t_last_td"]])
-    d[D[f"n_td_{leg}"]] = d[D[f"n_td_{leg}"]] + td
+    return d
+
+
+def _knee_at_bsp(d: list, leg: str, td: Num, knee: Num, t: Num, stat: Num) -> list:
+    """The knee angle (rad) at each touchdown (BSP): its sums over the steady part and the
+    last; the leg's touchdown time (s)."""
     kb = let(td * stat)
-    d = lets(d)
     d[D["knee_n"]] = d[D["knee_n"]] + kb
     d[D["knee_sum"]] = d[D["knee_sum"]] + kb * knee
     d[D["knee_sumsq"]] = d[D["knee_sumsq"]] + kb * knee * knee
