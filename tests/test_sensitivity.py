@@ -141,15 +141,21 @@ def test_the_model_through_the_cli_resumed_and_a_factor_it_never_reads(tmp_path,
         ('"params.tau_p" = [0.3, 0.2]', "needs low < high"),
     ],
 )
-def test_a_bad_factor_names_its_field(tmp_path, capsys, factors, msg):
+def _refused(tmp_path, capsys, text: str, msg: str) -> None:
+    """The config `text` exits 2 naming its file and `msg`, no traceback, nothing written."""
     from pipeline.cli import main
 
     cfg = tmp_path / "s.toml"
-    cfg.write_text(SMALL.split("[sensitivity.factors]")[0] + "[sensitivity.factors]\n" + factors)
+    cfg.write_text(text)
     assert main(["sensitivity", str(cfg), "--out", str(tmp_path / "o")]) == 2
     err = capsys.readouterr().err
     assert msg in err and "Traceback" not in err and str(cfg) in err
     assert not (tmp_path / "o").exists()
+
+
+def test_a_bad_factor_names_its_field(tmp_path, capsys, factors, msg):
+    head = SMALL.split("[sensitivity.factors]")[0]
+    _refused(tmp_path, capsys, head + "[sensitivity.factors]\n" + factors, msg)
 
 
 def _search_rows(model: str, f0: dict[tuple[int, float], float], phases: int = 4) -> pd.DataFrame:
@@ -198,14 +204,8 @@ def test_f50_and_the_rescue_factor_come_from_each_points_search():
     ],
 )
 def test_a_bad_search_setting_names_its_field(tmp_path, capsys, search, msg):
-    from pipeline.cli import main
-
-    cfg = tmp_path / "s.toml"
-    cfg.write_text(SMALL.replace("[settings]", f"[sensitivity.search]\n{search}\n\n[settings]"))
-    assert main(["sensitivity", str(cfg), "--out", str(tmp_path / "o")]) == 2
-    err = capsys.readouterr().err
-    assert msg in err and "Traceback" not in err and str(cfg) in err
-    assert not (tmp_path / "o").exists()
+    text = SMALL.replace("[settings]", f"[sensitivity.search]\n{search}\n\n[settings]")
+    _refused(tmp_path, capsys, text, msg)
 
 
 @pytest.mark.slow
