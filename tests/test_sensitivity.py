@@ -132,15 +132,6 @@ def test_the_model_through_the_cli_resumed_and_a_factor_it_never_reads(tmp_path,
     assert (out / "sensitivity.csv").read_bytes() == first
 
 
-@pytest.mark.parametrize(
-    ("factors", "msg"),
-    [
-        ('"params.tau_p" = "10 %"', 'a range is "±r %" or [low, high]'),
-        ('"params.nonesuch" = "±10 %"', "factors.params.nonesuch"),
-        ('"force_N" = "±10 %"', "a factor is a params.* or weights.* name"),
-        ('"params.tau_p" = [0.3, 0.2]', "needs low < high"),
-    ],
-)
 def _refused(tmp_path, capsys, text: str, msg: str) -> None:
     """The config `text` exits 2 naming its file and `msg`, no traceback, nothing written."""
     from pipeline.cli import main
@@ -153,6 +144,15 @@ def _refused(tmp_path, capsys, text: str, msg: str) -> None:
     assert not (tmp_path / "o").exists()
 
 
+@pytest.mark.parametrize(
+    ("factors", "msg"),
+    [
+        ('"params.tau_p" = "10 %"', 'a range is "±r %" or [low, high]'),
+        ('"params.nonesuch" = "±10 %"', "factors.params.nonesuch"),
+        ('"force_N" = "±10 %"', "a factor is a params.* or weights.* name"),
+        ('"params.tau_p" = [0.3, 0.2]', "needs low < high"),
+    ],
+)
 def test_a_bad_factor_names_its_field(tmp_path, capsys, factors, msg):
     head = SMALL.split("[sensitivity.factors]")[0]
     _refused(tmp_path, capsys, head + "[sensitivity.factors]\n" + factors, msg)
